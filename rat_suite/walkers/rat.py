@@ -1,0 +1,196 @@
+"""The rat: a composer walker of a NeRmo-like rat robot.
+
+Shaped like dm_control's `locomotion.walkers.rodent`: `_build` loads the MJCF,
+every element accessor is a cached `find`/`find_all`, and the observables live
+in `RatObservables`. The model itself is `third_party_assets/rat/rat.xml`.
+"""
+
+from typing import Sequence
+
+from dm_control import composer
+from dm_control import mjcf
+from dm_control.composer.observation import observable
+from dm_control.locomotion.walkers import base
+import numpy as np
+
+from rat_suite import assets
+from rat_suite.walkers import rat_constants as consts
+
+
+class Rat(base.Walker):
+  """A NeRmo-like rat with 8 position-controlled leg servos.
+
+  The 8 actuators take joint-angle targets in radians (see
+  `rat_constants.JOINT_RANGES`); trajectory generators that turn gait
+  parameters into these targets live in `rat_suite.control`.
+  """
+
+  def _build(self,
+             name: str = 'rat',
+             foot_friction: float | None = None,
+             servo_gain: float | None = None,
+             servo_force_limit: float | None = None) -> None:
+    """Builds the rat.
+
+    Args:
+      name: Name of the walker's MJCF model (prefix of its elements).
+      foot_friction: Sliding friction of the feet; None keeps the model's 1.2.
+      servo_gain: Position gain `kp` of every servo in N m / rad; None keeps
+        the model's 2.0.
+      servo_force_limit: Torque limit of every servo in N m; None keeps the
+        model's 0.3.
+    """
+    self._mjcf_root = mjcf.from_path(str(assets.rat_xml_path()))
+    self._mjcf_root.model = name
+    for value, label in ((foot_friction, 'foot_friction'),
+                         (servo_gain, 'servo_gain'),
+                         (servo_force_limit, 'servo_force_limit')):
+      if value is not None and not (np.isfinite(value) and value > 0):
+        raise ValueError(f'{label} must be a positive number, got {value!r}.')
+    if foot_friction is not None:
+      for geom in self.ground_contact_geoms:
+        geom.friction = (foot_friction, 0.02, 0.01)
+    if servo_gain is not None:
+      for actuator in self.actuators:
+        actuator.kp = servo_gain
+    if servo_force_limit is not None:
+      for actuator in self.actuators:
+        actuator.forcerange = (-servo_force_limit, servo_force_limit)
+
+  def _build_observables(self) -> 'RatObservables':
+    return RatObservables(self)
+
+  @property
+  def mjcf_model(self) -> mjcf.RootElement:
+    return self._mjcf_root
+
+  @composer.cached_property
+  def actuators(self) -> Sequence[mjcf.Element]:
+    return tuple(self._mjcf_root.find('actuator', name)
+                 for name in consts.ACTUATOR_NAMES)
+
+  @composer.cached_property
+  def root_body(self) -> mjcf.Element:
+    return self._mjcf_root.find('body', consts.TORSO_BODY)
+
+  @composer.cached_property
+  def observable_joints(self) -> Sequence[mjcf.Element]:
+    return tuple(actuator.joint for actuator in self.actuators)
+
+  @composer.cached_property
+  def end_effectors(self) -> Sequence[mjcf.Element]:
+    """The 4 foot bodies in [FL, FR, RL, RR] order."""
+    return tuple(self._mjcf_root.find('body', f'{leg}_foot')
+                 for leg in consts.LEG_NAMES)
+
+  @composer.cached_property
+  def ground_contact_geoms(self) -> Sequence[mjcf.Element]:
+    """The 4 foot spheres: the geoms meant to touch the ground."""
+    return tuple(self._mjcf_root.find('geom', f'{leg}_foot')
+                 for leg in consts.LEG_NAMES)
+
+  @composer.cached_property
+  def body_geoms(self) -> Sequence[mjcf.Element]:
+    """Collidable trunk and head geoms: touching the ground with one of
+    these means the rat has fallen (see the locomotion task)."""
+    return tuple(self._mjcf_root.find('geom', name)
+                 for name in ('chest', 'rear', 'head'))
+
+  @composer.cached_property
+  def imu_site(self) -> mjcf.Element:
+    return self._mjcf_root.find('site', consts.IMU_SITE)
+
+  @composer.cached_property
+  def foot_touch_sensors(self) -> Sequence[mjcf.Element]:
+    return tuple(self._mjcf_root.find('sensor', name)
+                 for name in consts.FOOT_SITES)
+
+  @composer.cached_property
+  def egocentric_camera(self) -> mjcf.Element:
+    return self._mjcf_root.find('camera', 'egocentric')
+
+  @composer.cached_property
+  def tracking_camera(self) -> mjcf.Element:
+    return self._mjcf_root.find('camera', 'tracking')
+
+  def _sensor(self, name: str) -> mjcf.Element:
+    return self._mjcf_root.find('sensor', name)
+
+  @composer.cached_property
+  def world_linvel_sensor(self) -> mjcf.Element:
+    return self._sensor('imu_world_linvel')
+
+  @composer.cached_property
+  def velocimeter_sensor(self) -> mjcf.Element:
+    return self._sensor('imu_velocimeter')
+
+  @composer.cached_property
+  def gyro_sensor(self) -> mjcf.Element:
+    return self._sensor('imu_gyro')
+
+  @composer.cached_property
+  def framequat_sensor(self) -> mjcf.Element:
+    return self._sensor('imu_quat')
+
+  @composer.cached_property
+  def accelerometer_sensor(self) -> mjcf.Element:
+    return self._sensor('imu_accelerometer')
+
+
+class RatObservables(base.WalkerObservables):
+  """Observables of the rat's sensors and joints.
+
+  The paper's state (Eq. 6) uses `sensors_world_linvel`, `sensors_gyro`,
+  `sensors_framequat` and `sensors_foot_touch`; the others are there for
+  users who want more.
+  """
+
+  @composer.observable
+  def joints_vel(self):
+    return observable.MJCFFeature('qvel', self._entity.observable_joints)
+
+  @composer.observable
+  def sensors_world_linvel(self):
+    """IMU linear velocity in the world frame, as the paper's code fed it."""
+    return observable.MJCFFeature('sensordata',
+                                  self._entity.world_linvel_sensor)
+
+  @composer.observable
+  def sensors_velocimeter(self):
+    """IMU linear velocity in the IMU's own frame."""
+    return observable.MJCFFeature('sensordata',
+                                  self._entity.velocimeter_sensor)
+
+  @composer.observable
+  def sensors_gyro(self):
+    return observable.MJCFFeature('sensordata', self._entity.gyro_sensor)
+
+  @composer.observable
+  def sensors_framequat(self):
+    return observable.MJCFFeature('sensordata', self._entity.framequat_sensor)
+
+  @composer.observable
+  def sensors_accelerometer(self):
+    return observable.MJCFFeature('sensordata',
+                                  self._entity.accelerometer_sensor)
+
+  @composer.observable
+  def sensors_foot_touch(self):
+    """Normal force on each foot in N, [FL, FR, RL, RR]: the paper's foot
+    pressure sensors."""
+    return observable.MJCFFeature('sensordata',
+                                  self._entity.foot_touch_sensors)
+
+  @property
+  def proprioception(self):
+    return [self.joints_pos, self.joints_vel]
+
+  @property
+  def kinematic_sensors(self):
+    return [self.sensors_world_linvel, self.sensors_velocimeter,
+            self.sensors_gyro, self.sensors_framequat,
+            self.sensors_accelerometer]
+
+  @property
+  def dynamic_sensors(self):
+    return [self.sensors_foot_touch]

@@ -1,0 +1,121 @@
+"""The rat model: compiles, sized and weighted like NeRmo, has its sensors."""
+
+from dm_control import mjcf
+import mujoco
+import numpy as np
+import pytest
+
+from rat_suite.walkers import rat
+from rat_suite.walkers import rat_constants as consts
+
+
+@pytest.fixture(scope='module')
+def walker():
+  return rat.Rat()
+
+
+@pytest.fixture(scope='module')
+def physics(walker):
+  return mjcf.Physics.from_mjcf_model(walker.mjcf_model)
+
+
+def _aabb_of_all_geoms(physics):
+  """World-frame bounding box of every geom at qpos0 (joints at zero)."""
+  model, data = physics.model.ptr, physics.data.ptr
+  mujoco.mj_forward(model, data)
+  lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+  for g in range(model.ngeom):
+    aabb = model.geom_aabb[g]
+    center = data.geom_xpos[g] + data.geom_xmat[g].reshape(3, 3) @ aabb[:3]
+    half = np.abs(data.geom_xmat[g].reshape(3, 3)) @ aabb[3:]
+    lo, hi = np.minimum(lo, center - half), np.maximum(hi, center + half)
+  return lo, hi
+
+
+def test_compiles_with_expected_counts(physics):
+  model = physics.model.ptr
+  assert model.nu == 8
+  assert model.njnt == 8  # No root joint until attached to an arena.
+  assert model.opt.timestep == pytest.approx(0.002)
+
+
+def test_total_mass_in_nerMo_range(physics):
+  mass = float(np.sum(physics.model.body_mass))
+  assert 0.28 <= mass <= 0.40
+
+
+def test_body_length_width(physics):
+  lo, hi = _aabb_of_all_geoms(physics)
+  length_with_tail = hi[0] - lo[0]
+  assert 0.36 <= length_with_tail <= 0.44
+  width = hi[1] - lo[1]
+  assert 0.08 <= width <= 0.11
+  # Without the tail: from the rear of the trunk to the nose.
+  model = physics.model.ptr
+  collidable = [g for g in range(model.ngeom) if model.geom_contype[g]]
+  xs = []
+  for g in collidable:
+    aabb = model.geom_aabb[g]
+    center = physics.data.geom_xpos[g][0] + aabb[0]
+    xs += [center - aabb[3], center + aabb[3]]
+  nose = physics.named.data.geom_xpos['nose'][0] + 0.004
+  assert 0.21 <= nose - min(xs) <= 0.29
+
+
+def test_leg_geometry_matches_constants(walker, physics):
+  for leg, hip in zip(consts.LEG_NAMES, consts.HIP_POSITIONS):
+    np.testing.assert_allclose(
+        walker.mjcf_model.find('body', f'{leg}_thigh').pos, hip)
+    np.testing.assert_allclose(
+        walker.mjcf_model.find('body', f'{leg}_shank').pos,
+        (0, 0, -consts.THIGH_LENGTH))
+    np.testing.assert_allclose(
+        walker.mjcf_model.find('body', f'{leg}_foot').pos,
+        (0, 0, -consts.SHANK_LENGTH))
+    np.testing.assert_allclose(
+        physics.bind(walker.mjcf_model.find('geom', f'{leg}_foot')).size[0],
+        consts.FOOT_RADIUS)
+
+
+def test_actuators_named_and_ranged(walker, physics):
+  names = tuple(a.name for a in walker.actuators)
+  assert names == consts.ACTUATOR_NAMES
+  bound = physics.bind(walker.actuators)
+  np.testing.assert_allclose(bound.ctrlrange, consts.JOINT_RANGES)
+  np.testing.assert_allclose(
+      physics.bind(walker.observable_joints).range, consts.JOINT_RANGES)
+  gains = bound.gainprm[:, 0]
+  assert np.all(gains > 0)
+  force_limits = np.abs(bound.forcerange).max(axis=1)
+  assert np.all((force_limits >= 0.2) & (force_limits <= 0.4))
+
+
+def test_sensors_present(walker, physics):
+  model = physics.model.ptr
+  kinds = {model.sensor(i).name: model.sensor_type[i]
+           for i in range(model.nsensor)}
+  t = mujoco.mjtSensor
+  assert kinds['imu_velocimeter'] == t.mjSENS_VELOCIMETER
+  assert kinds['imu_gyro'] == t.mjSENS_GYRO
+  assert kinds['imu_quat'] == t.mjSENS_FRAMEQUAT
+  assert kinds['imu_accelerometer'] == t.mjSENS_ACCELEROMETER
+  assert kinds['imu_world_linvel'] == t.mjSENS_FRAMELINVEL
+  for site in consts.FOOT_SITES:
+    assert kinds[site] == t.mjSENS_TOUCH
+
+
+def test_accessors(walker):
+  assert walker.root_body.name == consts.TORSO_BODY
+  assert len(walker.observable_joints) == 8
+  assert [b.name for b in walker.end_effectors] == [
+      f'{leg}_foot' for leg in consts.LEG_NAMES]
+  assert len(walker.ground_contact_geoms) == 4
+  assert walker.imu_site.name == consts.IMU_SITE
+
+
+def test_build_options_validate():
+  with pytest.raises(ValueError, match='servo_gain'):
+    rat.Rat(servo_gain=-1.0)
+  custom = rat.Rat(foot_friction=0.9, servo_gain=3.0, servo_force_limit=0.2)
+  assert custom.ground_contact_geoms[0].friction[0] == 0.9
+  assert custom.actuators[0].kp == 3.0

@@ -1,0 +1,1 @@
+"""Model assets of rat_suite, installed as `rat_suite.third_party_assets`."""
