@@ -1,0 +1,248 @@
+"""Pure maps from an action to a foot curve: the paper's generator and Rahme's.
+
+The paper's 12-D generator (Sec. IV-C). An action a in [-1, 1]^12 becomes 12
+gait parameters p (metres) by an affine map, the *range convention*:
+
+  'authors'   p = template + slope * a, the map of the paper's own code: a = 0
+              gives exactly the authors' template curve (Hyun's x coordinates
+              with half stride k), and each range is twice Table II's (p3's
+              is equal to it).
+  'table_ii'  Table II read literally: a in [-1, 1] maps linearly onto each
+              range, so a = 0 is the middle of every range (half the template).
+
+The parameters then give the swing control points of Table I,
+
+  P0 = (p0, 0)    P1 = (p1, 0)    P2..P4 = (p2, p7)   P5, P6 = (p3, p8)
+  P7 = (p3, p9)   P8, P9 = (p4, p9)    P10 = (p5, 0)   P11 = (p6, 0)
+
+and the stance curve of Eq. 5 with half stride p10 and depth p11.
+
+Continuity. Stance ends at (-p10, 0) and begins at (p10, 0); swing runs from P0
+to P11. With 'none' (the paper's code) the foot jumps wherever p0 != -p10 or
+p6 != p10 (up to 6 cm with saturated actions, re-chosen every 2 ms). With
+'tie_swing_ends' P0.x := -p10 and P11.x := p10, so the path is continuous (a0
+and a6 then have no effect).
+
+The template the authors call Hyun's: at a = 0 ('authors') the x coordinates
+are Hyun's at L = k and the heights are 0.3k (P2..P6) and 0.4k (P7..P9).
+Hyun's own heights are 0.9h and 1.1h, so no single h matches all of them: at
+h = k/3 P2..P6 agree and P7..P9 are 0.367k instead of 0.4k.
+
+Rahme et al.'s 10-D generator: Hyun's curve itself with half stride
+L = L0 (1 + a0) and clearance h = h0 (1 + a1), a stance of half stride L and a
+fixed depth, plus residuals (x, y per leg, a2..a9) times a residual scale
+added to every foot target.
+
+Every map here is affine in the action for fixed phases (Bezier points are
+linear in the control points, the control points affine in the action, the
+stance linear in p10 and p11); `fast_path` relies on that.
+"""
+
+import functools
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from rat_suite.control import bezier
+
+ACTION_SIZE = 12
+RAHME_ACTION_SIZE = 10
+
+DEFAULT_K = 0.03
+"""The paper's k in metres (the authors' code): half stride of the template."""
+
+TABLE_II_RANGES_IN_K = np.array([
+    [-1.0, 0.0],   # a0:  P0.x
+    [-1.4, 0.0],   # a1:  P1.x
+    [-1.5, 0.0],   # a2:  P2..P4.x
+    [-0.5, 0.5],   # a3:  P5..P7.x
+    [0.0, 1.5],    # a4:  P8, P9.x
+    [0.0, 1.4],    # a5:  P10.x
+    [0.0, 1.0],    # a6:  P11.x
+    [0.0, 0.3],    # a7:  P2..P4.y
+    [0.0, 0.3],    # a8:  P5, P6.y
+    [0.0, 0.4],    # a9:  P7..P9.y
+    [0.0, 1.0],    # a10: stance half stride
+    [-0.2, 0.0],   # a11: stance depth
+])
+"""Table II: (min, max) of each gait parameter, in units of k."""
+
+AUTHORS_TEMPLATE_IN_K = np.array(
+    [-1.0, -1.4, -1.5, 0.0, 1.5, 1.4, 1.0, 0.3, 0.3, 0.4, 1.0, -0.2])
+"""The authors' parameters at a = 0, in units of k: their template curve."""
+
+AUTHORS_SLOPE_IN_K = np.array(
+    [1.0, 1.4, 1.5, 0.5, 1.5, 1.4, 1.0, 0.3, 0.3, 0.4, 1.0, 0.2])
+"""dp/da of the authors' map in units of k: p0 = k(a - 1), ..., p3 = 0.5 k a,
+..., p11 = 0.2 k (a - 1)."""
+
+CONVENTIONS = ('authors', 'table_ii')
+CONTINUITY_OPTIONS = ('none', 'tie_swing_ends')
+
+# Which parameter gives each control point's coordinates (Table I); -1 = 0.
+_CONTROL_POINT_X = np.array([0, 1, 2, 2, 2, 3, 3, 3, 4, 4, 5, 6])
+_CONTROL_POINT_Y = np.array([-1, -1, 7, 7, 7, 8, 8, 9, 9, 9, -1, -1])
+
+HYUN_X_IN_L = np.array(
+    [-1.0, -1.4, -1.5, -1.5, -1.5, 0.0, 0.0, 0.0, 1.5, 1.5, 1.4, 1.0])
+HYUN_Y_IN_H = np.array(
+    [0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 1.1, 1.1, 1.1, 0.0, 0.0])
+
+
+class ParameterMap(NamedTuple):
+  """p = offset + slope * a, element-wise, in metres."""
+  offset: np.ndarray
+  slope: np.ndarray
+
+
+class FootCurve(NamedTuple):
+  """One gait cycle's foot path, relative to the leg's neutral point.
+
+  Stance (S in [0, 1)) is Eq. 5's half cosine; swing (S in [1, 2)) is the
+  Bezier curve over `swing_points` at s = S - 1.
+  """
+  swing_points: np.ndarray
+  """Shape (12, 2): swing control points (x, y) in metres."""
+  half_stride: float
+  """Stance half stride L: touch-down at x = L, lift-off at x = -L."""
+  stance_depth: float
+  """Stance height at mid-stance; <= 0 presses below the neutral line."""
+
+
+def _check_k(k: float) -> float:
+  try:
+    value = float(k)
+  except (TypeError, ValueError):
+    value = math.nan
+  if isinstance(k, bool) or not (math.isfinite(value) and value > 0):
+    raise ValueError(f'k must be a positive finite length in metres, got '
+                     f'{k!r}.')
+  return value
+
+
+def _check_choice(value: str, name: str, allowed: tuple[str, ...]) -> str:
+  if value not in allowed:
+    raise ValueError(
+        f'Unknown {name} {value!r}; allowed: {", ".join(allowed)}.')
+  return value
+
+
+def parameter_map(convention: str = 'authors',
+                  k: float = DEFAULT_K) -> ParameterMap:
+  """The affine map action -> parameters of a range convention (see top)."""
+  _check_choice(convention, 'convention', CONVENTIONS)
+  k = _check_k(k)
+  if convention == 'authors':
+    return ParameterMap(k * AUTHORS_TEMPLATE_IN_K, k * AUTHORS_SLOPE_IN_K)
+  low, high = TABLE_II_RANGES_IN_K[:, 0], TABLE_II_RANGES_IN_K[:, 1]
+  return ParameterMap(k * (low + high) / 2.0, k * (high - low) / 2.0)
+
+
+def parameter_ranges(convention: str = 'authors',
+                     k: float = DEFAULT_K) -> np.ndarray:
+  """(12, 2) (min, max) of each parameter over actions in [-1, 1], metres."""
+  offset, slope = parameter_map(convention, k)
+  return np.stack([offset - np.abs(slope), offset + np.abs(slope)], axis=-1)
+
+
+def action_to_parameters(action, mapping: ParameterMap) -> np.ndarray:
+  """Gait parameters p (12,) in metres for an action (12,)."""
+  return mapping.offset + mapping.slope * np.asarray(action, dtype=np.float64)
+
+
+def parameters_to_action(parameters, mapping: ParameterMap) -> np.ndarray:
+  """The action that gives `parameters` (the inverse of the affine map)."""
+  return (np.asarray(parameters, dtype=np.float64) -
+          mapping.offset) / mapping.slope
+
+
+def template_parameters(k: float = DEFAULT_K) -> np.ndarray:
+  """The authors' template parameters (their a = 0), metres."""
+  return _check_k(k) * AUTHORS_TEMPLATE_IN_K
+
+
+def paper_control_points(parameters, continuity: str = 'none') -> np.ndarray:
+  """Swing control points (12, 2) of Table I from the 12 gait parameters."""
+  _check_choice(continuity, 'continuity', CONTINUITY_OPTIONS)
+  parameters = np.asarray(parameters, dtype=np.float64)
+  if parameters.shape != (ACTION_SIZE,):
+    raise ValueError(f'Expected {ACTION_SIZE} gait parameters, got shape '
+                     f'{parameters.shape}.')
+  padded = np.append(parameters, 0.0)  # Index -1 reads the 0 of Table I.
+  points = np.stack(
+      [padded[_CONTROL_POINT_X], padded[_CONTROL_POINT_Y]], axis=-1)
+  if continuity == 'tie_swing_ends':
+    points[0, 0] = -parameters[10]
+    points[-1, 0] = parameters[10]
+  return points
+
+
+def paper_curve(parameters, continuity: str = 'none') -> FootCurve:
+  """The paper's foot curve from its 12 gait parameters (metres)."""
+  parameters = np.asarray(parameters, dtype=np.float64)
+  return FootCurve(paper_control_points(parameters, continuity),
+                   float(parameters[10]), float(parameters[11]))
+
+
+def hyun_control_points(half_stride: float, clearance: float) -> np.ndarray:
+  """Hyun et al.'s swing control points (12, 2) for half stride L, height h."""
+  return np.stack(
+      [half_stride * HYUN_X_IN_L, clearance * HYUN_Y_IN_H], axis=-1)
+
+
+def hyun_curve(half_stride: float, clearance: float,
+               stance_depth: float) -> FootCurve:
+  """Hyun's swing curve with a matching stance of the same half stride."""
+  return FootCurve(hyun_control_points(half_stride, clearance),
+                   float(half_stride), float(stance_depth))
+
+
+def swing_apex_height(swing_points, samples: int = 2001) -> float:
+  """Highest y of the swing curve (sampled: a design figure, not per step)."""
+  s = np.linspace(0.0, 1.0, samples)
+  return float(bezier.bezier_curve(swing_points, s)[:, 1].max())
+
+
+@functools.cache
+def rahme_base_clearance_in_k() -> float:
+  """h0 / k such that Hyun's curve at a = 0 has the authors' template apex.
+
+  Hyun's heights (0.9h, 1.1h) cannot match the template's (0.3k, 0.4k) point
+  by point, so the 10-D baseline's zero action is matched to the 12-D one by
+  the swing apex, the figure that decides obstacle clearance: h0 = 0.3524 k
+  (h0 = k/3 would match P2..P6 instead, with an apex 5.4 % lower).
+  """
+  template = paper_control_points(AUTHORS_TEMPLATE_IN_K)
+  return swing_apex_height(template) / swing_apex_height(
+      hyun_control_points(1.0, 1.0))
+
+
+def rahme_curve(action, k: float, base_clearance: float,
+                stance_depth: float) -> FootCurve:
+  """Rahme et al.'s curve from action[0:2]: L = k (1 + a0), h = h0 (1 + a1)."""
+  half_stride = _check_k(k) * (1.0 + float(action[0]))
+  clearance = base_clearance * (1.0 + float(action[1]))
+  return hyun_curve(half_stride, clearance, stance_depth)
+
+
+def rahme_residuals(action, residual_scale: float) -> np.ndarray:
+  """Per-leg foot offsets (4, 2): action[2:10] = (x, y) of FL, FR, RL, RR."""
+  action = np.asarray(action, dtype=np.float64)
+  return residual_scale * action[2:RAHME_ACTION_SIZE].reshape(4, 2)
+
+
+def foot_offsets(phases, curve: FootCurve) -> np.ndarray:
+  """Foot offsets (legs, 2) from the neutral points at the legs' phases.
+
+  Stance curve for S in [0, 1), swing Bezier at s = S - 1 for S in [1, 2).
+  The direct (reference) evaluation; `fast_path` gives the same numbers.
+  Callers add `rat_constants.NEUTRAL_FOOT_POSITION` (and any residuals).
+  """
+  phases = np.asarray(phases, dtype=np.float64)
+  in_stance = phases < 1.0
+  stance = bezier.stance_curve(np.where(in_stance, phases, 0.0),
+                               curve.half_stride, curve.stance_depth)
+  swing = bezier.bezier_curve(curve.swing_points,
+                              np.clip(phases - 1.0, 0.0, 1.0))
+  return np.where(in_stance[..., np.newaxis], stance, swing)
