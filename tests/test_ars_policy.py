@@ -1,0 +1,121 @@
+"""Tests of the Eq. 8 linear tanh policy."""
+
+import pickle
+
+import numpy as np
+import pytest
+
+from rat_suite.ars import normalizer
+from rat_suite.ars import policy
+
+OBS_SIZE, ACTION_SIZE = 27, 12
+
+
+def _stats(seed: int = 0) -> normalizer.ObservationStats:
+  rng = np.random.default_rng(seed)
+  return normalizer.stats_from_batch(
+      rng.normal(loc=2.0, scale=3.0, size=(200, OBS_SIZE)))
+
+
+def _reference(theta, stats, obs):
+  return np.tanh(theta.T @ normalizer.normalize(stats, obs))
+
+
+def test_init_theta_is_zero_with_the_paper_shape():
+  theta = policy.init_theta(OBS_SIZE, ACTION_SIZE)
+  assert theta.shape == (27, 12) and theta.dtype == np.float64
+  assert not theta.any()
+  with pytest.raises(ValueError, match='must be >= 1'):
+    policy.init_theta(0, 12)
+
+
+def test_zero_theta_gives_zero_action_of_the_action_shape():
+  theta = policy.init_theta(OBS_SIZE, ACTION_SIZE)
+  mean, inv_std = normalizer.normalization_arrays(_stats())
+  action = policy.policy_action(theta, mean, inv_std, np.full(OBS_SIZE, 5.0))
+  assert action.shape == (ACTION_SIZE,)
+  np.testing.assert_array_equal(action, np.zeros(ACTION_SIZE))
+
+
+def test_action_matches_eq_8_and_stays_within_tanh_bounds():
+  rng = np.random.default_rng(1)
+  stats = _stats()
+  mean, inv_std = normalizer.normalization_arrays(stats)
+  for scale in (0.01, 1.0, 1e3):
+    theta = scale * rng.normal(size=(OBS_SIZE, ACTION_SIZE))
+    obs = rng.normal(loc=2.0, scale=30.0, size=OBS_SIZE)
+    action = policy.policy_action(theta, mean, inv_std, obs)
+    np.testing.assert_allclose(action, _reference(theta, stats, obs),
+                               rtol=1e-12, atol=1e-15)
+    assert np.all(np.abs(action) <= 1.0)
+
+
+def test_buffers_are_used_and_returned():
+  rng = np.random.default_rng(2)
+  theta = rng.normal(size=(OBS_SIZE, ACTION_SIZE))
+  mean, inv_std = normalizer.normalization_arrays(_stats())
+  obs = rng.normal(size=OBS_SIZE)
+  out, work = np.empty(ACTION_SIZE), np.empty(OBS_SIZE)
+  action = policy.policy_action(theta, mean, inv_std, obs, out, work=work)
+  assert action is out
+  np.testing.assert_array_equal(work, (obs - mean) * inv_std)
+  np.testing.assert_array_equal(
+      action, policy.policy_action(theta, mean, inv_std, obs))
+
+
+def test_result_does_not_depend_on_buffer_alignment():
+  # Rollout workers own differently placed buffers; the actions, and so the
+  # whole trajectory, must not change with them.
+  rng = np.random.default_rng(3)
+  theta = rng.normal(size=(OBS_SIZE, ACTION_SIZE))
+  mean, inv_std = normalizer.normalization_arrays(_stats())
+  for _ in range(50):
+    obs = rng.normal(size=OBS_SIZE)
+    reference = policy.policy_action(theta, mean, inv_std, obs)
+    for offset in range(1, 8):
+      work = np.empty(OBS_SIZE + 8)[offset:offset + OBS_SIZE]
+      out = np.empty(ACTION_SIZE + 8)[offset:offset + ACTION_SIZE]
+      moved = np.empty(theta.size + 8)[offset:offset + theta.size]
+      moved = moved.reshape(theta.shape)
+      moved[...] = theta
+      action = policy.policy_action(moved, mean, inv_std, obs, out, work=work)
+      np.testing.assert_array_equal(action, reference)
+
+
+def test_linear_policy_call():
+  rng = np.random.default_rng(4)
+  theta = rng.normal(size=(OBS_SIZE, ACTION_SIZE))
+  stats = _stats()
+  linear = policy.LinearPolicy(theta, stats)
+  obs = rng.normal(size=OBS_SIZE)
+  first = linear(obs)
+  np.testing.assert_allclose(first, _reference(theta, stats, obs), rtol=1e-12)
+  second = linear(obs)
+  assert first is not second  # Fresh arrays: safe to keep.
+  assert linear.obs_size == OBS_SIZE and linear.action_size == ACTION_SIZE
+  # theta is a private read-only copy.
+  theta[0, 0] = 1e6
+  np.testing.assert_array_equal(linear(obs), first)
+  with pytest.raises(ValueError):
+    linear.theta[0, 0] = 0.0
+
+
+def test_linear_policy_validation():
+  stats = _stats()
+  with pytest.raises(ValueError, match=r'shape \(27,\)'):
+    policy.LinearPolicy(np.zeros((OBS_SIZE, ACTION_SIZE)), stats)(np.zeros(26))
+  with pytest.raises(ValueError, match='27 components'):
+    policy.LinearPolicy(np.zeros((31, ACTION_SIZE)), stats)
+  with pytest.raises(ValueError, match='2-D'):
+    policy.LinearPolicy(np.zeros(OBS_SIZE), stats)
+  with pytest.raises(ValueError, match='finite'):
+    policy.LinearPolicy(np.full((OBS_SIZE, ACTION_SIZE), np.nan), stats)
+
+
+def test_linear_policy_survives_pickling():
+  rng = np.random.default_rng(5)
+  linear = policy.LinearPolicy(rng.normal(size=(OBS_SIZE, ACTION_SIZE)),
+                               _stats())
+  copy = pickle.loads(pickle.dumps(linear))
+  obs = rng.normal(size=OBS_SIZE)
+  np.testing.assert_array_equal(copy(obs), linear(obs))

@@ -1,0 +1,83 @@
+"""Tests of the coordinate-derived seeds."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+from rat_suite.ars import seeding
+
+
+def test_same_inputs_give_the_same_plain_int_seed():
+  for seed in (seeding.direction_seed(3, 4, 5),
+               seeding.terrain_seed(3, 4, 5, 'per_epoch'),
+               seeding.terrain_seed(3, 4, 5, 'per_direction'),
+               seeding.evaluation_terrain_seed(3, 1)):
+    assert type(seed) is int  # pylint: disable=unidiomatic-typecheck
+    assert 0 <= seed < 2**32
+  assert seeding.direction_seed(3, 4, 5) == seeding.direction_seed(3, 4, 5)
+  assert seeding.direction_seed(np.int64(3), np.int32(4), 5) == (
+      seeding.direction_seed(3, 4, 5))
+  # Usable by the usual consumers.
+  np.random.default_rng(seeding.direction_seed(3, 4, 5))
+  np.random.RandomState(seeding.direction_seed(3, 4, 5))
+
+
+def test_seeds_are_pinned():
+  # A change here silently changes every run: it needs a deliberate decision.
+  assert seeding.direction_seed(0, 0, 0) == 3678467582
+  assert seeding.terrain_seed(0, 0, 0, 'per_epoch') == 3953331965
+  assert seeding.terrain_seed(0, 0, 0, 'per_direction') == 2103646603
+  assert seeding.evaluation_terrain_seed(0) == 2377455350
+
+
+def test_every_coordinate_changes_the_direction_seed():
+  base = seeding.direction_seed(1, 2, 3)
+  assert seeding.direction_seed(1, 2, 4) != base
+  assert seeding.direction_seed(1, 3, 3) != base
+  assert seeding.direction_seed(2, 2, 3) != base
+  grid = {seeding.direction_seed(1, epoch, k)
+          for epoch, k in itertools.product(range(20), range(16))}
+  assert len(grid) == 20 * 16
+
+
+def test_per_epoch_terrain_is_shared_by_the_directions_of_an_epoch():
+  seeds = {seeding.terrain_seed(1, 7, k, 'per_epoch') for k in range(16)}
+  assert len(seeds) == 1
+  assert seeding.terrain_seed(1, 8, 0, 'per_epoch') not in seeds
+
+
+def test_per_direction_terrain_differs_between_directions():
+  seeds = [seeding.terrain_seed(1, 7, k, 'per_direction') for k in range(16)]
+  assert len(set(seeds)) == 16
+  assert seeding.terrain_seed(1, 8, 0, 'per_direction') != seeds[0]
+  # The + and - rollouts of a direction ask with the same coordinates.
+  assert seeding.terrain_seed(1, 7, 3, 'per_direction') == seeds[3]
+
+
+def test_streams_of_different_purposes_differ():
+  training = {seeding.terrain_seed(1, epoch, k, schedule)
+              for epoch, k, schedule in itertools.product(
+                  range(10), range(4), seeding.TERRAIN_SCHEDULES)}
+  directions = {seeding.direction_seed(1, epoch, k)
+                for epoch, k in itertools.product(range(10), range(4))}
+  evaluation = {seeding.evaluation_terrain_seed(1, i) for i in range(10)}
+  assert len(evaluation) == 10
+  assert not evaluation & training
+  assert not directions & training
+  assert seeding.evaluation_terrain_seed(1) == (
+      seeding.evaluation_terrain_seed(1, 0))
+
+
+def test_unknown_schedule_lists_the_allowed_ones():
+  with pytest.raises(ValueError,
+                     match="Unknown terrain schedule 'per_step'; allowed: "
+                     'per_epoch, per_direction'):
+    seeding.terrain_seed(0, 0, 0, 'per_step')
+
+
+@pytest.mark.parametrize('arguments', [(-1, 0, 0), (0, -1, 0), (0, 0, -1),
+                                       (0.5, 0, 0), (0, True, 0), (0, 0, '1')])
+def test_invalid_coordinates_are_rejected(arguments):
+  with pytest.raises(ValueError, match='non-negative integer'):
+    seeding.direction_seed(*arguments)
