@@ -119,3 +119,24 @@ def test_build_options_validate():
   custom = rat.Rat(foot_friction=0.9, servo_gain=3.0, servo_force_limit=0.2)
   assert custom.ground_contact_geoms[0].friction[0] == 0.9
   assert custom.actuators[0].kp == 3.0
+
+
+def test_simulated_feet_follow_forward_kinematics(walker, physics):
+  """The MJCF's joint axes agree with the IK's sign conventions."""
+  from rat_suite.control import kinematics
+  rng = np.random.default_rng(0)
+  joints = physics.bind(walker.observable_joints)
+  ranges = np.asarray(consts.JOINT_RANGES)
+  for _ in range(5):
+    angles = rng.uniform(ranges[:, 0], ranges[:, 1])
+    joints.qpos = angles
+    physics.forward()
+    for leg_index, leg in enumerate(consts.LEG_NAMES):
+      hip, knee = angles[2 * leg_index:2 * leg_index + 2]
+      expected = kinematics.forward_kinematics(np.array([[hip, knee]]))[0]
+      foot = physics.bind(walker.end_effectors[leg_index]).xpos
+      hip_pos = np.asarray(consts.HIP_POSITIONS[leg_index])
+      # Leg plane: x forward, y up (world z), torso at the origin, unrotated.
+      np.testing.assert_allclose(
+          [foot[0] - hip_pos[0], foot[2] - hip_pos[2]], expected, atol=1e-9)
+      np.testing.assert_allclose(foot[1], hip_pos[1], atol=1e-9)

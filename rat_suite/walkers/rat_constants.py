@@ -40,7 +40,7 @@ NEUTRAL_FOOT_POSITION: Final = (
 in the paper's code: 0.045 m below the hip for the fore legs, 0.05 m for the
 hind legs. Trajectory generators add their offsets to these points."""
 
-HIP_RANGE: Final = (-1.4, 1.4)
+HIP_RANGE: Final = (-1.6, 1.6)
 """Hip joint range in radians (all legs)."""
 
 KNEE_RANGES: Final = ((0.0, 2.7), (0.0, 2.7), (-2.7, 0.0), (-2.7, 0.0))

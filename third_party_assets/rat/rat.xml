@@ -33,16 +33,16 @@
         <site type="sphere" size="0.0055" group="4" rgba="1 0.3 0.3 0.3"/>
       </default>
       <default class="fore_hip">
-        <joint range="-1.4 1.4"/>
-        <position ctrlrange="-1.4 1.4"/>
+        <joint range="-1.6 1.6"/>
+        <position ctrlrange="-1.6 1.6"/>
       </default>
       <default class="fore_knee">
         <joint range="0 2.7"/>
         <position ctrlrange="0 2.7"/>
       </default>
       <default class="hind_hip">
-        <joint range="-1.4 1.4"/>
-        <position ctrlrange="-1.4 1.4"/>
+        <joint range="-1.6 1.6"/>
+        <position ctrlrange="-1.6 1.6"/>
       </default>
       <default class="hind_knee">
         <joint range="-2.7 0"/>

@@ -1,0 +1,141 @@
+"""The flat arena and the base every rat_suite scene is built on.
+
+Shaped like dm_control's `locomotion.arenas.floors.Floor`: a ground plane with
+a checker texture, a sky, lights; scenes with obstacles subclass `RatArena`
+and add their geoms in `_build` (and move them in `initialize_episode` when the
+terrain varies, so that no episode needs an MJCF recompile).
+"""
+
+from typing import Sequence
+
+from dm_control import composer
+from dm_control import mjcf
+import numpy as np
+
+# The rat is about 0.25 m long: a 0.1 m checker makes its progress easy to read.
+_CHECKER_SQUARE = 0.1
+_DISTANCE_MARK_SPACING = 0.5
+
+
+class RatArena(composer.Arena):
+  """A long floor for the rat, with the look and solver settings all scenes share.
+
+  The rat starts at `start_position` facing +x; the floor reaches
+  `length_behind` metres behind it and `length_ahead` ahead.
+  """
+
+  def _build(self,
+             name: str = 'flat',
+             length_ahead: float = 10.0,
+             length_behind: float = 2.0,
+             half_width: float = 2.0,
+             noslip_iterations: int = 0,
+             distance_marks: bool = True) -> None:
+    """Builds the arena.
+
+    Args:
+      name: Name of the arena's MJCF model.
+      length_ahead: Floor length ahead of the start, in metres. Evaluation
+        runs 10 s at up to 0.35 m/s (3.5 m); the default leaves room for more.
+      length_behind: Floor length behind the start, in metres.
+      half_width: Half the floor's width, in metres.
+      noslip_iterations: MuJoCo's noslip solver iterations. The paper's code
+        used 5; 0 (the default) is about 13 % faster and the elliptic cone
+        with impratio 3 already keeps the feet from creeping.
+      distance_marks: Draw a thin line across the path every 0.5 m (visual
+        only: no collision, no effect on the physics).
+    """
+    super()._build(name=name)
+    for value, label in ((length_ahead, 'length_ahead'),
+                         (length_behind, 'length_behind'),
+                         (half_width, 'half_width')):
+      if not (np.isfinite(value) and value > 0):
+        raise ValueError(f'{label} must be a positive number of metres, '
+                         f'got {value!r}.')
+    if int(noslip_iterations) != noslip_iterations or noslip_iterations < 0:
+      raise ValueError('noslip_iterations must be a non-negative integer, '
+                       f'got {noslip_iterations!r}.')
+    self._length_ahead = float(length_ahead)
+    self._length_behind = float(length_behind)
+    self._half_width = float(half_width)
+
+    root = self._mjcf_root
+    root.option.timestep = 0.002
+    root.option.noslip_iterations = int(noslip_iterations)
+    root.option.impratio = 3
+    root.option.integrator = 'implicitfast'
+    root.visual.headlight.set_attributes(
+        ambient=(0.35, 0.35, 0.35), diffuse=(0.6, 0.6, 0.6),
+        specular=(0.1, 0.1, 0.1))
+    root.visual.quality.shadowsize = 4096
+    root.visual.map.zfar = 50
+
+    root.asset.add('texture', name='sky', type='skybox', builtin='gradient',
+                   rgb1=(0.45, 0.62, 0.82), rgb2=(0.9, 0.93, 0.97),
+                   width=512, height=512)
+    ground_texture = root.asset.add(
+        'texture', name='ground', type='2d', builtin='checker',
+        rgb1=(0.78, 0.74, 0.66), rgb2=(0.7, 0.66, 0.58), width=300,
+        height=300, mark='edge', markrgb=(0.62, 0.58, 0.5))
+    ground_material = root.asset.add(
+        'material', name='ground', texture=ground_texture, texuniform=True,
+        texrepeat=(1 / (2 * _CHECKER_SQUARE), 1 / (2 * _CHECKER_SQUARE)),
+        reflectance=0.05)
+    self._obstacle_material = root.asset.add(
+        'material', name='obstacle', rgba=(0.58, 0.42, 0.28, 1),
+        specular=0.2, shininess=0.2)
+    self._mark_material = root.asset.add(
+        'material', name='distance_mark', rgba=(0.95, 0.95, 0.95, 1))
+
+    root.worldbody.add('light', name='sun', directional=True,
+                       pos=(0, 0, 5), dir=(0.3, 0.4, -1), castshadow=True,
+                       diffuse=(0.6, 0.6, 0.6))
+    center_x = (self._length_ahead - self._length_behind) / 2
+    half_length = (self._length_ahead + self._length_behind) / 2
+    self._ground_geom = root.worldbody.add(
+        'geom', name='ground', type='plane', material=ground_material,
+        pos=(center_x, 0, 0), size=(half_length, self._half_width, 0.25),
+        friction=(1.0, 0.02, 0.01))
+    if distance_marks:
+      for i in range(1, int(self._length_ahead / _DISTANCE_MARK_SPACING) + 1):
+        root.worldbody.add(
+            'geom', name=f'mark_{i}', type='box', contype=0, conaffinity=0,
+            group=2, material=self._mark_material,
+            pos=(i * _DISTANCE_MARK_SPACING, 0, 0.0002),
+            size=(0.004, 0.3, 0.0002))
+    self._top_camera = root.worldbody.add(
+        'camera', name='overview', pos=(1.2, -2.0, 1.3),
+        xyaxes=(0.85, 0.53, 0, -0.25, 0.4, 0.88))
+
+  @property
+  def ground_geoms(self) -> Sequence[mjcf.Element]:
+    """Geoms the rat walks on (the plane and, in scenes, the obstacles)."""
+    return (self._ground_geom,)
+
+  @property
+  def start_position(self) -> np.ndarray:
+    """Where the rat's torso starts, (x, y) in metres."""
+    return np.zeros(2)
+
+  def ground_height(self, x: float, y: float) -> float:
+    """Height of the ground surface at (x, y) in the current episode.
+
+    Used to place the rat on the ground at the start. The flat floor is at 0.
+    """
+    del x, y
+    return 0.0
+
+  def regenerate(self, random_state: np.random.RandomState) -> None:
+    """Changes the MJCF before an episode; the flat arena never changes."""
+    del random_state
+
+  @property
+  def length_ahead(self) -> float:
+    return self._length_ahead
+
+
+class Flat(RatArena):
+  """The paper's scene 1: flat ground."""
+
+  def _build(self, name: str = 'flat', **kwargs) -> None:
+    super()._build(name=name, **kwargs)

@@ -1,0 +1,58 @@
+r"""Opens a rat_suite task in dm_control's interactive viewer.
+
+    python -m rat_suite.scripts.view --task=planks
+    python -m rat_suite.scripts.view --task=flat --controller=joint --policy=zero
+
+The default policy is the zero action: with the 'bezier' controller that is
+the paper's template (pure Bezier) gait, so the rat walks. `--policy=none`
+leaves the actions to the viewer's own sliders. `--checkpoint` runs a trained
+ARS policy.
+"""
+
+from absl import app
+from absl import flags
+
+import rat_suite
+
+_TASK = flags.DEFINE_enum('task', 'flat', list(rat_suite.ALL), 'Task to view.')
+_CONTROLLER = flags.DEFINE_string(
+    'controller', 'bezier', "Action interface: 'bezier', 'rahme', "
+    "'foot_position' or 'joint'.")
+_POLICY = flags.DEFINE_enum('policy', 'zero', ['zero', 'none'],
+                            'Policy that drives the rat when no checkpoint '
+                            'is given.')
+_CHECKPOINT = flags.DEFINE_string(
+    'checkpoint', None, 'An ARS checkpoint to run instead of --policy.')
+_SEED = flags.DEFINE_integer('seed', 0, 'Environment seed.')
+
+
+def make_viewer_inputs(task: str, controller: str, policy: str,
+                       checkpoint: str | None, seed: int):
+  """The environment loader and policy the viewer gets (tested headless)."""
+  # Imported here: the viewer's policy helpers need the trainer's modules.
+  from rat_suite import policies  # pylint: disable=g-import-not-at-top
+
+  def environment_loader():
+    return rat_suite.load(task, controller=controller, seed=seed)
+
+  if checkpoint:
+    agent = policies.load_checkpoint_policy(checkpoint)
+  elif policy == 'zero':
+    agent = policies.zero_policy_for(environment_loader().action_spec())
+  else:
+    agent = None
+  return environment_loader, agent
+
+
+def main(argv):
+  del argv
+  # Imported here so that the loader above is testable where no display exists.
+  from dm_control import viewer  # pylint: disable=g-import-not-at-top
+  environment_loader, agent = make_viewer_inputs(
+      _TASK.value, _CONTROLLER.value, _POLICY.value, _CHECKPOINT.value,
+      _SEED.value)
+  viewer.launch(environment_loader, policy=agent)
+
+
+if __name__ == '__main__':
+  app.run(main)
