@@ -1,0 +1,281 @@
+"""The ARS v2-top training loop (Algorithm 1), resumable and reproducible.
+
+An epoch: N directions delta_i; for each, a rollout of theta + noise * delta_i
+and one of theta - noise * delta_i on the same terrain; one evaluation
+rollout of theta itself on a fixed evaluation terrain; then the update of
+`update.ars_update` and the merge of the training rollouts' state statistics
+into the normaliser, in direction order.
+
+Everything random is derived from (config.seed, epoch, direction) by
+`seeding`, so the same config gives the same weights whatever the backend or
+number of workers, and a killed run resumed from its last checkpoint
+continues bit for bit. Each epoch ends with an atomic checkpoint
+(`checkpoint.npz`) and a row of `progress.csv` in the work directory.
+"""
+
+import csv
+import dataclasses
+import json
+import math
+import os
+import time
+from typing import Callable, Sequence
+
+import ml_collections
+import numpy as np
+
+from rat_suite.ars import backends
+from rat_suite.ars import checkpoint as checkpoint_lib
+from rat_suite.ars import config as config_lib
+from rat_suite.ars import normalizer
+from rat_suite.ars import policy
+from rat_suite.ars import seeding
+from rat_suite.ars import update
+from rat_suite.tasks import locomotion
+
+CHECKPOINT_NAME = 'checkpoint.npz'
+PROGRESS_NAME = 'progress.csv'
+CONFIG_NAME = 'config.json'
+
+PROGRESS_FIELDS = ('epoch', 'mean_return', 'max_return', 'max_advance',
+                   'eval_return', 'eval_advance', 'eval_fell', 'sigma_r',
+                   'steps', 'total_steps', 'epoch_time_s', 'wall_time_s')
+
+
+@dataclasses.dataclass(frozen=True)
+class EpochLog:
+  """One row of progress.csv."""
+  epoch: int
+  mean_return: float
+  max_return: float
+  max_advance: float
+  eval_return: float
+  eval_advance: float
+  eval_fell: bool
+  sigma_r: float
+  steps: int
+  total_steps: int
+  epoch_time_s: float
+  wall_time_s: float
+
+  def as_row(self) -> dict:
+    return dataclasses.asdict(self)
+
+
+def epoch_jobs(config: ml_collections.ConfigDict,
+               epoch: int) -> list[backends.RolloutJob]:
+  """The rollouts of an epoch: (+, -) per direction, then the evaluation."""
+  jobs = []
+  for i in range(config.ars.num_directions):
+    seed = seeding.terrain_seed(config.seed, epoch, i, config.terrain_schedule)
+    jobs.append(backends.RolloutJob(i, +1, seed))
+    jobs.append(backends.RolloutJob(i, -1, seed))
+  jobs.append(backends.RolloutJob(
+      -1, 0, seeding.evaluation_terrain_seed(config.seed), collect_stats=False))
+  return jobs
+
+
+def _config_json(config: ml_collections.ConfigDict) -> str:
+  return json.dumps(config.to_dict(), sort_keys=True)
+
+
+def _flatten(tree: dict, prefix: str = '') -> dict:
+  out = {}
+  for key, value in tree.items():
+    name = f'{prefix}{key}'
+    if isinstance(value, dict):
+      out.update(_flatten(value, name + '.'))
+    else:
+      out[name] = value
+  return out
+
+
+def _check_same_run(saved_json: str, config: ml_collections.ConfigDict,
+                    path: str) -> None:
+  """A checkpoint resumes only the run it came from."""
+  saved = _flatten(json.loads(saved_json))
+  current = _flatten(json.loads(_config_json(config)))
+  differing = sorted(
+      name for name in set(saved) | set(current)
+      if name not in config_lib.RESUMABLE_CHANGES and
+      saved.get(name) != current.get(name))
+  if differing:
+    details = '; '.join(f'{name}: checkpoint {saved.get(name)!r}, config '
+                        f'{current.get(name)!r}' for name in differing[:5])
+    raise checkpoint_lib.CheckpointMismatchError(
+        f'{path} belongs to a run with another config ({details}). Use a new '
+        f'--workdir, or the checkpoint\'s config. A resumed run may change '
+        f'only {", ".join(config_lib.RESUMABLE_CHANGES)}.')
+
+
+def initial_state(config: ml_collections.ConfigDict, obs_size: int,
+                  action_size: int) -> checkpoint_lib.TrainerState:
+  theta = policy.init_theta(obs_size, action_size)
+  stats = normalizer.empty_stats(obs_size)
+  return checkpoint_lib.TrainerState(
+      epoch=0, theta=theta, stats=stats, best_theta=theta, best_stats=stats,
+      best_distance=-math.inf, best_epoch=-1,
+      config_json=_config_json(config), controller_name=config.controller,
+      task_name=config.task)
+
+
+def run_epoch(state: checkpoint_lib.TrainerState,
+              config: ml_collections.ConfigDict,
+              backend: backends.Backend,
+              ) -> tuple[checkpoint_lib.TrainerState, EpochLog]:
+  """One epoch of Algorithm 1: rollouts, update, normaliser merge."""
+  started = time.perf_counter()
+  epoch = state.epoch
+  ars = config.ars
+  directions = update.epoch_directions(config.seed, epoch, ars.num_directions,
+                                       state.theta.shape)
+  payload = backends.EpochPayload(
+      theta=np.asarray(state.theta), stats=state.stats, directions=directions,
+      noise=ars.noise, max_steps=config.env.episode_steps)
+  jobs = epoch_jobs(config, epoch)
+  results = backend.run(payload, jobs)
+  training, evaluation = results[:-1], results[-1]
+  rewards_plus = np.array([r.total_reward for r in training[0::2]])
+  rewards_minus = np.array([r.total_reward for r in training[1::2]])
+  step = update.ars_update(state.theta, directions, rewards_plus,
+                           rewards_minus, ars.step_size, ars.top_directions,
+                           step_along=ars.step_along, noise=ars.noise)
+  stats = normalizer.merge_all(
+      state.stats, [r.observation_stats for r in training])
+
+  eval_advance = evaluation.metrics.advance_distance
+  if eval_advance > state.best_distance:
+    # The evaluation ran theta as it was at the start of this epoch.
+    best = dict(best_theta=state.theta, best_stats=state.stats,
+                best_distance=eval_advance, best_epoch=epoch)
+  else:
+    best = {}
+  elapsed = time.perf_counter() - started
+  steps = int(sum(r.steps for r in results))
+  new_state = dataclasses.replace(
+      state, epoch=epoch + 1, theta=step.theta, stats=stats,
+      wall_time_s=state.wall_time_s + elapsed, **best)
+  returns = np.concatenate([rewards_plus, rewards_minus])
+  log = EpochLog(
+      epoch=epoch,
+      mean_return=float(returns.mean()),
+      max_return=float(returns.max()),
+      max_advance=float(max(r.metrics.max_advance for r in results)),
+      eval_return=evaluation.total_reward,
+      eval_advance=eval_advance,
+      eval_fell=evaluation.fell,
+      sigma_r=step.sigma_r,
+      steps=steps,
+      total_steps=steps,  # Made cumulative by `train`.
+      epoch_time_s=elapsed,
+      wall_time_s=new_state.wall_time_s)
+  return new_state, log
+
+
+def _read_progress(path: str, keep_epochs: int) -> list[dict]:
+  """Rows of an earlier run's progress.csv for the epochs a checkpoint holds."""
+  if not os.path.exists(path):
+    return []
+  with open(path, newline='') as f:
+    rows = [row for row in csv.DictReader(f)
+            if row.get('epoch', '').isdigit() and int(row['epoch']) < keep_epochs]
+  return rows
+
+
+def _write_progress(path: str, rows: Sequence[dict]) -> None:
+  tmp = path + '.tmp'
+  with open(tmp, 'w', newline='') as f:
+    writer = csv.DictWriter(f, fieldnames=PROGRESS_FIELDS)
+    writer.writeheader()
+    writer.writerows(rows)
+    f.flush()
+    os.fsync(f.fileno())
+  os.replace(tmp, path)
+
+
+def format_log(log: EpochLog, num_epochs: int) -> str:
+  """The console line of an epoch, with an estimate of the time left."""
+  remaining = num_epochs - log.epoch - 1
+  eta_s = remaining * log.epoch_time_s
+  eta = (f'{eta_s / 3600:.1f} h' if eta_s >= 3600 else
+         f'{eta_s / 60:.1f} min' if eta_s >= 60 else f'{eta_s:.0f} s')
+  fell = ' (fell)' if log.eval_fell else ''
+  return (f'epoch {log.epoch + 1:4d}/{num_epochs} | return mean '
+          f'{log.mean_return:8.1f} max {log.max_return:8.1f} | max advance '
+          f'{log.max_advance:5.2f} m | eval {log.eval_advance:5.2f} m{fell} | '
+          f'{log.steps / 1e3:6.0f}k steps in {log.epoch_time_s:5.1f} s | '
+          f'left {eta}')
+
+
+def train(config: ml_collections.ConfigDict,
+          workdir: str,
+          *,
+          backend: backends.Backend | None = None,
+          log: Callable[[str], None] = print,
+          max_epochs_this_call: int | None = None
+          ) -> checkpoint_lib.TrainerState:
+  """Trains, resuming from `workdir/checkpoint.npz` when it exists.
+
+  Args:
+    config: A config from `rat_suite.ars.config.default_config` (or a file in
+      configs/), validated here.
+    workdir: Where the checkpoint, progress.csv and config.json go.
+    backend: Runs the rollouts; None builds `config.backend`.
+    log: Receives one line per epoch.
+    max_epochs_this_call: Stop after this many epochs even if the run is not
+      finished (the checkpoint lets a later call resume).
+
+  Returns:
+    The state after the last epoch run.
+  """
+  config_lib.validate_config(config)
+  os.makedirs(workdir, exist_ok=True)
+  env_config = config_lib.env_config(config)
+  checkpoint_path = os.path.join(workdir, CHECKPOINT_NAME)
+  progress_path = os.path.join(workdir, PROGRESS_NAME)
+
+  probe = env_config.make()  # Builds once in this process: checks settings.
+  action_size = probe.action_spec().shape[0]
+  obs_size = locomotion.state_size(action_size, config.env.include_phases)
+  probe.close()
+
+  if os.path.exists(checkpoint_path):
+    state = checkpoint_lib.load_checkpoint(
+        checkpoint_path, expected_obs_size=obs_size,
+        expected_action_size=action_size)
+    _check_same_run(state.config_json, config, checkpoint_path)
+    # Keep the (resumable) changes of this call, for example more epochs.
+    state = dataclasses.replace(state, config_json=_config_json(config))
+    log(f'Resuming {checkpoint_path} after epoch {state.epoch}.')
+  else:
+    state = initial_state(config, obs_size, action_size)
+  with open(os.path.join(workdir, CONFIG_NAME) + '.tmp', 'w') as f:
+    f.write(config.to_json_best_effort(indent=2, sort_keys=True))
+  os.replace(os.path.join(workdir, CONFIG_NAME) + '.tmp',
+             os.path.join(workdir, CONFIG_NAME))
+  rows = _read_progress(progress_path, state.epoch)
+  total_steps = int(rows[-1]['total_steps']) if rows else 0
+
+  own_backend = backend is None
+  if own_backend:
+    backend = backends.make_backend(config.backend, env_config,
+                                    config.num_workers)
+  try:
+    epochs_run = 0
+    while state.epoch < config.ars.num_epochs:
+      if max_epochs_this_call is not None and epochs_run >= max_epochs_this_call:
+        break
+      state, epoch_log = run_epoch(state, config, backend)
+      total_steps += epoch_log.steps
+      epoch_log = dataclasses.replace(epoch_log, total_steps=total_steps)
+      # The progress row first: a run killed between the two writes resumes
+      # from the older checkpoint and drops the row of the lost epoch.
+      rows.append(epoch_log.as_row())
+      _write_progress(progress_path, rows)
+      checkpoint_lib.save_checkpoint(checkpoint_path, state)
+      log(format_log(epoch_log, config.ars.num_epochs))
+      epochs_run += 1
+  finally:
+    if own_backend:
+      backend.close()
+  return state

@@ -1,0 +1,144 @@
+"""Evaluating a policy on a task: the measures of the paper's Tables IV-VI.
+
+Policies run through `RolloutEngine`, the same code path as training, so a
+distance logged in training and one measured here mean the same thing (see
+`rat_suite.metrics` for the definitions). Episode `i` uses the terrain seed
+`seeding.evaluation_terrain_seed(seed, i)`.
+"""
+
+import dataclasses
+import json
+from typing import Any, Sequence
+
+import numpy as np
+
+from rat_suite import metrics as metrics_lib
+from rat_suite import rollout
+from rat_suite.ars import backends
+from rat_suite.ars import checkpoint as checkpoint_lib
+from rat_suite.ars import normalizer
+from rat_suite.ars import seeding
+from rat_suite.control import fixed_policies
+from rat_suite.tasks import rewards
+
+FIXED_POLICIES = ('pure_bezier', 'zero')
+
+
+@dataclasses.dataclass(frozen=True)
+class PolicyToEvaluate:
+  """A linear policy (theta, stats) or a constant action, and its settings."""
+  label: str
+  controller: str
+  controller_config: dict[str, Any]
+  task_kwargs: dict[str, Any]
+  theta: np.ndarray | None = None
+  stats: normalizer.ObservationStats | None = None
+  constant_action: np.ndarray | None = None
+
+
+def from_checkpoint(path: str, which: str = 'best') -> PolicyToEvaluate:
+  """The best or last policy of a training checkpoint, with its settings."""
+  if which not in ('best', 'last'):
+    raise ValueError(f"which must be 'best' or 'last', got {which!r}.")
+  state = checkpoint_lib.load_checkpoint(path)
+  config = state.config
+  try:
+    task_kwargs = dict(config['env'])
+    task_kwargs['reward_config'] = rewards.RewardConfig(**config['reward'])
+    controller, controller_config = (config['controller'],
+                                     config['controller_config'])
+  except (KeyError, TypeError) as error:
+    raise checkpoint_lib.CheckpointError(
+        f'{path} holds no usable training config ({error!r}).') from None
+  theta, stats = ((state.best_theta, state.best_stats) if which == 'best' and
+                  state.best_epoch >= 0 else (state.theta, state.stats))
+  return PolicyToEvaluate(
+      label=f'{path} ({which})', controller=controller,
+      controller_config=controller_config, task_kwargs=task_kwargs,
+      theta=np.asarray(theta), stats=stats)
+
+
+def fixed_policy(name: str, controller: str = 'bezier',
+                 controller_config: dict[str, Any] | None = None,
+                 task_kwargs: dict[str, Any] | None = None) -> PolicyToEvaluate:
+  """'pure_bezier' (the paper's benchmark gait) or 'zero' (the zero action)."""
+  if name not in FIXED_POLICIES:
+    raise ValueError(f'Unknown fixed policy {name!r}; allowed: '
+                     f'{", ".join(FIXED_POLICIES)}.')
+  controller_config = dict(controller_config or {})
+  if name == 'pure_bezier':
+    if controller != 'bezier':
+      raise ValueError("The pure Bezier gait runs on the 'bezier' controller, "
+                       f'got {controller!r}.')
+    action = fixed_policies.pure_bezier_action(
+        controller_config.get('convention', 'authors'))
+  else:
+    action = None  # Sized once the environment is built.
+  return PolicyToEvaluate(label=name, controller=controller,
+                          controller_config=controller_config,
+                          task_kwargs=dict(task_kwargs or {}),
+                          constant_action=action)
+
+
+def evaluate(policy: PolicyToEvaluate, task: str, episodes: int = 1,
+             seed: int = 0, episode_steps: int | None = None
+             ) -> list[metrics_lib.EpisodeMetrics]:
+  """Runs `episodes` episodes of `policy` on `task`; their metrics."""
+  if episodes < 1:
+    raise ValueError(f'episodes must be >= 1, got {episodes!r}.')
+  task_kwargs = dict(policy.task_kwargs)
+  if episode_steps is not None:
+    task_kwargs['episode_steps'] = int(episode_steps)
+  env = backends.EnvConfig(task, policy.controller, policy.controller_config,
+                           task_kwargs).make()
+  engine = rollout.RolloutEngine(env)
+  if policy.theta is not None:
+    theta, stats, action = policy.theta, policy.stats, None
+  else:
+    theta = np.zeros((engine.state_size, engine.action_size))
+    stats = normalizer.empty_stats(engine.state_size)
+    action = (policy.constant_action if policy.constant_action is not None
+              else np.zeros(engine.action_size))
+  results = []
+  for i in range(episodes):
+    result = engine.run(theta, stats,
+                        seed=seeding.evaluation_terrain_seed(seed, i),
+                        collect_stats=False, constant_action=action)
+    results.append(result.metrics)
+  env.close()
+  return results
+
+
+def summary(episodes: Sequence[metrics_lib.EpisodeMetrics]) -> dict[str, Any]:
+  """Means over episodes (and the fall count) of every metric."""
+  return {
+      'episodes': len(episodes),
+      'advance_distance': float(np.mean([e.advance_distance for e in episodes])),
+      'max_advance': float(np.mean([e.max_advance for e in episodes])),
+      'max_lateral_offset': float(np.mean([e.max_lateral_offset
+                                           for e in episodes])),
+      'falls': int(sum(e.fell for e in episodes)),
+      'accelerometer_std': [float(v) for v in np.mean(
+          [e.accelerometer_std for e in episodes], axis=0)],
+      'max_climb': float(np.mean([e.max_climb for e in episodes])),
+      'mean_forward_speed': float(np.mean([e.mean_forward_speed
+                                           for e in episodes])),
+  }
+
+
+def format_table(rows: Sequence[tuple[str, metrics_lib.EpisodeMetrics]]) -> str:
+  """A plain-text table, one row per (label, episode metrics)."""
+  header = (f'{"episode":<24} {"advance m":>9} {"max adv m":>9} '
+            f'{"lateral m":>9} {"fell":>5} {"acc std x":>9} {"acc std y":>9} '
+            f'{"acc std z":>9} {"steps":>6}')
+  lines = [header, '-' * len(header)]
+  for label, e in rows:
+    sx, sy, sz = e.accelerometer_std
+    lines.append(f'{label:<24} {e.advance_distance:9.3f} {e.max_advance:9.3f} '
+                 f'{e.max_lateral_offset:9.3f} {str(e.fell):>5} {sx:9.3f} '
+                 f'{sy:9.3f} {sz:9.3f} {e.steps:6d}')
+  return '\n'.join(lines)
+
+
+def to_json(report: dict[str, Any]) -> str:
+  return json.dumps(report, indent=2, sort_keys=True)

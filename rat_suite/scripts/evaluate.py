@@ -1,0 +1,72 @@
+r"""Evaluates a trained policy (or a fixed gait) on one or more tasks.
+
+    python -m rat_suite.scripts.evaluate --checkpoint=runs/x/checkpoint.npz \
+        --task=planks --episodes=4
+    python -m rat_suite.scripts.evaluate --policy=pure_bezier \
+        --task=flat,planks,hills,logs
+
+Prints, per episode and task: advance distance, maximum advance, maximum
+lateral offset, whether the rat fell, and the std of the accelerometer per
+axis (Table VI); then the same as JSON (also written to --json_output).
+Definitions: rat_suite/metrics.py.
+"""
+
+from absl import app
+from absl import flags
+
+import rat_suite
+from rat_suite import evaluation
+
+_CHECKPOINT = flags.DEFINE_string('checkpoint', None,
+                                  'An ARS checkpoint (checkpoint.npz).')
+_WHICH = flags.DEFINE_enum('which', 'best', ['best', 'last'],
+                           'Which policy of the checkpoint.')
+_POLICY = flags.DEFINE_enum(
+    'policy', None, list(evaluation.FIXED_POLICIES),
+    'A fixed gait instead of a checkpoint: pure_bezier (the paper\'s '
+    'benchmark) or zero (the zero action of --controller).')
+_CONTROLLER = flags.DEFINE_string(
+    'controller', 'bezier', 'Action interface of a fixed --policy.')
+_TASKS = flags.DEFINE_list('task', ['flat'],
+                           f'Tasks, comma-separated; from {rat_suite.ALL}.')
+_EPISODES = flags.DEFINE_integer('episodes', 1, 'Episodes per task.')
+_SEED = flags.DEFINE_integer('seed', 0, 'Seed of the evaluation terrains.')
+_STEPS = flags.DEFINE_integer(
+    'episode_steps', None, 'Steps an episode; default: the training setting '
+    '(5000 = 10 s for the paper\'s).')
+_JSON = flags.DEFINE_string('json_output', None, 'Also write the JSON here.')
+
+
+def main(argv):
+  del argv
+  if (_CHECKPOINT.value is None) == (_POLICY.value is None):
+    raise app.UsageError('Give exactly one of --checkpoint or --policy.')
+  unknown = [t for t in _TASKS.value if t not in rat_suite.ALL]
+  if unknown:
+    raise app.UsageError(f'Unknown task(s) {unknown}; valid: '
+                         f'{", ".join(rat_suite.ALL)}.')
+  if _CHECKPOINT.value:
+    policy = evaluation.from_checkpoint(_CHECKPOINT.value, _WHICH.value)
+  else:
+    policy = evaluation.fixed_policy(_POLICY.value, _CONTROLLER.value)
+  report = {'policy': policy.label, 'controller': policy.controller,
+            'seed': _SEED.value, 'tasks': {}}
+  rows = []
+  for task in _TASKS.value:
+    episodes = evaluation.evaluate(policy, task, _EPISODES.value, _SEED.value,
+                                   _STEPS.value)
+    rows += [(f'{task} #{i}', e) for i, e in enumerate(episodes)]
+    report['tasks'][task] = {
+        'summary': evaluation.summary(episodes),
+        'episodes': [e.as_dict() for e in episodes]}
+  print(f'Policy: {policy.label}, controller {policy.controller!r}')
+  print(evaluation.format_table(rows))
+  text = evaluation.to_json(report)
+  print(text)
+  if _JSON.value:
+    with open(_JSON.value, 'w') as f:
+      f.write(text + '\n')
+
+
+if __name__ == '__main__':
+  app.run(main)
