@@ -2,8 +2,8 @@
 
 Shaped like dm_control's `locomotion.arenas.floors.Floor`: a ground plane with
 a checker texture, a sky, lights; scenes with obstacles subclass `RatArena`
-and add their geoms in `_build` (and move them in `initialize_episode` when the
-terrain varies, so that no episode needs an MJCF recompile).
+and add their geoms in `_build` (and move them in `regenerate_terrain` when
+the terrain varies, so that no episode needs an MJCF recompile).
 """
 
 from typing import Sequence
@@ -128,6 +128,17 @@ class RatArena(composer.Arena):
   def regenerate(self, random_state: np.random.RandomState) -> None:
     """Changes the MJCF before an episode; the flat arena never changes."""
     del random_state
+
+  def regenerate_terrain(self, physics,
+                         random_state: np.random.RandomState) -> None:
+    """Changes the compiled terrain for a new episode (no recompile).
+
+    The locomotion task calls this at the start of its `initialize_episode`,
+    before it places the rat. It is not composer's `initialize_episode`
+    hook, which composer runs for every entity after the task's hook, that
+    is after the rat has settled. Static scenes do nothing.
+    """
+    del physics, random_state
 
   @property
   def length_ahead(self) -> float:

@@ -324,7 +324,7 @@ class Locomotion(composer.Task):
     self._index = PhysicsIndex.build(physics, self._walker)
 
   def initialize_episode(self, physics, random_state) -> None:
-    self._arena.initialize_episode(physics, random_state)
+    self._arena.regenerate_terrain(physics, random_state)
     angles = self._standing_angles
     if self._initial_joint_noise > 0:
       angles = angles + random_state.normal(0, self._initial_joint_noise,
