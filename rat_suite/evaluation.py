@@ -34,6 +34,7 @@ class PolicyToEvaluate:
   theta: np.ndarray | None = None
   stats: normalizer.ObservationStats | None = None
   constant_action: np.ndarray | None = None
+  std_floor: float = normalizer.DEFAULT_STD_FLOOR
 
 
 def from_checkpoint(path: str, which: str = 'best') -> PolicyToEvaluate:
@@ -47,6 +48,7 @@ def from_checkpoint(path: str, which: str = 'best') -> PolicyToEvaluate:
     task_kwargs['reward_config'] = rewards.RewardConfig(**config['reward'])
     controller, controller_config = (config['controller'],
                                      config['controller_config'])
+    std_floor = float(config['ars']['std_floor'])
   except (KeyError, TypeError) as error:
     raise checkpoint_lib.CheckpointError(
         f'{path} holds no usable training config ({error!r}).') from None
@@ -55,7 +57,7 @@ def from_checkpoint(path: str, which: str = 'best') -> PolicyToEvaluate:
   return PolicyToEvaluate(
       label=f'{path} ({which})', controller=controller,
       controller_config=controller_config, task_kwargs=task_kwargs,
-      theta=np.asarray(theta), stats=stats)
+      theta=np.asarray(theta), stats=stats, std_floor=std_floor)
 
 
 def fixed_policy(name: str, controller: str = 'bezier',
@@ -103,7 +105,8 @@ def evaluate(policy: PolicyToEvaluate, task: str, episodes: int = 1,
   for i in range(episodes):
     result = engine.run(theta, stats,
                         seed=seeding.evaluation_terrain_seed(seed, i),
-                        collect_stats=False, constant_action=action)
+                        collect_stats=False, constant_action=action,
+                        std_floor=policy.std_floor)
     results.append(result.metrics)
   env.close()
   return results
@@ -142,3 +145,24 @@ def format_table(rows: Sequence[tuple[str, metrics_lib.EpisodeMetrics]]) -> str:
 
 def to_json(report: dict[str, Any]) -> str:
   return json.dumps(report, indent=2, sort_keys=True)
+
+
+def dm_env_policy(policy: PolicyToEvaluate, action_spec):
+  """`policy` as a callable `time_step -> action`, for any dm_env loop
+  (dm_control's viewer, a user's own loop). Same actions as the engine."""
+  # Imported here: the ARS policy module is only needed for learned policies.
+  from rat_suite.ars import policy as policy_lib  # pylint: disable=g-import-not-at-top
+  from rat_suite.control import fixed_policies as fixed  # pylint: disable=g-import-not-at-top
+  from rat_suite.tasks import locomotion  # pylint: disable=g-import-not-at-top
+
+  if policy.theta is None:
+    action = (policy.constant_action if policy.constant_action is not None
+              else np.zeros(action_spec.shape))
+    return fixed.ConstantActionPolicy(action_spec, action)
+  linear = policy_lib.LinearPolicy(policy.theta, policy.stats,
+                                   policy.std_floor)
+  include_phases = bool(policy.task_kwargs.get('include_phases', False))
+
+  def act(time_step):
+    return linear(locomotion.flat_state(time_step.observation, include_phases))
+  return act

@@ -52,6 +52,7 @@ class EpochPayload:
   directions: np.ndarray
   noise: float
   max_steps: int | None
+  std_floor: float = normalizer.DEFAULT_STD_FLOOR
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,7 +78,8 @@ def run_job(engine: rollout.RolloutEngine, payload: EpochPayload,
                                    payload.noise, job.sign)
   return engine.run(theta, payload.stats, seed=job.seed,
                     max_steps=payload.max_steps,
-                    collect_stats=job.collect_stats)
+                    collect_stats=job.collect_stats,
+                    std_floor=payload.std_floor)
 
 
 class Backend(abc.ABC):

@@ -37,7 +37,7 @@ def default_config(controller: str) -> ml_collections.ConfigDict:
       step_size=0.03,         # alpha
       noise=0.05,             # sigma of the exploration noise
       step_along='unit',      # 'unit' (Mania et al.) or 'perturbation' (Eq. 4)
-      std_floor=1e-2,         # normaliser: smaller stds are treated as 1
+      std_floor=1e-7,         # normaliser: smaller stds are treated as 1
   ))
   # 'per_epoch': all rollouts of an epoch share one terrain (the paper's
   # reading); 'per_direction': the + and - rollouts of a direction share one.

@@ -131,7 +131,8 @@ def run_epoch(state: checkpoint_lib.TrainerState,
                                        state.theta.shape)
   payload = backends.EpochPayload(
       theta=np.asarray(state.theta), stats=state.stats, directions=directions,
-      noise=ars.noise, max_steps=config.env.episode_steps)
+      noise=ars.noise, max_steps=config.env.episode_steps,
+      std_floor=ars.std_floor)
   jobs = epoch_jobs(config, epoch)
   results = backend.run(payload, jobs)
   training, evaluation = results[:-1], results[-1]
