@@ -13,6 +13,7 @@ from absl import app
 from absl import flags
 
 import rat_suite
+from rat_suite import evaluation
 
 _TASK = flags.DEFINE_enum('task', 'flat', list(rat_suite.ALL), 'Task to view.')
 _CONTROLLER = flags.DEFINE_string(
@@ -28,19 +29,27 @@ _SEED = flags.DEFINE_integer('seed', 0, 'Environment seed.')
 
 def make_viewer_inputs(task: str, controller: str, policy: str,
                        checkpoint: str | None, seed: int):
-  """The environment loader and policy the viewer gets (tested headless)."""
-  # Imported here: the viewer's policy helpers need the trainer's modules.
-  from rat_suite import policies  # pylint: disable=g-import-not-at-top
+  """The environment loader and policy the viewer gets (tested headless).
 
-  def environment_loader():
-    return rat_suite.load(task, controller=controller, seed=seed)
-
+  With a checkpoint, the environment takes the training run's controller and
+  settings, so the policy sees the state it was trained on.
+  """
   if checkpoint:
-    agent = policies.load_checkpoint_policy(checkpoint)
+    to_run = evaluation.from_checkpoint(checkpoint)
   elif policy == 'zero':
-    agent = policies.zero_policy_for(environment_loader().action_spec())
+    to_run = evaluation.fixed_policy('zero', controller)
   else:
-    agent = None
+    to_run = None
+  if to_run is None:
+    def environment_loader():
+      return rat_suite.load(task, controller=controller, seed=seed)
+    return environment_loader, None
+
+  def environment_loader():  # pylint: disable=function-redefined
+    return rat_suite.load(task, controller=to_run.controller,
+                          controller_config=to_run.controller_config or None,
+                          seed=seed, **to_run.task_kwargs)
+  agent = evaluation.dm_env_policy(to_run, environment_loader().action_spec())
   return environment_loader, agent
 
 

@@ -1,0 +1,112 @@
+"""The command-line scripts: train, evaluate, benchmark and the viewer's loader."""
+
+import configparser
+import json
+import os
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import rat_suite
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+
+
+def _run(*args, timeout=300):
+  env = dict(os.environ, MUJOCO_GL='egl')
+  return subprocess.run([sys.executable, '-m', *args], cwd=ROOT, env=env,
+                        capture_output=True, text=True, timeout=timeout,
+                        check=False)
+
+
+def test_train_then_evaluate_from_the_command_line(tmp_path):
+  workdir = tmp_path / 'run'
+  result = _run('rat_suite.scripts.train', '--config=configs/quick.py',
+                f'--workdir={workdir}', '--config.ars.num_epochs=1',
+                '--config.env.episode_steps=30', '--config.backend=serial')
+  assert result.returncode == 0, result.stderr
+  assert 'epoch    1/1' in result.stdout
+  json_path = tmp_path / 'eval.json'
+  result = _run('rat_suite.scripts.evaluate',
+                f'--checkpoint={workdir}/checkpoint.npz', '--task=flat,logs',
+                '--episodes=1', f'--json_output={json_path}')
+  assert result.returncode == 0, result.stderr
+  assert 'advance m' in result.stdout and 'acc std z' in result.stdout
+  report = json.loads(json_path.read_text())
+  assert set(report['tasks']) == {'flat', 'logs'}
+  episode = report['tasks']['flat']['episodes'][0]
+  assert episode['steps'] == 30  # The training episode length.
+  assert {'advance_distance', 'max_lateral_offset', 'fell',
+          'accelerometer_std'} <= set(episode)
+
+
+def test_evaluate_pure_bezier_and_usage_errors(tmp_path):
+  result = _run('rat_suite.scripts.evaluate', '--policy=pure_bezier',
+                '--task=flat', '--episode_steps=50')
+  assert result.returncode == 0, result.stderr
+  result = _run('rat_suite.scripts.evaluate', '--policy=zero', '--task=moon')
+  assert result.returncode != 0 and 'Unknown task' in result.stderr
+  result = _run('rat_suite.scripts.evaluate', '--task=flat')
+  assert result.returncode != 0 and 'exactly one' in result.stderr
+  bad = tmp_path / 'bad.npz'
+  bad.write_bytes(b'garbage')
+  result = _run('rat_suite.scripts.evaluate', f'--checkpoint={bad}')
+  assert result.returncode != 0 and str(bad) in result.stderr
+
+
+def test_train_rejects_a_broken_config(tmp_path):
+  result = _run('rat_suite.scripts.train', '--config=configs/quick.py',
+                f'--workdir={tmp_path}', '--config.ars.top_directions=99')
+  assert result.returncode != 0
+  assert 'top_directions' in result.stderr
+
+
+def test_benchmark_prints_its_figures():
+  result = _run('rat_suite.scripts.benchmark', '--steps=200', '--repeats=1',
+                '--noepoch')
+  assert result.returncode == 0, result.stderr
+  for text in ('raw mujoco.mj_step', 'composer env.step', 'training rollout'):
+    assert text in result.stdout
+
+
+@pytest.mark.parametrize('config_file', sorted(
+    p.name for p in (ROOT / 'configs').glob('*.py')))
+def test_every_config_file_is_valid(config_file):
+  from ml_collections import config_flags  # pylint: disable=g-import-not-at-top
+  from rat_suite.ars import config as config_lib  # pylint: disable=g-import-not-at-top
+  config = config_flags.config_flags._LoadConfigModule(  # pylint: disable=protected-access
+      config_file, str(ROOT / 'configs' / config_file)).get_config()
+  config_lib.validate_config(config)
+  env = config_lib.env_config(config).make()
+  assert env.action_spec().shape[0] == {
+      'bezier': 12, 'rahme': 10, 'foot_position': 8, 'joint': 8}[
+          config.controller]
+
+
+def test_viewer_loader_and_policy(tmp_path):
+  from rat_suite.scripts import view  # pylint: disable=g-import-not-at-top
+  loader, agent = view.make_viewer_inputs('hills', 'bezier', 'zero', None, 0)
+  env = loader()
+  time_step = env.reset()
+  np.testing.assert_array_equal(agent(time_step), np.zeros(12))
+  loader, agent = view.make_viewer_inputs('flat', 'joint', 'none', None, 0)
+  assert agent is None and loader().action_spec().shape == (8,)
+
+
+def test_setup_cfg_lists_every_package():
+  parser = configparser.ConfigParser()
+  parser.read(ROOT / 'setup.cfg')
+  listed = set(parser['options']['packages'].split())
+  found = {'.'.join(p.relative_to(ROOT).parent.parts)
+           for p in (ROOT / 'rat_suite').rglob('__init__.py')}
+  assert found <= listed
+  assert 'rat_suite.third_party_assets' in listed
+
+
+def test_model_found_through_the_assets_package():
+  from rat_suite import assets  # pylint: disable=g-import-not-at-top
+  assert assets.rat_xml_path().is_file()
+  assert set(rat_suite.ALL) == {'flat', 'planks', 'hills', 'logs', 'random'}

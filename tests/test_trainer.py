@@ -1,0 +1,192 @@
+"""The ARS trainer end to end, CI-sized: checkpoints, resume, determinism
+across workers and backends, errors."""
+
+import csv
+import os
+
+import numpy as np
+import pytest
+
+from rat_suite import evaluation
+from rat_suite.ars import backends
+from rat_suite.ars import checkpoint
+from rat_suite.ars import config as config_lib
+from rat_suite.ars import seeding
+from rat_suite.ars import trainer
+
+
+def tiny_config(task='flat', epochs=2, backend='serial', workers=0):
+  config = config_lib.default_config('bezier')
+  config.task = task
+  config.env.episode_steps = 40
+  config.env.settle_steps = 10
+  config.ars.num_epochs = epochs
+  config.ars.num_directions = 3
+  config.ars.top_directions = 2
+  config.backend = backend
+  config.num_workers = workers
+  return config
+
+
+def _quiet(_):
+  pass
+
+
+def test_writes_checkpoint_progress_and_config(tmp_path):
+  state = trainer.train(tiny_config(), str(tmp_path), log=_quiet)
+  assert state.epoch == 2
+  assert (tmp_path / trainer.CHECKPOINT_NAME).exists()
+  assert (tmp_path / trainer.CONFIG_NAME).exists()
+  with open(tmp_path / trainer.PROGRESS_NAME) as f:
+    rows = list(csv.DictReader(f))
+  assert [int(r['epoch']) for r in rows] == [0, 1]
+  # 3 directions x 2 + 1 evaluation rollouts of 40 steps, none fell.
+  assert int(rows[0]['steps']) == 7 * 40
+  assert int(rows[1]['total_steps']) == 2 * 7 * 40
+  assert not np.array_equal(state.theta, np.zeros_like(state.theta))
+  assert state.stats.count == 2 * 6 * 40  # Training rollouts only.
+  assert state.best_epoch in (0, 1)
+  # No temporary files are left behind.
+  assert sorted(os.listdir(tmp_path)) == sorted(
+      [trainer.CHECKPOINT_NAME, trainer.CONFIG_NAME, trainer.PROGRESS_NAME])
+
+
+def test_same_seed_same_theta(tmp_path):
+  a = trainer.train(tiny_config(), str(tmp_path / 'a'), log=_quiet)
+  b = trainer.train(tiny_config(), str(tmp_path / 'b'), log=_quiet)
+  np.testing.assert_array_equal(a.theta, b.theta)
+  other = tiny_config()
+  other.seed = 1
+  c = trainer.train(other, str(tmp_path / 'c'), log=_quiet)
+  assert not np.array_equal(a.theta, c.theta)
+
+
+def test_resume_continues_bit_for_bit(tmp_path):
+  straight = trainer.train(tiny_config(epochs=3), str(tmp_path / 'straight'),
+                           log=_quiet)
+  workdir = str(tmp_path / 'stopped')
+  stopped = trainer.train(tiny_config(epochs=3), workdir, log=_quiet,
+                          max_epochs_this_call=2)
+  assert stopped.epoch == 2
+  lines = []
+  resumed = trainer.train(tiny_config(epochs=3), workdir, log=lines.append)
+  assert lines[0].startswith('Resuming') and 'after epoch 2' in lines[0]
+  assert resumed.epoch == 3
+  np.testing.assert_array_equal(resumed.theta, straight.theta)
+  np.testing.assert_array_equal(resumed.stats.mean, straight.stats.mean)
+  assert resumed.best_distance == straight.best_distance
+  with open(os.path.join(workdir, trainer.PROGRESS_NAME)) as f:
+    assert [int(r['epoch']) for r in csv.DictReader(f)] == [0, 1, 2]
+
+
+def test_more_epochs_may_be_added_on_resume(tmp_path):
+  trainer.train(tiny_config(epochs=1), str(tmp_path), log=_quiet)
+  state = trainer.train(tiny_config(epochs=2), str(tmp_path), log=_quiet)
+  assert state.epoch == 2
+
+
+def test_one_and_two_workers_give_the_same_theta(tmp_path):
+  serial = trainer.train(tiny_config(), str(tmp_path / 's'), log=_quiet)
+  pooled = trainer.train(tiny_config(backend='process', workers=2),
+                         str(tmp_path / 'p'), log=_quiet)
+  np.testing.assert_array_equal(serial.theta, pooled.theta)
+  np.testing.assert_array_equal(serial.stats.m2, pooled.stats.m2)
+
+
+def test_ray_backend_runs_and_matches(tmp_path):
+  pytest.importorskip('ray')  # Installed by the README's test command.
+  serial = trainer.train(tiny_config(epochs=1), str(tmp_path / 's'),
+                         log=_quiet)
+  on_ray = trainer.train(tiny_config(epochs=1, backend='ray', workers=2),
+                         str(tmp_path / 'r'), log=_quiet)
+  np.testing.assert_array_equal(serial.theta, on_ray.theta)
+
+
+def test_random_terrain_schedules():
+  config = tiny_config(task='random')
+  jobs = trainer.epoch_jobs(config, epoch=4)
+  training = [j for j in jobs if j.sign != 0]
+  # per_epoch: every training rollout of the epoch shares one terrain.
+  assert len({j.seed for j in training}) == 1
+  config.terrain_schedule = 'per_direction'
+  jobs = trainer.epoch_jobs(config, epoch=4)
+  by_direction = {}
+  for job in jobs:
+    if job.sign != 0:
+      by_direction.setdefault(job.direction_index, set()).add(job.seed)
+  assert all(len(seeds) == 1 for seeds in by_direction.values())
+  assert len({next(iter(s)) for s in by_direction.values()}) == 3
+  evaluation_job = jobs[-1]
+  assert evaluation_job.sign == 0
+  assert evaluation_job.seed == seeding.evaluation_terrain_seed(config.seed)
+
+
+def test_trains_on_random_terrain(tmp_path):
+  state = trainer.train(tiny_config(task='random', epochs=1), str(tmp_path),
+                        log=_quiet)
+  assert state.epoch == 1
+
+
+def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
+  (tmp_path / trainer.CHECKPOINT_NAME).write_bytes(b'not a checkpoint')
+  with pytest.raises(checkpoint.CheckpointError,
+                     match=str(tmp_path / trainer.CHECKPOINT_NAME)):
+    trainer.train(tiny_config(), str(tmp_path), log=_quiet)
+
+
+def test_checkpoint_of_another_run_is_refused(tmp_path):
+  trainer.train(tiny_config(epochs=1), str(tmp_path), log=_quiet)
+  other = tiny_config(epochs=2)
+  other.ars.step_size = 0.5
+  with pytest.raises(checkpoint.CheckpointMismatchError, match='step_size'):
+    trainer.train(other, str(tmp_path), log=_quiet)
+  joint = config_lib.default_config('joint')
+  joint.task = 'flat'
+  with pytest.raises(checkpoint.CheckpointMismatchError):
+    trainer.train(joint, str(tmp_path), log=_quiet)
+
+
+@pytest.mark.parametrize('field, value, match', [
+    ('ars.top_directions', 5, 'top_directions'),
+    ('ars.num_epochs', 0, 'num_epochs'),
+    ('ars.noise', -0.1, 'noise'),
+    ('ars.step_along', 'sideways', 'step_along'),
+    ('backend', 'gpu', 'backend'),
+    ('terrain_schedule', 'never', 'terrain_schedule'),
+    ('task', 'moon', 'task'),
+    ('num_workers', -1, 'num_workers'),
+])
+def test_broken_config_is_a_clear_error(tmp_path, field, value, match):
+  config = tiny_config()
+  target = config
+  *parents, leaf = field.split('.')
+  for name in parents:
+    target = target[name]
+  with target.ignore_type():
+    target[leaf] = value
+  with pytest.raises(ValueError, match=match):
+    trainer.train(config, str(tmp_path), log=_quiet)
+
+
+def test_broken_controller_setting_is_a_clear_error(tmp_path):
+  config = tiny_config()
+  config.controller_config.k = -1.0
+  with pytest.raises(ValueError, match='k'):
+    trainer.train(config, str(tmp_path), log=_quiet)
+
+
+def test_evaluation_of_a_checkpoint(tmp_path):
+  trainer.train(tiny_config(), str(tmp_path), log=_quiet)
+  policy = evaluation.from_checkpoint(
+      str(tmp_path / trainer.CHECKPOINT_NAME), 'last')
+  episodes = evaluation.evaluate(policy, 'planks', episodes=2)
+  assert len(episodes) == 2 and episodes[0].steps == 40
+  summary = evaluation.summary(episodes)
+  assert summary['episodes'] == 2
+  assert len(summary['accelerometer_std']) == 3
+  # The engine and a plain dm_env loop agree on the policy's actions.
+  env = backends.EnvConfig('flat', policy.controller, policy.controller_config,
+                           policy.task_kwargs).make()
+  act = evaluation.dm_env_policy(policy, env.action_spec())
+  time_step = env.reset()
+  assert act(time_step).shape == (12,)
