@@ -110,3 +110,20 @@ def test_model_found_through_the_assets_package():
   from rat_suite import assets  # pylint: disable=g-import-not-at-top
   assert assets.rat_xml_path().is_file()
   assert set(rat_suite.ALL) == {'flat', 'planks', 'hills', 'logs', 'random'}
+
+
+def test_plot_training_writes_a_png(tmp_path):
+  pytest.importorskip('matplotlib')  # In the 'test' extra.
+  workdir = tmp_path / 'run'
+  result = _run('rat_suite.scripts.train', '--config=configs/quick.py',
+                f'--workdir={workdir}', '--config.ars.num_epochs=2',
+                '--config.env.episode_steps=20', '--config.backend=serial')
+  assert result.returncode == 0, result.stderr
+  output = tmp_path / 'curve.png'
+  result = _run('rat_suite.scripts.plot_training', f'--workdirs={workdir}',
+                '--baseline=1.2', f'--output={output}')
+  assert result.returncode == 0, result.stderr
+  assert output.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+  result = _run('rat_suite.scripts.plot_training',
+                f'--workdirs={tmp_path / "nothing"}')
+  assert result.returncode != 0 and 'progress.csv' in result.stderr
