@@ -12,6 +12,8 @@ from dm_control import composer
 from dm_control import mjcf
 import numpy as np
 
+from rat_suite.arenas import validation
+
 # The rat is about 0.25 m long: a 0.1 m checker makes its progress easy to read.
 _CHECKER_SQUARE = 0.1
 _DISTANCE_MARK_SPACING = 0.5
@@ -46,15 +48,10 @@ class RatArena(composer.Arena):
         only: no collision, no effect on the physics).
     """
     super()._build(name=name)
-    for value, label in ((length_ahead, 'length_ahead'),
-                         (length_behind, 'length_behind'),
-                         (half_width, 'half_width')):
-      if not (np.isfinite(value) and value > 0):
-        raise ValueError(f'{label} must be a positive number of metres, '
-                         f'got {value!r}.')
-    if int(noslip_iterations) != noslip_iterations or noslip_iterations < 0:
-      raise ValueError('noslip_iterations must be a non-negative integer, '
-                       f'got {noslip_iterations!r}.')
+    validation.positive(length_ahead, 'length_ahead')
+    validation.positive(length_behind, 'length_behind')
+    validation.positive(half_width, 'half_width')
+    validation.count(noslip_iterations, 'noslip_iterations')
     self._length_ahead = float(length_ahead)
     self._length_behind = float(length_behind)
     self._half_width = float(half_width)

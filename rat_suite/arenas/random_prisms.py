@@ -37,6 +37,7 @@ from dm_control.composer.variation import base as variation_base
 import numpy as np
 
 from rat_suite.arenas import floors
+from rat_suite.arenas import validation
 
 DEFAULT_TILE_LENGTH = 0.1
 DEFAULT_TILE_WIDTH = 0.1
@@ -56,23 +57,7 @@ _LOW_RGBA = np.array([0.42, 0.29, 0.18, 1.0])
 _HIGH_RGBA = np.array([0.86, 0.70, 0.46, 1.0])
 
 
-def _positive(value, field: str) -> float:
-  if isinstance(value, bool) or not (np.isfinite(value) and value > 0):
-    raise ValueError(f'{field} must be a positive number, got {value!r}.')
-  return float(value)
 
-
-def _non_negative(value, field: str) -> float:
-  if isinstance(value, bool) or not (np.isfinite(value) and value >= 0):
-    raise ValueError(f'{field} must be a number >= 0, got {value!r}.')
-  return float(value)
-
-
-def _positive_int(value, field: str) -> int:
-  if (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or
-      value < 1):
-    raise ValueError(f'{field} must be a positive integer, got {value!r}.')
-  return int(value)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,13 +89,13 @@ class PrismConfig:
   """y of the middle of the grid (the rat starts at y = 0)."""
 
   def __post_init__(self):
-    _positive(self.tile_length, 'tile_length')
-    _positive(self.tile_width, 'tile_width')
-    _non_negative(self.max_height, 'max_height')
-    _positive_int(self.tiles_along, 'tiles_along')
-    _positive_int(self.tiles_across, 'tiles_across')
-    _non_negative(self.gap, 'gap')
-    _non_negative(self.start_distance, 'start_distance')
+    validation.positive(self.tile_length, 'tile_length')
+    validation.positive(self.tile_width, 'tile_width')
+    validation.non_negative(self.max_height, 'max_height')
+    validation.count(self.tiles_along, 'tiles_along', minimum=1)
+    validation.count(self.tiles_across, 'tiles_across', minimum=1)
+    validation.non_negative(self.gap, 'gap')
+    validation.non_negative(self.start_distance, 'start_distance')
     if isinstance(self.centre_y, bool) or not np.isfinite(self.centre_y):
       raise ValueError(f'centre_y must be a finite number, got '
                        f'{self.centre_y!r}.')
@@ -287,12 +272,12 @@ class RandomPrisms(floors.RatArena):
       if max_height_limit is None:
         raise ValueError('max_height_limit must be given when max_height is '
                          'a variation: the boxes are built that tall.')
-      limit = _non_negative(max_height_limit, 'max_height_limit')
+      limit = validation.non_negative(max_height_limit, 'max_height_limit')
       nominal = limit
     else:
-      nominal = _non_negative(max_height, 'max_height')
+      nominal = validation.non_negative(max_height, 'max_height')
       limit = (nominal if max_height_limit is None else
-               _non_negative(max_height_limit, 'max_height_limit'))
+               validation.non_negative(max_height_limit, 'max_height_limit'))
       if nominal > limit:
         raise ValueError(f'max_height ({nominal}) must not exceed '
                          f'max_height_limit ({limit}).')

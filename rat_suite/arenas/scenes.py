@@ -21,28 +21,13 @@ from dm_control import mjcf
 import numpy as np
 
 from rat_suite.arenas import floors
+from rat_suite.arenas import validation
 
 # Same friction as the floor: obstacles differ in shape only.
 _FRICTION = (1.0, 0.02, 0.01)
 
 
-def _positive(value, field: str) -> float:
-  if isinstance(value, bool) or not (np.isfinite(value) and value > 0):
-    raise ValueError(f'{field} must be a positive number, got {value!r}.')
-  return float(value)
 
-
-def _non_negative(value, field: str) -> float:
-  if isinstance(value, bool) or not (np.isfinite(value) and value >= 0):
-    raise ValueError(f'{field} must be a number >= 0, got {value!r}.')
-  return float(value)
-
-
-def _count(value, field: str) -> int:
-  if (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or
-      value < 0):
-    raise ValueError(f'{field} must be an integer >= 0, got {value!r}.')
-  return int(value)
 
 
 class _ObstacleArena(floors.RatArena):
@@ -122,12 +107,12 @@ class Planks(_ObstacleArena):
       **floor_kwargs: Settings of `RatArena` (floor size, solver).
     """
     super()._build(name=name, **floor_kwargs)
-    self._num_planks = _count(num_planks, 'num_planks')
-    self._depth = _positive(depth, 'depth')
-    self._width = _positive(width, 'width')
-    self._height = _positive(height, 'height')
-    self._spacing = _non_negative(spacing, 'spacing')
-    self._first_distance = _non_negative(first_distance, 'first_distance')
+    self._num_planks = validation.count(num_planks, 'num_planks')
+    self._depth = validation.positive(depth, 'depth')
+    self._width = validation.positive(width, 'width')
+    self._height = validation.positive(height, 'height')
+    self._spacing = validation.non_negative(spacing, 'spacing')
+    self._first_distance = validation.non_negative(first_distance, 'first_distance')
     self._near_edges = (self._first_distance + np.arange(self._num_planks) *
                         (self._depth + self._spacing))
     far = (self._near_edges[-1] + self._depth if self._num_planks else 0.0)
@@ -194,22 +179,22 @@ class Hills(_ObstacleArena):
       **floor_kwargs: Settings of `RatArena` (floor size, solver).
     """
     super()._build(name=name, **floor_kwargs)
-    self._num_hills = _count(num_hills, 'num_hills')
-    slope_deg = _positive(slope_deg, 'slope_deg')
+    self._num_hills = validation.count(num_hills, 'num_hills')
+    slope_deg = validation.positive(slope_deg, 'slope_deg')
     if slope_deg >= 45:
       raise ValueError(
           f'slope_deg must be below 45 degrees, got {slope_deg!r}.')
     self._slope = math.radians(slope_deg)
-    self._crest_height = _positive(crest_height, 'crest_height')
+    self._crest_height = validation.positive(crest_height, 'crest_height')
     self._half_base = self._crest_height / math.tan(self._slope)
-    self._crest_spacing = _positive(crest_spacing, 'crest_spacing')
+    self._crest_spacing = validation.positive(crest_spacing, 'crest_spacing')
     if self._num_hills > 1 and self._crest_spacing < 2 * self._half_base - 1e-9:
       raise ValueError(
           f'crest_spacing ({self._crest_spacing:g} m) must be at least a '
           f'ridge\'s length (2 crest_height / tan(slope) = '
           f'{2 * self._half_base:g} m), or the ridges overlap.')
-    self._width = _positive(width, 'width')
-    self._first_distance = _non_negative(first_distance, 'first_distance')
+    self._width = validation.positive(width, 'width')
+    self._first_distance = validation.non_negative(first_distance, 'first_distance')
     self._crests = (self._first_distance + self._half_base +
                     np.arange(self._num_hills) * self._crest_spacing)
     far = self._crests[-1] + self._half_base if self._num_hills else 0.0
@@ -285,15 +270,15 @@ class Logs(_ObstacleArena):
       **floor_kwargs: Settings of `RatArena` (floor size, solver).
     """
     super()._build(name=name, **floor_kwargs)
-    self._radius = _positive(radius, 'radius')
+    self._radius = validation.positive(radius, 'radius')
     proud = np.asarray(proud_heights, dtype=np.float64).reshape(-1)
     if not np.all(np.isfinite(proud) & (proud > 0) & (proud <= self._radius)):
       raise ValueError('proud_heights must each be in (0, radius = '
                        f'{self._radius:g}], got {list(proud_heights)!r}.')
     self._proud = proud
-    self._spacing = _positive(spacing, 'spacing')
-    self._length = _positive(length, 'length')
-    self._first_distance = _non_negative(first_distance, 'first_distance')
+    self._spacing = validation.positive(spacing, 'spacing')
+    self._length = validation.positive(length, 'length')
+    self._first_distance = validation.non_negative(first_distance, 'first_distance')
     self._axes_x = self._first_distance + np.arange(len(proud)) * self._spacing
     self._axes_z = proud - self._radius
     far = (self._axes_x[-1] + self._radius) if len(proud) else 0.0
