@@ -12,6 +12,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+import rat_suite
 from rat_suite import metrics as metrics_lib
 from rat_suite import rollout
 from rat_suite.ars import backends
@@ -166,3 +167,33 @@ def dm_env_policy(policy: PolicyToEvaluate, action_spec):
   def act(time_step):
     return linear(locomotion.flat_state(time_step.observation, include_phases))
   return act
+
+
+def viewer_inputs(task: str, controller: str, policy: str,
+                  checkpoint: str | None, seed: int):
+  """The environment loader and policy for dm_control's viewer.
+
+  `policy` is 'zero' or 'none' (the viewer's own sliders); a checkpoint
+  overrides it. Kept here, apart from the viewer script, so that it is tested
+  where no display exists.
+
+  With a checkpoint, the environment takes the training run's controller and
+  settings, so the policy sees the state it was trained on.
+  """
+  if checkpoint:
+    to_run = from_checkpoint(checkpoint)
+  elif policy == 'zero':
+    to_run = fixed_policy('zero', controller)
+  else:
+    to_run = None
+  if to_run is None:
+    def environment_loader():
+      return rat_suite.load(task, controller=controller, seed=seed)
+    return environment_loader, None
+
+  def environment_loader():  # pylint: disable=function-redefined
+    return rat_suite.load(task, controller=to_run.controller,
+                          controller_config=to_run.controller_config or None,
+                          seed=seed, **to_run.task_kwargs)
+  agent = dm_env_policy(to_run, environment_loader().action_spec())
+  return environment_loader, agent

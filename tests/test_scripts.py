@@ -87,12 +87,16 @@ def test_every_config_file_is_valid(config_file):
 
 
 def test_viewer_loader_and_policy(tmp_path):
-  from rat_suite.scripts import view  # pylint: disable=g-import-not-at-top
-  loader, agent = view.make_viewer_inputs('hills', 'bezier', 'zero', None, 0)
+  # The script itself imports and defines its flags (absl's --helpfull
+  # exits with status 1 after printing them).
+  result = _run('rat_suite.scripts.view', '--helpfull')
+  assert '--checkpoint' in result.stdout + result.stderr
+  from rat_suite import evaluation  # pylint: disable=g-import-not-at-top
+  loader, agent = evaluation.viewer_inputs('hills', 'bezier', 'zero', None, 0)
   env = loader()
   time_step = env.reset()
   np.testing.assert_array_equal(agent(time_step), np.zeros(12))
-  loader, agent = view.make_viewer_inputs('flat', 'joint', 'none', None, 0)
+  loader, agent = evaluation.viewer_inputs('flat', 'joint', 'none', None, 0)
   assert agent is None and loader().action_spec().shape == (8,)
 
 

@@ -27,37 +27,11 @@ _CHECKPOINT = flags.DEFINE_string(
 _SEED = flags.DEFINE_integer('seed', 0, 'Environment seed.')
 
 
-def make_viewer_inputs(task: str, controller: str, policy: str,
-                       checkpoint: str | None, seed: int):
-  """The environment loader and policy the viewer gets (tested headless).
-
-  With a checkpoint, the environment takes the training run's controller and
-  settings, so the policy sees the state it was trained on.
-  """
-  if checkpoint:
-    to_run = evaluation.from_checkpoint(checkpoint)
-  elif policy == 'zero':
-    to_run = evaluation.fixed_policy('zero', controller)
-  else:
-    to_run = None
-  if to_run is None:
-    def environment_loader():
-      return rat_suite.load(task, controller=controller, seed=seed)
-    return environment_loader, None
-
-  def environment_loader():  # pylint: disable=function-redefined
-    return rat_suite.load(task, controller=to_run.controller,
-                          controller_config=to_run.controller_config or None,
-                          seed=seed, **to_run.task_kwargs)
-  agent = evaluation.dm_env_policy(to_run, environment_loader().action_spec())
-  return environment_loader, agent
-
-
 def main(argv):
   del argv
   # Imported here so that the loader above is testable where no display exists.
   from dm_control import viewer  # pylint: disable=g-import-not-at-top
-  environment_loader, agent = make_viewer_inputs(
+  environment_loader, agent = evaluation.viewer_inputs(
       _TASK.value, _CONTROLLER.value, _POLICY.value, _CHECKPOINT.value,
       _SEED.value)
   viewer.launch(environment_loader, policy=agent)
