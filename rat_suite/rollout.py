@@ -27,6 +27,15 @@ from rat_suite.tasks import locomotion
 from rat_suite.tasks import rewards
 
 
+_DIVERGENCE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC,
+                        mujoco.mjtWarning.mjWARN_BADQVEL,
+                        mujoco.mjtWarning.mjWARN_BADQPOS)
+
+
+class PhysicsDivergedError(FloatingPointError):
+  """The simulation blew up during an episode."""
+
+
 @dataclasses.dataclass(frozen=True)
 class RolloutResult:
   """One episode: its return, length, ending, metrics and state statistics."""
@@ -185,9 +194,14 @@ class RolloutEngine:
         if terminate_on_fall:
           break
 
-    if not np.isfinite(total_reward):
-      raise FloatingPointError('The episode produced a non-finite return: the '
-                               'policy weights or the physics diverged.')
+    # MuJoCo resets a diverged simulation by itself and carries on; composer
+    # raises instead, and so does this path, so that the two never differ.
+    diverged = [w.name for w in _DIVERGENCE_WARNINGS
+                if data.warning[w].number > 0]
+    if diverged or not np.isfinite(total_reward):
+      raise PhysicsDivergedError(
+          f'The physics diverged ({", ".join(diverged) or "non-finite return"})'
+          f' after {t} steps: check the policy weights and the model settings.')
     episode = metrics_lib.episode_metrics(
         positions[:t + 1], heights[:t + 1], accelerations[:t], goal, fell, dt)
     observation_stats = (normalizer.stats_from_batch(states[:t])

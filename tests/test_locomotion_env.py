@@ -78,10 +78,13 @@ def test_flat_state_is_27_d_in_paper_order(flat_env):
   assert rat_suite.state_size(12) == 27
   np.testing.assert_allclose(state[:12], action)
   assert state[12] == pytest.approx(time_step.reward)
-  np.testing.assert_allclose(
-      state[13:16], time_step.observation['rat/sensors_world_linvel'])
-  np.testing.assert_allclose(state[23:27],
-                             time_step.observation['rat/sensors_foot_touch'])
+  obs = time_step.observation
+  np.testing.assert_array_equal(state[13:16], obs['rat/sensors_world_linvel'])
+  np.testing.assert_array_equal(state[16:19], obs['rat/sensors_gyro'])
+  np.testing.assert_array_equal(state[19:23], obs['rat/sensors_framequat'])
+  np.testing.assert_array_equal(state[23:27], obs['rat/sensors_foot_touch'])
+  # The quaternion of a rat standing upright is about (1, 0, 0, 0).
+  assert state[19] > 0.99
 
 
 def test_phase_observable_optional():
@@ -233,3 +236,21 @@ def test_reward_terms_logged(flat_env):
   flat_env.step(np.zeros(12))
   terms = flat_env.task.reward_terms
   assert set(terms) == {'forward_velocity', 'overspeed_penalty'}
+
+
+@pytest.mark.parametrize('kwargs, match', [
+    (dict(speed=3), r"Unknown task setting\(s\) \['speed'\].*episode_steps"),
+    (dict(arena_kwargs=dict(bogus=1)), r"Unknown Flat setting\(s\).*length_ahead"),
+    (dict(walker_kwargs=dict(legs=6)), r"Unknown walker setting\(s\).*servo_gain"),
+    (dict(reward_config=dict(weight=2)), 'velocity_weight'),
+    (dict(reward_config=3), 'RewardConfig'),
+])
+def test_unknown_settings_name_the_allowed_ones(kwargs, match):
+  with pytest.raises(ValueError, match=match):
+    rat_suite.load('flat', **kwargs)
+
+
+def test_reward_config_as_a_mapping():
+  env = rat_suite.load('flat', reward_config=dict(velocity_weight=2.0),
+                       **SHORT)
+  assert env.task.reward_config.velocity_weight == 2.0

@@ -168,6 +168,13 @@ def test_broken_config_is_a_clear_error(tmp_path, field, value, match):
     trainer.train(config, str(tmp_path), log=_quiet)
 
 
+def test_changing_only_the_controller_points_to_its_config(tmp_path):
+  config = tiny_config()  # A 'bezier' config ...
+  config.controller = 'joint'  # ... with another controller.
+  with pytest.raises(ValueError, match=r'another controller.*ars_joint\.py'):
+    trainer.train(config, str(tmp_path), log=_quiet)
+
+
 def test_broken_controller_setting_is_a_clear_error(tmp_path):
   config = tiny_config()
   config.controller_config.k = -1.0

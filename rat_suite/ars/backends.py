@@ -203,9 +203,11 @@ class RayBackend(Backend):
     if not ray.is_initialized():
       with _single_threaded_math():
         if address:
+          # A running cluster sets its own resources: Ray refuses num_cpus.
           ray.init(address=address, log_to_driver=False)
         else:
-          ray.init(num_cpus=num_workers or default_num_workers(),
+          ray.init(address='local',
+                   num_cpus=num_workers or default_num_workers(),
                    include_dashboard=False, log_to_driver=False)
       self._started_ray = True
     self._num_workers = num_workers or max(
@@ -243,13 +245,16 @@ class _RayRolloutActor:
     return run_job(self._engine, payload, job)
 
 
-def make_backend(name: str, env_config: EnvConfig,
-                 num_workers: int = 0) -> Backend:
-  """The backend `name` ('serial', 'process' or 'ray')."""
+def make_backend(name: str, env_config: EnvConfig, num_workers: int = 0,
+                 ray_address: str = '') -> Backend:
+  """The backend `name` ('serial', 'process' or 'ray').
+
+  `ray_address` ('' for a local instance) applies to 'ray' only.
+  """
   if name == 'serial':
     return SerialBackend(env_config)
   if name == 'process':
     return ProcessPoolBackend(env_config, num_workers)
   if name == 'ray':
-    return RayBackend(env_config, num_workers)
+    return RayBackend(env_config, num_workers, address=ray_address or None)
   raise ValueError(f'Unknown backend {name!r}; allowed: {", ".join(BACKENDS)}.')

@@ -46,14 +46,19 @@ def default_config(controller: str) -> ml_collections.ConfigDict:
   # 'process' (local worker processes), 'ray' or 'serial'; 0 workers: every core.
   config.backend = 'process'
   config.num_workers = 0
+  # With backend 'ray': '' starts a local Ray instance; an address such as
+  # 'auto' or 'ray://host:10001' joins a running cluster.
+  config.ray_address = ''
   return config
 
 
 _TOP_LEVEL = ('task', 'controller', 'controller_config', 'env', 'reward', 'ars',
-              'terrain_schedule', 'seed', 'backend', 'num_workers')
+              'terrain_schedule', 'seed', 'backend', 'num_workers',
+              'ray_address')
 
 # Settings a resumed run may change without changing what it computes.
-RESUMABLE_CHANGES = ('ars.num_epochs', 'backend', 'num_workers')
+RESUMABLE_CHANGES = ('ars.num_epochs', 'backend', 'num_workers',
+                     'ray_address')
 
 
 def _fail(field: str, requirement: str, value) -> None:
@@ -101,6 +106,14 @@ def validate_config(config: ml_collections.ConfigDict) -> None:
   if config.controller not in interfaces.INTERFACE_NAMES:
     _fail('controller', f'one of {", ".join(interfaces.INTERFACE_NAMES)}',
           config.controller)
+  foreign = sorted(set(config.controller_config.keys()) -
+                   set(interfaces.default_config(config.controller).keys()))
+  if foreign:
+    raise ValueError(
+        f'config.controller_config holds {foreign}, which the '
+        f'{config.controller!r} controller does not take: it is the config of '
+        f'another controller. Start from configs/ars_{config.controller}.py '
+        f"(or rat_suite.ars.config.default_config('{config.controller}')).")
   for field in ('ars.num_epochs', 'ars.num_directions', 'ars.top_directions',
                 'env.episode_steps'):
     _positive_int(config, field)

@@ -260,7 +260,7 @@ def train(config: ml_collections.ConfigDict,
   own_backend = backend is None
   if own_backend:
     backend = backends.make_backend(config.backend, env_config,
-                                    config.num_workers)
+                                    config.num_workers, config.ray_address)
   try:
     epochs_run = 0
     while state.epoch < config.ars.num_epochs:

@@ -11,6 +11,8 @@ axis (Table VI); then the same as JSON (also written to --json_output).
 Definitions: rat_suite/metrics.py.
 """
 
+import dataclasses
+
 from absl import app
 from absl import flags
 
@@ -34,6 +36,10 @@ _SEED = flags.DEFINE_integer('seed', 0, 'Seed of the evaluation terrains.')
 _STEPS = flags.DEFINE_integer(
     'episode_steps', None, 'Steps an episode; default: the training setting '
     '(5000 = 10 s for the paper\'s).')
+_NOISE = flags.DEFINE_float(
+    'initial_joint_noise', None, 'Std (rad) of noise on the initial joint '
+    'angles. The fixed scenes are deterministic: without noise, repeated '
+    'episodes there are identical.')
 _JSON = flags.DEFINE_string('json_output', None, 'Also write the JSON here.')
 
 
@@ -49,6 +55,9 @@ def main(argv):
     policy = evaluation.from_checkpoint(_CHECKPOINT.value, _WHICH.value)
   else:
     policy = evaluation.fixed_policy(_POLICY.value, _CONTROLLER.value)
+  if _NOISE.value is not None:
+    policy = dataclasses.replace(policy, task_kwargs=dict(
+        policy.task_kwargs, initial_joint_noise=_NOISE.value))
   report = {'policy': policy.label, 'controller': policy.controller,
             'seed': _SEED.value, 'tasks': {}}
   rows = []

@@ -154,7 +154,8 @@ class Locomotion(composer.Task):
                physics_timestep: float = DEFAULT_PHYSICS_TIMESTEP,
                control_timestep: float = DEFAULT_CONTROL_TIMESTEP,
                episode_steps: int = DEFAULT_EPISODE_STEPS,
-               reward_config: rewards.RewardConfig = rewards.RewardConfig(),
+               reward_config: rewards.RewardConfig | Mapping[str, float] = (
+                   rewards.RewardConfig()),
                goal_direction: Sequence[float] = (1.0, 0.0),
                terminate_on_fall: bool = True,
                max_tilt_deg: float = 60.0,
@@ -173,7 +174,8 @@ class Locomotion(composer.Task):
       control_timestep: Seconds between actions; a multiple of the physics
         timestep. The paper's code acted every physics step (0.002 s).
       episode_steps: Control steps in an episode (the paper's M = 5000).
-      reward_config: W_vel, T_vel, r_p of Eq. 7.
+      reward_config: W_vel, T_vel, r_p of Eq. 7: a `RewardConfig` or a
+        mapping of its fields.
       goal_direction: u_dir, the (x, y) direction the rat should walk in.
       terminate_on_fall: End the episode (discount 0) when the rat falls.
       max_tilt_deg: The torso counts as tipped over beyond this tilt.
@@ -207,6 +209,17 @@ class Locomotion(composer.Task):
     self._arena = arena
     self._controller = controller
     self._episode_steps = int(episode_steps)
+    if isinstance(reward_config, Mapping):
+      try:
+        reward_config = rewards.RewardConfig(**reward_config)
+      except TypeError:
+        raise ValueError(
+            f'reward_config has unknown fields {sorted(reward_config)}; '
+            'allowed: velocity_weight, velocity_threshold, '
+            'overspeed_penalty.') from None
+    if not isinstance(reward_config, rewards.RewardConfig):
+      raise ValueError('reward_config must be a RewardConfig or a mapping of '
+                       f'its fields, got {type(reward_config).__name__}.')
     self._reward_config = reward_config
     self._goal_direction = direction / np.linalg.norm(direction)
     self._terminate_on_fall = bool(terminate_on_fall)
