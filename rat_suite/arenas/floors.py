@@ -66,6 +66,10 @@ class RatArena(composer.Arena):
         specular=(0.1, 0.1, 0.1))
     root.visual.quality.shadowsize = 4096
     root.visual.map.zfar = 50
+    # The free camera of dm_control's viewer frames the model statistic: aim
+    # it at the rat's start, not at the middle of a 12 m floor.
+    root.statistic.center = (0.4, 0.0, 0.05)
+    root.statistic.extent = 0.8
 
     root.asset.add('texture', name='sky', type='skybox', builtin='gradient',
                    rgb1=(0.45, 0.62, 0.82), rgb2=(0.9, 0.93, 0.97),
