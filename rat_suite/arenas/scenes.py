@@ -63,8 +63,8 @@ class _ObstacleArena(floors.RatArena):
 class Planks(_ObstacleArena):
   """Scene 2: boards lying across the path.
 
-  Defaults (the authors' scene): three boards, each 0.1 m deep along the
-  path, 0.4 m wide across it and 1 cm proud (about the template gait's foot
+  Defaults (the authors' scene but wider): three boards, each 0.1 m deep
+  along the path, 1.0 m wide across it and 1 cm proud (about the template gait's foot
   lift: a foot swinging forward catches the board's edge, so the template
   gait is blocked or slowed), 0.2 m of floor between one board and the next
   (so 0.3 m centre to centre: the 0.12 m hip base never has both pairs of
@@ -74,21 +74,20 @@ class Planks(_ObstacleArena):
   floor, and the hind feet meet it once the torso is at about 0.31 m,
   which is where the authors' template gait stopped (0.33 m: "the front legs
   stride over the first plank, but the rear legs are blocked"). This rat's
-  template gait stalls there too, and at the second board, for about 1 s
-  each, then climbs on: 0.81 m in 10 s against 1.23 m on flat.
+  template gait stalls there and at the following boards, turns a little
+  at each, and gets 0.9 m in 10 s against 1.23 m on flat.
 
-  The boards are 0.4 m wide as in the paper: the template gait drifts about
-  2 cm in 10 s, far less than the 0.16 m from the rat's outer feet (0.042 m
-  off its midline) to a board's end, so it does not walk around them. A
-  learned policy could turn to pass them; set `width` to 1.0 to rule that
-  out.
+  Width: 1.0 m, not the authors' 0.4 m. On 0.4 m boards the template gait,
+  deflected at every board, ends 0.27 m off its line, past the boards' ends
+  (0.2 m): a gait, or a learned policy, can go round them instead of over
+  them. Across 1.0 m it cannot in 10 s. `width=0.4` gives the paper's scene.
   """
 
   def _build(self,
              name: str = 'planks',
              num_planks: int = 3,
              depth: float = 0.1,
-             width: float = 0.4,
+             width: float = 1.0,
              height: float = 0.01,
              spacing: float = 0.2,
              first_distance: float = 0.25,
@@ -99,7 +98,8 @@ class Planks(_ObstacleArena):
       name: Name of the arena's MJCF model.
       num_planks: Boards along the path (paper: 3).
       depth: Size of a board along the path, metres (0.1).
-      width: Size of a board across the path, metres (paper: 0.4).
+      width: Size of a board across the path, metres (1.0; the paper's
+        scene: 0.4).
       height: How far a board stands proud of the floor, metres (0.01).
       spacing: Floor between one board's far edge and the next board's near
         edge, metres (0.2).
