@@ -226,8 +226,9 @@ class SceneEnvironmentTest(parameterized.TestCase):
   def test_scene_heights(self):
     planks = rat_suite.load('planks').task.arena
     np.testing.assert_allclose(planks.plank_near_edges, [0.25, 0.55, 0.85])
-    self.assertEqual(planks.ground_height(0.3, 0.19), 0.01)
-    self.assertEqual(planks.ground_height(0.3, 0.21), 0.0)
+    # Boards 1.0 m across: on a board at y = 0.49, off it at y = 0.51.
+    self.assertEqual(planks.ground_height(0.3, 0.49), 0.01)
+    self.assertEqual(planks.ground_height(0.3, 0.51), 0.0)
     self.assertEqual(planks.ground_height(0.45, 0.0), 0.0)
     hills = rat_suite.load('hills').task.arena
     crests = hills.crest_positions
