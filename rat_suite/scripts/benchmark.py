@@ -9,7 +9,8 @@ Figures (all on one core unless said otherwise):
    the physics steps/s they imply;
 3. the training rollout path (`RolloutEngine`: policy + trajectory generator
    + IK + physics) in steps/s;
-4. each path's rate as a fraction of the raw physics rate;
+4. each path's rate as a fraction of the raw physics rate, and the mean
+   time of `env.reset()`;
 5. the wall time of one ARS epoch (N directions x 2 + 1 evaluation episodes)
    with 1 worker and with every core, and the speed-up.
 """
@@ -90,6 +91,15 @@ def engine_rate(engine: rollout.RolloutEngine, steps: int,
                     steps, repeats)
 
 
+def reset_time(env, repeats: int = 20) -> float:
+  """Mean seconds of `env.reset()` (terrain, placement, settling steps)."""
+  env.reset()
+  start = time.perf_counter()
+  for _ in range(repeats):
+    env.reset()
+  return (time.perf_counter() - start) / repeats
+
+
 def epoch_time(config, backend) -> float:
   state = trainer.initial_state(config, *_sizes(config))
   start = time.perf_counter()
@@ -111,6 +121,7 @@ def main(argv):
   env.reset()
   n_substeps = int(round(env.control_timestep() /
                          env.physics.model.opt.timestep))
+  reset_s = reset_time(env)
   raw = raw_physics_rate(env, steps, repeats)
   composer = composer_rate(env, steps, repeats)
   engine = engine_rate(rollout.RolloutEngine(
@@ -120,6 +131,8 @@ def main(argv):
   print(f'task {_TASK.value!r}, controller {_CONTROLLER.value!r}: '
         f'{model.nbody} bodies, {model.ngeom} geoms, {model.nv} dofs, '
         f'{n_substeps} physics step(s) per control step')
+  print(f'env.reset():                  {reset_s * 1e3:10.2f} ms (mean of 20; '
+        f'includes {env.task.settle_steps} settling steps)')
   print(f'raw mujoco.mj_step:           {raw:10.0f} physics steps/s')
   print(f'composer env.step:            {composer:10.0f} control steps/s = '
         f'{composer * n_substeps:8.0f} physics steps/s '

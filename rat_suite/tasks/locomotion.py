@@ -293,6 +293,10 @@ class Locomotion(composer.Task):
     return self._episode_steps
 
   @property
+  def settle_steps(self) -> int:
+    return self._settle_steps
+
+  @property
   def terminate_on_fall(self) -> bool:
     return self._terminate_on_fall
 
