@@ -254,3 +254,30 @@ def test_reward_config_as_a_mapping():
   env = rat_suite.load('flat', reward_config=dict(velocity_weight=2.0),
                        **SHORT)
   assert env.task.reward_config.velocity_weight == 2.0
+
+
+@pytest.mark.parametrize('task', rat_suite.ALL)
+@pytest.mark.parametrize('controller, size', [
+    ('bezier', 12), ('rahme', 10), ('foot_position', 8), ('joint', 8)])
+def test_every_controller_on_every_task(task, controller, size):
+  env = rat_suite.load(task, controller=controller, seed=0, episode_steps=3)
+  assert env.action_spec().shape == (size,)
+  time_step = env.reset()
+  assert time_step.observation['prev_action'].shape == (size,)
+  time_step = env.step(np.full(size, 0.5))
+  assert rat_suite.flat_state(time_step.observation).shape == (size + 15,)
+  with pytest.raises(ValueError, match='shape'):
+    env.step(np.zeros(size + 1))
+
+
+def test_phase_clock_restarts_with_each_episode():
+  env = rat_suite.load('flat', seed=0, include_phases=True, episode_steps=500)
+  env.reset()
+  for _ in range(37):
+    time_step = env.step(np.zeros(12))
+  # 37 steps of 0.005: the clock has moved on ...
+  np.testing.assert_allclose(time_step.observation['leg_phases'],
+                             np.array([0, 1, 1, 0]) + 37 * 0.005)
+  # ... and a new episode starts it again.
+  np.testing.assert_allclose(env.reset().observation['leg_phases'],
+                             [0.0, 1.0, 1.0, 0.0])
