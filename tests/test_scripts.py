@@ -104,9 +104,11 @@ def test_setup_cfg_lists_every_package():
   parser = configparser.ConfigParser()
   parser.read(ROOT / 'setup.cfg')
   listed = set(parser['options']['packages'].split())
-  found = {'.'.join(p.relative_to(ROOT).parent.parts)
-           for p in (ROOT / 'rat_suite').rglob('__init__.py')}
-  assert found <= listed
+  folders = {'.'.join(p.relative_to(ROOT).parent.parts)
+             for p in (ROOT / 'rat_suite').rglob('*.py')}
+  assert folders <= listed
+  for package in folders:  # Regular packages, not namespace ones.
+    assert (ROOT / package.replace('.', '/') / '__init__.py').exists(), package
   assert 'rat_suite.third_party_assets' in listed
 
 
