@@ -122,8 +122,11 @@ def test_random_terrain_schedules():
 
 
 def test_trains_on_random_terrain(tmp_path):
-  state = trainer.train(tiny_config(task='random', epochs=1), str(tmp_path),
-                        log=_quiet)
+  config = tiny_config(task='random', epochs=1)
+  config.arena_json = '{"max_height": 0.02, "tiles_along": 20}'
+  env = config_lib.env_config(config).make()
+  assert env.task.arena.config.max_height == 0.02
+  state = trainer.train(config, str(tmp_path), log=_quiet)
   assert state.epoch == 1
 
 
@@ -155,6 +158,8 @@ def test_checkpoint_of_another_run_is_refused(tmp_path):
     ('terrain_schedule', 'never', 'terrain_schedule'),
     ('task', 'moon', 'task'),
     ('num_workers', -1, 'num_workers'),
+    ('arena_json', '{"max_height": ', 'arena_json'),
+    ('arena_json', '[1, 2]', 'arena_json'),
 ])
 def test_broken_config_is_a_clear_error(tmp_path, field, value, match):
   config = tiny_config()

@@ -6,6 +6,8 @@ Every value can be overridden from the command line, for example
 `--config.task=flat --config.ars.num_epochs=100 --config.num_workers=2`.
 """
 
+import json
+
 import ml_collections
 
 from rat_suite.control import interfaces
@@ -26,6 +28,10 @@ def default_config(controller: str) -> ml_collections.ConfigDict:
       terminate_on_fall=True,
       settle_steps=50,
   ))
+  # Settings of the task's arena as a JSON object, for example
+  # --config.arena_json='{"max_height": 0.02}' on 'random' (see
+  # rat_suite.arenas for each scene's settings). '{}' keeps the defaults.
+  config.arena_json = '{}'
   # Eq. 7, Table III.
   config.reward = ml_collections.ConfigDict(dict(
       velocity_weight=4.0, velocity_threshold=0.35, overspeed_penalty=0.1))
@@ -52,9 +58,9 @@ def default_config(controller: str) -> ml_collections.ConfigDict:
   return config
 
 
-_TOP_LEVEL = ('task', 'controller', 'controller_config', 'env', 'reward', 'ars',
-              'terrain_schedule', 'seed', 'backend', 'num_workers',
-              'ray_address')
+_TOP_LEVEL = ('task', 'controller', 'controller_config', 'env', 'arena_json',
+              'reward', 'ars', 'terrain_schedule', 'seed', 'backend',
+              'num_workers', 'ray_address')
 
 # Settings a resumed run may change without changing what it computes.
 RESUMABLE_CHANGES = ('ars.num_epochs', 'backend', 'num_workers',
@@ -106,6 +112,7 @@ def validate_config(config: ml_collections.ConfigDict) -> None:
   if config.controller not in interfaces.INTERFACE_NAMES:
     _fail('controller', f'one of {", ".join(interfaces.INTERFACE_NAMES)}',
           config.controller)
+  arena_settings(config)
   foreign = sorted(set(config.controller_config.keys()) -
                    set(interfaces.default_config(config.controller).keys()))
   if foreign:
@@ -140,6 +147,19 @@ def validate_config(config: ml_collections.ConfigDict) -> None:
     _fail('seed', 'a non-negative integer', config.seed)
 
 
+def arena_settings(config: ml_collections.ConfigDict) -> dict:
+  """config.arena_json as a dict; ValueError unless it is a JSON object."""
+  try:
+    settings = json.loads(config.arena_json)
+  except (TypeError, json.JSONDecodeError) as error:
+    raise ValueError(f'config.arena_json must be a JSON object, got '
+                     f'{config.arena_json!r} ({error}).') from None
+  if not isinstance(settings, dict):
+    _fail('arena_json', 'a JSON object such as {"max_height": 0.02}',
+          config.arena_json)
+  return settings
+
+
 def env_config(config: ml_collections.ConfigDict):
   """The `backends.EnvConfig` that workers build their environment from."""
   from rat_suite.ars import backends  # pylint: disable=g-import-not-at-top
@@ -147,6 +167,7 @@ def env_config(config: ml_collections.ConfigDict):
 
   task_kwargs = dict(config.env.to_dict())
   task_kwargs['reward_config'] = rewards.RewardConfig(**config.reward.to_dict())
+  task_kwargs['arena_kwargs'] = arena_settings(config)
   return backends.EnvConfig(
       task=config.task, controller=config.controller,
       controller_config=config.controller_config.to_dict(),
