@@ -145,8 +145,10 @@ def test_env_reward_uses_world_forward_velocity(flat_env):
     assert task.get_reward(physics) == pytest.approx(expected, abs=1e-3)
 
 
-def test_flipped_rat_terminates_with_discount_zero():
-  env = rat_suite.load('flat', seed=0, **SHORT)
+@pytest.mark.parametrize('terminate_on_fall', [True, False])
+def test_flipped_rat_terminates_with_discount_zero(terminate_on_fall):
+  env = rat_suite.load('flat', seed=0, terminate_on_fall=terminate_on_fall,
+                       **SHORT)
   env.reset()
   physics = env.physics
   # Upside down, a little above the floor.
@@ -154,20 +156,11 @@ def test_flipped_rat_terminates_with_discount_zero():
   physics.named.data.qpos['rat/'][3:7] = (0.0, 1.0, 0.0, 0.0)
   physics.forward()
   time_step = env.step(np.zeros(12))
-  assert time_step.last()
-  assert time_step.discount == 0.0
   assert env.task.fallen
-
-
-def test_no_termination_when_disabled():
-  env = rat_suite.load('flat', seed=0, terminate_on_fall=False, **SHORT)
-  env.reset()
-  physics = env.physics
-  physics.named.data.qpos['rat/'][2] = 0.08
-  physics.named.data.qpos['rat/'][3:7] = (0.0, 1.0, 0.0, 0.0)
-  physics.forward()
-  time_step = env.step(np.zeros(12))
-  assert time_step.mid()
+  if terminate_on_fall:
+    assert time_step.last() and time_step.discount == 0.0
+  else:  # The paper's code: no termination.
+    assert time_step.mid() and time_step.discount == 1.0
 
 
 def test_same_seed_same_observations():
