@@ -47,8 +47,9 @@ def from_checkpoint(path: str, which: str = 'best') -> PolicyToEvaluate:
   try:
     task_kwargs = dict(config['env'])
     task_kwargs['reward_config'] = rewards.RewardConfig(**config['reward'])
-    # The training arena's settings are not carried over: evaluation runs
-    # each scene at its own defaults.
+    # The rat is the trained one; the training arena's settings are not
+    # carried over: evaluation runs each scene at its own defaults.
+    task_kwargs['walker_kwargs'] = json.loads(config.get('walker_json', '{}'))
     controller, controller_config = (config['controller'],
                                      config['controller_config'])
     std_floor = float(config['ars']['std_floor'])

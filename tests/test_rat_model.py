@@ -140,3 +140,24 @@ def test_simulated_feet_follow_forward_kinematics(walker, physics):
       np.testing.assert_allclose(
           [foot[0] - hip_pos[0], foot[2] - hip_pos[2]], expected, atol=1e-9)
       np.testing.assert_allclose(foot[1], hip_pos[1], atol=1e-9)
+
+
+def _fastest_hip_speed(walker):
+  """Peak hip speed of a leg held in the air and told to swing fully."""
+  physics = mjcf.Physics.from_mjcf_model(walker.mjcf_model)
+  hip = physics.bind(walker.actuators[0])
+  hip.ctrl = consts.HIP_RANGE[1]
+  speeds = []
+  for _ in range(200):  # 0.4 s
+    physics.step()
+    speeds.append(abs(physics.bind(walker.observable_joints[0]).qvel[0]))
+  return max(speeds)
+
+
+def test_servo_speed_limit_option():
+  assert _fastest_hip_speed(rat.Rat()) > 8.0  # The default allows more.
+  limited = rat.Rat(servo_max_speed=6.5)
+  np.testing.assert_allclose(limited.observable_joints[0].damping, 0.3 / 6.5)
+  assert _fastest_hip_speed(limited) < 6.5 * 1.05
+  with pytest.raises(ValueError, match='servo_max_speed'):
+    rat.Rat(servo_max_speed=0)

@@ -160,6 +160,7 @@ def test_checkpoint_of_another_run_is_refused(tmp_path):
     ('num_workers', -1, 'num_workers'),
     ('arena_json', '{"max_height": ', 'arena_json'),
     ('arena_json', '[1, 2]', 'arena_json'),
+    ('walker_json', 'legs', 'walker_json'),
 ])
 def test_broken_config_is_a_clear_error(tmp_path, field, value, match):
   config = tiny_config()
@@ -188,9 +189,13 @@ def test_broken_controller_setting_is_a_clear_error(tmp_path):
 
 
 def test_evaluation_of_a_checkpoint(tmp_path):
-  trainer.train(tiny_config(), str(tmp_path), log=_quiet)
+  config = tiny_config()
+  config.walker_json = '{"servo_max_speed": 6.5}'
+  trainer.train(config, str(tmp_path), log=_quiet)
   policy = evaluation.from_checkpoint(
       str(tmp_path / trainer.CHECKPOINT_NAME), 'last')
+  # Evaluation uses the rat the policy was trained with.
+  assert policy.task_kwargs['walker_kwargs'] == {'servo_max_speed': 6.5}
   episodes = evaluation.evaluate(policy, 'planks', episodes=2)
   assert len(episodes) == 2 and episodes[0].steps == 40
   summary = evaluation.summary(episodes)

@@ -32,6 +32,9 @@ def default_config(controller: str) -> ml_collections.ConfigDict:
   # --config.arena_json='{"max_height": 0.02}' on 'random' (see
   # rat_suite.arenas for each scene's settings). '{}' keeps the defaults.
   config.arena_json = '{}'
+  # Settings of the rat (rat_suite.walkers.Rat) as a JSON object, for example
+  # --config.walker_json='{"servo_max_speed": 6.5}'. Evaluation reuses them.
+  config.walker_json = '{}'
   # Eq. 7, Table III.
   config.reward = ml_collections.ConfigDict(dict(
       velocity_weight=4.0, velocity_threshold=0.35, overspeed_penalty=0.1))
@@ -59,8 +62,8 @@ def default_config(controller: str) -> ml_collections.ConfigDict:
 
 
 _TOP_LEVEL = ('task', 'controller', 'controller_config', 'env', 'arena_json',
-              'reward', 'ars', 'terrain_schedule', 'seed', 'backend',
-              'num_workers', 'ray_address')
+              'walker_json', 'reward', 'ars', 'terrain_schedule', 'seed',
+              'backend', 'num_workers', 'ray_address')
 
 # Settings a resumed run may change without changing what it computes.
 RESUMABLE_CHANGES = ('ars.num_epochs', 'backend', 'num_workers',
@@ -112,7 +115,8 @@ def validate_config(config: ml_collections.ConfigDict) -> None:
   if config.controller not in interfaces.INTERFACE_NAMES:
     _fail('controller', f'one of {", ".join(interfaces.INTERFACE_NAMES)}',
           config.controller)
-  arena_settings(config)
+  json_settings(config.arena_json, 'arena_json')
+  json_settings(config.walker_json, 'walker_json')
   foreign = sorted(set(config.controller_config.keys()) -
                    set(interfaces.default_config(config.controller).keys()))
   if foreign:
@@ -147,16 +151,15 @@ def validate_config(config: ml_collections.ConfigDict) -> None:
     _fail('seed', 'a non-negative integer', config.seed)
 
 
-def arena_settings(config: ml_collections.ConfigDict) -> dict:
-  """config.arena_json as a dict; ValueError unless it is a JSON object."""
+def json_settings(text: str, field: str) -> dict:
+  """A JSON-object setting as a dict; ValueError naming `field` otherwise."""
   try:
-    settings = json.loads(config.arena_json)
+    settings = json.loads(text)
   except (TypeError, json.JSONDecodeError) as error:
-    raise ValueError(f'config.arena_json must be a JSON object, got '
-                     f'{config.arena_json!r} ({error}).') from None
+    raise ValueError(f'config.{field} must be a JSON object, got {text!r} '
+                     f'({error}).') from None
   if not isinstance(settings, dict):
-    _fail('arena_json', 'a JSON object such as {"max_height": 0.02}',
-          config.arena_json)
+    _fail(field, 'a JSON object such as {"name": 0.02}', text)
   return settings
 
 
@@ -167,7 +170,9 @@ def env_config(config: ml_collections.ConfigDict):
 
   task_kwargs = dict(config.env.to_dict())
   task_kwargs['reward_config'] = rewards.RewardConfig(**config.reward.to_dict())
-  task_kwargs['arena_kwargs'] = arena_settings(config)
+  task_kwargs['arena_kwargs'] = json_settings(config.arena_json, 'arena_json')
+  task_kwargs['walker_kwargs'] = json_settings(config.walker_json,
+                                               'walker_json')
   return backends.EnvConfig(
       task=config.task, controller=config.controller,
       controller_config=config.controller_config.to_dict(),

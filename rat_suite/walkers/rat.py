@@ -17,6 +17,9 @@ from rat_suite import assets
 from rat_suite.walkers import rat_constants as consts
 
 
+_MODEL_FORCE_LIMIT = 0.3  # The servos' forcerange in rat.xml, N m.
+
+
 class Rat(base.Walker):
   """A NeRmo-like rat with 8 position-controlled leg servos.
 
@@ -29,7 +32,8 @@ class Rat(base.Walker):
              name: str = 'rat',
              foot_friction: float | None = None,
              servo_gain: float | None = None,
-             servo_force_limit: float | None = None) -> None:
+             servo_force_limit: float | None = None,
+             servo_max_speed: float | None = None) -> None:
     """Builds the rat.
 
     Args:
@@ -39,12 +43,18 @@ class Rat(base.Walker):
         the model's 2.0.
       servo_force_limit: Torque limit of every servo in N m; None keeps the
         model's 0.3.
+      servo_max_speed: If given, the joints' damping becomes force limit /
+        speed (N m s/rad), so that no servo turns faster than this many rad/s
+        under its full torque (NeRmo's micro servos: about 6.5). None keeps
+        the model's damping of 0.02, which allows about 15 rad/s: fast enough
+        for a learned policy to vibrate the legs at 20 Hz (see the README).
     """
     self._mjcf_root = mjcf.from_path(str(assets.rat_xml_path()))
     self._mjcf_root.model = name
     for value, label in ((foot_friction, 'foot_friction'),
                          (servo_gain, 'servo_gain'),
-                         (servo_force_limit, 'servo_force_limit')):
+                         (servo_force_limit, 'servo_force_limit'),
+                         (servo_max_speed, 'servo_max_speed')):
       if value is not None and not (np.isfinite(value) and value > 0):
         raise ValueError(f'{label} must be a positive number, got {value!r}.')
     if foot_friction is not None:
@@ -56,6 +66,11 @@ class Rat(base.Walker):
     if servo_force_limit is not None:
       for actuator in self.actuators:
         actuator.forcerange = (-servo_force_limit, servo_force_limit)
+    if servo_max_speed is not None:
+      force_limit = (servo_force_limit if servo_force_limit is not None else
+                     _MODEL_FORCE_LIMIT)
+      for joint in self.observable_joints:
+        joint.damping = force_limit / servo_max_speed
 
   def _build_observables(self) -> 'RatObservables':
     return RatObservables(self)
