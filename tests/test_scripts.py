@@ -45,8 +45,12 @@ def test_train_then_evaluate_from_the_command_line(tmp_path):
 
 def test_evaluate_pure_bezier_and_usage_errors(tmp_path):
   result = _run('rat_suite.scripts.evaluate', '--policy=pure_bezier',
-                '--task=flat', '--episode_steps=50')
+                '--task=flat', '--episode_steps=50',
+                '--walker_json={"servo_max_speed": 6.5}')
   assert result.returncode == 0, result.stderr
+  result = _run('rat_suite.scripts.evaluate', '--policy=zero', '--task=flat',
+                '--walker_json={"legs": 6}')
+  assert result.returncode != 0 and 'servo_max_speed' in result.stderr
   result = _run('rat_suite.scripts.evaluate', '--policy=zero', '--task=moon')
   assert result.returncode != 0 and 'Unknown task' in result.stderr
   result = _run('rat_suite.scripts.evaluate', '--task=flat')

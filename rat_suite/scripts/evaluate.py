@@ -12,6 +12,7 @@ Definitions: rat_suite/metrics.py.
 """
 
 import dataclasses
+import json
 
 from absl import app
 from absl import flags
@@ -40,6 +41,10 @@ _NOISE = flags.DEFINE_float(
     'initial_joint_noise', None, 'Std (rad) of noise on the initial joint '
     'angles. The fixed scenes are deterministic: without noise, repeated '
     'episodes there are identical.')
+_WALKER = flags.DEFINE_string(
+    'walker_json', None, 'The rat\'s settings as a JSON object, e.g. '
+    '\'{"servo_max_speed": 6.5}\'; default: those of the training run (or '
+    'the model\'s own for a fixed --policy).')
 _JSON = flags.DEFINE_string('json_output', None, 'Also write the JSON here.')
 
 
@@ -55,6 +60,13 @@ def main(argv):
     policy = evaluation.from_checkpoint(_CHECKPOINT.value, _WHICH.value)
   else:
     policy = evaluation.fixed_policy(_POLICY.value, _CONTROLLER.value)
+  if _WALKER.value is not None:
+    try:
+      walker_kwargs = json.loads(_WALKER.value)
+    except json.JSONDecodeError as error:
+      raise app.UsageError(f'--walker_json is not JSON: {error}') from None
+    policy = dataclasses.replace(policy, task_kwargs=dict(
+        policy.task_kwargs, walker_kwargs=walker_kwargs))
   if _NOISE.value is not None:
     policy = dataclasses.replace(policy, task_kwargs=dict(
         policy.task_kwargs, initial_joint_noise=_NOISE.value))
