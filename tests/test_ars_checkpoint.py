@@ -1,4 +1,4 @@
-"""Tests of the atomic checkpoints and policy files."""
+"""Tests of the atomic trainer checkpoints."""
 
 import json
 import math
@@ -124,8 +124,6 @@ def test_missing_file_names_the_path(tmp_path):
   path = tmp_path / 'nowhere' / 'checkpoint.npz'
   with pytest.raises(FileNotFoundError, match='nowhere'):
     checkpoint.load_checkpoint(path)
-  with pytest.raises(FileNotFoundError, match='nowhere'):
-    checkpoint.load_policy(path)
 
 
 @pytest.mark.parametrize('keep_fraction', [0.0, 0.1, 0.5, 0.9, 0.999])
@@ -241,43 +239,6 @@ def test_shape_mismatch_names_both_shapes(tmp_path):
   assert isinstance(error.value, ValueError)
   with pytest.raises(checkpoint.CheckpointMismatchError, match=r'\(any, 8\)'):
     checkpoint.load_checkpoint(path, expected_action_size=8)
-
-
-def test_policy_file_round_trip_and_use(tmp_path):
-  path = tmp_path / 'policy.npz'
-  state = _state()
-  checkpoint.save_policy(
-      path, state.best_theta, state.best_stats, controller_name='bezier',
-      task_name='random', std_floor=1e-6,
-      extra_json=json.dumps({'epoch': 3, 'distance': 2.5}))
-  assert os.listdir(tmp_path) == ['policy.npz']
-  saved = checkpoint.load_policy(path, expected_obs_size=OBS_SIZE,
-                                 expected_action_size=ACTION_SIZE)
-  assert saved.theta.tobytes() == state.best_theta.tobytes()
-  _assert_stats_identical(saved.stats, state.best_stats)
-  assert saved.std_floor == 1e-6
-  assert (saved.controller_name, saved.task_name) == ('bezier', 'random')
-  assert json.loads(saved.extra_json) == {'epoch': 3, 'distance': 2.5}
-  obs = np.linspace(-1.0, 1.0, OBS_SIZE)
-  np.testing.assert_array_equal(
-      policy.LinearPolicy(saved.theta, saved.stats, saved.std_floor)(obs),
-      policy.LinearPolicy(state.best_theta, state.best_stats, 1e-6)(obs))
-  with pytest.raises(checkpoint.CheckpointMismatchError,
-                     match=r'\(27, 12\).*\(31, any\)'):
-    checkpoint.load_policy(path, expected_obs_size=31)
-
-
-def test_the_two_kinds_of_file_are_not_confused(tmp_path):
-  checkpoint_path = tmp_path / 'checkpoint.npz'
-  policy_path = tmp_path / 'policy.npz'
-  state = _state()
-  checkpoint.save_checkpoint(checkpoint_path, state)
-  checkpoint.save_policy(policy_path, state.theta, state.stats,
-                         controller_name='bezier', task_name='flat')
-  with pytest.raises(checkpoint.CheckpointError, match='use load_checkpoint'):
-    checkpoint.load_policy(checkpoint_path)
-  with pytest.raises(checkpoint.CheckpointError, match='use load_policy'):
-    checkpoint.load_checkpoint(policy_path)
 
 
 def test_trainer_state_validation():

@@ -4,18 +4,15 @@ normalizer  running observation statistics (per-rollout batch + exact merge)
 policy      Eq. 8 linear tanh policy and its allocation-free step function
 update      the ARS update rule, direction sampling, perturbations
 seeding     seeds derived from (run_seed, epoch, direction): worker-count free
-checkpoint  atomic .npz checkpoints and stand-alone policy files
+checkpoint  atomic .npz checkpoints (the last and the best policy)
 """
 
 from rat_suite.ars.checkpoint import (
     CheckpointError,
     CheckpointMismatchError,
-    SavedPolicy,
     TrainerState,
     load_checkpoint,
-    load_policy,
     save_checkpoint,
-    save_policy,
 )
 from rat_suite.ars.normalizer import (
     DEFAULT_STD_FLOOR,
@@ -54,7 +51,6 @@ __all__ = [
     'LinearPolicy',
     'ObservationStats',
     'STEP_ALONG_CHOICES',
-    'SavedPolicy',
     'TERRAIN_SCHEDULES',
     'TrainerState',
     'UpdateResult',
@@ -67,7 +63,6 @@ __all__ = [
     'init_theta',
     'inverse_std',
     'load_checkpoint',
-    'load_policy',
     'merge_all',
     'merge_stats',
     'normalization_arrays',
@@ -77,7 +72,6 @@ __all__ = [
     'policy_action',
     'sample_directions',
     'save_checkpoint',
-    'save_policy',
     'select_top_directions',
     'stats_from_batch',
     'terrain_seed',

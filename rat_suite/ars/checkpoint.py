@@ -1,17 +1,15 @@
-"""Atomic trainer checkpoints and stand-alone policy files (.npz, no pickle).
+"""Atomic trainer checkpoints (.npz, no pickle).
 
-Both kinds of file are uncompressed `np.savez` archives of float64 arrays
-plus `metadata`, a 0-d unicode array holding a JSON object; everything loads
-with `allow_pickle=False`.
+A checkpoint is an uncompressed `np.savez` archive of float64 arrays plus
+`metadata`, a 0-d unicode array holding a JSON object; it loads with
+`allow_pickle=False`. It holds both the last and the best policy, so it is
+also the file that evaluation, the viewer and users load a policy from.
 
-  Checkpoint arrays: theta, stats_count, stats_mean, stats_m2, best_theta,
+  Arrays: theta, stats_count, stats_mean, stats_m2, best_theta,
     best_stats_count, best_stats_mean, best_stats_m2.
-  Policy arrays: theta, stats_count, stats_mean, stats_m2.
-  Metadata of both: format (which kind of file), format_version, obs_size,
-    action_size, controller_name, task_name. Checkpoints add epoch,
-    best_distance (null: no evaluation yet), best_epoch, wall_time_s and
-    config (a JSON object); policy files add std_floor and extra (a JSON
-    object for provenance: source epoch, distance, ...).
+  Metadata: format, format_version, obs_size, action_size, controller_name,
+    task_name, epoch, best_distance (null: no evaluation yet), best_epoch,
+    wall_time_s and config (a JSON object).
 
 Writes are atomic: the archive goes to a temporary file in the target's
 directory, is flushed and fsynced, then `os.replace`d over the target, and
@@ -31,14 +29,13 @@ import numpy as np
 from rat_suite.ars import normalizer
 
 CHECKPOINT_FORMAT = 'rat_suite.ars.checkpoint'
-POLICY_FORMAT = 'rat_suite.ars.policy'
 FORMAT_VERSION = 1
 
 PathLike = str | os.PathLike
 
 
 class CheckpointError(ValueError):
-  """A checkpoint or policy file that cannot be used; the message names it."""
+  """A checkpoint that cannot be used; the message names it."""
 
 
 class CheckpointMismatchError(CheckpointError):
@@ -163,30 +160,6 @@ class TrainerState:
     return json.loads(self.config_json)
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
-class SavedPolicy:
-  """The contents of a stand-alone policy file.
-
-  `rat_suite.ars.policy.LinearPolicy(saved.theta, saved.stats,
-  saved.std_floor)` turns it into a callable.
-
-  Attributes:
-    theta: Weights, shape (obs_size, action_size), read-only.
-    stats: The observation statistics to normalise with.
-    std_floor: The normaliser's std floor used in training.
-    controller_name: Name of the action interface it drives.
-    task_name: Name of the task it was trained on.
-    extra_json: The provenance JSON object given to `save_policy`.
-  """
-
-  theta: np.ndarray
-  stats: normalizer.ObservationStats
-  std_floor: float
-  controller_name: str
-  task_name: str
-  extra_json: str = '{}'
-
-
 # Writing.
 
 
@@ -268,46 +241,6 @@ def save_checkpoint(path: PathLike, state: TrainerState) -> None:
   })
 
 
-def save_policy(path: PathLike,
-                theta: np.ndarray,
-                stats: normalizer.ObservationStats,
-                *,
-                controller_name: str,
-                task_name: str,
-                std_floor: float = normalizer.DEFAULT_STD_FLOOR,
-                extra_json: str = '{}') -> None:
-  """Writes a stand-alone policy file (theta and normaliser) atomically.
-
-  Args:
-    path: Where to write; the name is used as given.
-    theta: Weights, shape (obs_size, action_size).
-    stats: The observation statistics that go with theta.
-    controller_name: Name of the action interface it drives.
-    task_name: Name of the task it was trained on.
-    std_floor: The normaliser's std floor used in training.
-    extra_json: A JSON object string kept alongside, for provenance.
-  """
-  theta = _frozen_matrix(theta, 'theta')
-  _check_stats(stats, 'stats', theta.shape[0])
-  if not (math.isfinite(std_floor) and std_floor >= 0):
-    raise ValueError(f'std_floor must be finite and >= 0, got {std_floor!r}.')
-  metadata = {
-      'format': POLICY_FORMAT,
-      'format_version': FORMAT_VERSION,
-      'obs_size': int(theta.shape[0]),
-      'action_size': int(theta.shape[1]),
-      'controller_name': str(controller_name),
-      'task_name': str(task_name),
-      'std_floor': float(std_floor),
-      'extra': json.loads(_canonical_json_object(extra_json, 'extra_json')),
-  }
-  _atomic_savez(path, {
-      'theta': theta,
-      **_stats_arrays('stats_', stats),
-      'metadata': _metadata_array(metadata),
-  })
-
-
 # Reading.
 
 
@@ -315,7 +248,7 @@ def _read_archive(path: PathLike) -> tuple[str, dict[str, np.ndarray]]:
   """Every array of the archive, read eagerly; a decoding failure raises."""
   shown = os.fspath(path)
   if not os.path.isfile(shown):
-    raise FileNotFoundError(2, f'No checkpoint or policy file at {shown!r}',
+    raise FileNotFoundError(2, f'No checkpoint at {shown!r}',
                             shown)
   try:
     loaded = np.load(shown, allow_pickle=False)
@@ -361,12 +294,8 @@ def _metadata(shown: str, arrays: dict[str, np.ndarray],
         f'{shown!r} is corrupt: its metadata is not a JSON object.')
   found_format = metadata.get('format')
   if found_format != expected_format:
-    hint = {
-        CHECKPOINT_FORMAT: ' (it is a trainer checkpoint: use load_checkpoint)',
-        POLICY_FORMAT: ' (it is a policy file: use load_policy)',
-    }.get(found_format, '')
     raise CheckpointError(f'{shown!r} has format {found_format!r}, expected '
-                          f'{expected_format!r}{hint}.')
+                          f'{expected_format!r}.')
   version = metadata.get('format_version')
   if version != FORMAT_VERSION:
     raise CheckpointError(
@@ -480,34 +409,3 @@ def load_checkpoint(path: PathLike,
   except (TypeError, ValueError) as error:
     raise CheckpointError(
         f'{shown!r} is corrupt: an invalid field ({error})') from None
-
-
-def load_policy(path: PathLike,
-                expected_obs_size: int | None = None,
-                expected_action_size: int | None = None) -> SavedPolicy:
-  """Reads a policy file written by `save_policy`; errors as load_checkpoint."""
-  shown, arrays = _read_archive(path)
-  metadata = _metadata(shown, arrays, POLICY_FORMAT)
-  _require(shown, metadata, _COMMON_FIELDS + ('std_floor', 'extra'),
-           'metadata fields')
-  _require(shown, arrays, ('theta', 'stats_count', 'stats_mean', 'stats_m2'),
-           'arrays')
-  theta = _theta(shown, arrays, 'theta', metadata)
-  _check_expected_shape(shown, metadata, expected_obs_size,
-                        expected_action_size)
-  stats = _stats(shown, arrays, 'stats_')
-  try:
-    theta = _frozen_matrix(theta, 'theta')
-    _check_stats(stats, 'stats', theta.shape[0])
-    std_floor = float(metadata['std_floor'])
-    extra_json = _canonical_json_object(json.dumps(metadata['extra']), 'extra')
-  except (TypeError, ValueError) as error:
-    raise CheckpointError(
-        f'{shown!r} is corrupt: an invalid field ({error})') from None
-  return SavedPolicy(
-      theta=theta,
-      stats=stats,
-      std_floor=std_floor,
-      controller_name=str(metadata['controller_name']),
-      task_name=str(metadata['task_name']),
-      extra_json=extra_json)

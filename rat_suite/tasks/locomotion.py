@@ -215,8 +215,9 @@ class Locomotion(composer.Task):
       except TypeError:
         raise ValueError(
             f'reward_config has unknown fields {sorted(reward_config)}; '
-            'allowed: velocity_weight, velocity_threshold, '
-            'overspeed_penalty.') from None
+            'allowed: ' + ', '.join(
+                f.name for f in dataclasses.fields(rewards.RewardConfig)) +
+            '.') from None
     if not isinstance(reward_config, rewards.RewardConfig):
       raise ValueError('reward_config must be a RewardConfig or a mapping of '
                        f'its fields, got {type(reward_config).__name__}.')
