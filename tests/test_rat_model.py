@@ -87,7 +87,8 @@ def test_actuators_named_and_ranged(walker, physics):
   gains = bound.gainprm[:, 0]
   assert np.all(gains > 0)
   force_limits = np.abs(bound.forcerange).max(axis=1)
-  assert np.all((force_limits >= 0.2) & (force_limits <= 0.4))
+  # Published NeRmo models use 0.16 to 0.4 N m; the default is the real 0.16.
+  assert np.all((force_limits >= 0.16) & (force_limits <= 0.4))
 
 
 def test_sensors_present(walker, physics):
@@ -155,8 +156,9 @@ def _fastest_hip_speed(walker):
 
 
 def test_servo_speed_limit_option():
-  assert _fastest_hip_speed(rat.Rat()) > 8.0  # The default allows more.
-  limited = rat.Rat(servo_max_speed=6.5)
+  assert _fastest_hip_speed(rat.Rat(servo='ideal')) > 8.0  # No limit of its own.
+  assert _fastest_hip_speed(rat.Rat()) < 6.5  # The default: NeRmo's servo.
+  limited = rat.Rat(servo='ideal', servo_max_speed=6.5)
   np.testing.assert_allclose(limited.observable_joints[0].damping, 0.3 / 6.5)
   assert _fastest_hip_speed(limited) < 6.5 * 1.05
   with pytest.raises(ValueError, match='servo_max_speed'):

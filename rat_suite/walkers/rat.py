@@ -5,6 +5,7 @@ every element accessor is a cached `find`/`find_all`, and the observables live
 in `RatObservables`. The model itself is `third_party_assets/rat/rat.xml`.
 """
 
+import dataclasses
 from typing import Sequence
 
 from dm_control import composer
@@ -17,9 +18,6 @@ from rat_suite import assets
 from rat_suite.walkers import rat_constants as consts
 
 
-_MODEL_FORCE_LIMIT = 0.3  # The servos' forcerange in rat.xml, N m.
-
-
 class Rat(base.Walker):
   """A NeRmo-like rat with 8 position-controlled leg servos.
 
@@ -30,6 +28,7 @@ class Rat(base.Walker):
 
   def _build(self,
              name: str = 'rat',
+             servo: str = 'nermo',
              foot_friction: float | None = None,
              servo_gain: float | None = None,
              servo_force_limit: float | None = None,
@@ -38,39 +37,53 @@ class Rat(base.Walker):
 
     Args:
       name: Name of the walker's MJCF model (prefix of its elements).
+      servo: The servo model, a name in `rat_constants.SERVOS`: 'nermo' (the
+        default: the real micro servos, 0.16 N m and 6.5 rad/s) or 'ideal'
+        (0.3 N m and no speed limit of its own: rat_suite's first model and
+        the closest match to the authors' twin). See `ServoSpec`.
       foot_friction: Sliding friction of the feet; None keeps the model's 1.2.
       servo_gain: Position gain `kp` of every servo in N m / rad; None keeps
-        the model's 2.0.
-      servo_force_limit: Torque limit of every servo in N m; None keeps the
-        model's 0.3.
-      servo_max_speed: If given, the joints' damping becomes force limit /
-        speed (N m s/rad), so that no servo turns faster than this many rad/s
-        under its full torque (NeRmo's micro servos: about 6.5). None keeps
-        the model's damping of 0.02, which allows about 15 rad/s: fast enough
-        for a learned policy to vibrate the legs at 20 Hz (see the README).
+        the servo model's.
+      servo_force_limit: Stall torque of every servo in N m; None keeps the
+        servo model's. The no-load speed stays the servo model's (or
+        `servo_max_speed`): the damping follows the torque.
+      servo_max_speed: No-load speed of every servo in rad/s: the joints'
+        damping becomes force limit / speed, so that no servo turns faster
+        under its full torque. None keeps the servo model's.
     """
-    self._mjcf_root = mjcf.from_path(str(assets.rat_xml_path()))
-    self._mjcf_root.model = name
+    if servo not in consts.SERVOS:
+      raise ValueError(f'servo must be one of {sorted(consts.SERVOS)}, got '
+                       f'{servo!r}.')
     for value, label in ((foot_friction, 'foot_friction'),
                          (servo_gain, 'servo_gain'),
                          (servo_force_limit, 'servo_force_limit'),
                          (servo_max_speed, 'servo_max_speed')):
       if value is not None and not (np.isfinite(value) and value > 0):
         raise ValueError(f'{label} must be a positive number, got {value!r}.')
+    spec = consts.SERVOS[servo]
+    overrides = {k: v for k, v in (('gain', servo_gain),
+                                   ('force_limit', servo_force_limit),
+                                   ('max_speed', servo_max_speed))
+                 if v is not None}
+    self._servo = dataclasses.replace(spec, **overrides)
+
+    self._mjcf_root = mjcf.from_path(str(assets.rat_xml_path()))
+    self._mjcf_root.model = name
     if foot_friction is not None:
       for geom in self.ground_contact_geoms:
         geom.friction = (foot_friction, 0.02, 0.01)
-    if servo_gain is not None:
-      for actuator in self.actuators:
-        actuator.kp = servo_gain
-    if servo_force_limit is not None:
-      for actuator in self.actuators:
-        actuator.forcerange = (-servo_force_limit, servo_force_limit)
-    if servo_max_speed is not None:
-      force_limit = (servo_force_limit if servo_force_limit is not None else
-                     _MODEL_FORCE_LIMIT)
-      for joint in self.observable_joints:
-        joint.damping = force_limit / servo_max_speed
+    # Every servo setting is written, not only the overrides: the MJCF holds
+    # the 'nermo' servo, and any other spec must replace all of it.
+    for actuator in self.actuators:
+      actuator.kp = self._servo.gain
+      actuator.forcerange = (-self._servo.force_limit, self._servo.force_limit)
+    for joint in self.observable_joints:
+      joint.damping = self._servo.joint_damping
+
+  @property
+  def servo(self) -> consts.ServoSpec:
+    """The servo model this rat was built with, overrides included."""
+    return self._servo
 
   def _build_observables(self) -> 'RatObservables':
     return RatObservables(self)

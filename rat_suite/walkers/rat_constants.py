@@ -1,4 +1,5 @@
-"""Constants of the rat model in one place: names, leg geometry, joint ranges.
+"""Constants of the rat model in one place: names, leg geometry, joint ranges,
+servos.
 
 Everything that more than one module needs to know about the rat (the MJCF,
 the inverse kinematics, the action interfaces, the tests) is read from here,
@@ -11,6 +12,7 @@ the knee angle is the shank's angle relative to the thigh, positive rotates the
 shank forward (the knee then points backward).
 """
 
+import dataclasses
 from typing import Final
 
 LEG_NAMES: Final = ('fl', 'fr', 'rl', 'rr')
@@ -61,3 +63,48 @@ their neutral depths (0.045 m fore, 0.05 m hind)."""
 IMU_SITE: Final = 'imu'
 FOOT_SITES: Final = tuple(f'{leg}_foot_touch' for leg in LEG_NAMES)
 TORSO_BODY: Final = 'torso'
+
+
+@dataclasses.dataclass(frozen=True)
+class ServoSpec:
+  """What the 8 leg servos can do; see `Rat(servo=...)`.
+
+  A position servo here is a proportional torque `gain * (target - angle)`,
+  clipped at `force_limit`, less a damping `force_limit / max_speed` times the
+  joint's speed: the straight torque-speed line of the DC motor inside, which
+  gives the full torque at stall and none at `max_speed`.
+
+  Attributes:
+    gain: Position gain kp in N m/rad.
+    force_limit: Stall torque in N m.
+    max_speed: No-load speed in rad/s; None leaves the joints' own damping
+      (`damping`) and so no speed limit of the servo's own.
+    damping: Joint damping in N m s/rad when `max_speed` is None.
+  """
+  gain: float
+  force_limit: float
+  max_speed: float | None
+  damping: float | None = None
+
+  @property
+  def joint_damping(self) -> float:
+    """Damping of each servo joint, N m s/rad."""
+    if self.max_speed is None:
+      return self.damping
+    return self.force_limit / self.max_speed
+
+
+NERMO_SERVO: Final = ServoSpec(gain=2.0, force_limit=0.16, max_speed=6.5)
+"""NeRmo's micro servos: about 0.16 N m at stall and 6.5 rad/s without load
+(0.16 s per 60 degrees). kp 2 N m/rad reaches the full torque 4.6 degrees
+from the target, as a hobby servo's narrow proportional band does."""
+
+IDEAL_SERVO: Final = ServoSpec(gain=2.0, force_limit=0.3, max_speed=None,
+                               damping=0.02)
+"""The first servo model of rat_suite: 0.3 N m and no speed limit of its own
+(the gearbox damping of 0.02 N m s/rad lets a free leg reach 15 rad/s). The
+closest match to the authors' twin, whose servos are stiff (kp 200 to 300),
+limited to 0.4 N m and not limited in speed."""
+
+SERVOS: Final = {'nermo': NERMO_SERVO, 'ideal': IDEAL_SERVO}
+"""Named servo models, for `Rat(servo=name)`; 'nermo' is the default."""

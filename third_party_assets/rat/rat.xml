@@ -15,9 +15,12 @@
            contype 1 / conaffinity 0 against the arena's 1 / 1. -->
       <geom contype="1" conaffinity="0" condim="3" friction="0.8 0.02 0.01"
             solref="0.005 1" material="fur"/>
-      <joint type="hinge" axis="0 -1 0" damping="0.02" armature="0.0002"
+      <!-- NeRmo's micro servos (rat_constants.NERMO_SERVO): 0.16 N m at
+           stall; damping 0.16 N m / 6.5 rad/s is the motor's torque-speed
+           line, so that a free joint turns at no more than 6.5 rad/s. -->
+      <joint type="hinge" axis="0 -1 0" damping="0.0246154" armature="0.0002"
              frictionloss="0.001"/>
-      <position kp="2.0" forcerange="-0.3 0.3"/>
+      <position kp="2.0" forcerange="-0.16 0.16"/>
       <default class="visual">
         <geom contype="0" conaffinity="0" group="1" density="0"/>
       </default>

@@ -1,0 +1,127 @@
+"""The servo model against its spec: speed without load, torque at stall.
+
+The rat alone (no arena) has no free joint: its torso is welded to the world,
+so each leg hangs in the air and turns with no load but its own weight.
+"""
+
+from dm_control import mjcf
+import numpy as np
+import pytest
+
+from rat_suite.walkers import rat
+from rat_suite.walkers import rat_constants as consts
+
+_STEP = np.deg2rad(60.0)
+_RISE_S = 0.025
+"""Allowed lag behind the spec's 60 deg / 6.5 rad/s = 0.161 s: the rotor's
+acceleration (armature / damping, about 9 ms) and the slower last degrees of
+the proportional band."""
+
+
+def _target_sign(servo_index: int) -> float:
+  """+1 if the servo can turn 60 degrees positive from 0, else -1."""
+  return 1.0 if consts.JOINT_RANGES[servo_index][1] > _STEP else -1.0
+
+
+def _step_response(walker, servo_index, target, steps, gravity=True,
+                   load_torque=0.0):
+  """Angles and speeds of one servo told to go from 0 to `target`."""
+  physics = mjcf.Physics.from_mjcf_model(walker.mjcf_model)
+  if not gravity:
+    physics.model.opt.gravity[:] = 0.0
+  joint = physics.bind(walker.observable_joints[servo_index])
+  physics.bind(walker.actuators[servo_index]).ctrl = target
+  angles, speeds = [], []
+  for _ in range(steps):
+    # A torque against the motion, as a load on the output shaft would be.
+    joint.qfrc_applied = -np.sign(target) * load_torque
+    physics.step()
+    angles.append(float(joint.qpos[0]))
+    speeds.append(float(joint.qvel[0]))
+  return np.array(angles), np.array(speeds), physics.timestep()
+
+
+def _time_to_reach(angles, target, dt):
+  reached = np.sign(target) * angles >= abs(target)
+  assert reached.any(), 'the servo never got there'
+  return (int(np.argmax(reached)) + 1) * dt
+
+
+@pytest.mark.parametrize('servo_index', range(8),
+                         ids=consts.ACTUATOR_NAMES)
+def test_nermo_servo_turns_60_degrees_in_spec_time(servo_index):
+  spec = consts.NERMO_SERVO
+  target = _target_sign(servo_index) * _STEP
+  angles, speeds, dt = _step_response(rat.Rat(), servo_index, target, 200)
+  spec_time = _STEP / spec.max_speed
+  took = _time_to_reach(angles, target, dt)
+  assert spec_time <= took <= spec_time + _RISE_S
+  peak = np.abs(speeds).max()
+  assert 0.95 * spec.max_speed <= peak <= spec.max_speed
+  # It stops there: within 1 degree at the end, no more than 2 of overshoot.
+  assert abs(angles[-1] - target) < np.deg2rad(1.0)
+  assert np.abs(angles - target).max() <= abs(target)
+  assert (np.sign(target) * (angles - target)).max() < np.deg2rad(2.0)
+
+
+def test_ideal_servo_is_faster_than_any_real_one():
+  target = _STEP
+  angles, speeds, dt = _step_response(rat.Rat(servo='ideal'), 0, target, 200)
+  assert np.abs(speeds).max() > 2 * consts.NERMO_SERVO.max_speed
+  assert _time_to_reach(angles, target, dt) < 0.6 * _STEP / 6.5
+
+
+def test_torque_speed_line():
+  """Under half the stall torque as load, a servo runs at half its speed."""
+  spec = consts.NERMO_SERVO
+  angles, speeds, dt = _step_response(
+      rat.Rat(), 0, 1.5, 150, gravity=False, load_torque=spec.force_limit / 2)
+  cruise = speeds[50:100].mean()  # 0.1 to 0.2 s: at speed, far from 1.5 rad.
+  assert angles[100] < 1.4
+  np.testing.assert_allclose(cruise, spec.max_speed / 2, rtol=0.03)
+
+
+@pytest.mark.parametrize('servo, limit', [('nermo', 0.16), ('ideal', 0.3)])
+def test_stall_torque_is_the_limit(servo, limit):
+  """With the joint blocked, the block holds exactly the stall torque."""
+  walker = rat.Rat(servo=servo)
+  joint = walker.observable_joints[0]
+  # An equality constraint holds the hip at 0: a blocked output shaft, made
+  # stiff (time constant 2 timesteps) so that it gives less than a degree.
+  walker.mjcf_model.equality.add('joint', joint1=joint, solref=(0.004, 1))
+  physics = mjcf.Physics.from_mjcf_model(walker.mjcf_model)
+  physics.bind(walker.actuators[0]).ctrl = _STEP
+  for _ in range(250):
+    physics.step()
+  bound = physics.bind(joint)
+  assert abs(bound.qpos[0]) < np.deg2rad(1.0)  # It did not move.
+  np.testing.assert_allclose(
+      physics.bind(walker.actuators[0]).force, limit, rtol=1e-6)
+  # The torque the block takes: the servo's, less the leg's own weight and
+  # the joint's friction (1 mN m), both small at the hanging pose.
+  np.testing.assert_allclose(-bound.qfrc_constraint[0], limit, rtol=0.02)
+
+
+def test_overrides_on_a_named_servo():
+  walker = rat.Rat(servo='nermo', servo_force_limit=0.2)
+  assert walker.servo.force_limit == 0.2
+  assert walker.servo.max_speed == consts.NERMO_SERVO.max_speed
+  np.testing.assert_allclose(walker.observable_joints[0].damping, 0.2 / 6.5)
+  ideal_capped = rat.Rat(servo='ideal', servo_max_speed=6.5)
+  np.testing.assert_allclose(ideal_capped.observable_joints[0].damping,
+                             0.3 / 6.5)
+  assert rat.Rat(servo_gain=3.0).actuators[0].kp == 3.0
+  with pytest.raises(ValueError, match='servo must be one of'):
+    rat.Rat(servo='digital')
+
+
+def test_mjcf_holds_the_default_servo():
+  """rat.xml alone (e.g. in MuJoCo's viewer) is the default 'nermo' servo."""
+  root = mjcf.from_path(str(rat.assets.rat_xml_path()))
+  physics = mjcf.Physics.from_mjcf_model(root)
+  spec = consts.NERMO_SERVO
+  np.testing.assert_allclose(physics.model.actuator_gainprm[:, 0], spec.gain)
+  np.testing.assert_allclose(physics.model.actuator_forcerange,
+                             [[-spec.force_limit, spec.force_limit]] * 8)
+  np.testing.assert_allclose(physics.model.dof_damping, spec.joint_damping,
+                             rtol=1e-5)
