@@ -1,0 +1,163 @@
+"""Falls that are falls: the rule on hand-worked cases, the terrain probe."""
+
+import math
+
+from dm_control import mjcf
+import numpy as np
+import pytest
+
+from rat_suite.tasks import falls
+from rat_suite.walkers import rat
+
+_DT = 0.002
+_RULE = falls.FallRule(max_tilt_deg=60.0, min_height_m=0.03, stuck_time_s=1.0)
+
+
+def _up_z(tilt_deg):
+  return math.cos(math.radians(tilt_deg))
+
+
+def _one(rule, up_z, height, low_steps=0, body_touches=None, dt=_DT):
+  touches = None if body_touches is None else np.array([body_touches])
+  fallen, count = falls.fall_step(rule, np.array([up_z]), np.array([height]),
+                                  np.array([low_steps]), dt, touches)
+  return bool(fallen[0]), int(count[0])
+
+
+@pytest.mark.parametrize('tilt_deg, fallen', [
+    (0.0, False), (30.0, False), (59.0, False),
+    (61.0, True), (90.0, True),  # On its side.
+    (180.0, True),  # On its back.
+])
+def test_tilt(tilt_deg, fallen):
+  assert _one(_RULE, _up_z(tilt_deg), height=0.05) == (fallen, 0)
+
+
+def test_tilt_threshold_is_exclusive():
+  rule = falls.FallRule(max_tilt_deg=90.0)
+  assert abs(rule.min_up_z) < 1e-15
+  assert not _one(rule, rule.min_up_z, 0.05)[0]  # On the limit: upright.
+  assert _one(rule, -1e-9, 0.05)[0]
+  assert falls.FallRule(max_tilt_deg=45.0).min_up_z == pytest.approx(
+      math.sqrt(0.5))
+
+
+def test_low_for_exactly_the_stuck_time_is_a_fall():
+  steps = _RULE.stuck_steps(_DT)
+  assert steps == 500  # 1 s at 2 ms, not 501 by rounding.
+  fallen, count = _one(_RULE, 1.0, 0.02, low_steps=steps - 2)
+  assert (fallen, count) == (False, steps - 1)  # 0.998 s low.
+  fallen, count = _one(_RULE, 1.0, 0.02, low_steps=count)
+  assert (fallen, count) == (True, steps)  # 1.000 s low.
+
+
+def test_stuck_counted_over_an_episode():
+  """A belly on an obstacle for 0.6 s, up again, then down for good."""
+  heights = np.r_[np.full(100, 0.05), np.full(300, 0.02),  # 0.6 s low.
+                  np.full(100, 0.05), np.full(600, 0.021)]
+  low = np.zeros(1, dtype=np.int64)
+  fallen_at = None
+  for i, height in enumerate(heights):
+    fallen, low = falls.fall_step(_RULE, np.ones(1), np.array([height]), low,
+                                  _DT)
+    if fallen[0] and fallen_at is None:
+      fallen_at = i
+  # Down for good from step 500: the 500th low step (index 999) is the fall.
+  assert fallen_at == 500 + 500 - 1
+
+
+def test_a_climb_with_the_belly_on_a_log_is_not_a_fall():
+  # Upright, chest resting on the log, for a moment: not a fall any more...
+  assert _one(_RULE, _up_z(20.0), 0.021, body_touches=True) == (False, 1)
+  # ...but it is under the first rule, which is kept for comparison.
+  assert _one(falls.CONTACT_RULE, _up_z(20.0), 0.021, body_touches=True) == (
+      True, 0)
+  assert _one(falls.CONTACT_RULE, 1.0, 0.05, body_touches=False) == (False, 0)
+  with pytest.raises(ValueError, match='body_touches'):
+    _one(falls.CONTACT_RULE, 1.0, 0.05)
+
+
+def test_stuck_time_zero_and_no_height_rule():
+  assert _one(falls.FallRule(stuck_time_s=0.0), 1.0, 0.02) == (True, 1)
+  assert _one(falls.FallRule(min_height_m=None), 1.0, -1.0) == (False, 0)
+  # A coarser control step needs fewer steps for the same time.
+  assert _RULE.stuck_steps(0.01) == 100
+  assert _RULE.stuck_steps(0.3) == 4  # Rounded up: 1.2 s.
+
+
+def test_rows_do_not_depend_on_the_batch():
+  rng = np.random.default_rng(0)
+  size = 64
+  up_z = rng.uniform(-1, 1, size)
+  height = rng.uniform(0.0, 0.06, size)
+  low = rng.integers(0, 600, size)
+  touches = rng.random(size) < 0.5
+  for rule in (_RULE, falls.CONTACT_RULE):
+    fallen, count = falls.fall_step(rule, up_z, height, low, _DT, touches)
+    for i in (0, 17, 63):
+      alone = falls.fall_step(rule, up_z[i:i + 1], height[i:i + 1],
+                              low[i:i + 1], _DT, touches[i:i + 1])
+      assert (alone[0][0], alone[1][0]) == (fallen[i], count[i])
+    expected = (up_z < 0.5) | (count >= 500)
+    if rule.body_contact:
+      expected |= touches
+    np.testing.assert_array_equal(fallen, expected)
+
+
+def test_bad_rules():
+  with pytest.raises(ValueError, match='max_tilt_deg'):
+    falls.FallRule(max_tilt_deg=0)
+  with pytest.raises(ValueError, match='stuck_time_s'):
+    falls.FallRule(stuck_time_s=-1)
+  with pytest.raises(ValueError, match='control_timestep'):
+    _RULE.stuck_steps(0.0)
+  assert set(falls.RULES) == {'tipped_or_stuck', 'body_contact'}
+
+
+def _rat_over_a_box(box_height):
+  """A free rat above a floor with a box (top at `box_height`) under it."""
+  arena = mjcf.RootElement()
+  arena.worldbody.add('geom', type='plane', size=(1, 1, 0.1))
+  arena.worldbody.add('geom', type='box', pos=(0.3, 0, box_height / 2),
+                      size=(0.05, 0.05, box_height / 2))
+  walker = rat.Rat()
+  arena.attach(walker.mjcf_model).add('freejoint')
+  physics = mjcf.Physics.from_mjcf_model(arena)
+  exclude = np.zeros(physics.model.ngeom, dtype=bool)
+  exclude[physics.bind(walker.mjcf_model.find_all('geom')).element_id] = True
+  return physics, walker, exclude
+
+
+@pytest.mark.parametrize('x, ground', [(0.0, 0.0), (0.3, 0.03)])
+def test_height_above_terrain_sees_through_the_rat(x, ground):
+  physics, walker, exclude = _rat_over_a_box(0.03)
+  torso = physics.bind(walker.root_body)
+  physics.data.qpos[:3] = (x, 0, ground + 0.049)
+  physics.forward()
+  height = falls.height_above_terrain(
+      physics.model.ptr, physics.data.ptr, torso.xpos, exclude)
+  # The torso origin lies inside the rear trunk capsule and the spine cover:
+  # the probe goes through both to the floor or the box.
+  assert height == pytest.approx(0.049, abs=1e-5)
+  # Without the rat's geoms excluded it would stop inside the rat.
+  assert falls.height_above_terrain(
+      physics.model.ptr, physics.data.ptr, torso.xpos,
+      np.zeros_like(exclude)) < 0.02
+
+
+def test_height_above_nothing_is_infinite():
+  physics, walker, exclude = _rat_over_a_box(0.03)
+  physics.data.qpos[:3] = (0, 0, -0.5)  # Below the floor plane.
+  physics.forward()
+  assert falls.height_above_terrain(
+      physics.model.ptr, physics.data.ptr,
+      physics.bind(walker.root_body).xpos, exclude) == math.inf
+
+
+def test_old_helpers_unchanged():
+  assert falls.has_fallen(0.9, True, 0.5) and not falls.has_fallen(
+      0.9, True, 0.5, body_contact_is_fall=False)
+  assert falls.max_tilt_to_min_up_z(60.0) == pytest.approx(0.5)
+  mask = np.array([False, True, False])
+  assert falls.contacts_touch_any(np.array([[0, 1]]), mask)
+  assert not falls.contacts_touch_any(np.zeros((0, 2), dtype=int), mask)
