@@ -13,6 +13,7 @@ import math
 import mujoco
 import numpy as np
 
+
 @dataclasses.dataclass(frozen=True)
 class FallRule:
   """When the rat counts as fallen.
