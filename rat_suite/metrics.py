@@ -16,6 +16,29 @@ used here, everywhere in rat_suite (training logs, evaluation, benchmarks):
   the IMU's accelerometer, in m/s^2, in the IMU's frame (Table VI);
 - maximum climb: the largest rise of the torso above its starting height, in
   metres (a stand-in for Table V's undefined "height clearance").
+
+Gait realism (`gait_realism`): whether a real NeRmo could make the gait.
+
+- peak joint speed: the largest |joint speed| of any of the 8 servos, in
+  rad/s, and its ratio to the servo's no-load speed (over 1: faster than the
+  servo turns by itself; a landing that pushes a joint the way its servo
+  drives it can do that for a few steps, so the 99th percentile over steps of
+  the fastest joint's speed is given too);
+- dominant frequency: the frequency, in Hz, of the largest peak of the
+  joints' summed power spectra (each angle trace less its mean, zero-padded
+  to 16 times its length, so read to 1 / (16 duration)); a trot is 0.7 to
+  1.5 Hz, a vibrating hop 5 to 20 Hz;
+- airborne fraction: the share of steps with no foot touching anything
+  (every touch reading at or below the threshold, 0 N by default);
+- foot slip: the horizontal distance each foot moves between consecutive
+  steps at which it is loaded at both, summed over the episode, in metres
+  (the mean of the 4 feet; each foot's as well);
+- mechanical energy: sum over steps and servos of |tau * omega| dt, in J,
+  with tau the servo's shaft torque (`shaft_torques`): negative work costs
+  as much as positive, as servos do not recover it; mean power is energy /
+  duration, in W;
+- cost of transport: mechanical energy / (m g distance), dimensionless; inf
+  when the rat did not advance.
 """
 
 import dataclasses
@@ -34,6 +57,7 @@ class EpisodeMetrics:
   duration_s: float
   accelerometer_std: tuple[float, float, float]
   max_climb: float
+  gait: 'GaitRealism | None' = None
 
   @property
   def mean_forward_speed(self) -> float:
@@ -42,6 +66,8 @@ class EpisodeMetrics:
   def as_dict(self) -> dict:
     out = dataclasses.asdict(self)
     out['accelerometer_std'] = list(self.accelerometer_std)
+    if self.gait is None:
+      del out['gait']  # Reports without the gait look as they always did.
     out['mean_forward_speed'] = self.mean_forward_speed
     return out
 
@@ -97,3 +123,202 @@ def episode_metrics(positions_xy: np.ndarray, heights: np.ndarray,
       duration_s=steps * control_timestep,
       accelerometer_std=accel_std,
       max_climb=float(max(0.0, (heights - heights[0]).max())))
+
+
+GRAVITY = 9.81
+"""m/s^2, for the cost of transport."""
+
+_FFT_PADDING = 16
+
+
+@dataclasses.dataclass(frozen=True)
+class GaitRealism:
+  """How real one episode's gait is; see the module docstring."""
+  peak_joint_speed: float
+  peak_speed_ratio: float
+  peak_joint_speeds: tuple[float, ...]
+  joint_speed_p99: float
+  dominant_frequency_hz: float
+  airborne_fraction: float
+  foot_slip_m: float
+  foot_slip_per_foot: tuple[float, ...]
+  mechanical_energy_j: float
+  mean_power_w: float
+  cost_of_transport: float
+
+  def as_dict(self) -> dict:
+    return dataclasses.asdict(self)
+
+
+def _trace(values, name: str, width: int | None = None,
+           ndim: int = 2) -> np.ndarray:
+  values = np.asarray(values, dtype=np.float64)
+  if values.ndim != ndim or (width is not None and values.shape[1] != width):
+    want = '(T, ' + (str(width) if width else 'n') + (', 3)' if ndim == 3
+                                                      else ')')
+    raise ValueError(f'{name} must have shape {want}, got {values.shape}.')
+  return values
+
+
+def peak_joint_speeds(joint_velocities: np.ndarray) -> np.ndarray:
+  """(n,) largest |speed| of each joint over the episode, rad/s.
+
+  Args:
+    joint_velocities: (T, n) joint speeds after each step.
+  """
+  velocities = _trace(joint_velocities, 'joint_velocities')
+  if not len(velocities):
+    return np.zeros(velocities.shape[1])
+  return np.abs(velocities).max(axis=0)
+
+
+def dominant_frequency(joint_angles: np.ndarray, dt: float) -> float:
+  """Frequency in Hz of the strongest oscillation of the joints.
+
+  The peak of the power spectra of the angle traces (each less its mean),
+  summed over the joints; 0 when nothing moves or the trace is too short.
+
+  Args:
+    joint_angles: (T, n) joint angles after each step.
+    dt: Seconds between rows.
+  """
+  angles = _trace(joint_angles, 'joint_angles')
+  if len(angles) < 4:
+    return 0.0
+  centred = angles - angles.mean(axis=0)
+  # Below a nanoradian the traces are still: what is left is rounding.
+  if not np.abs(centred).max() > 1e-9:
+    return 0.0
+  # Zero-padded 16 times: the peak is found to 1/16 of the bin width
+  # 1 / duration, so that a 0.8 s gait cycle reads 1.25 Hz, not 1.2 or 1.3.
+  size = _FFT_PADDING * len(angles)
+  power = (np.abs(np.fft.rfft(centred, n=size, axis=0)) ** 2).sum(axis=1)
+  power[0] = 0.0  # The mean is gone; a drift is no cycle.
+  return float(np.fft.rfftfreq(size, dt)[int(np.argmax(power))])
+
+
+def feet_down(foot_touch: np.ndarray, threshold: float = 0.0) -> np.ndarray:
+  """(T, 4) bool: each foot's touch reading above `threshold` (N)."""
+  return _trace(foot_touch, 'foot_touch', 4) > threshold
+
+
+def airborne_fraction(foot_touch: np.ndarray, threshold: float = 0.0) -> float:
+  """Share of steps with no foot down.
+
+  Args:
+    foot_touch: (T, 4) touch readings (normal force, N) after each step.
+    threshold: A foot is down above this reading.
+  """
+  down = feet_down(foot_touch, threshold)
+  if not len(down):
+    return 0.0
+  return float(np.mean(~down.any(axis=1)))
+
+
+def foot_slip(foot_positions: np.ndarray, foot_touch: np.ndarray,
+              threshold: float = 0.0) -> np.ndarray:
+  """(4,) horizontal distance each foot moved while loaded, metres.
+
+  A move between two consecutive rows counts when the foot is down at both:
+  a stance foot that does not slide moves 0, one lifting off or landing in
+  between is not yet, or no longer, loaded.
+
+  Args:
+    foot_positions: (T, 4, 3) world positions of the feet after each step.
+    foot_touch: (T, 4) touch readings at the same steps.
+    threshold: A foot is down above this reading.
+  """
+  positions = _trace(foot_positions, 'foot_positions', 4, ndim=3)
+  down = feet_down(foot_touch, threshold)
+  if len(positions) != len(down):
+    raise ValueError(f'{len(positions)} foot positions but {len(down)} touch '
+                     'readings.')
+  if len(positions) < 2:
+    return np.zeros(4)
+  moves = np.linalg.norm(np.diff(positions[:, :, :2], axis=0), axis=2)
+  loaded = down[1:] & down[:-1]
+  return (moves * loaded).sum(axis=0)
+
+
+def shaft_torques(actuator_forces: np.ndarray, joint_velocities: np.ndarray,
+                  joint_damping: np.ndarray) -> np.ndarray:
+  """(T, n) torque at each servo's output shaft, N m.
+
+  The actuator's force less the joint's damping: in `Rat` the damping is the
+  motor's own torque-speed line, inside the servo (`ServoSpec`).
+
+  Args:
+    actuator_forces: (T, n) `data.actuator_force` of the servos.
+    joint_velocities: (T, n) their joints' speeds.
+    joint_damping: (n,) `model.dof_damping` of their joints.
+  """
+  forces = _trace(actuator_forces, 'actuator_forces')
+  velocities = _trace(joint_velocities, 'joint_velocities', forces.shape[1])
+  return forces - np.asarray(joint_damping, dtype=np.float64) * velocities
+
+
+def mechanical_energy(joint_torques: np.ndarray, joint_velocities: np.ndarray,
+                      dt: float) -> float:
+  """Sum over steps and joints of |tau * omega| dt, in J.
+
+  Args:
+    joint_torques: (T, n) servo shaft torques (see `shaft_torques`).
+    joint_velocities: (T, n) joint speeds at the same steps.
+    dt: Seconds between rows.
+  """
+  torques = _trace(joint_torques, 'joint_torques')
+  velocities = _trace(joint_velocities, 'joint_velocities', torques.shape[1])
+  if torques.shape != velocities.shape:
+    raise ValueError(f'joint_torques {torques.shape} and joint_velocities '
+                     f'{velocities.shape} differ.')
+  return float(np.abs(torques * velocities).sum() * dt)
+
+
+def cost_of_transport(energy: float, mass: float, distance: float) -> float:
+  """energy / (m g distance); inf when `distance` <= 0."""
+  if distance <= 0:
+    return float('inf')
+  return float(energy / (mass * GRAVITY * distance))
+
+
+def gait_realism(joint_angles: np.ndarray, joint_velocities: np.ndarray,
+                 joint_torques: np.ndarray, foot_touch: np.ndarray,
+                 foot_positions: np.ndarray, dt: float, mass: float,
+                 distance: float, servo_max_speed: float | None,
+                 touch_threshold: float = 0.0) -> GaitRealism:
+  """The gait-realism report of one episode, from its traces.
+
+  Args:
+    joint_angles: (T, 8) servo joint angles after each step.
+    joint_velocities: (T, 8) their speeds.
+    joint_torques: (T, 8) their shaft torques (see `shaft_torques`).
+    foot_touch: (T, 4) foot touch readings.
+    foot_positions: (T, 4, 3) foot world positions.
+    dt: Seconds per step (the control timestep).
+    mass: The rat's mass in kg (this episode's, if randomised).
+    distance: The episode's advance distance in m.
+    servo_max_speed: The servos' no-load speed in rad/s (`Rat.servo`); None
+      for a servo without one (`'ideal'`): the ratio is then nan.
+    touch_threshold: A foot is down above this reading (N).
+  """
+  speeds = peak_joint_speeds(joint_velocities)
+  peak = float(speeds.max()) if len(speeds) else 0.0
+  fastest = np.abs(np.asarray(joint_velocities, dtype=np.float64)).max(
+      axis=1, initial=0.0)
+  p99 = float(np.percentile(fastest, 99)) if len(fastest) else 0.0
+  slip = foot_slip(foot_positions, foot_touch, touch_threshold)
+  energy = mechanical_energy(joint_torques, joint_velocities, dt)
+  duration = len(np.asarray(joint_velocities)) * dt
+  return GaitRealism(
+      peak_joint_speed=peak,
+      peak_speed_ratio=(peak / servo_max_speed if servo_max_speed
+                        else float('nan')),
+      peak_joint_speeds=tuple(float(v) for v in speeds),
+      joint_speed_p99=p99,
+      dominant_frequency_hz=dominant_frequency(joint_angles, dt),
+      airborne_fraction=airborne_fraction(foot_touch, touch_threshold),
+      foot_slip_m=float(slip.mean()),
+      foot_slip_per_foot=tuple(float(v) for v in slip),
+      mechanical_energy_j=energy,
+      mean_power_w=energy / duration if duration else 0.0,
+      cost_of_transport=cost_of_transport(energy, mass, distance))

@@ -1,0 +1,203 @@
+"""Episode metrics and the gait-realism report on hand-built traces."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from rat_suite import metrics
+
+_DT = 0.01
+
+
+def _time(steps, dt=_DT):
+  return np.arange(steps) * dt
+
+
+def test_episode_metrics_unchanged_and_gait_optional():
+  positions = np.array([[0, 0], [0.1, 0.02], [0.3, -0.05], [0.25, 0]])
+  episode = metrics.episode_metrics(
+      positions, heights=[0.05, 0.06, 0.05, 0.05],
+      accelerations=np.zeros((3, 3)), goal_direction=np.array([1.0, 0.0]),
+      fell=False, control_timestep=0.5)
+  assert episode.advance_distance == pytest.approx(0.25)
+  assert episode.max_advance == pytest.approx(0.3)
+  assert episode.max_lateral_offset == pytest.approx(0.05)
+  assert episode.max_climb == pytest.approx(0.01)
+  assert episode.duration_s == 1.5 and episode.gait is None
+  assert 'gait' not in episode.as_dict()
+
+
+def test_peak_joint_speeds():
+  velocities = np.zeros((5, 8))
+  velocities[2, 0] = -7.0
+  velocities[4, 3] = 2.5
+  np.testing.assert_array_equal(metrics.peak_joint_speeds(velocities),
+                                [7, 0, 0, 2.5, 0, 0, 0, 0])
+
+
+def test_a_spike_moves_the_peak_not_the_99th_percentile():
+  velocities = np.full((1000, 8), 3.0)
+  velocities[::2, 5] = -6.0  # The fastest joint: 6 rad/s half the time...
+  velocities[500, 7] = 9.0  # ...and one landing spike.
+  report = metrics.gait_realism(
+      np.zeros((1000, 8)), velocities, np.zeros((1000, 8)),
+      np.ones((1000, 4)), np.zeros((1000, 4, 3)), _DT, 0.3, 1.0, 6.5)
+  assert report.peak_joint_speed == 9.0
+  assert report.peak_speed_ratio == pytest.approx(9.0 / 6.5)
+  assert report.joint_speed_p99 == pytest.approx(6.0)
+
+
+@pytest.mark.parametrize('hz', [1.0, 1.25, 3.0, 5.5, 20.0])
+def test_dominant_frequency_of_a_sine(hz):
+  t = _time(1000)  # 10 s: FFT bins 0.1 Hz apart, read to 1/16 of that.
+  angles = np.zeros((1000, 8))
+  angles[:, 0::2] = 0.3 + 0.4 * np.sin(2 * np.pi * hz * t)[:, None]  # Hips.
+  angles[:, 1::2] = 1.0 + 0.2 * np.cos(2 * np.pi * hz * t)[:, None]  # Knees.
+  assert metrics.dominant_frequency(angles, _DT) == pytest.approx(
+      hz, abs=0.1 / 16)
+
+
+def test_dominant_frequency_of_a_non_sinusoidal_cycle():
+  """A 0.8 s cycle with harmonics (a Bezier swing is no sine): 1.25 Hz."""
+  t = _time(1000)
+  phase = (t / 0.8) % 1.0
+  swing = np.where(phase < 0.5, np.sin(np.pi * 2 * phase) ** 3, 0.0)
+  angles = np.tile(swing[:, None], (1, 8))
+  assert metrics.dominant_frequency(angles, _DT) == pytest.approx(
+      1.25, abs=0.1 / 16)
+
+
+def test_dominant_frequency_picks_the_strongest():
+  t = _time(1000)
+  trot = 0.5 * np.sin(2 * np.pi * 1.0 * t)
+  buzz = 0.05 * np.sin(2 * np.pi * 20.0 * t)
+  angles = np.tile((trot + buzz)[:, None], (1, 8))
+  assert metrics.dominant_frequency(angles, _DT) == pytest.approx(1.0)
+  # A strong buzz on two hips outweighs a weak trot on all 8 joints.
+  angles = np.tile(0.05 * np.sin(2 * np.pi * 1.0 * t)[:, None], (1, 8))
+  angles[:, [0, 2]] += 0.3 * np.sin(2 * np.pi * 20.0 * t)[:, None]
+  assert metrics.dominant_frequency(angles, _DT) == pytest.approx(20.0)
+
+
+def test_dominant_frequency_of_no_motion_is_zero():
+  assert metrics.dominant_frequency(np.full((100, 8), 0.7), _DT) == 0.0
+  assert metrics.dominant_frequency(np.zeros((2, 8)), _DT) == 0.0
+
+
+def test_airborne_fraction():
+  touch = np.ones((10, 4))
+  touch[[2, 5, 6], :] = 0.0  # 3 of 10 steps with no foot down.
+  touch[7, :3] = 0.0  # One foot is enough to be on the ground.
+  assert metrics.airborne_fraction(touch) == pytest.approx(0.3)
+  # Readings at or below the threshold count as off the ground.
+  touch[8, :] = 0.05  # Rows 2, 5, 6 and 8: 4 of 10.
+  assert metrics.airborne_fraction(touch, threshold=0.1) == pytest.approx(0.4)
+  assert metrics.airborne_fraction(np.zeros((0, 4))) == 0.0
+
+
+def test_foot_slip_counts_only_loaded_horizontal_moves():
+  steps = 6
+  positions = np.zeros((steps, 4, 3))
+  touch = np.zeros((steps, 4))
+  # FL: loaded throughout, slides 1 cm forward each step for 3 steps, then
+  # 4 mm sideways: 3.4 cm.
+  positions[1:4, 0, 0] = [0.01, 0.02, 0.03]
+  positions[4:, 0, 0] = 0.03
+  positions[4:, 0, 1] = 0.004
+  touch[:, 0] = 1.0
+  # FR: moves only in the air (swing): no slip.
+  positions[:, 1, 0] = np.arange(steps) * 0.02
+  # RL: loaded, but moves only vertically (sinking in): no slip.
+  positions[:, 2, 2] = -np.arange(steps) * 0.001
+  touch[:, 2] = 1.0
+  # RR: lands at step 3 after a 2 cm move in the air, then a 3-4-5 slide.
+  positions[3:, 3, 0] = 0.02
+  positions[5, 3, :2] = (0.023, 0.004)
+  touch[3:, 3] = 1.0
+  slip = metrics.foot_slip(positions, touch)
+  np.testing.assert_allclose(slip, [0.034, 0.0, 0.0, 0.005], atol=1e-12)
+  with pytest.raises(ValueError, match='touch'):
+    metrics.foot_slip(positions, touch[:-1])
+
+
+def test_mechanical_energy_counts_negative_work():
+  torques = np.full((100, 8), 0.1)
+  velocities = np.full((100, 8), 2.0)
+  velocities[50:] = -2.0  # Braking: work done on the servo, still paid for.
+  energy = metrics.mechanical_energy(torques, velocities, _DT)
+  assert energy == pytest.approx(0.1 * 2.0 * 8 * 100 * _DT)  # 1.6 J.
+
+
+def test_shaft_torques_subtract_the_motor_damping():
+  forces = np.array([[0.16, -0.1]])
+  velocities = np.array([[6.5, 2.0]])
+  damping = np.array([0.16 / 6.5, 0.01])
+  np.testing.assert_allclose(
+      metrics.shaft_torques(forces, velocities, damping), [[0.0, -0.12]])
+
+
+def test_cost_of_transport():
+  assert metrics.cost_of_transport(2.943, 0.3, 1.0) == pytest.approx(1.0)
+  assert metrics.cost_of_transport(1.0, 0.3, 0.0) == math.inf
+  assert metrics.cost_of_transport(1.0, 0.3, -0.1) == math.inf
+
+
+def test_gait_realism_of_a_hand_built_episode():
+  steps = 500  # 5 s at 10 ms.
+  t = _time(steps)
+  hz, amplitude = 2.0, 0.5
+  angles = np.tile((amplitude * np.sin(2 * np.pi * hz * t))[:, None], (1, 8))
+  velocities = np.tile(
+      (amplitude * 2 * np.pi * hz * np.cos(2 * np.pi * hz * t))[:, None],
+      (1, 8))
+  torques = np.full((steps, 8), 0.05) * np.sign(velocities)
+  touch = np.ones((steps, 4))
+  touch[::4] = 0.0  # A quarter of the steps in the air.
+  positions = np.zeros((steps, 4, 3))
+  report = metrics.gait_realism(
+      angles, velocities, torques, touch, positions, _DT, mass=0.3,
+      distance=0.5, servo_max_speed=6.5)
+  peak = amplitude * 2 * np.pi * hz  # 6.28 rad/s.
+  assert report.peak_joint_speed == pytest.approx(peak)
+  assert report.peak_speed_ratio == pytest.approx(peak / 6.5)
+  assert report.dominant_frequency_hz == pytest.approx(hz)
+  assert report.airborne_fraction == pytest.approx(0.25)
+  assert report.foot_slip_m == 0.0 and report.foot_slip_per_foot == (0.0,) * 4
+  energy = float(np.sum(np.abs(torques * velocities)) * _DT)
+  assert report.mechanical_energy_j == pytest.approx(energy)
+  # Mean |0.05 * 6.28 cos| over whole cycles: 0.05 * 6.28 * 2 / pi per servo.
+  assert report.mean_power_w == pytest.approx(8 * 0.05 * peak * 2 / np.pi,
+                                              rel=1e-3)
+  assert report.cost_of_transport == pytest.approx(
+      energy / (0.3 * 9.81 * 0.5))
+  assert len(report.peak_joint_speeds) == 8
+  assert peak * 0.99 < report.joint_speed_p99 <= peak
+  # No servo speed limit: no ratio. The report goes into JSON.
+  ideal = metrics.gait_realism(angles, velocities, torques, touch, positions,
+                               _DT, 0.3, 0.5, servo_max_speed=None)
+  assert math.isnan(ideal.peak_speed_ratio)
+  json.dumps(ideal.as_dict())
+
+
+def test_gait_realism_inside_episode_metrics():
+  report = metrics.gait_realism(
+      np.zeros((3, 8)), np.zeros((3, 8)), np.zeros((3, 8)), np.ones((3, 4)),
+      np.zeros((3, 4, 3)), _DT, 0.3, 0.0, 6.5)
+  episode = metrics.EpisodeMetrics(
+      advance_distance=0.0, max_advance=0.0, max_lateral_offset=0.0,
+      fell=False, steps=3, duration_s=0.03, accelerometer_std=(0, 0, 0),
+      max_climb=0.0, gait=report)
+  out = episode.as_dict()
+  assert out['gait']['airborne_fraction'] == 0.0
+  assert out['gait']['cost_of_transport'] == math.inf
+
+
+def test_bad_shapes():
+  with pytest.raises(ValueError, match=r'foot_touch must have shape \(T, 4\)'):
+    metrics.airborne_fraction(np.zeros((5, 3)))
+  with pytest.raises(ValueError, match='foot_positions'):
+    metrics.foot_slip(np.zeros((5, 4)), np.zeros((5, 4)))
+  with pytest.raises(ValueError, match='differ'):
+    metrics.mechanical_energy(np.zeros((5, 8)), np.zeros((4, 8)), _DT)
