@@ -257,6 +257,30 @@ def test_noisy_sensors_stay_physical():
   assert noisy[:, 6].min() > 0.99  # About a degree off at most.
   assert noisy[:, 10:].min() >= 0.0 and noisy[:, 10:].max() > 0.1
   assert np.all(noisy[:, :6] != 0.0)
+  # Each rat its own draw: (B, n) bias and std.
+  draws = [rnd.draw_sensor_noise(rnd.SIM2REAL, np.random.RandomState(seed))
+           for seed in range(3)]
+  clean3 = clean[:3]
+  rows = rnd.noisy_sensors(clean3, np.stack([d.bias for d in draws]),
+                           np.stack([d.std for d in draws]),
+                           np.random.RandomState(0))
+  np.testing.assert_allclose(np.linalg.norm(rows[:, 6:10], axis=1), 1.0)
+  assert draw.part('framequat') == slice(6, 10)
+  assert draw.part('foot_touch') == slice(10, 14)
   with pytest.raises(ValueError, match='14 values'):
     rnd.noisy_sensors(np.zeros((2, 15)), 0.0, np.ones(15),
                       np.random.RandomState(0))
+
+
+def test_corruptor_follows_the_current_episode():
+  draws = {'now': rnd.draw_sensor_noise(
+      rnd.Randomisation(gyro_bias=distributions.Uniform(-1, 1)),
+      np.random.RandomState(0))}
+  corrupt = rnd.corruptor('gyro', lambda: draws['now'])
+  clean = np.array([0.1, 0.2, 0.3])
+  np.testing.assert_allclose(
+      corrupt(clean, random_state=np.random.RandomState(0)),
+      clean + draws['now'].bias[3:6])
+  draws['now'] = rnd.draw_sensor_noise(rnd.OFF, np.random.RandomState(0))
+  np.testing.assert_array_equal(
+      corrupt(clean, random_state=np.random.RandomState(0)), clean)

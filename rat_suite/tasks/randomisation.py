@@ -21,7 +21,7 @@ documented in `docs/twin.md`, which also lists the calls a task makes.
 """
 
 import dataclasses
-from typing import Mapping, Sequence
+from typing import Callable, Mapping, Sequence
 
 from dm_control.composer import variation
 from dm_control.composer.variation import base as variation_base
@@ -262,6 +262,23 @@ class SensorDraw:
   bias: np.ndarray  # (n,)
   std: np.ndarray  # (n,)
 
+  def part(self, sensor: str) -> slice:
+    """Where `sensor`'s values lie in the row (e.g. for one observable's
+    corruptor)."""
+    return sensor_slices(self.sensors)[sensor]
+
+
+def sensor_slices(sensors: Sequence[str]) -> dict[str, slice]:
+  """Each sensor's slice of a row holding `sensors` in order."""
+  out, start = {}, 0
+  for sensor in sensors:
+    if sensor not in SENSOR_SIZES:
+      raise ValueError(f'Unknown sensor {sensor!r}; valid: '
+                       f'{", ".join(SENSOR_SIZES)}.')
+    out[sensor] = slice(start, start + SENSOR_SIZES[sensor])
+    start += SENSOR_SIZES[sensor]
+  return out
+
 
 def _sensor_settings(settings: Randomisation,
                      sensor: str) -> tuple[Setting, Setting]:
@@ -284,6 +301,7 @@ def draw_sensor_noise(settings: Randomisation,
                       random_state: np.random.RandomState,
                       sensors: Sequence[str] = STATE_SENSORS) -> SensorDraw:
   """One episode's sensor bias and noise std, over `sensors` in order."""
+  sensor_slices(sensors)  # Unknown names fail here, before any draw.
   biases, stds = [], []
   for sensor in sensors:
     std, bias = _sensor_settings(settings, sensor)
@@ -305,7 +323,7 @@ def sensor_noise(clean: np.ndarray, bias: np.ndarray, std: np.ndarray,
   Args:
     clean: (B, n) true values, one row per rat.
     bias: (B, n) each rat's bias this episode (or (n,), shared).
-    std: (n,) noise std of each value.
+    std: (n,) noise std of each value (or (B, n), each rat's own).
     random_state: Draws the (B, n) noise in one call, row by row; nothing is
       drawn where every std is 0. For values of rat i that do not depend on
       the batch, call once per rat with that rat's own random state.
@@ -333,25 +351,47 @@ def noisy_sensors(clean: np.ndarray, bias: np.ndarray, std: np.ndarray,
   Args:
     clean: (B, n) values of `sensors`, concatenated in that order.
     bias: (B, n) or (n,), e.g. `SensorDraw.bias` rows.
-    std: (n,), e.g. `SensorDraw.std`.
+    std: (n,) or (B, n), e.g. `SensorDraw.std`.
     random_state: As in `sensor_noise`.
     sensors: The sensors in the row, names of `SENSOR_SIZES`.
   """
+  parts = sensor_slices(sensors)
+  width = sum(SENSOR_SIZES[sensor] for sensor in sensors)
+  if np.shape(clean)[-1] != width:
+    raise ValueError(f'{list(sensors)} have {width} values, the readings '
+                     f'{np.shape(clean)[-1]}.')
   noisy = sensor_noise(clean, bias, std, random_state)
   bias = np.broadcast_to(np.asarray(bias, dtype=np.float64), noisy.shape)
-  std = np.broadcast_to(np.asarray(std, dtype=np.float64), noisy.shape[-1:])
-  start = 0
-  for sensor in sensors:
-    part = slice(start, start + SENSOR_SIZES[sensor])
-    start = part.stop
-    if not (np.any(std[part]) or np.any(bias[..., part])):
+  std = np.broadcast_to(np.asarray(std, dtype=np.float64), noisy.shape)
+  for sensor, part in parts.items():
+    if not (np.any(std[..., part]) or np.any(bias[..., part])):
       continue
     if sensor == 'framequat':
       quat = noisy[..., part]
       noisy[..., part] = quat / np.linalg.norm(quat, axis=-1, keepdims=True)
     elif sensor == 'foot_touch':
       noisy[..., part] = np.maximum(noisy[..., part], 0.0)
-  if start != noisy.shape[-1]:
-    raise ValueError(f'{list(sensors)} have {start} values, the readings '
-                     f'{noisy.shape[-1]}.')
   return noisy
+
+
+def corruptor(sensor: str, current_draw: Callable[[], SensorDraw]
+              ) -> Callable[..., np.ndarray]:
+  """A composer observable corruptor that adds this episode's noise.
+
+  For the dm_env path: `walker.observables.sensors_gyro.corruptor =
+  corruptor('gyro', lambda: task.sensor_draw)`. Composer calls it with the
+  environment's random state each time the observable is read.
+
+  Args:
+    sensor: The observable's sensor, a name in `SENSOR_SIZES`; it must be
+      among the sensors of the draw.
+    current_draw: Returns the current episode's draw (so that the corruptor
+      set once at construction follows every new episode).
+  """
+  def corrupt(value, random_state):
+    draw = current_draw()
+    part = draw.part(sensor)
+    row = np.asarray(value, dtype=np.float64).reshape(1, -1)
+    return noisy_sensors(row, draw.bias[part], draw.std[part], random_state,
+                         (sensor,))[0]
+  return corrupt
