@@ -441,7 +441,8 @@ $joint_defines
 /* Seconds since the episode's first step: step * RAT_POLICY_CONTROL_TIMESTEP_S
  * in double, as training computed it. The gait clock reads time in double:
  * a float clock would move the stance/swing switch off the step training
- * put it on, and after about 2 h (2^22 steps) could not tell steps apart. */
+ * put it on, and from about 4.7 h (2^23 steps) on could not tell steps
+ * apart. */
 double rat_policy_time_of_step(unsigned long step);
 
 /* One control step: the action a (written to `action`, which may point into
