@@ -50,36 +50,32 @@ def test_action_matches_eq_8_and_stays_within_tanh_bounds():
     assert np.all(np.abs(action) <= 1.0)
 
 
-def test_buffers_are_used_and_returned():
+def test_batched_rows_do_not_depend_on_the_batch():
+  # Every rollout of an ARS batch runs its own theta; a rollout's actions, and
+  # so its whole trajectory, must not change with its batch mates or size.
   rng = np.random.default_rng(2)
-  theta = rng.normal(size=(OBS_SIZE, ACTION_SIZE))
+  batch = 33
+  thetas = rng.normal(size=(batch, OBS_SIZE, ACTION_SIZE))
   mean, inv_std = normalizer.normalization_arrays(_stats())
-  obs = rng.normal(size=OBS_SIZE)
-  out, work = np.empty(ACTION_SIZE), np.empty(OBS_SIZE)
-  action = policy.policy_action(theta, mean, inv_std, obs, out, work=work)
-  assert action is out
-  np.testing.assert_array_equal(work, (obs - mean) * inv_std)
+  obs = rng.normal(size=(batch, OBS_SIZE))
+  actions = policy.policy_actions(thetas, mean[None], inv_std[None], obs)
+  for i in range(batch):
+    np.testing.assert_array_equal(
+        actions[i], policy.policy_action(thetas[i], mean, inv_std, obs[i]))
   np.testing.assert_array_equal(
-      action, policy.policy_action(theta, mean, inv_std, obs))
+      actions[5:9], policy.policy_actions(thetas[5:9], mean[None],
+                                          inv_std[None], obs[5:9]))
 
 
-def test_result_does_not_depend_on_buffer_alignment():
-  # Rollout workers own differently placed buffers; the actions, and so the
-  # whole trajectory, must not change with them.
-  rng = np.random.default_rng(3)
-  theta = rng.normal(size=(OBS_SIZE, ACTION_SIZE))
-  mean, inv_std = normalizer.normalization_arrays(_stats())
-  for _ in range(50):
-    obs = rng.normal(size=OBS_SIZE)
-    reference = policy.policy_action(theta, mean, inv_std, obs)
-    for offset in range(1, 8):
-      work = np.empty(OBS_SIZE + 8)[offset:offset + OBS_SIZE]
-      out = np.empty(ACTION_SIZE + 8)[offset:offset + ACTION_SIZE]
-      moved = np.empty(theta.size + 8)[offset:offset + theta.size]
-      moved = moved.reshape(theta.shape)
-      moved[...] = theta
-      action = policy.policy_action(moved, mean, inv_std, obs, out, work=work)
-      np.testing.assert_array_equal(action, reference)
+def test_hand_worked_action():
+  theta = np.array([[1.0], [-2.0]])
+  mean, inv_std = np.array([1.0, 0.0]), np.array([0.5, 2.0])
+  # ((3 - 1) * 0.5) * 1 + ((0.25 - 0) * 2) * -2 = 1 - 1 = 0 -> tanh 0.
+  assert policy.policy_action(theta, mean, inv_std,
+                              np.array([3.0, 0.25]))[0] == 0.0
+  # ((2 - 1) * 0.5) * 1 = 0.5 -> tanh(0.5).
+  assert policy.policy_action(theta, mean, inv_std, np.array([2.0, 0.0]))[
+      0] == pytest.approx(np.tanh(0.5), abs=1e-15)
 
 
 def test_linear_policy_call():

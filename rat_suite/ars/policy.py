@@ -4,13 +4,10 @@ theta has shape (obs_size, action_size), 27 x 12 = 324 parameters in the
 paper, and starts at zero: the first policy outputs a = 0, which the
 trajectory generator maps to its template gait.
 
-`policy_action` runs at every 2 ms control step, so it takes the normaliser
-as two precomputed arrays and writes into caller-owned buffers: with `out`
-and `work` given it allocates nothing. On the development machine (27 x 12,
-float64, OpenBLAS, one core) it takes about 1.5 us a call with buffers and
-2.0 us without; the time is numpy's per-call overhead (four ufunc/BLAS calls),
-not arithmetic, so a plain `np.tanh(np.dot((obs - mean) * inv_std, theta))`
-costs about the same 1.5 us, and `@` (np.matmul) is slower.
+`policy_actions` runs at every 2 ms control step for a whole batch of
+rollouts, each with its own theta (ARS perturbs theta per rollout), so its
+cost is a few numpy calls per batch step, not per rat; `policy_action` is
+the same rule for one observation.
 """
 
 import dataclasses
@@ -31,47 +28,42 @@ def init_theta(obs_size: int, action_size: int) -> np.ndarray:
 def policy_action(theta: np.ndarray,
                   mean: np.ndarray,
                   inv_std: np.ndarray,
-                  obs: np.ndarray,
-                  out: np.ndarray | None = None,
-                  *,
-                  work: np.ndarray | None = None) -> np.ndarray:
-  """tanh(theta^T ((obs - mean) * inv_std)).
+                  obs: np.ndarray) -> np.ndarray:
+  """tanh(theta^T ((obs - mean) * inv_std)) of one observation (obs_size,)."""
+  return policy_actions(theta[None], mean[None], inv_std[None], obs[None])[0]
 
-  Shapes are not validated here (the hot path); `LinearPolicy` validates
-  once.
+
+def policy_actions(thetas: np.ndarray,
+                   means: np.ndarray,
+                   inv_stds: np.ndarray,
+                   observations: np.ndarray) -> np.ndarray:
+  """Eq. 8 for a batch of policies, each on its own observation.
+
+  The one policy rule of training and evaluation. Shapes are not validated
+  here (the hot path); `LinearPolicy` validates once.
 
   Args:
-    theta: Weights, shape (obs_size, action_size).
-    mean: Normaliser mean, shape (obs_size,).
-    inv_std: Normaliser inverse std, shape (obs_size,).
-    obs: Flat observation, shape (obs_size,).
-    out: Optional float64 buffer of shape (action_size,) for the result.
-    work: Optional float64 buffer of shape (obs_size,); overwritten with the
-      normalised observation.
+    thetas: Weights, shape (B, obs_size, action_size): in ARS every rollout
+      of a batch runs its own perturbation of theta.
+    means: Normaliser means, shape (B, obs_size) (or broadcastable).
+    inv_stds: Normaliser inverse stds, same shape as `means`.
+    observations: Flat observations, shape (B, obs_size).
 
   Returns:
-    The action, shape (action_size,), in (-1, 1) (exactly +-1 only where
-    tanh saturates in float64); `out` itself when given.
+    Actions (B, action_size) in (-1, 1) (exactly +-1 only where tanh
+    saturates in float64). Row i never depends on the other rows: the stacked
+    matmul runs one (1, obs_size) product per policy, whatever B is.
   """
-  if work is None:
-    work = np.empty(theta.shape[0], dtype=np.float64)
-  if out is None:
-    out = np.empty(theta.shape[1], dtype=np.float64)
-  np.subtract(obs, mean, out=work)
-  np.multiply(work, inv_std, out=work)
-  # np.dot(vector, matrix) is one BLAS gemv; for this tiny size it measured
-  # faster than `@` (np.matmul), and it accepts `out`.
-  np.dot(work, theta, out=out)
-  np.tanh(out, out=out)
-  return out
+  normalised = (observations - means) * inv_stds
+  return np.tanh(np.matmul(normalised[:, None, :], thetas)[:, 0, :])
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class LinearPolicy:
   """theta with the normaliser statistics it was trained with: for evaluation.
 
-  Calling it returns a fresh action array (safe to keep). Rollout workers
-  should call `policy_action` with their own buffers instead.
+  Calling it returns a fresh action array (safe to keep); rollouts call
+  `policy_actions` on a whole batch instead.
 
   Attributes:
     theta: Weights, shape (obs_size, action_size); stored as a read-only copy.

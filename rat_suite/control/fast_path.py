@@ -1,8 +1,11 @@
-"""The per-step path: action -> 8 servo targets in a few microseconds.
+"""The per-step path: actions of a batch of rats -> their 8 servo targets.
 
-It runs every 2 ms of simulated time in training, so it is built for speed but
+It runs every 2 ms of simulated time for every rat in training, so it works
+on a whole batch at once (numpy's cost is per call, not per element), but
 computes nothing of its own: it is derived from the direct functions in
-`generators` and tested against them.
+`generators` and tested against them. A single rat is a batch of one: the
+composer task and the batched environment call the same functions, and every
+operation is row by row, so a rat's targets never depend on its batch.
 
 Why it is exact. For fixed phases the foot target is affine in the action: the
 Bezier point is linear in the control points, the control points are affine
@@ -17,13 +20,12 @@ in the action, the stance is linear in its half stride and depth. So is a
 
 `AffineMap.from_function` builds `vector = matrix @ action + offset` once, by
 evaluating the direct function at a = 0 and at each unit action (and checks
-the result at another action). A step is then one small matrix-vector product,
-Horner's rule for the legs in swing, the cosine for those in stance, and the
-scalar IK: plain floats, no per-step numpy beyond the product.
+the result at another action). A step is then one small matrix-vector product
+per rat, the power basis for the legs in swing, the cosine for those in
+stance, and the IK, each one numpy call for the whole batch.
 """
 
-import math
-from typing import Callable, NamedTuple, Sequence
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -85,45 +87,54 @@ class AffineMap(NamedTuple):
     return affine
 
   def __call__(self, action) -> np.ndarray:
-    return self.matrix @ action + self.offset
+    return self.batch(np.asarray(action, dtype=np.float64)[None])[0]
+
+  def batch(self, actions: np.ndarray) -> np.ndarray:
+    """Outputs (B, m) of actions (B, n).
+
+    A stacked matmul of (1, n) rows: numpy runs each row as its own product,
+    so row i is the same bits whatever B is (one (B, n) @ (n, m) product
+    may use another BLAS kernel, and another summation order, for each B).
+    """
+    return np.matmul(actions[:, None, :], self.matrix.T)[:, 0, :] + self.offset
 
 
-def foot_targets_list(vector: Sequence[float],
-                      phases: Sequence[float]) -> list[float]:
-  """Foot targets relative to the hips, flat [x0, y0, x1, y1, ...]."""
-  x_coefficients = vector[_X_SLICE]
-  y_coefficients = vector[_Y_SLICE]
-  half_stride = vector[_HALF_STRIDE]
-  depth = vector[_DEPTH]
-  bases = vector[_BASES]
-  targets = []
-  for leg, phase in enumerate(phases):
-    if phase < 1.0:
-      along = 1.0 - 2.0 * phase
-      x = half_stride * along
-      y = depth * math.cos(0.5 * math.pi * along)
-    else:
-      s = phase - 1.0
-      x = y = 0.0
-      for x_coefficient, y_coefficient in zip(x_coefficients, y_coefficients):
-        x = x * s + x_coefficient
-        y = y * s + y_coefficient
-    targets.append(bases[2 * leg] + x)
-    targets.append(bases[2 * leg + 1] + y)
-  return targets
+# Powers s^11 ... s^0, the order of the power-basis coefficients.
+_POWERS_HIGH_FIRST = np.arange(_DEGREE, -1, -1, dtype=np.float64)
 
 
-def joint_targets_list(
-    foot_targets: Sequence[float],
-    knee_signs: Sequence[float] = rat_constants.KNEE_SIGN
-) -> tuple[list[float], list[bool]]:
-  """Scalar IK of flat foot targets: ([hip0, knee0, ...], clamped per leg)."""
-  joints = []
-  clamped = []
-  for leg, knee_sign in enumerate(knee_signs):
-    hip, knee, was_clamped = kinematics.leg_inverse_kinematics(
-        foot_targets[2 * leg], foot_targets[2 * leg + 1], knee_sign)
-    joints.append(hip)
-    joints.append(knee)
-    clamped.append(was_clamped)
-  return joints, clamped
+def foot_targets_batch(vectors: np.ndarray, phases: np.ndarray) -> np.ndarray:
+  """Foot targets (B, legs, 2) relative to the hips: the one foot-target rule.
+
+  Args:
+    vectors: (B, CURVE_VECTOR_SIZE) curve vectors (see the module doc).
+    phases: (B, legs) leg phases in [0, 2): [0, 1) stance, [1, 2) swing.
+  """
+  half_stride = vectors[:, _HALF_STRIDE, None]
+  depth = vectors[:, _DEPTH, None]
+  bases = vectors[:, _BASES].reshape(len(vectors), -1, 2)
+  # Stance: a straight push back with a cosine dip (Eq. 5).
+  along = 1.0 - 2.0 * phases
+  stance_x = half_stride * along
+  stance_y = depth * np.cos(0.5 * np.pi * along)
+  # Swing: the degree-11 Bezier curve in its power basis, at s = S - 1.
+  powers = np.power(np.maximum(phases - 1.0, 0.0)[..., None],
+                    _POWERS_HIGH_FIRST)                     # (B, legs, 12)
+  swing_x = np.matmul(powers, vectors[:, _X_SLICE, None])[..., 0]
+  swing_y = np.matmul(powers, vectors[:, _Y_SLICE, None])[..., 0]
+  in_stance = phases < 1.0
+  x = np.where(in_stance, stance_x, swing_x)
+  y = np.where(in_stance, stance_y, swing_y)
+  return bases + np.stack([x, y], axis=-1)
+
+
+_KNEE_SIGNS = np.asarray(rat_constants.KNEE_SIGN, dtype=np.float64)
+
+
+def joint_targets_batch(feet: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+  """IK of foot targets (B, legs, 2): (servo targets (B, 8), clamped (B, 4)).
+
+  Servo order is `rat_constants.ACTUATOR_NAMES`: leg by leg, hip then knee.
+  """
+  solution = kinematics.inverse_kinematics_batch(feet, _KNEE_SIGNS)
+  return solution.angles.reshape(len(feet), -1), solution.clamped

@@ -49,7 +49,6 @@ leg's 0.066 m reach; this box is mostly inside it (its lower corners are not,
 and are clamped by the IK)."""
 
 _NEUTRAL = np.asarray(rat_constants.NEUTRAL_FOOT_POSITION, dtype=np.float64)
-_KNEE_SIGNS = tuple(float(sign) for sign in rat_constants.KNEE_SIGN)
 
 
 def make_action_spec(size: int) -> specs.BoundedArray:
@@ -121,23 +120,44 @@ class ActionInterface(abc.ABC):
   def joint_targets(self, action: np.ndarray, time_s: float) -> np.ndarray:
     """Servo targets (8,) in radians, ACTUATOR_NAMES order (not clipped to
     JOINT_RANGES: the servos' ctrlrange does that)."""
-    return np.array(self._joints_and_clamped(action, time_s)[0])
+    return self.joint_targets_batch(
+        np.asarray(action, dtype=np.float64)[None],
+        np.array([float(time_s)]))[0]
 
   def joint_targets_and_clamped(
       self, action: np.ndarray, time_s: float) -> tuple[np.ndarray, np.ndarray]:
     """Servo targets (8,) and, per leg (4,), whether the IK clamped its foot
     target into the workspace (always False for 'joint')."""
-    joints, clamped = self._joints_and_clamped(action, time_s)
-    return np.array(joints), np.array(clamped, dtype=bool)
+    joints, clamped = self.joint_targets_and_clamped_batch(
+        np.asarray(action, dtype=np.float64)[None],
+        np.array([float(time_s)]))
+    return joints[0], clamped[0]
 
-  @abc.abstractmethod
+  def joint_targets_batch(self, actions: np.ndarray,
+                          times_s: np.ndarray) -> np.ndarray:
+    """Servo targets (B, 8) of valid actions (B, n) at episode times (B,).
+
+    The one per-step rule of every path: a single rat is a batch of one, and
+    row i never depends on the other rows (see `fast_path`).
+    """
+    return self.joint_targets_and_clamped_batch(actions, times_s)[0]
+
   def foot_targets(self, action: np.ndarray, time_s: float) -> np.ndarray:
     """Foot targets (4, 2) relative to the hips, metres, before clamping."""
+    return self.foot_targets_batch(
+        np.asarray(action, dtype=np.float64)[None],
+        np.array([float(time_s)]))[0]
 
   @abc.abstractmethod
-  def _joints_and_clamped(self, action: np.ndarray,
-                          time_s: float) -> tuple[list[float], list[bool]]:
-    """([8 servo targets], [4 clamped flags]) as plain Python values."""
+  def foot_targets_batch(self, actions: np.ndarray,
+                         times_s: np.ndarray) -> np.ndarray:
+    """Foot targets (B, 4, 2) relative to the hips, before clamping."""
+
+  @abc.abstractmethod
+  def joint_targets_and_clamped_batch(
+      self, actions: np.ndarray,
+      times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(servo targets (B, 8), clamped (B, 4)) of actions (B, n)."""
 
 
 class _CurveInterface(ActionInterface):
@@ -149,15 +169,18 @@ class _CurveInterface(ActionInterface):
     self._curve_map = fast_path.AffineMap.from_function(
         curve_vector_of_action, action_size)
 
-  def foot_targets(self, action: np.ndarray, time_s: float) -> np.ndarray:
-    vector = self._curve_map(action).tolist()
-    return np.array(fast_path.foot_targets_list(
-        vector, self._clock.phase_list(time_s))).reshape(-1, 2)
+  @property
+  def curve_map(self) -> fast_path.AffineMap:
+    """action -> curve vector (see `fast_path`), e.g. for exporting."""
+    return self._curve_map
 
-  def _joints_and_clamped(self, action, time_s):
-    vector = self._curve_map(action).tolist()
-    feet = fast_path.foot_targets_list(vector, self._clock.phase_list(time_s))
-    return fast_path.joint_targets_list(feet, _KNEE_SIGNS)
+  def foot_targets_batch(self, actions, times_s):
+    return fast_path.foot_targets_batch(self._curve_map.batch(actions),
+                                        self._clock.phases_batch(times_s))
+
+  def joint_targets_and_clamped_batch(self, actions, times_s):
+    return fast_path.joint_targets_batch(
+        self.foot_targets_batch(actions, times_s))
 
 
 class BezierInterface(_CurveInterface):
@@ -226,14 +249,13 @@ class FootPositionInterface(ActionInterface):
     self._offset = _NEUTRAL.ravel()
     self._slope = np.tile(self.box_half_extents, fast_path.NUM_LEGS)
 
-  def foot_targets(self, action: np.ndarray, time_s: float) -> np.ndarray:
-    del time_s  # The box does not move with the gait clock.
-    return (self._offset + self._slope * action).reshape(-1, 2)
+  def foot_targets_batch(self, actions, times_s):
+    del times_s  # The box does not move with the gait clock.
+    return (self._offset + self._slope * actions).reshape(len(actions), -1, 2)
 
-  def _joints_and_clamped(self, action, time_s):
-    del time_s
-    feet = (self._offset + self._slope * action).tolist()
-    return fast_path.joint_targets_list(feet, _KNEE_SIGNS)
+  def joint_targets_and_clamped_batch(self, actions, times_s):
+    return fast_path.joint_targets_batch(
+        self.foot_targets_batch(actions, times_s))
 
 
 class JointInterface(ActionInterface):
@@ -247,18 +269,15 @@ class JointInterface(ActionInterface):
     self._offset = ranges.mean(axis=1)
     self._slope = (ranges[:, 1] - ranges[:, 0]) / 2.0
 
-  def joint_targets(self, action: np.ndarray, time_s: float) -> np.ndarray:
-    del time_s
-    return self._offset + self._slope * action
-
-  def foot_targets(self, action: np.ndarray, time_s: float) -> np.ndarray:
+  def foot_targets_batch(self, actions, times_s):
     """Where the feet would be at the joint targets (forward kinematics)."""
-    return kinematics.forward_kinematics(
-        self.joint_targets(action, time_s).reshape(-1, 2))
+    joints = self.joint_targets_and_clamped_batch(actions, times_s)[0]
+    return kinematics.forward_kinematics(joints.reshape(len(actions), -1, 2))
 
-  def _joints_and_clamped(self, action, time_s):
-    return (self.joint_targets(action, time_s).tolist(),
-            [False] * fast_path.NUM_LEGS)
+  def joint_targets_and_clamped_batch(self, actions, times_s):
+    del times_s
+    return (self._offset + self._slope * actions,
+            np.zeros((len(actions), fast_path.NUM_LEGS), dtype=bool))
 
 
 # ----------------------------------------------------------------- settings --

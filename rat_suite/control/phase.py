@@ -109,29 +109,33 @@ class GaitClock:
     object.__setattr__(self, 'period_s', period_s)
     object.__setattr__(self, 'duty_factor', duty_factor)
     object.__setattr__(self, 'offsets', offsets)
-    # Precomputed so that `phase_list` is a handful of float operations.
+    # Precomputed once: the per-step path only adds them.
     object.__setattr__(self, '_cycle_shifts',
                        tuple(offset / 2.0 for offset in offsets))
 
-  def phase_list(self, time_s: float) -> list[float]:
-    """Leg phases at `time_s` as plain floats (the fast path; no checks)."""
+  def phases_batch(self, times_s: np.ndarray) -> np.ndarray:
+    """Leg phases (B, legs) at elapsed times (B,): the one phase rule.
+
+    Elementwise numpy only, so row i never depends on the batch size: a rat
+    stepped alone and the same rat stepped in a batch see the same phases,
+    bit for bit. No checks (the per-step path).
+    """
+    times_s = np.asarray(times_s, dtype=np.float64)
     duty = self.duty_factor
-    base = time_s / self.period_s
-    phases = []
-    for shift in self._cycle_shifts:  # pytype: disable=attribute-error
-      cycle = (base + shift) % 1.0
-      if cycle >= 1.0:
-        cycle = 0.0
-      if cycle < duty:
-        phase = min(cycle / duty, _BELOW_ONE)
-      else:
-        phase = min(1.0 + (cycle - duty) / (1.0 - duty), _BELOW_TWO)
-      phases.append(phase)
-    return phases
+    shifts = np.asarray(self._cycle_shifts)  # pytype: disable=attribute-error
+    cycle = np.mod(times_s[:, None] / self.period_s + shifts, 1.0)
+    cycle = np.where(cycle >= 1.0, 0.0, cycle)
+    stance = np.minimum(cycle / duty, _BELOW_ONE)
+    swing = np.minimum(1.0 + (cycle - duty) / (1.0 - duty), _BELOW_TWO)
+    return np.where(cycle < duty, stance, swing)
+
+  def phase_list(self, time_s: float) -> list[float]:
+    """Leg phases at `time_s` as plain floats."""
+    return self.phases(time_s).tolist()
 
   def phases(self, time_s: float) -> np.ndarray:
     """Leg phases at `time_s` as an array of shape (number of legs,)."""
-    return np.array(self.phase_list(time_s))
+    return self.phases_batch(np.array([float(time_s)]))[0]
 
 
 def leg_phases(time_s: float,
