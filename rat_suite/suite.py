@@ -22,6 +22,15 @@ from rat_suite.walkers import rat as rat_walker
 
 DEFAULT_CONTROLLER = 'bezier'
 
+ARENA_CLASSES = {
+    'flat': floors.Flat,
+    'planks': scenes.Planks,
+    'hills': scenes.Hills,
+    'logs': scenes.Logs,
+    'random': random_prisms.RandomPrisms,
+}
+"""The arena of each task, e.g. for its settings (`rat_suite.training`)."""
+
 
 def _accepted_settings(cls: type, method: str) -> set[str]:
   """Keyword names that `cls.method` takes, following **kwargs up the MRO."""

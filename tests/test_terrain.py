@@ -18,6 +18,7 @@ from rat_suite.arenas import random_prisms
 from rat_suite.arenas import scenes
 from rat_suite.scripts import render_scenes
 from rat_suite.tasks import locomotion
+from rat_suite.tasks import step_rule
 from rat_suite.walkers import rat_constants
 
 _SCENES = ('flat', 'planks', 'hills', 'logs', 'random')
@@ -195,11 +196,13 @@ class SceneEnvironmentTest(parameterized.TestCase):
       env.reset()
       data = env.physics.data
       start_x, start_y = arena.start_position
-      torso_z = data.xpos[index.torso_body_id, 2]
+      torso_z = data.sensordata[index.reading][
+          step_rule.READING['torso_position']][2]
       self.assertAlmostEqual(
           torso_z - arena.ground_height(start_x, start_y),
           locomotion.standing_height(), delta=3e-3)
-      self.assertTrue(np.all(data.sensordata[index.foot_touch] > 0))
+      self.assertTrue(np.all(data.sensordata[index.reading][
+          step_rule.READING['foot_touch']] > 0))
       self.assertGreater(data.ncon, 0)
       self.assertGreater(data.contact.dist[:data.ncon].min(), -2e-3)
       # Every contact is a foot on the ground: the trunk and legs are clear

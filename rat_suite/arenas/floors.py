@@ -118,6 +118,12 @@ class RatArena(composer.Arena):
     """Where the rat's torso starts, (x, y) in metres."""
     return np.zeros(2)
 
+  @property
+  def max_ground_height(self) -> float:
+    """The highest the ground gets anywhere, in any episode (metres): above
+    it plus the fall rule's height no torso can be low (`step_rule`)."""
+    return 0.0
+
   def ground_height(self, x: float, y: float) -> float:
     """Height of the ground surface at (x, y) in the current episode.
 

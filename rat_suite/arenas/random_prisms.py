@@ -34,6 +34,7 @@ from typing import Sequence
 from dm_control import mjcf
 from dm_control.composer import variation
 from dm_control.composer.variation import base as variation_base
+import mujoco
 import numpy as np
 
 from rat_suite.arenas import floors
@@ -58,6 +59,15 @@ _HIGH_RGBA = np.array([0.86, 0.70, 0.46, 1.0])
 
 
 
+
+
+def _update_static_poses(physics) -> None:
+  """Recomputes every geom's world pose, the sleeping ones included."""
+  options = physics.model.opt
+  flags = int(options.enableflags)
+  options.enableflags = flags & ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+  mujoco.mj_kinematics(physics.model.ptr, physics.data.ptr)
+  options.enableflags = flags
 
 
 @dataclasses.dataclass(frozen=True)
@@ -336,6 +346,10 @@ class RandomPrisms(floors.RatArena):
     first episode, as compiled)."""
     return self._layout
 
+  @property
+  def max_ground_height(self) -> float:
+    return self._height_limit
+
   def ground_height(self, x: float, y: float) -> float:
     return self._layout.height_at(x, y)
 
@@ -377,6 +391,10 @@ class RandomPrisms(floors.RatArena):
                 else np.zeros_like(layout.heights))
     binding.rgba = (_LOW_RGBA + fraction[:, None] * (_HIGH_RGBA - _LOW_RGBA))
     self._layout = layout
+    # With MuJoCo's sleeping on (the task's default), the world body is at
+    # rest and its geoms' world poses are never recomputed: the moved boxes
+    # would collide where they were. Recompute them once, here.
+    _update_static_poses(physics)
 
   def apply_seed(self, physics, seed: int) -> PrismLayout:
     """Sets the terrain that `seed` gives (same seed, same terrain)."""

@@ -129,6 +129,10 @@ class Planks(_ObstacleArena):
     """x of each board's near edge, metres."""
     return self._near_edges.copy()
 
+  @property
+  def max_ground_height(self) -> float:
+    return self._height
+
   def ground_height(self, x: float, y: float) -> float:
     if abs(y) > self._width / 2:
       return 0.0
@@ -223,6 +227,10 @@ class Hills(_ObstacleArena):
     """x of each crest, metres."""
     return self._crests.copy()
 
+  @property
+  def max_ground_height(self) -> float:
+    return self._crest_height if self._num_hills else 0.0
+
   def ground_height(self, x: float, y: float) -> float:
     if abs(y) > self._width / 2 or not self._num_hills:
       return 0.0
@@ -298,6 +306,10 @@ class Logs(_ObstacleArena):
   @property
   def proud_heights(self) -> np.ndarray:
     return self._proud.copy()
+
+  @property
+  def max_ground_height(self) -> float:
+    return float(max(self._proud, default=0.0))
 
   def ground_height(self, x: float, y: float) -> float:
     if abs(y) > self._length / 2 or not len(self._proud):

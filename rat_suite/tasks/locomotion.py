@@ -6,9 +6,9 @@ lives in the composer hooks. The action goes through a pluggable action
 interface (`rat_suite.control.interfaces`): the task never cares whether the
 policy chose Bezier parameters, foot positions or joint angles.
 
-Per-step work reads the physics through `PhysicsIndex`, a table of integer
-addresses built once per compile, so that the composer path and the fast
-training rollout (`rat_suite.rollout`) share the same code and the same cost.
+Per-step work is `rat_suite.tasks.step_rule`, written once for a batch of
+rats: the hooks here run it on a batch of one, and the batched environment
+(`rat_suite.batched`) on B rats, so both give the same bits.
 """
 
 import dataclasses
@@ -17,6 +17,7 @@ from typing import Mapping, Sequence
 from dm_control import composer
 from dm_control.composer.observation import observable
 from dm_env import specs
+import mujoco
 import numpy as np
 
 from rat_suite.arenas import floors
@@ -24,6 +25,7 @@ from rat_suite.control import interfaces
 from rat_suite.control import kinematics
 from rat_suite.tasks import falls
 from rat_suite.tasks import rewards
+from rat_suite.tasks import step_rule
 from rat_suite.walkers import rat as rat_walker
 from rat_suite.walkers import rat_constants as consts
 
@@ -31,96 +33,11 @@ DEFAULT_PHYSICS_TIMESTEP = 0.002
 DEFAULT_CONTROL_TIMESTEP = 0.002
 DEFAULT_EPISODE_STEPS = 5000
 
-STATE_OBSERVABLES = ('prev_action', 'prev_reward', 'rat/sensors_world_linvel',
-                     'rat/sensors_gyro', 'rat/sensors_framequat',
-                     'rat/sensors_foot_touch')
-"""The paper's state (Eq. 6) in its order: 12 + 1 + 3 + 3 + 4 + 4 = 27 values
-with the 12-D Bezier action."""
-
-PHASE_OBSERVABLE = 'leg_phases'
-"""The 4 leg phases, which the paper's code also fed the policy (31 values)."""
-
-_STATE_SENSOR_SIZES = 3 + 3 + 4 + 4
-
-
-def state_size(action_size: int, include_phases: bool = False) -> int:
-  """Length of the flat state for an action of `action_size` values."""
-  return action_size + 1 + _STATE_SENSOR_SIZES + (4 if include_phases else 0)
-
-
-def flat_state(observation: Mapping[str, np.ndarray],
-               include_phases: bool | None = None) -> np.ndarray:
-  """The flat state vector the policy consumes (Eq. 6), from an observation.
-
-  Args:
-    observation: A composer observation dict from a rat_suite environment.
-    include_phases: Append the leg phases; None appends them when present.
-  """
-  keys = list(STATE_OBSERVABLES)
-  if include_phases or (include_phases is None and
-                        PHASE_OBSERVABLE in observation):
-    keys.append(PHASE_OBSERVABLE)
-  missing = [k for k in keys if k not in observation]
-  if missing:
-    raise KeyError(f'Observation lacks {missing}; it has {sorted(observation)}.')
-  return np.concatenate([np.asarray(observation[k], dtype=np.float64).ravel()
-                         for k in keys])
-
-
-@dataclasses.dataclass(frozen=True)
-class PhysicsIndex:
-  """Integer addresses of everything the task reads or writes each step."""
-  actuator_ids: np.ndarray
-  world_linvel: slice
-  gyro: slice
-  framequat: slice
-  accelerometer: slice
-  foot_touch: np.ndarray
-  torso_body_id: int
-  body_geom_mask: np.ndarray
-
-  @classmethod
-  def build(cls, physics, walker: rat_walker.Rat) -> 'PhysicsIndex':
-    def sensor_slice(sensor) -> slice:
-      binding = physics.bind(sensor)
-      start = int(binding.adr)
-      return slice(start, start + int(binding.dim))
-    return cls(
-        actuator_ids=np.asarray(physics.bind(walker.actuators).element_id),
-        world_linvel=sensor_slice(walker.world_linvel_sensor),
-        gyro=sensor_slice(walker.gyro_sensor),
-        framequat=sensor_slice(walker.framequat_sensor),
-        accelerometer=sensor_slice(walker.accelerometer_sensor),
-        foot_touch=np.asarray(physics.bind(walker.foot_touch_sensors).adr),
-        torso_body_id=int(physics.bind(walker.root_body).element_id),
-        body_geom_mask=_mask(physics.model.ngeom,
-                             physics.bind(walker.body_geoms).element_id))
-
-
-def _mask(size: int, ids) -> np.ndarray:
-  mask = np.zeros(size, dtype=bool)
-  mask[np.asarray(ids)] = True
-  return mask
-
-
-def forward_velocity(data, index: PhysicsIndex,
-                     goal_direction: np.ndarray) -> float:
-  """v = V_vel . u_dir: IMU world-frame velocity along the goal direction."""
-  linvel = data.sensordata[index.world_linvel]
-  return float(linvel[0] * goal_direction[0] + linvel[1] * goal_direction[1])
-
-
-def torso_up_z(data, index: PhysicsIndex) -> float:
-  """World z component of the torso's up axis."""
-  return float(data.xmat[index.torso_body_id, 8])
-
-
-def body_touches_ground(data, index: PhysicsIndex) -> bool:
-  """Whether a trunk or head geom of the rat is in contact with anything."""
-  ncon = data.ncon
-  if ncon == 0:
-    return False
-  return falls.contacts_touch_any(data.contact.geom[:ncon], index.body_geom_mask)
+# The state's layout lives in the step rule; these names are the task's API.
+STATE_OBSERVABLES = step_rule.STATE_OBSERVABLES
+PHASE_OBSERVABLE = step_rule.PHASE_OBSERVABLE
+state_size = step_rule.state_size
+flat_state = step_rule.flat_state
 
 
 def standing_joint_angles() -> np.ndarray:
@@ -158,11 +75,13 @@ class Locomotion(composer.Task):
                    rewards.RewardConfig()),
                goal_direction: Sequence[float] = (1.0, 0.0),
                terminate_on_fall: bool = True,
-               max_tilt_deg: float = 60.0,
-               body_contact_is_fall: bool = True,
+               fall_rule: str | falls.FallRule = 'tipped_or_stuck',
+               max_tilt_deg: float | None = None,
+               body_contact_is_fall: bool | None = None,
                include_phases: bool = False,
                settle_steps: int = 50,
-               initial_joint_noise: float = 0.0) -> None:
+               initial_joint_noise: float = 0.0,
+               sleep: bool = True) -> None:
     """Builds the task.
 
     Args:
@@ -178,14 +97,21 @@ class Locomotion(composer.Task):
         mapping of its fields.
       goal_direction: u_dir, the (x, y) direction the rat should walk in.
       terminate_on_fall: End the episode (discount 0) when the rat falls.
-      max_tilt_deg: The torso counts as tipped over beyond this tilt.
-      body_contact_is_fall: A trunk or head touching the ground is a fall.
+      fall_rule: When the rat counts as fallen: a `falls.FallRule` or a name
+        of `falls.RULES`: 'tipped_or_stuck' (tipped past 60 degrees, or the
+        torso below 3 cm for 1 s; a belly sliding over an obstacle is no
+        fall) or 'body_contact' (the first rule: any trunk or head contact).
+      max_tilt_deg: Overrides the rule's tilt limit.
+      body_contact_is_fall: Overrides whether trunk contact is a fall.
       include_phases: Add the 4 leg phases to the observation (the paper's
         code fed them, making a 31-D state).
       settle_steps: Physics steps in the standing pose before an episode
         starts, so the rat begins at rest on its feet (the paper's code: 50).
       initial_joint_noise: Std in radians of Gaussian noise on the initial
         joint angles; 0 makes every episode start from the same state.
+      sleep: Enable MuJoCo's sleeping of bodies at rest: the static terrain
+        then costs no pose update each step (1.6x -> 1.35x the flat cost on
+        'random'), and a moving rat's trajectory is unchanged bit for bit.
     """
     if not isinstance(controller, interfaces.ActionInterface):
       raise TypeError('controller must be a rat_suite.control ActionInterface, '
@@ -224,8 +150,22 @@ class Locomotion(composer.Task):
     self._reward_config = reward_config
     self._goal_direction = direction / np.linalg.norm(direction)
     self._terminate_on_fall = bool(terminate_on_fall)
-    self._min_up_z = falls.max_tilt_to_min_up_z(max_tilt_deg)
-    self._body_contact_is_fall = bool(body_contact_is_fall)
+    if isinstance(fall_rule, str):
+      if fall_rule not in falls.RULES:
+        raise ValueError(f'Unknown fall_rule {fall_rule!r}; allowed: '
+                         f'{", ".join(falls.RULES)} or a falls.FallRule.')
+      fall_rule = falls.RULES[fall_rule]
+    if not isinstance(fall_rule, falls.FallRule):
+      raise ValueError('fall_rule must be a name or a falls.FallRule, got '
+                       f'{type(fall_rule).__name__}.')
+    if max_tilt_deg is not None:
+      fall_rule = dataclasses.replace(fall_rule, max_tilt_deg=max_tilt_deg)
+    if body_contact_is_fall is not None:
+      fall_rule = dataclasses.replace(fall_rule,
+                                      body_contact=bool(body_contact_is_fall))
+    self._fall_rule = fall_rule
+    self._body_contact_is_fall = fall_rule.body_contact
+    self._low_steps = np.zeros(1, dtype=np.int64)
     self._include_phases = bool(include_phases)
     self._settle_steps = int(settle_steps)
     self._initial_joint_noise = float(initial_joint_noise)
@@ -244,8 +184,17 @@ class Locomotion(composer.Task):
     self._reward_terms = {'forward_velocity': 0.0, 'overspeed_penalty': 0.0}
     self._step_count = 0
     self._fallen = False
-    self._index: PhysicsIndex | None = None
+    self._index: step_rule.SensorIndex | None = None
     self._action_spec = controller.action_spec()
+    self._sleep = bool(sleep)
+    # Two frame sensors of the torso, so that one `sensordata` gather gives
+    # everything the step rule reads (see `step_rule.READING_LAYOUT`).
+    self._torso_position_sensor = walker.mjcf_model.sensor.add(
+        'framepos', name='torso_position', objtype='xbody',
+        objname=walker.root_body)
+    self._torso_zaxis_sensor = walker.mjcf_model.sensor.add(
+        'framezaxis', name='torso_zaxis', objtype='xbody',
+        objname=walker.root_body)
 
     for name in ('sensors_world_linvel', 'sensors_gyro', 'sensors_framequat',
                  'sensors_foot_touch'):
@@ -260,7 +209,7 @@ class Locomotion(composer.Task):
     self._task_observables['prev_reward'].enabled = True
     self._task_observables[PHASE_OBSERVABLE].enabled = self._include_phases
 
-  # Properties used by environments, scripts and the fast rollout path.
+  # Properties used by environments, scripts and the batched environment.
   @property
   def root_entity(self) -> floors.RatArena:
     return self._arena
@@ -310,11 +259,19 @@ class Locomotion(composer.Task):
     return state_size(self._action_size, self._include_phases)
 
   @property
-  def index(self) -> PhysicsIndex:
+  def index(self) -> step_rule.SensorIndex:
     if self._index is None:
-      raise RuntimeError('The physics index exists once the environment has '
+      raise RuntimeError('The sensor index exists once the environment has '
                          'compiled the model: call env.reset() first.')
     return self._index
+
+  @property
+  def control_timestep_s(self) -> float:
+    return self._control_timestep_s
+
+  @property
+  def body_contact_is_fall(self) -> bool:
+    return self._body_contact_is_fall
 
   @property
   def reward_terms(self) -> Mapping[str, float]:
@@ -336,10 +293,51 @@ class Locomotion(composer.Task):
     del physics
     return self._action_spec
 
+  # The step rule with this task's settings: the hooks below and the batched
+  # environment both call these.
+  def joint_targets_batch(self, actions: np.ndarray,
+                          step_counts: np.ndarray) -> np.ndarray:
+    """Servo targets (B, 8) of valid actions (B, n) at step indices (B,)."""
+    return self._controller.joint_targets_batch(
+        actions, step_counts * self._control_timestep_s)
+
+  def leg_phases_batch(self, step_counts: np.ndarray) -> np.ndarray:
+    """Leg phases (B, 4) at step indices (B,)."""
+    return self._controller.clock.phases_batch(
+        step_counts * self._control_timestep_s)
+
+  @property
+  def fall_rule(self) -> falls.FallRule:
+    return self._fall_rule
+
+  def step_outcome(self, readings: np.ndarray, low_steps: np.ndarray,
+                   body_touching: np.ndarray | None) -> step_rule.StepOutcome:
+    """Reward and fall test of a batch after a step (`step_rule`)."""
+    heights = step_rule.heights_above_ground(
+        readings, self._fall_rule.min_height_m,
+        self._arena.max_ground_height, self._arena.ground_height)
+    return step_rule.step_outcome(
+        readings, low_steps, heights, body_touching, self._goal_direction,
+        self._reward_config, self._fall_rule, self._control_timestep_s)
+
+  def body_touching(self, data) -> bool:
+    """Whether a trunk or head geom of the rat touches anything now."""
+    if not self._body_contact_is_fall or data.ncon == 0:
+      return False
+    return step_rule.body_touches(data.contact.geom[:data.ncon],
+                                  self.index.body_geom_mask)
+
   # Episode logic.
   def after_compile(self, physics, random_state) -> None:
     del random_state
-    self._index = PhysicsIndex.build(physics, self._walker)
+    self._index = step_rule.SensorIndex.build(
+        physics, self._walker, self._torso_position_sensor,
+        self._torso_zaxis_sensor)
+    if self._sleep:
+      # Sleeping skips the pose updates of bodies at rest, here the world
+      # body's terrain geoms, and leaves the rat's trajectory bit for bit
+      # unchanged (docs/terrains.md).
+      physics.model.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP
 
   def initialize_episode(self, physics, random_state) -> None:
     self._arena.regenerate_terrain(physics, random_state)
@@ -365,31 +363,29 @@ class Locomotion(composer.Task):
     self._reward_terms = {'forward_velocity': 0.0, 'overspeed_penalty': 0.0}
     self._step_count = 0
     self._fallen = False
+    self._low_steps = np.zeros(1, dtype=np.int64)
 
   def before_step(self, physics, action, random_state) -> None:
     del random_state
     action = interfaces.validate_action(action, self._action_spec)
-    targets = self._controller.joint_targets(action, self._elapsed_time())
-    physics.data.ctrl[self.index.actuator_ids] = targets
+    targets = self.joint_targets_batch(action[None],
+                                       np.array([self._step_count]))
+    physics.data.ctrl[self.index.actuator_ids] = targets[0]
     self._prev_action = action
 
   def after_step(self, physics, random_state) -> None:
     del random_state
     data = physics.data
-    index = self.index
-    velocity = forward_velocity(data, index, self._goal_direction)
-    self._reward_terms = rewards.reward_terms(velocity, self._reward_config)
-    self._prev_reward[0] = rewards.thresholded_velocity_reward(
-        velocity, self._reward_config)
+    reading = data.sensordata[self.index.reading][None]
+    outcome = self.step_outcome(reading, self._low_steps,
+                                np.array([self.body_touching(data)]))
+    self._low_steps = outcome.low_steps
+    self._reward_terms = {
+        name: float(value[0]) for name, value in rewards.reward_terms_batch(
+            outcome.forward_velocity, self._reward_config).items()}
+    self._prev_reward[0] = outcome.reward[0]
     self._step_count += 1
-    self._fallen = self.rat_has_fallen(data)
-
-  def rat_has_fallen(self, data) -> bool:
-    """Whether the rat is down now (see `falls.has_fallen`)."""
-    index = self.index
-    return falls.has_fallen(
-        torso_up_z(data, index), body_touches_ground(data, index),
-        self._min_up_z, self._body_contact_is_fall)
+    self._fallen = bool(outcome.fallen[0])
 
   def get_reward(self, physics) -> float:
     del physics
