@@ -4,8 +4,9 @@
         --config.task=random --workdir=runs/ars_bezier_random
 """
 
-from rat_suite.ars import config as ars_config
+from rat_suite import training
 
 
-def get_config():
-  return ars_config.default_config('bezier')
+def get_config(task: str = 'random'):
+  """The task may follow the file name: --config=configs/ars_bezier.py:flat."""
+  return training.default_config('bezier', task)

@@ -4,8 +4,9 @@
         --workdir=runs/ars_rahme_random
 """
 
-from rat_suite.ars import config as ars_config
+from rat_suite import training
 
 
-def get_config():
-  return ars_config.default_config('rahme')
+def get_config(task: str = 'random'):
+  """The task may follow the file name: --config=configs/ars_rahme.py:flat."""
+  return training.default_config('rahme', task)

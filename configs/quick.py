@@ -6,12 +6,11 @@ The paper's Bezier policy on flat ground, with 5 s episodes and 8 directions
     python -m rat_suite.scripts.train --config=configs/quick.py --workdir=runs/quick
 """
 
-from rat_suite.ars import config as ars_config
+from rat_suite import training
 
 
 def get_config():
-  config = ars_config.default_config('bezier')
-  config.task = 'flat'
+  config = training.default_config('bezier', 'flat')
   config.env.episode_steps = 2500
   config.ars.num_epochs = 50
   config.ars.num_directions = 8

@@ -1,7 +1,8 @@
 """Evaluating a policy on a task: the measures of the paper's Tables IV-VI.
 
-Policies run through `RolloutEngine`, the same code path as training, so a
-distance logged in training and one measured here mean the same thing (see
+Policies run through the batched environment (`rat_suite.batched`) and the
+policy rule of training (`ars.policy.policy_actions`), so a distance logged
+in training and one measured here mean the same thing (see
 `rat_suite.metrics` for the definitions). Episode `i` uses the terrain seed
 `seeding.evaluation_terrain_seed(seed, i)`.
 """
@@ -13,14 +14,18 @@ from typing import Any, Sequence
 import numpy as np
 
 import rat_suite
+import dm_env
+
+from rat_suite import batched
 from rat_suite import metrics as metrics_lib
-from rat_suite import rollout
-from rat_suite.ars import backends
+from rat_suite import training
 from rat_suite.ars import checkpoint as checkpoint_lib
 from rat_suite.ars import normalizer
+from rat_suite.ars import policy as policy_lib
 from rat_suite.ars import seeding
 from rat_suite.control import fixed_policies
 from rat_suite.tasks import rewards
+from rat_suite.tasks import step_rule
 
 FIXED_POLICIES = ('pure_bezier', 'zero')
 
@@ -49,7 +54,9 @@ def from_checkpoint(path: str, which: str = 'best') -> PolicyToEvaluate:
     task_kwargs['reward_config'] = rewards.RewardConfig(**config['reward'])
     # The rat is the trained one; the training arena's settings are not
     # carried over: evaluation runs each scene at its own defaults.
-    task_kwargs['walker_kwargs'] = json.loads(config.get('walker_json', '{}'))
+    task_kwargs.pop('batch_size', None)
+    task_kwargs['walker_kwargs'] = {
+        k: v for k, v in config.get('walker', {}).items() if v is not None}
     controller, controller_config = (config['controller'],
                                      config['controller_config'])
     std_floor = float(config['ars']['std_floor'])
@@ -95,23 +102,39 @@ def evaluate(policy: PolicyToEvaluate, task: str, episodes: int = 1,
   task_kwargs = dict(policy.task_kwargs)
   if episode_steps is not None:
     task_kwargs['episode_steps'] = int(episode_steps)
-  env = backends.EnvConfig(task, policy.controller, policy.controller_config,
-                           task_kwargs).make()
-  engine = rollout.RolloutEngine(env)
+  factory = training.RatEnvFactory(
+      task=task, controller=policy.controller,
+      controller_config=dict(policy.controller_config),
+      task_kwargs=task_kwargs, batch_size=episodes)
+  env = factory()
+  time_step = env.reset(seeds=[seeding.evaluation_terrain_seed(seed, i)
+                               for i in range(episodes)])
+  action_size = env.action_spec().shape[-1]
   if policy.theta is not None:
-    theta, stats, action = policy.theta, policy.stats, None
+    thetas = np.repeat(np.asarray(policy.theta)[None], episodes, axis=0)
+    mean, inv_std = normalizer.normalization_arrays(policy.stats,
+                                                    policy.std_floor)
   else:
-    theta = np.zeros((engine.state_size, engine.action_size))
-    stats = normalizer.empty_stats(engine.state_size)
     action = (policy.constant_action if policy.constant_action is not None
-              else np.zeros(engine.action_size))
-  results = []
-  for i in range(episodes):
-    result = engine.run(theta, stats,
-                        seed=seeding.evaluation_terrain_seed(seed, i),
-                        collect_stats=False, constant_action=action,
-                        std_floor=policy.std_floor)
-    results.append(result.metrics)
+              else np.zeros(action_size))
+  include_phases = bool(task_kwargs.get('include_phases', False))
+  active = np.arange(episodes)
+  results: list = [None] * episodes
+  while len(active):
+    if policy.theta is not None:
+      states = step_rule.flat_state(time_step.observation, include_phases)
+      actions = policy_lib.policy_actions(thetas[active], mean[None],
+                                          inv_std[None], states)
+    else:
+      actions = np.repeat(np.asarray(action, dtype=np.float64)[None],
+                          len(active), axis=0)
+    time_step = env.step(actions, active)
+    done = np.asarray(time_step.step_type) == dm_env.StepType.LAST
+    for i in active[done]:
+      results[i] = env.episode_metrics(int(i))
+    time_step = time_step._replace(observation={
+        k: v[~done] for k, v in time_step.observation.items()})
+    active = active[~done]
   env.close()
   return results
 

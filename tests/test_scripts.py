@@ -72,7 +72,7 @@ def test_benchmark_prints_its_figures():
   result = _run('rat_suite.scripts.benchmark', '--steps=200', '--repeats=1',
                 '--noepoch')
   assert result.returncode == 0, result.stderr
-  for text in ('raw mujoco.mj_step', 'composer env.step', 'training rollout'):
+  for text in ('raw mujoco.mj_step', 'composer env.step', 'batched ARS rollouts'):
     assert text in result.stdout
 
 
@@ -80,12 +80,12 @@ def test_benchmark_prints_its_figures():
     p.name for p in (ROOT / 'configs').glob('*.py')))
 def test_every_config_file_is_valid(config_file):
   from ml_collections import config_flags  # pylint: disable=g-import-not-at-top
-  from rat_suite.ars import config as config_lib  # pylint: disable=g-import-not-at-top
+  from rat_suite import training  # pylint: disable=g-import-not-at-top
   config = config_flags.config_flags._LoadConfigModule(  # pylint: disable=protected-access
       config_file, str(ROOT / 'configs' / config_file)).get_config()
-  config_lib.validate_config(config)
-  env = config_lib.env_config(config).make()
-  assert env.action_spec().shape[0] == {
+  training.validate_config(config)
+  env = training.make_hooks(config, batch_size=1).make_env()
+  assert env.action_spec().shape[-1] == {
       'bezier': 12, 'rahme': 10, 'foot_position': 8, 'joint': 8}[
           config.controller]
 

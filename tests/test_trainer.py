@@ -8,16 +8,15 @@ import numpy as np
 import pytest
 
 from rat_suite import evaluation
+from rat_suite import training
 from rat_suite.ars import backends
 from rat_suite.ars import checkpoint
-from rat_suite.ars import config as config_lib
 from rat_suite.ars import seeding
 from rat_suite.ars import trainer
 
 
 def tiny_config(task='flat', epochs=2, backend='serial', workers=0):
-  config = config_lib.default_config('bezier')
-  config.task = task
+  config = training.default_config('bezier', task)
   config.env.episode_steps = 40
   config.env.settle_steps = 10
   config.ars.num_epochs = epochs
@@ -33,7 +32,7 @@ def _quiet(_):
 
 
 def test_writes_checkpoint_progress_and_config(tmp_path):
-  state = trainer.train(tiny_config(), str(tmp_path), log=_quiet)
+  state = training.train(tiny_config(), str(tmp_path), log=_quiet)
   assert state.epoch == 2
   assert (tmp_path / trainer.CHECKPOINT_NAME).exists()
   assert (tmp_path / trainer.CONFIG_NAME).exists()
@@ -52,24 +51,24 @@ def test_writes_checkpoint_progress_and_config(tmp_path):
 
 
 def test_same_seed_same_theta(tmp_path):
-  a = trainer.train(tiny_config(), str(tmp_path / 'a'), log=_quiet)
-  b = trainer.train(tiny_config(), str(tmp_path / 'b'), log=_quiet)
+  a = training.train(tiny_config(), str(tmp_path / 'a'), log=_quiet)
+  b = training.train(tiny_config(), str(tmp_path / 'b'), log=_quiet)
   np.testing.assert_array_equal(a.theta, b.theta)
   other = tiny_config()
   other.seed = 1
-  c = trainer.train(other, str(tmp_path / 'c'), log=_quiet)
+  c = training.train(other, str(tmp_path / 'c'), log=_quiet)
   assert not np.array_equal(a.theta, c.theta)
 
 
 def test_resume_continues_bit_for_bit(tmp_path):
-  straight = trainer.train(tiny_config(epochs=3), str(tmp_path / 'straight'),
+  straight = training.train(tiny_config(epochs=3), str(tmp_path / 'straight'),
                            log=_quiet)
   workdir = str(tmp_path / 'stopped')
-  stopped = trainer.train(tiny_config(epochs=3), workdir, log=_quiet,
+  stopped = training.train(tiny_config(epochs=3), workdir, log=_quiet,
                           max_epochs_this_call=2)
   assert stopped.epoch == 2
   lines = []
-  resumed = trainer.train(tiny_config(epochs=3), workdir, log=lines.append)
+  resumed = training.train(tiny_config(epochs=3), workdir, log=lines.append)
   assert lines[0].startswith('Resuming') and 'after epoch 2' in lines[0]
   assert resumed.epoch == 3
   np.testing.assert_array_equal(resumed.theta, straight.theta)
@@ -80,14 +79,14 @@ def test_resume_continues_bit_for_bit(tmp_path):
 
 
 def test_more_epochs_may_be_added_on_resume(tmp_path):
-  trainer.train(tiny_config(epochs=1), str(tmp_path), log=_quiet)
-  state = trainer.train(tiny_config(epochs=2), str(tmp_path), log=_quiet)
+  training.train(tiny_config(epochs=1), str(tmp_path), log=_quiet)
+  state = training.train(tiny_config(epochs=2), str(tmp_path), log=_quiet)
   assert state.epoch == 2
 
 
 def test_one_and_two_workers_give_the_same_theta(tmp_path):
-  serial = trainer.train(tiny_config(), str(tmp_path / 's'), log=_quiet)
-  pooled = trainer.train(tiny_config(backend='process', workers=2),
+  serial = training.train(tiny_config(), str(tmp_path / 's'), log=_quiet)
+  pooled = training.train(tiny_config(backend='process', workers=2),
                          str(tmp_path / 'p'), log=_quiet)
   np.testing.assert_array_equal(serial.theta, pooled.theta)
   np.testing.assert_array_equal(serial.stats.m2, pooled.stats.m2)
@@ -95,9 +94,9 @@ def test_one_and_two_workers_give_the_same_theta(tmp_path):
 
 def test_ray_backend_runs_and_matches(tmp_path):
   pytest.importorskip('ray')  # Installed by the README's test command.
-  serial = trainer.train(tiny_config(epochs=1), str(tmp_path / 's'),
+  serial = training.train(tiny_config(epochs=1), str(tmp_path / 's'),
                          log=_quiet)
-  on_ray = trainer.train(tiny_config(epochs=1, backend='ray', workers=2),
+  on_ray = training.train(tiny_config(epochs=1, backend='ray', workers=2),
                          str(tmp_path / 'r'), log=_quiet)
   np.testing.assert_array_equal(serial.theta, on_ray.theta)
 
@@ -123,10 +122,11 @@ def test_random_terrain_schedules():
 
 def test_trains_on_random_terrain(tmp_path):
   config = tiny_config(task='random', epochs=1)
-  config.arena_json = '{"max_height": 0.02, "tiles_along": 20}'
-  env = config_lib.env_config(config).make()
+  config.arena.max_height = 0.02
+  config.arena.tiles_along = 20
+  env = training.make_hooks(config).make_env()
   assert env.task.arena.config.max_height == 0.02
-  state = trainer.train(config, str(tmp_path), log=_quiet)
+  state = training.train(config, str(tmp_path), log=_quiet)
   assert state.epoch == 1
 
 
@@ -134,19 +134,19 @@ def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
   (tmp_path / trainer.CHECKPOINT_NAME).write_bytes(b'not a checkpoint')
   with pytest.raises(checkpoint.CheckpointError,
                      match=str(tmp_path / trainer.CHECKPOINT_NAME)):
-    trainer.train(tiny_config(), str(tmp_path), log=_quiet)
+    training.train(tiny_config(), str(tmp_path), log=_quiet)
 
 
 def test_checkpoint_of_another_run_is_refused(tmp_path):
-  trainer.train(tiny_config(epochs=1), str(tmp_path), log=_quiet)
+  training.train(tiny_config(epochs=1), str(tmp_path), log=_quiet)
   other = tiny_config(epochs=2)
   other.ars.step_size = 0.5
   with pytest.raises(checkpoint.CheckpointMismatchError, match='step_size'):
-    trainer.train(other, str(tmp_path), log=_quiet)
-  joint = config_lib.default_config('joint')
+    training.train(other, str(tmp_path), log=_quiet)
+  joint = training.default_config('joint', 'flat')
   joint.task = 'flat'
   with pytest.raises(checkpoint.CheckpointMismatchError):
-    trainer.train(joint, str(tmp_path), log=_quiet)
+    training.train(joint, str(tmp_path), log=_quiet)
 
 
 @pytest.mark.parametrize('field, value, match', [
@@ -158,9 +158,8 @@ def test_checkpoint_of_another_run_is_refused(tmp_path):
     ('terrain_schedule', 'never', 'terrain_schedule'),
     ('task', 'moon', 'task'),
     ('num_workers', -1, 'num_workers'),
-    ('arena_json', '{"max_height": ', 'arena_json'),
-    ('arena_json', '[1, 2]', 'arena_json'),
-    ('walker_json', 'legs', 'walker_json'),
+    ('arena.length_ahead', -1.0, 'length_ahead'),
+    ('env.batch_size', -1, 'batch_size'),
 ])
 def test_broken_config_is_a_clear_error(tmp_path, field, value, match):
   config = tiny_config()
@@ -171,39 +170,40 @@ def test_broken_config_is_a_clear_error(tmp_path, field, value, match):
   with target.ignore_type():
     target[leaf] = value
   with pytest.raises(ValueError, match=match):
-    trainer.train(config, str(tmp_path), log=_quiet)
+    training.train(config, str(tmp_path), log=_quiet)
 
 
 def test_changing_only_the_controller_points_to_its_config(tmp_path):
   config = tiny_config()  # A 'bezier' config ...
   config.controller = 'joint'  # ... with another controller.
   with pytest.raises(ValueError, match=r'another controller.*ars_joint\.py'):
-    trainer.train(config, str(tmp_path), log=_quiet)
+    training.train(config, str(tmp_path), log=_quiet)
 
 
 def test_broken_controller_setting_is_a_clear_error(tmp_path):
   config = tiny_config()
   config.controller_config.k = -1.0
   with pytest.raises(ValueError, match='k'):
-    trainer.train(config, str(tmp_path), log=_quiet)
+    training.train(config, str(tmp_path), log=_quiet)
 
 
 def test_evaluation_of_a_checkpoint(tmp_path):
   config = tiny_config()
-  config.walker_json = '{"servo_max_speed": 6.5}'
-  trainer.train(config, str(tmp_path), log=_quiet)
+  config.walker.servo_max_speed = 6.5
+  training.train(config, str(tmp_path), log=_quiet)
   policy = evaluation.from_checkpoint(
       str(tmp_path / trainer.CHECKPOINT_NAME), 'last')
   # Evaluation uses the rat the policy was trained with.
-  assert policy.task_kwargs['walker_kwargs'] == {'servo_max_speed': 6.5}
+  assert policy.task_kwargs['walker_kwargs']['servo_max_speed'] == 6.5
   episodes = evaluation.evaluate(policy, 'planks', episodes=2)
   assert len(episodes) == 2 and episodes[0].steps == 40
   summary = evaluation.summary(episodes)
   assert summary['episodes'] == 2
   assert len(summary['accelerometer_std']) == 3
   # The engine and a plain dm_env loop agree on the policy's actions.
-  env = backends.EnvConfig('flat', policy.controller, policy.controller_config,
-                           policy.task_kwargs).make()
+  env = training.RatEnvFactory('flat', policy.controller,
+                               policy.controller_config, policy.task_kwargs,
+                               1).make_single()
   act = evaluation.dm_env_policy(policy, env.action_spec())
   time_step = env.reset()
   assert act(time_step).shape == (12,)

@@ -1,47 +1,44 @@
-"""Where rollouts run: in this process, in a local process pool, or on Ray.
+"""Where rollouts run: in this process, in local worker processes, or on Ray.
 
-Every backend runs a list of `RolloutJob`s for one epoch and returns their
-results in job order. A job's result depends only on the epoch's weights and
-statistics, its direction and its terrain seed, never on which worker ran
-it, so a run gives the same weights with 1 worker, 2 workers or Ray.
+Every backend runs the `RolloutJob`s of one epoch and returns their results
+in job order. A job's result depends only on the epoch's weights and
+statistics, its direction and its seed, never on the worker, the batch it
+ran in or the batch size, so a run gives the same weights with 1 worker, 2
+workers or Ray, and any batch size.
+
+Each worker holds one batched environment (`EnvironmentHooks.make_env`) and
+runs its contiguous share of the epoch's jobs through it, a batch at a time.
 
 - `SerialBackend`: one environment in this process (tests, debugging).
-- `ProcessPoolBackend`: long-lived local worker processes, one environment
-  each; the default, using every core, with nothing to set up.
-- `RayBackend`: Ray core actors, the epoch's weights sent once per epoch with
-  `ray.put`; for users who outgrow one machine (`pip install ray`).
+- `ProcessPoolBackend`: local worker processes ('spawn'), the default.
+- `RayBackend`: Ray core actors, weights sent once per epoch (`ray.put`).
+
+A worker that dies (killed by the OOM killer, a segfault) never hangs the
+run: the pool or actor is replaced and the lost share re-run, which seeding
+makes exact; after `max_restarts` deaths in one epoch the run stops with an
+error naming the worker.
 """
 
 import abc
+import concurrent.futures
 import contextlib
 import dataclasses
 import multiprocessing
 import os
-from typing import Any, Iterator, Sequence
+from typing import Callable, Iterator, Sequence
 
-from dm_control import composer
 import numpy as np
 
-from rat_suite import rollout
 from rat_suite.ars import normalizer
+from rat_suite.ars import rollouts
 from rat_suite.ars import update
 
 BACKENDS = ('serial', 'process', 'ray')
+DEFAULT_MAX_RESTARTS = 2
 
 
-@dataclasses.dataclass(frozen=True)
-class EnvConfig:
-  """A picklable recipe for the environment each worker builds."""
-  task: str
-  controller: str
-  controller_config: dict[str, Any]
-  task_kwargs: dict[str, Any]
-
-  def make(self) -> composer.Environment:
-    import rat_suite  # pylint: disable=g-import-not-at-top
-    return rat_suite.load(self.task, controller=self.controller,
-                          controller_config=self.controller_config or None,
-                          **self.task_kwargs)
+class WorkerDiedError(RuntimeError):
+  """A rollout worker died, and replacing it did not help."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,7 +48,6 @@ class EpochPayload:
   stats: normalizer.ObservationStats
   directions: np.ndarray
   noise: float
-  max_steps: int | None
   std_floor: float = normalizer.DEFAULT_STD_FLOOR
 
 
@@ -67,19 +63,31 @@ class RolloutJob:
   collect_stats: bool = True
 
 
-def run_job(engine: rollout.RolloutEngine, payload: EpochPayload,
-            job: RolloutJob) -> rollout.RolloutResult:
-  """Runs one job on an engine: the single code path of every backend."""
+def job_theta(payload: EpochPayload, job: RolloutJob) -> np.ndarray:
   if job.sign == 0:
-    theta = payload.theta
-  else:
-    theta = update.perturbed_theta(payload.theta,
-                                   payload.directions[job.direction_index],
-                                   payload.noise, job.sign)
-  return engine.run(theta, payload.stats, seed=job.seed,
-                    max_steps=payload.max_steps,
-                    collect_stats=job.collect_stats,
-                    std_floor=payload.std_floor)
+    return np.asarray(payload.theta)
+  return update.perturbed_theta(payload.theta,
+                                payload.directions[job.direction_index],
+                                payload.noise, job.sign)
+
+
+def run_jobs(env, hooks: rollouts.EnvironmentHooks, payload: EpochPayload,
+             jobs: Sequence[RolloutJob]) -> list[rollouts.RolloutResult]:
+  """Runs jobs on one environment: the single code path of every backend."""
+  if not jobs:
+    return []
+  thetas = np.stack([job_theta(payload, job) for job in jobs])
+  return rollouts.run_rollouts(
+      env, hooks, thetas, payload.stats, payload.std_floor,
+      [job.seed for job in jobs], [job.collect_stats for job in jobs])
+
+
+def split_jobs(jobs: Sequence[RolloutJob],
+               parts: int) -> list[list[RolloutJob]]:
+  """Contiguous shares of `jobs`, as equal as can be, none empty."""
+  parts = max(1, min(parts, len(jobs)))
+  bounds = np.linspace(0, len(jobs), parts + 1).round().astype(int)
+  return [list(jobs[a:b]) for a, b in zip(bounds[:-1], bounds[1:])]
 
 
 class Backend(abc.ABC):
@@ -87,13 +95,13 @@ class Backend(abc.ABC):
 
   @abc.abstractmethod
   def run(self, payload: EpochPayload,
-          jobs: Sequence[RolloutJob]) -> list[rollout.RolloutResult]:
+          jobs: Sequence[RolloutJob]) -> list[rollouts.RolloutResult]:
     """Results of `jobs`, in the same order."""
 
   @property
   @abc.abstractmethod
   def num_workers(self) -> int:
-    """How many rollouts run at once."""
+    """How many batches run at once."""
 
   def close(self) -> None:
     """Frees the workers."""
@@ -106,31 +114,33 @@ class Backend(abc.ABC):
 
 
 class SerialBackend(Backend):
-  """All rollouts in this process, one after another."""
+  """All rollouts in this process, one batch after another."""
 
-  def __init__(self, env_config: EnvConfig) -> None:
-    self._engine = rollout.RolloutEngine(env_config.make())
+  def __init__(self, hooks: rollouts.EnvironmentHooks) -> None:
+    self._hooks = hooks
+    self._env = hooks.make_env()
 
   @property
   def num_workers(self) -> int:
     return 1
 
   def run(self, payload, jobs):
-    return [run_job(self._engine, payload, job) for job in jobs]
+    return run_jobs(self._env, self._hooks, payload, jobs)
 
 
-# Each pool worker process holds one engine, built once by the initializer.
-_WORKER_ENGINE: rollout.RolloutEngine | None = None
+# Each pool worker process holds one environment, built by the initializer.
+_WORKER_ENV = None
+_WORKER_HOOKS: rollouts.EnvironmentHooks | None = None
 
 
-def _init_pool_worker(env_config: EnvConfig) -> None:
-  global _WORKER_ENGINE
-  _WORKER_ENGINE = rollout.RolloutEngine(env_config.make())
+def _init_pool_worker(hooks: rollouts.EnvironmentHooks) -> None:
+  global _WORKER_ENV, _WORKER_HOOKS
+  _WORKER_HOOKS = hooks
+  _WORKER_ENV = hooks.make_env()
 
 
-def _run_in_pool_worker(payload_and_job) -> rollout.RolloutResult:
-  payload, job = payload_and_job
-  return run_job(_WORKER_ENGINE, payload, job)
+def _run_in_pool_worker(payload: EpochPayload, jobs: Sequence[RolloutJob]):
+  return os.getpid(), run_jobs(_WORKER_ENV, _WORKER_HOOKS, payload, jobs)
 
 
 @contextlib.contextmanager
@@ -157,74 +167,147 @@ def default_num_workers() -> int:
     return max(1, os.cpu_count() or 1)
 
 
-class ProcessPoolBackend(Backend):
-  """Long-lived local worker processes ('spawn': safe with MuJoCo and EGL)."""
+def _check_workers(num_workers: int) -> int:
+  if isinstance(num_workers, bool) or not isinstance(num_workers, int) or (
+      num_workers < 0):
+    raise ValueError(f'num_workers must be an integer >= 0 (0: every core), '
+                     f'got {num_workers!r}.')
+  return num_workers or default_num_workers()
 
-  def __init__(self, env_config: EnvConfig, num_workers: int = 0) -> None:
-    if num_workers < 0:
-      raise ValueError(f'num_workers must be >= 0 (0: every core), got '
-                       f'{num_workers!r}.')
-    self._num_workers = num_workers or default_num_workers()
-    context = multiprocessing.get_context('spawn')
+
+class ProcessPoolBackend(Backend):
+  """Local worker processes ('spawn': safe with MuJoCo and EGL)."""
+
+  def __init__(self, hooks: rollouts.EnvironmentHooks, num_workers: int = 0,
+               max_restarts: int = DEFAULT_MAX_RESTARTS,
+               log: Callable[[str], None] = print) -> None:
+    self._hooks = hooks
+    self._num_workers = _check_workers(num_workers)
+    self._max_restarts = int(max_restarts)
+    self._log = log
+    self._executor = self._start()
+
+  def _start(self) -> concurrent.futures.ProcessPoolExecutor:
     with _single_threaded_math():
-      self._pool = context.Pool(self._num_workers,
-                                initializer=_init_pool_worker,
-                                initargs=(env_config,))
+      executor = concurrent.futures.ProcessPoolExecutor(
+          self._num_workers, mp_context=multiprocessing.get_context('spawn'),
+          initializer=_init_pool_worker, initargs=(self._hooks,))
+    return executor
 
   @property
   def num_workers(self) -> int:
     return self._num_workers
 
+  def worker_pids(self) -> list[int]:
+    """Process ids of the live workers (they start with the first epoch)."""
+    processes = getattr(self._executor, '_processes', None) or {}
+    return sorted(processes)
+
   def run(self, payload, jobs):
-    # chunksize 1: episodes that end early in a fall leave no core idle.
-    return self._pool.map(_run_in_pool_worker,
-                          [(payload, job) for job in jobs], chunksize=1)
+    shares = split_jobs(jobs, self._num_workers)
+    for attempt in range(self._max_restarts + 1):
+      try:
+        futures = [self._executor.submit(_run_in_pool_worker, payload, share)
+                   for share in shares]
+        results = []
+        for future in futures:
+          results.extend(future.result()[1])
+        return results
+      except concurrent.futures.process.BrokenProcessPool:
+        dead = self._dead_workers()
+        self._executor.shutdown(wait=False, cancel_futures=True)
+        if attempt == self._max_restarts:
+          raise WorkerDiedError(
+              f'Rollout worker(s) {dead} died {attempt + 1} times in one '
+              'epoch (killed, out of memory, or crashed); stopping. The last '
+              'checkpoint is intact: rerun the same command to resume.'
+          ) from None
+        self._log(f'Rollout worker(s) {dead} died; restarting the pool and '
+                  're-running the epoch\'s rollouts (exact: every rollout is '
+                  'seeded).')
+        self._executor = self._start()
+    raise AssertionError('unreachable')
+
+  def _dead_workers(self) -> str:
+    processes = getattr(self._executor, '_processes', None) or {}
+    dead = [f'pid {pid} (exit code {p.exitcode})'
+            for pid, p in processes.items()
+            if p.exitcode is not None and p.exitcode != 0]
+    return ', '.join(dead) or 'unknown'
 
   def close(self) -> None:
-    self._pool.close()
-    self._pool.join()
+    self._executor.shutdown(wait=True, cancel_futures=True)
 
 
 class RayBackend(Backend):
   """Ray core actors, one environment each; weights go out once per epoch."""
 
-  def __init__(self, env_config: EnvConfig, num_workers: int = 0,
-               address: str | None = None) -> None:
+  def __init__(self, hooks: rollouts.EnvironmentHooks, num_workers: int = 0,
+               address: str | None = None,
+               max_restarts: int = DEFAULT_MAX_RESTARTS,
+               log: Callable[[str], None] = print) -> None:
     try:
       import ray  # pylint: disable=g-import-not-at-top
     except ImportError as error:
       raise ImportError("The 'ray' backend needs Ray: pip install -e '.[ray]'"
                         ) from error
-    if num_workers < 0:
-      raise ValueError(f'num_workers must be >= 0 (0: every core), got '
-                       f'{num_workers!r}.')
     self._ray = ray
+    self._hooks = hooks
+    self._max_restarts = int(max_restarts)
+    self._log = log
     self._started_ray = False
+    requested = _check_workers(num_workers)
     if not ray.is_initialized():
       with _single_threaded_math():
         if address:
           # A running cluster sets its own resources: Ray refuses num_cpus.
           ray.init(address=address, log_to_driver=False)
         else:
-          ray.init(address='local',
-                   num_cpus=num_workers or default_num_workers(),
+          ray.init(address='local', num_cpus=requested,
                    include_dashboard=False, log_to_driver=False)
       self._started_ray = True
     self._num_workers = num_workers or max(
         1, int(ray.available_resources().get('CPU', 1)))
-    actor_class = ray.remote(num_cpus=1)(_RayRolloutActor)
-    self._actors = [actor_class.remote(env_config)
+    self._actor_class = ray.remote(num_cpus=1, max_restarts=0)(_RayActor)
+    self._actors = [self._actor_class.remote(hooks)
                     for _ in range(self._num_workers)]
 
   @property
   def num_workers(self) -> int:
     return self._num_workers
 
+  @property
+  def actors(self) -> list:
+    return list(self._actors)
+
   def run(self, payload, jobs):
-    payload_ref = self._ray.put(payload)
-    pool = self._ray.util.ActorPool(self._actors)
-    return list(pool.map(lambda actor, job: actor.run.remote(payload_ref, job),
-                         list(jobs)))
+    ray = self._ray
+    payload_ref = ray.put(payload)
+    shares = split_jobs(jobs, self._num_workers)
+    results: list = [None] * len(shares)
+    pending = list(range(len(shares)))
+    for attempt in range(self._max_restarts + 1):
+      refs = {k: self._actors[k].run.remote(payload_ref, shares[k])
+              for k in pending}
+      failed = []
+      for k, ref in refs.items():
+        try:
+          results[k] = ray.get(ref)
+        except ray.exceptions.RayActorError:
+          failed.append(k)
+      if not failed:
+        return [r for share in results for r in share]
+      if attempt == self._max_restarts:
+        raise WorkerDiedError(
+            f'Ray rollout actor(s) {failed} died {attempt + 1} times in one '
+            'epoch; stopping. The last checkpoint is intact: rerun the same '
+            'command to resume.')
+      self._log(f'Ray rollout actor(s) {failed} died; replacing them and '
+                're-running their rollouts (exact: every rollout is seeded).')
+      for k in failed:
+        self._actors[k] = self._actor_class.remote(self._hooks)
+      pending = failed
+    raise AssertionError('unreachable')
 
   def close(self) -> None:
     for actor in self._actors:
@@ -235,26 +318,31 @@ class RayBackend(Backend):
       self._started_ray = False
 
 
-class _RayRolloutActor:
-  """A Ray actor holding one engine (made remote in RayBackend)."""
+class _RayActor:
+  """A Ray actor holding one environment (made remote in RayBackend)."""
 
-  def __init__(self, env_config: EnvConfig) -> None:
-    self._engine = rollout.RolloutEngine(env_config.make())
+  def __init__(self, hooks: rollouts.EnvironmentHooks) -> None:
+    self._hooks = hooks
+    self._env = hooks.make_env()
 
-  def run(self, payload: EpochPayload, job: RolloutJob) -> rollout.RolloutResult:
-    return run_job(self._engine, payload, job)
+  def pid(self) -> int:
+    return os.getpid()
+
+  def run(self, payload: EpochPayload, jobs: Sequence[RolloutJob]):
+    return run_jobs(self._env, self._hooks, payload, jobs)
 
 
-def make_backend(name: str, env_config: EnvConfig, num_workers: int = 0,
-                 ray_address: str = '') -> Backend:
+def make_backend(name: str, hooks: rollouts.EnvironmentHooks,
+                 num_workers: int = 0, ray_address: str = '',
+                 log: Callable[[str], None] = print) -> Backend:
   """The backend `name` ('serial', 'process' or 'ray').
 
   `ray_address` ('' for a local instance) applies to 'ray' only.
   """
   if name == 'serial':
-    return SerialBackend(env_config)
+    return SerialBackend(hooks)
   if name == 'process':
-    return ProcessPoolBackend(env_config, num_workers)
+    return ProcessPoolBackend(hooks, num_workers, log=log)
   if name == 'ray':
-    return RayBackend(env_config, num_workers, address=ray_address or None)
+    return RayBackend(hooks, num_workers, address=ray_address or None, log=log)
   raise ValueError(f'Unknown backend {name!r}; allowed: {", ".join(BACKENDS)}.')

@@ -30,8 +30,8 @@ from rat_suite.ars import config as config_lib
 from rat_suite.ars import normalizer
 from rat_suite.ars import policy
 from rat_suite.ars import seeding
+from rat_suite.ars import rollouts
 from rat_suite.ars import update
-from rat_suite.tasks import locomotion
 
 CHECKPOINT_NAME = 'checkpoint.npz'
 PROGRESS_NAME = 'progress.csv'
@@ -115,8 +115,9 @@ def initial_state(config: ml_collections.ConfigDict, obs_size: int,
   return checkpoint_lib.TrainerState(
       epoch=0, theta=theta, stats=stats, best_theta=theta, best_stats=stats,
       best_distance=-math.inf, best_epoch=-1,
-      config_json=_config_json(config), controller_name=config.controller,
-      task_name=config.task)
+      config_json=_config_json(config),
+      controller_name=str(config.get('controller', '')),
+      task_name=str(config.get('task', '')))
 
 
 def run_epoch(state: checkpoint_lib.TrainerState,
@@ -131,8 +132,7 @@ def run_epoch(state: checkpoint_lib.TrainerState,
                                        state.theta.shape)
   payload = backends.EpochPayload(
       theta=np.asarray(state.theta), stats=state.stats, directions=directions,
-      noise=ars.noise, max_steps=config.env.episode_steps,
-      std_floor=ars.std_floor)
+      noise=ars.noise, std_floor=ars.std_floor)
   jobs = epoch_jobs(config, epoch)
   results = backend.run(payload, jobs)
   training, evaluation = results[:-1], results[-1]
@@ -144,7 +144,7 @@ def run_epoch(state: checkpoint_lib.TrainerState,
   stats = normalizer.merge_all(
       state.stats, [r.observation_stats for r in training])
 
-  eval_advance = evaluation.metrics.advance_distance
+  eval_advance = evaluation.metric
   if eval_advance > state.best_distance:
     # The evaluation ran theta as it was at the start of this epoch.
     best = dict(best_theta=state.theta, best_stats=state.stats,
@@ -161,10 +161,10 @@ def run_epoch(state: checkpoint_lib.TrainerState,
       epoch=epoch,
       mean_return=float(returns.mean()),
       max_return=float(returns.max()),
-      max_advance=float(max(r.metrics.max_advance for r in results)),
+      max_advance=float(max(r.metric for r in results)),
       eval_return=evaluation.total_reward,
       eval_advance=eval_advance,
-      eval_fell=evaluation.fell,
+      eval_fell=evaluation.terminated,
       sigma_r=step.sigma_r,
       steps=steps,
       total_steps=steps,  # Made cumulative by `train`.
@@ -210,6 +210,7 @@ def format_log(log: EpochLog, num_epochs: int) -> str:
 
 def train(config: ml_collections.ConfigDict,
           workdir: str,
+          hooks: rollouts.EnvironmentHooks,
           *,
           backend: backends.Backend | None = None,
           log: Callable[[str], None] = print,
@@ -218,9 +219,10 @@ def train(config: ml_collections.ConfigDict,
   """Trains, resuming from `workdir/checkpoint.npz` when it exists.
 
   Args:
-    config: A config from `rat_suite.ars.config.default_config` (or a file in
-      configs/), validated here.
+    config: The ARS settings of `config.ars_config()` (plus any settings of
+      the environment, saved with the run), validated here.
     workdir: Where the checkpoint, progress.csv and config.json go.
+    hooks: The environment (see `rollouts.EnvironmentHooks`).
     backend: Runs the rollouts; None builds `config.backend`.
     log: Receives one line per epoch.
     max_epochs_this_call: Stop after this many epochs even if the run is not
@@ -231,13 +233,11 @@ def train(config: ml_collections.ConfigDict,
   """
   config_lib.validate_config(config)
   os.makedirs(workdir, exist_ok=True)
-  env_config = config_lib.env_config(config)
   checkpoint_path = os.path.join(workdir, CHECKPOINT_NAME)
   progress_path = os.path.join(workdir, PROGRESS_NAME)
 
-  probe = env_config.make()  # Builds once in this process: checks settings.
-  action_size = probe.action_spec().shape[0]
-  obs_size = locomotion.state_size(action_size, config.env.include_phases)
+  probe = hooks.make_env()  # Builds once in this process: checks settings.
+  obs_size, action_size = rollouts.sizes(probe, hooks)
   probe.close()
 
   if os.path.exists(checkpoint_path):
@@ -259,8 +259,9 @@ def train(config: ml_collections.ConfigDict,
 
   own_backend = backend is None
   if own_backend:
-    backend = backends.make_backend(config.backend, env_config,
-                                    config.num_workers, config.ray_address)
+    backend = backends.make_backend(config.backend, hooks,
+                                    config.num_workers, config.ray_address,
+                                    log=log)
   try:
     epochs_run = 0
     while state.epoch < config.ars.num_epochs:

@@ -7,12 +7,14 @@ Figures (all on one core unless said otherwise):
    by the template gait's servo targets (so the feet really make contact);
 2. the composer environment's control steps/s (`env.step`, zero action) and
    the physics steps/s they imply;
-3. the training rollout path (`RolloutEngine`: policy + trajectory generator
-   + IK + physics) in steps/s;
+3. the training path: ARS rollouts through the batched dm_env
+   (`rat_suite.batched`: policy + trajectory generator + IK + physics for
+   B rats in lockstep) in steps/s per core;
 4. each path's rate as a fraction of the raw physics rate, and the mean
    time of `env.reset()`;
 5. the wall time of one ARS epoch (N directions x 2 + 1 evaluation episodes)
-   with 1 worker and with every core, and the speed-up.
+   with 1 worker and with every core, the speed-up, and the floor that raw
+   physics sets (the epoch's steps / (workers x raw rate)).
 """
 
 import time
@@ -23,9 +25,10 @@ import mujoco
 import numpy as np
 
 import rat_suite
-from rat_suite import rollout
+from rat_suite import training
 from rat_suite.ars import backends
-from rat_suite.ars import config as config_lib
+from rat_suite.ars import normalizer
+from rat_suite.ars import rollouts
 from rat_suite.ars import trainer
 
 _TASK = flags.DEFINE_enum('task', 'flat', list(rat_suite.ALL), 'Task.')
@@ -82,13 +85,20 @@ def composer_rate(env, steps: int, repeats: int) -> float:
   return _best_rate(run, steps, repeats)
 
 
-def engine_rate(engine: rollout.RolloutEngine, steps: int,
-                repeats: int) -> float:
-  theta = np.zeros((engine.state_size, engine.action_size))
-  from rat_suite.ars import normalizer  # pylint: disable=g-import-not-at-top
-  stats = normalizer.empty_stats(engine.state_size)
-  return _best_rate(lambda: engine.run(theta, stats, seed=0, max_steps=steps),
-                    steps, repeats)
+def batched_rate(config, batch_size: int, steps: int, repeats: int) -> float:
+  """Rat-steps per second of ARS rollouts through the batched environment."""
+  hooks = training.make_hooks(config, batch_size=batch_size)
+  env = hooks.make_env()
+  obs_size, action_size = rollouts.sizes(env, hooks)
+  thetas = np.zeros((batch_size, obs_size, action_size))
+  stats = normalizer.empty_stats(obs_size)
+  seeds = list(range(batch_size))
+  rate = _best_rate(
+      lambda: rollouts.run_rollouts(env, hooks, thetas, stats, 1e-7, seeds,
+                                    [True] * batch_size),
+      batch_size * steps, repeats)
+  env.close()
+  return rate
 
 
 def reset_time(env, repeats: int = 20) -> float:
@@ -100,17 +110,14 @@ def reset_time(env, repeats: int = 20) -> float:
   return (time.perf_counter() - start) / repeats
 
 
-def epoch_time(config, backend) -> float:
-  state = trainer.initial_state(config, *_sizes(config))
+def epoch_time(config, backend, hooks) -> float:
+  env = hooks.make_env()
+  sizes = rollouts.sizes(env, hooks)
+  env.close()
+  state = trainer.initial_state(config, *sizes)
   start = time.perf_counter()
   trainer.run_epoch(state, config, backend)
   return time.perf_counter() - start
-
-
-def _sizes(config):
-  env = config_lib.env_config(config).make()
-  engine = rollout.RolloutEngine(env)
-  return engine.state_size, engine.action_size
 
 
 def main(argv):
@@ -124,9 +131,14 @@ def main(argv):
   reset_s = reset_time(env)
   raw = raw_physics_rate(env, steps, repeats)
   composer = composer_rate(env, steps, repeats)
-  engine = engine_rate(rollout.RolloutEngine(
-      rat_suite.load(_TASK.value, controller=_CONTROLLER.value,
-                     episode_steps=steps)), steps, repeats)
+  config = training.default_config(_CONTROLLER.value, _TASK.value)
+  config.env.episode_steps = steps
+  config.ars.num_directions = _DIRECTIONS.value
+  config.ars.top_directions = min(config.ars.top_directions,
+                                  _DIRECTIONS.value)
+  workers = _WORKERS.value or backends.default_num_workers()
+  batch = -(-(2 * _DIRECTIONS.value + 1) // workers)
+  engine = batched_rate(config, batch, steps, repeats)
   model = env.physics.model
   print(f'task {_TASK.value!r}, controller {_CONTROLLER.value!r}: '
         f'{model.nbody} bodies, {model.ngeom} geoms, {model.nv} dofs, '
@@ -137,29 +149,26 @@ def main(argv):
   print(f'composer env.step:            {composer:10.0f} control steps/s = '
         f'{composer * n_substeps:8.0f} physics steps/s '
         f'({composer * n_substeps / raw:.2f} of raw)')
-  print(f'training rollout (engine):    {engine:10.0f} control steps/s = '
-        f'{engine * n_substeps:8.0f} physics steps/s '
+  print(f'batched ARS rollouts (B={batch:2d}): {engine:7.0f} control steps/s '
+        f'per core = {engine * n_substeps:8.0f} physics steps/s '
         f'({engine * n_substeps / raw:.2f} of raw, '
         f'{engine / composer:.1f}x composer)')
   if not _EPOCH.value:
     return
-  config = config_lib.default_config(_CONTROLLER.value)
-  config.task = _TASK.value
   config.env.episode_steps = _EPISODE_STEPS.value
-  config.ars.num_directions = _DIRECTIONS.value
-  config.ars.top_directions = min(config.ars.top_directions,
-                                  _DIRECTIONS.value)
-  env_config = config_lib.env_config(config)
   episodes = 2 * _DIRECTIONS.value + 1
-  with backends.SerialBackend(env_config) as serial:
-    one = epoch_time(config, serial)
-  with backends.ProcessPoolBackend(env_config, _WORKERS.value) as pool:
-    epoch_time(config, pool)  # Warm-up: workers build their environments.
-    many = epoch_time(config, pool)
-    workers = pool.num_workers
+  with backends.SerialBackend(training.make_hooks(config, batch)) as serial:
+    one = epoch_time(config, serial, training.make_hooks(config, batch))
+  hooks = training.make_hooks(config, batch)
+  with backends.ProcessPoolBackend(hooks, workers) as pool:
+    epoch_time(config, pool, hooks)  # Warm-up: workers build environments.
+    many = epoch_time(config, pool, hooks)
+  floor = episodes * _EPISODE_STEPS.value * n_substeps / (workers * raw)
   print(f'ARS epoch ({episodes} episodes x {_EPISODE_STEPS.value} steps): '
         f'{one:6.2f} s with 1 worker, {many:6.2f} s with {workers} workers '
-        f'({one / many:.2f}x); the paper\'s code: about 46 s in one process')
+        f'({one / many:.2f}x); raw physics floor {floor:.2f} s '
+        f'({floor / many:.2f} of it reached); 500 epochs: '
+        f'{500 * many / 60:.1f} min')
 
 
 if __name__ == '__main__':

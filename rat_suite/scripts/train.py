@@ -13,10 +13,12 @@ from absl import app
 from absl import flags
 from ml_collections import config_flags
 
+from rat_suite import training
 from rat_suite.ars import trainer
 
 _CONFIG = config_flags.DEFINE_config_file(
-    'config', 'configs/ars_bezier.py', 'An ARS config file (see configs/).')
+    'config', 'configs/ars_bezier.py', 'An ARS config file (see configs/); '
+    'a task may follow it: configs/ars_bezier.py:flat.')
 _WORKDIR = flags.DEFINE_string('workdir', None,
                                'Directory for the checkpoint and logs.',
                                required=True)
@@ -32,7 +34,7 @@ def main(argv):
         f'{config.ars.num_epochs} epochs ({config.ars.num_directions} '
         f'directions, {config.env.episode_steps} steps an episode, backend '
         f'{config.backend!r}); work directory {_WORKDIR.value}.', flush=True)
-  state = trainer.train(config, _WORKDIR.value,
+  state = training.train(config, _WORKDIR.value,
                         log=lambda line: print(line, flush=True),
                         max_epochs_this_call=_MAX_EPOCHS.value)
   print(f'Done {state.epoch} epochs; best evaluation distance '

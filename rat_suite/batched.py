@@ -1,0 +1,330 @@
+"""B rats stepping in lockstep behind one dm_env interface.
+
+Shaped like EnvPool's dm_env API: specs, actions and every `TimeStep` field
+carry a leading batch dimension, and `step(action, env_id)` / `reset(env_id)`
+may address a subset of the rats. Each rat has its own terrain, its own
+random stream and its own episode end; a rat whose last step was LAST
+starts a new episode when it is next stepped (EnvPool's auto-reset), and
+that step ignores its action and returns FIRST.
+
+Built from the composer task, so nothing of an episode is re-implemented:
+every reset runs through the composer environment (terrain, start pose,
+settling, any randomisation), and the rat's copy of the compiled model and
+its `MjData` are taken from there. Every step runs the task's own step rule
+(`rat_suite.tasks.step_rule`) for the whole batch. So for the same seed a rat
+here gives the composer environment's observations, rewards and discounts
+bit for bit (`tests/test_batched.py`).
+
+What it costs per rat and step beyond `mj_step`: writing 8 controls and
+copying `sensordata`; everything else is a few numpy calls per batch.
+"""
+
+import copy
+from typing import Callable, Sequence
+
+from dm_control import composer
+import dm_env
+from dm_env import specs
+import mujoco
+import numpy as np
+
+from rat_suite import metrics as metrics_lib
+from rat_suite.control import interfaces
+from rat_suite.tasks import locomotion
+from rat_suite.tasks import step_rule
+
+_DIVERGENCE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC,
+                        mujoco.mjtWarning.mjWARN_BADQVEL,
+                        mujoco.mjtWarning.mjWARN_BADQPOS)
+
+# Model fields that a reset may change (terrain, randomisation), copied into a
+# rat's model at each of its resets. `tests/test_batched.py` checks, field by
+# field, that a rat's model equals the composer environment's after a reset.
+EPISODE_MODEL_FIELDS = (
+    'geom_pos', 'geom_quat', 'geom_size', 'geom_rbound', 'geom_aabb',
+    'geom_friction', 'geom_rgba', 'geom_solref', 'geom_solimp',
+    'body_mass', 'body_inertia', 'body_ipos', 'body_iquat',
+    'dof_damping', 'dof_armature', 'dof_frictionloss', 'jnt_stiffness',
+    'actuator_gainprm', 'actuator_biasprm', 'actuator_forcerange',
+    'actuator_ctrlrange', 'opt.enableflags')
+
+
+class PhysicsDivergedError(FloatingPointError):
+  """The simulation of a rat blew up during an episode."""
+
+
+def _model_field(model, name: str):
+  if name.startswith('opt.'):
+    return getattr(model.opt, name[4:])
+  return getattr(model, name)
+
+
+def _copy_episode_model(destination, source) -> None:
+  for name in EPISODE_MODEL_FIELDS:
+    if name.startswith('opt.'):
+      setattr(destination.opt, name[4:], getattr(source.opt, name[4:]))
+    else:
+      np.copyto(getattr(destination, name), getattr(source, name))
+
+
+class BatchedLocomotion(dm_env.Environment):
+  """A dm_env of B rats of one rat_suite task, stepped in lockstep."""
+
+  def __init__(self, make_env: Callable[[], composer.Environment],
+               batch_size: int, seed: int | None = None) -> None:
+    """Builds B rats.
+
+    Args:
+      make_env: Builds the composer environment (e.g. a `rat_suite.load`
+        call); one is built and used for every reset.
+      batch_size: B, the number of rats.
+      seed: Seeds the rats' random streams (rat i draws from
+        `RandomState(SeedSequence(seed).spawn(B)[i])`); None draws one.
+        `reset(seeds=...)` chooses terrains explicitly instead.
+    """
+    if (isinstance(batch_size, bool) or not isinstance(batch_size, int) or
+        batch_size < 1):
+      raise ValueError(f'batch_size must be a positive integer, got '
+                       f'{batch_size!r}.')
+    env = make_env()
+    task = getattr(env, 'task', None)
+    if not isinstance(task, locomotion.Locomotion):
+      raise TypeError('make_env must build a rat_suite environment (a '
+                      f'Locomotion task), got {type(task).__name__}.')
+    self._env = env
+    self._task = task
+    env.reset()  # Compiles, so that the index and the model exist.
+    self._batch_size = batch_size
+    physics = env.physics
+    self._index = task.index
+    self._n_substeps = int(round(env.control_timestep() /
+                                 physics.model.opt.timestep))
+    self._action_spec_one = task.controller.action_spec()
+    self._action_size = task.controller.action_size
+    self._include_phases = task.include_phases
+    self._terminate_on_fall = task.terminate_on_fall
+    self._episode_steps = task.episode_steps
+    self._goal = task.goal_direction
+    sequence = np.random.SeedSequence(seed)
+    self._random_states = [np.random.RandomState(np.random.MT19937(child))
+                           for child in sequence.spawn(batch_size)]
+    self._models = [copy.copy(physics.model.ptr) for _ in range(batch_size)]
+    self._datas = [mujoco.MjData(model) for model in self._models]
+    self._ctrl = [data.ctrl for data in self._datas]
+    self._sensordata = [data.sensordata for data in self._datas]
+    self._actuators = self._index.actuator_ids
+    self._contiguous_actuators = np.array_equal(
+        self._actuators, np.arange(len(self._actuators)))
+    b, a = batch_size, self._action_size
+    self._step_counts = np.zeros(b, dtype=np.int64)
+    self._prev_actions = np.zeros((b, a))
+    self._prev_rewards = np.zeros(b)
+    self._readings = np.zeros((b, step_rule.READING_SIZE))
+    self._raw = np.zeros((b, physics.model.nsensordata))
+    self._needs_reset = np.ones(b, dtype=bool)
+    self._fell = np.zeros(b, dtype=bool)
+    self._low_steps = np.zeros(b, dtype=np.int64)
+    steps = self._episode_steps
+    # Per-episode traces for the metrics (rat_suite.metrics).
+    self._positions = np.zeros((b, steps + 1, 2))
+    self._heights = np.zeros((b, steps + 1))
+    self._accelerations = np.zeros((b, steps, 3))
+
+  # ------------------------------------------------------------------ specs --
+  @property
+  def batch_size(self) -> int:
+    return self._batch_size
+
+  @property
+  def task(self) -> locomotion.Locomotion:
+    return self._task
+
+  def observation_spec(self) -> dict[str, specs.Array]:
+    return {name: specs.Array((self._batch_size, size), np.float64, name)
+            for name, size in step_rule.observation_sizes(
+                self._action_size, self._include_phases)}
+
+  def action_spec(self) -> specs.BoundedArray:
+    return specs.BoundedArray((self._batch_size, self._action_size),
+                              np.float64, -1.0, 1.0, 'action')
+
+  def reward_spec(self) -> specs.Array:
+    return specs.Array((self._batch_size,), np.float64, 'reward')
+
+  def discount_spec(self) -> specs.BoundedArray:
+    return specs.BoundedArray((self._batch_size,), np.float64, 0.0, 1.0,
+                              'discount')
+
+  # ---------------------------------------------------------------- control --
+  def _ids(self, env_id) -> np.ndarray:
+    if env_id is None:
+      return np.arange(self._batch_size)
+    ids = np.asarray(env_id)
+    if (ids.ndim != 1 or not np.issubdtype(ids.dtype, np.integer) or
+        (len(ids) and (ids.min() < 0 or ids.max() >= self._batch_size or
+                       np.bincount(ids).max() > 1))):
+      raise ValueError(f'env_id must be distinct integers in [0, '
+                       f'{self._batch_size}), got {env_id!r}.')
+    return ids
+
+  def reset(self, env_id=None, seeds: Sequence[int] | None = None
+            ) -> dm_env.TimeStep:
+    """Starts new episodes for the rats `env_id` (default: all).
+
+    Args:
+      env_id: Rat indices; None for all.
+      seeds: One seed per rat: its episode then has the terrain (and any
+        initial noise) that `env.random_state.seed(seed); env.reset()` gives
+        the composer environment. None continues each rat's own stream.
+    """
+    ids = self._ids(env_id)
+    if seeds is not None and len(seeds) != len(ids):
+      raise ValueError(f'Need one seed per rat: {len(ids)} rats, '
+                       f'{len(seeds)} seeds.')
+    for k, i in enumerate(ids):
+      self._reset_one(i, None if seeds is None else seeds[k])
+    return self._time_step(ids, first=np.ones(len(ids), dtype=bool),
+                           rewards=np.zeros(len(ids)),
+                           last=np.zeros(len(ids), dtype=bool))
+
+  def _reset_one(self, i: int, seed: int | None) -> None:
+    env = self._env
+    if seed is None:
+      env.random_state.set_state(self._random_states[i].get_state())
+    else:
+      env.random_state.seed(seed)
+    env.reset()
+    self._random_states[i].set_state(env.random_state.get_state())
+    model, data = self._models[i], self._datas[i]
+    _copy_episode_model(model, env.physics.model.ptr)
+    mujoco.mj_copyData(data, model, env.physics.data.ptr)
+    self._raw[i] = self._sensordata[i]
+    self._readings[i] = self._raw[i, self._index.reading]
+    self._step_counts[i] = 0
+    self._prev_actions[i] = 0.0
+    self._prev_rewards[i] = 0.0
+    self._needs_reset[i] = False
+    self._fell[i] = False
+    self._low_steps[i] = 0
+    reading = self._readings[i]
+    self._positions[i, 0] = reading[step_rule.READING['torso_position']][:2]
+    self._heights[i, 0] = reading[step_rule.READING['torso_position']][2]
+
+  def step(self, action, env_id=None) -> dm_env.TimeStep:
+    """Steps the rats `env_id` (default: all) with `action` (len(env_id), n).
+
+    Rats whose last step was LAST start a new episode instead (their action
+    is ignored) and return FIRST.
+    """
+    ids = self._ids(env_id)
+    actions = self._validate(action, len(ids))
+    restart = self._needs_reset[ids]
+    if restart.any():
+      for i in ids[restart]:
+        self._reset_one(i, None)
+    go = ids[~restart]
+    actions_go = actions[~restart]
+    rewards = np.zeros(len(ids))
+    last = np.zeros(len(ids), dtype=bool)
+    if len(go):
+      task = self._task
+      targets = task.joint_targets_batch(actions_go, self._step_counts[go])
+      touching = np.zeros(len(go), dtype=bool)
+      contact_rule = task.body_contact_is_fall
+      for k, i in enumerate(go.tolist()):
+        if self._contiguous_actuators:
+          self._ctrl[i][:len(self._actuators)] = targets[k]
+        else:
+          self._ctrl[i][self._actuators] = targets[k]
+        mujoco.mj_step(self._models[i], self._datas[i], self._n_substeps)
+        self._raw[i] = self._sensordata[i]
+        if contact_rule:
+          touching[k] = task.body_touching(self._datas[i])
+      readings = self._raw[go][:, self._index.reading]
+      self._readings[go] = readings
+      outcome = task.step_outcome(readings, self._low_steps[go], touching)
+      self._low_steps[go] = outcome.low_steps
+      self._prev_actions[go] = actions_go
+      self._prev_rewards[go] = outcome.reward
+      counts = self._step_counts[go] + 1
+      self._step_counts[go] = counts
+      position = readings[:, step_rule.READING['torso_position']]
+      self._positions[go, counts] = position[:, :2]
+      self._heights[go, counts] = position[:, 2]
+      self._accelerations[go, counts - 1] = readings[
+          :, step_rule.READING['accelerometer']]
+      fell = outcome.fallen
+      self._fell[go] |= fell
+      ended = counts >= self._episode_steps
+      if self._terminate_on_fall:
+        ended = ended | fell
+      self._needs_reset[go] = ended
+      if not np.all(np.isfinite(outcome.reward)) or ended.any():
+        self._check_divergence(go, outcome.reward)
+      rewards[~restart] = outcome.reward
+      last[~restart] = ended
+    return self._time_step(ids, first=restart, rewards=rewards, last=last)
+
+  def _validate(self, action, n: int) -> np.ndarray:
+    try:
+      actions = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+      raise ValueError(f'Actions must be numeric, got {action!r}.') from None
+    if actions.shape != (n, self._action_size):
+      raise ValueError(f'Actions have shape {actions.shape}; {n} rats of the '
+                       f'{self._task.controller.name!r} controller need '
+                       f'{(n, self._action_size)}.')
+    if not np.all((actions >= -1.0) & (actions <= 1.0)):
+      # NaN fails both comparisons: `validate_action` names it, row by row.
+      actions = np.stack([interfaces.validate_action(row,
+                                                     self._action_spec_one)
+                          for row in actions])
+    return actions
+
+  def _check_divergence(self, ids: np.ndarray, rewards: np.ndarray) -> None:
+    # MuJoCo resets a diverged simulation by itself and carries on; composer
+    # raises instead, and so does this environment.
+    for k, i in enumerate(ids.tolist()):
+      warnings = self._datas[i].warning
+      diverged = [w.name for w in _DIVERGENCE_WARNINGS
+                  if warnings[w].number > 0]
+      if diverged or not np.isfinite(rewards[k]):
+        raise PhysicsDivergedError(
+            f'The physics of rat {i} diverged '
+            f'({", ".join(diverged) or "non-finite reward"}) after '
+            f'{self._step_counts[i]} steps: check the policy and the model '
+            'settings.')
+
+  def _time_step(self, ids, first, rewards, last) -> dm_env.TimeStep:
+    step_type = np.where(first, dm_env.StepType.FIRST,
+                         np.where(last, dm_env.StepType.LAST,
+                                  dm_env.StepType.MID)).astype(np.int32)
+    discount = np.ones(len(ids))
+    if self._terminate_on_fall:
+      discount[last & self._fell[ids]] = 0.0
+    phases = (self._task.leg_phases_batch(self._step_counts[ids])
+              if self._include_phases else None)
+    observation = step_rule.observations(
+        self._prev_actions[ids], self._prev_rewards[ids],
+        self._readings[ids], phases)
+    # As EnvPool: a FIRST step carries reward 0 and discount 1 (dm_env's
+    # single environments give None, which an array cannot hold).
+    return dm_env.TimeStep(step_type=step_type, reward=rewards,
+                           discount=discount, observation=observation)
+
+  # ---------------------------------------------------------------- metrics --
+  def episode_steps_taken(self, i: int) -> int:
+    """Steps of rat i's current (or just ended) episode."""
+    return int(self._step_counts[i])
+
+  def episode_metrics(self, i: int) -> metrics_lib.EpisodeMetrics:
+    """Metrics (`rat_suite.metrics`) of rat i's current or last episode."""
+    t = int(self._step_counts[i])
+    return metrics_lib.episode_metrics(
+        self._positions[i, :t + 1], self._heights[i, :t + 1],
+        self._accelerations[i, :t], self._goal, bool(self._fell[i]),
+        self._task.control_timestep_s)
+
+  def close(self) -> None:
+    self._env.close()
+

@@ -1,0 +1,157 @@
+"""The batched environment reproduces the composer environment, bit for bit."""
+
+import dm_env
+import numpy as np
+import pytest
+
+import rat_suite
+from rat_suite import batched
+from rat_suite.ars import normalizer
+from rat_suite.ars import policy
+from rat_suite.tasks import step_rule
+
+STEPS = 150
+
+
+def _policy_inputs(size, action_size, scale, seed=0):
+  rng = np.random.default_rng(seed)
+  theta = rng.normal(0, scale, (size, action_size))
+  stats = normalizer.stats_from_batch(rng.normal(0, 1, (50, size)))
+  return theta, normalizer.normalization_arrays(stats)
+
+
+def _composer_episode(env, theta, mean, inv_std, seed):
+  """The policy run through the standard dm_env interface, one rat."""
+  env.random_state.seed(seed)
+  time_step = env.reset()
+  steps = [time_step]
+  while not time_step.last():
+    state = rat_suite.flat_state(time_step.observation)
+    time_step = env.step(policy.policy_action(theta, mean, inv_std, state))
+    steps.append(time_step)
+  return steps
+
+
+@pytest.mark.parametrize('task, controller, include_phases, extra, scale', [
+    ('flat', 'bezier', False, {}, 0.2),
+    ('flat', 'joint', True, {}, 0.2),
+    ('random', 'bezier', False, dict(control_timestep=0.01), 0.2),
+    ('random', 'foot_position', False, {}, 0.3),
+    ('logs', 'rahme', False, {}, 0.2),
+    ('planks', 'bezier', False, dict(fall_rule='body_contact'), 0.5),
+    # Large weights: a violent, contact-rich episode.
+    ('flat', 'joint', False, dict(fall_rule='body_contact'), 5.0),
+])
+def test_each_rat_matches_composer_environment(task, controller,
+                                                include_phases, extra, scale):
+  kwargs = dict(controller=controller, include_phases=include_phases,
+                episode_steps=STEPS, **extra)
+  env = rat_suite.load(task, **kwargs)
+  seeds = [4, 9, 4]
+  benv = batched.BatchedLocomotion(lambda: rat_suite.load(task, **kwargs),
+                                   len(seeds))
+  size = step_rule.state_size(env.action_spec().shape[0], include_phases)
+  theta, (mean, inv_std) = _policy_inputs(size, env.action_spec().shape[0],
+                                          scale)
+  thetas = np.repeat(theta[None], len(seeds), axis=0)
+  time_step = benv.reset(seeds=seeds)
+  batch_steps = [time_step]
+  active = np.arange(len(seeds))
+  for _ in range(STEPS):
+    states = step_rule.flat_state(time_step.observation)
+    actions = policy.policy_actions(thetas[active], mean[None], inv_std[None],
+                                    states)
+    time_step = benv.step(actions, active)
+    batch_steps.append((active, time_step))
+    keep = time_step.step_type != dm_env.StepType.LAST
+    time_step = time_step._replace(observation={
+        k: v[keep] for k, v in time_step.observation.items()})
+    active = active[keep]
+    if not len(active):
+      break
+  for i, seed in enumerate(seeds):
+    expected = _composer_episode(env, theta, mean, inv_std, seed)
+    for name, value in expected[0].observation.items():
+      np.testing.assert_array_equal(batch_steps[0].observation[name][i], value)
+    for t, want in enumerate(expected[1:]):
+      rats, got = batch_steps[t + 1]
+      k = int(np.flatnonzero(rats == i)[0])
+      assert got.step_type[k] == want.step_type
+      assert got.reward[k] == want.reward
+      assert got.discount[k] == want.discount
+      for name, value in want.observation.items():
+        np.testing.assert_array_equal(got.observation[name][k], value)
+    assert benv.episode_steps_taken(i) == len(expected) - 1
+
+
+def test_rat_models_equal_the_composer_model_after_reset():
+  """Every model array a reset may change reaches the rat's model copy."""
+  benv = batched.BatchedLocomotion(lambda: rat_suite.load('random'), 2)
+  benv.reset(seeds=[3, 8])
+  template = benv._env  # pylint: disable=protected-access
+  template.random_state.seed(8)
+  template.reset()
+  model, reference = benv._models[1], template.physics.model.ptr  # pylint: disable=protected-access
+  for name in dir(reference):
+    value = getattr(reference, name, None)
+    if isinstance(value, np.ndarray):
+      np.testing.assert_array_equal(getattr(model, name), value, err_msg=name)
+
+
+def test_a_rat_is_the_same_in_any_batch():
+  kwargs = dict(episode_steps=80)
+  one = batched.BatchedLocomotion(lambda: rat_suite.load('random', **kwargs), 1)
+  many = batched.BatchedLocomotion(lambda: rat_suite.load('random', **kwargs),
+                                   5)
+  rng = np.random.default_rng(1)
+  actions = rng.uniform(-1, 1, (80, 5, 12))
+  one.reset(seeds=[7])
+  many.reset(seeds=[1, 2, 7, 3, 4])
+  for t in range(80):
+    a = one.step(actions[t, 2:3])
+    b = many.step(actions[t])
+    for name in a.observation:
+      np.testing.assert_array_equal(a.observation[name][0],
+                                    b.observation[name][2])
+    assert a.reward[0] == b.reward[2]
+
+
+def test_specs_have_a_batch_dimension_and_steps_match_them():
+  benv = batched.BatchedLocomotion(lambda: rat_suite.load('flat'), 3)
+  assert benv.action_spec().shape == (3, 12)
+  spec = benv.observation_spec()
+  assert [name for name in spec] == list(step_rule.STATE_OBSERVABLES)
+  time_step = benv.reset()
+  for name, array_spec in spec.items():
+    assert time_step.observation[name].shape == array_spec.shape
+  assert list(time_step.step_type) == [dm_env.StepType.FIRST] * 3
+  time_step = benv.step(np.zeros((2, 12)), env_id=[0, 2])
+  assert time_step.reward.shape == (2,)
+  assert list(time_step.step_type) == [dm_env.StepType.MID] * 2
+
+
+def test_episode_end_then_auto_reset():
+  benv = batched.BatchedLocomotion(
+      lambda: rat_suite.load('flat', episode_steps=3), 2)
+  benv.reset()
+  types = [benv.step(np.zeros((2, 12))).step_type[0] for _ in range(4)]
+  assert types == [dm_env.StepType.MID, dm_env.StepType.MID,
+                   dm_env.StepType.LAST, dm_env.StepType.FIRST]
+
+
+@pytest.mark.parametrize('action, env_id, message', [
+    (np.zeros((2, 11)), None, 'shape'),
+    (np.full((2, 12), np.nan), None, 'non-finite'),
+    (np.zeros((1, 12)), [5], 'env_id'),
+    (np.zeros((2, 12)), [0, 0], 'env_id'),
+])
+def test_bad_input_is_named(action, env_id, message):
+  benv = batched.BatchedLocomotion(lambda: rat_suite.load('flat'), 2)
+  benv.reset()
+  with pytest.raises(ValueError, match=message):
+    benv.step(action, env_id)
+
+
+def test_batch_size_must_be_positive():
+  with pytest.raises(ValueError, match='batch_size'):
+    batched.BatchedLocomotion(lambda: rat_suite.load('flat'), 0)
