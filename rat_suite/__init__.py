@@ -7,8 +7,15 @@
 `ALL` lists the task names; `TAGS` and `names_by_tag` group them.
 """
 
+import os
 from typing import Any
 
+# With no display and no MUJOCO_GL, dm_control tries GLFW first and prints a
+# GLFWError at import; headless rendering is EGL's job, so choose it here.
+if 'MUJOCO_GL' not in os.environ and not os.environ.get('DISPLAY'):
+  os.environ['MUJOCO_GL'] = 'egl'
+
+# pylint: disable=g-import-not-at-top,wrong-import-position
 from dm_control import composer
 import numpy as np
 
