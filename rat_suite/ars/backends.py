@@ -175,6 +175,16 @@ def _check_workers(num_workers: int) -> int:
   return num_workers or default_num_workers()
 
 
+def _dead_workers(processes) -> str:
+  """'pid N (exit code -9)' for each process that ended abnormally."""
+  dead = []
+  for pid, process in processes.items():
+    process.join(timeout=1.0)
+    if process.exitcode is not None and process.exitcode != 0:
+      dead.append(f'pid {pid} (exit code {process.exitcode})')
+  return ', '.join(dead) or 'unknown'
+
+
 class ProcessPoolBackend(Backend):
   """Local worker processes ('spawn': safe with MuJoCo and EGL)."""
 
@@ -209,12 +219,15 @@ class ProcessPoolBackend(Backend):
       try:
         futures = [self._executor.submit(_run_in_pool_worker, payload, share)
                    for share in shares]
+        # The executor forgets its processes once broken: keep them to name
+        # the dead one.
+        processes = dict(getattr(self._executor, '_processes', None) or {})
         results = []
         for future in futures:
           results.extend(future.result()[1])
         return results
       except concurrent.futures.process.BrokenProcessPool:
-        dead = self._dead_workers()
+        dead = _dead_workers(processes)
         self._executor.shutdown(wait=False, cancel_futures=True)
         if attempt == self._max_restarts:
           raise WorkerDiedError(
@@ -227,13 +240,6 @@ class ProcessPoolBackend(Backend):
                   'seeded).')
         self._executor = self._start()
     raise AssertionError('unreachable')
-
-  def _dead_workers(self) -> str:
-    processes = getattr(self._executor, '_processes', None) or {}
-    dead = [f'pid {pid} (exit code {p.exitcode})'
-            for pid, p in processes.items()
-            if p.exitcode is not None and p.exitcode != 0]
-    return ', '.join(dead) or 'unknown'
 
   def close(self) -> None:
     self._executor.shutdown(wait=True, cancel_futures=True)
