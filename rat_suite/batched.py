@@ -113,8 +113,8 @@ class BatchedLocomotion(dm_env.Environment):
     self._ctrl = [data.ctrl for data in self._datas]
     self._sensordata = [data.sensordata for data in self._datas]
     self._actuators = self._index.actuator_ids
-    self._contiguous_actuators = np.array_equal(
-        self._actuators, np.arange(len(self._actuators)))
+    self._all_actuators_are_legs = np.array_equal(
+        self._actuators, np.arange(physics.model.nu))
     b, a = batch_size, self._action_size
     self._step_counts = np.zeros(b, dtype=np.int64)
     self._prev_actions = np.zeros((b, a))
@@ -122,6 +122,8 @@ class BatchedLocomotion(dm_env.Environment):
     self._readings = np.zeros((b, step_rule.READING_SIZE))
     self._raw = np.zeros((b, physics.model.nsensordata))
     self._needs_reset = np.ones(b, dtype=bool)
+    self._all_ids = np.arange(b)
+    self._all_ids.setflags(write=False)
     self._fell = np.zeros(b, dtype=bool)
     self._low_steps = np.zeros(b, dtype=np.int64)
     steps = self._episode_steps
@@ -158,8 +160,10 @@ class BatchedLocomotion(dm_env.Environment):
   # ---------------------------------------------------------------- control --
   def _ids(self, env_id) -> np.ndarray:
     if env_id is None:
-      return np.arange(self._batch_size)
+      return self._all_ids
     ids = np.asarray(env_id)
+    if len(ids) == self._batch_size and np.array_equal(ids, self._all_ids):
+      return self._all_ids
     if (ids.ndim != 1 or not np.issubdtype(ids.dtype, np.integer) or
         (len(ids) and (ids.min() < 0 or ids.max() >= self._batch_size or
                        np.bincount(ids).max() > 1))):
@@ -222,27 +226,32 @@ class BatchedLocomotion(dm_env.Environment):
     if restart.any():
       for i in ids[restart]:
         self._reset_one(i, None)
-    go = ids[~restart]
-    actions_go = actions[~restart]
+      go, actions_go = ids[~restart], actions[~restart]
+    else:
+      go, actions_go = ids, actions
     rewards = np.zeros(len(ids))
     last = np.zeros(len(ids), dtype=bool)
     if len(go):
       task = self._task
       targets = task.joint_targets_batch(actions_go, self._step_counts[go])
-      touching = np.zeros(len(go), dtype=bool)
-      contact_rule = task.body_contact_is_fall
-      for k, i in enumerate(go.tolist()):
-        if self._contiguous_actuators:
-          self._ctrl[i][:len(self._actuators)] = targets[k]
-        else:
-          self._ctrl[i][self._actuators] = targets[k]
-        mujoco.mj_step(self._models[i], self._datas[i], self._n_substeps)
-        self._raw[i] = self._sensordata[i]
-        if contact_rule:
-          touching[k] = task.body_touching(self._datas[i])
-      readings = self._raw[go][:, self._index.reading]
+      touching = None
+      if task.body_contact_is_fall:
+        touching = np.zeros(len(go), dtype=bool)
+      ctrl, sensordata, raw = self._ctrl, self._sensordata, self._raw
+      models, datas, n_substeps = self._models, self._datas, self._n_substeps
+      mj_step = mujoco.mj_step
+      actuators = (slice(None) if self._all_actuators_are_legs else
+                   self._actuators)
+      # The one loop over rats: controls in, physics, sensors out.
+      for k, (i, row) in enumerate(zip(go.tolist(), targets)):
+        ctrl[i][actuators] = row
+        mj_step(models[i], datas[i], n_substeps)
+        raw[i] = sensordata[i]
+        if touching is not None:
+          touching[k] = task.body_touching(datas[i])
+      outcome = task.step_outcome(raw[go], self._low_steps[go], touching)
+      readings = outcome.readings
       self._readings[go] = readings
-      outcome = task.step_outcome(readings, self._low_steps[go], touching)
       self._low_steps[go] = outcome.low_steps
       self._prev_actions[go] = actions_go
       self._prev_rewards[go] = outcome.reward
@@ -296,12 +305,14 @@ class BatchedLocomotion(dm_env.Environment):
             'settings.')
 
   def _time_step(self, ids, first, rewards, last) -> dm_env.TimeStep:
-    step_type = np.where(first, dm_env.StepType.FIRST,
-                         np.where(last, dm_env.StepType.LAST,
-                                  dm_env.StepType.MID)).astype(np.int32)
+    step_type = np.full(len(ids), int(dm_env.StepType.MID), dtype=np.int32)
     discount = np.ones(len(ids))
-    if self._terminate_on_fall:
-      discount[last & self._fell[ids]] = 0.0
+    if last.any():
+      step_type[last] = dm_env.StepType.LAST
+      if self._terminate_on_fall:
+        discount[last & self._fell[ids]] = 0.0
+    if first.any():
+      step_type[first] = dm_env.StepType.FIRST
     phases = (self._task.leg_phases_batch(self._step_counts[ids])
               if self._include_phases else None)
     observation = step_rule.observations(

@@ -122,13 +122,14 @@ def run_rollouts(env, hooks: EnvironmentHooks, thetas: np.ndarray,
             total_reward=float(returns[i]), steps=int(steps[i]),
             metric=metric, terminated=bool(terminal[k]),
             observation_stats=None)
-      keep = ~done
-      active = active[keep]
-      time_step = dm_env.TimeStep(
-          step_type=np.asarray(time_step.step_type)[keep],
-          reward=np.asarray(time_step.reward)[keep],
-          discount=np.asarray(time_step.discount)[keep],
-          observation=_select(time_step.observation, keep))
+      if done.any():
+        keep = ~done
+        active = active[keep]
+        time_step = dm_env.TimeStep(
+            step_type=np.asarray(time_step.step_type)[keep],
+            reward=np.asarray(time_step.reward)[keep],
+            discount=np.asarray(time_step.discount)[keep],
+            observation=_select(time_step.observation, keep))
     if collect:
       trace_array = np.stack(trace, axis=1)  # (rats, steps, obs_size)
       for i in ids:

@@ -21,8 +21,8 @@ in the action, the stance is linear in its half stride and depth. So is a
 `AffineMap.from_function` builds `vector = matrix @ action + offset` once, by
 evaluating the direct function at a = 0 and at each unit action (and checks
 the result at another action). A step is then one small matrix-vector product
-per rat, the power basis for the legs in swing, the cosine for those in
-stance, and the IK, each one numpy call for the whole batch.
+per rat, Horner's rule for the legs in swing, the cosine for those in stance,
+and the IK: one compiled call for the whole batch (`kernels`).
 """
 
 from typing import Callable, NamedTuple
@@ -31,7 +31,7 @@ import numpy as np
 
 from rat_suite.control import bezier
 from rat_suite.control import generators
-from rat_suite.control import kinematics
+from rat_suite.control import kernels
 from rat_suite.walkers import rat_constants
 
 NUM_LEGS = len(rat_constants.LEG_NAMES)
@@ -92,40 +92,26 @@ class AffineMap(NamedTuple):
   def batch(self, actions: np.ndarray) -> np.ndarray:
     """Outputs (B, m) of actions (B, n).
 
-    A stacked matmul of (1, n) rows: numpy runs each row as its own product,
-    so row i is the same bits whatever B is (one (B, n) @ (n, m) product
-    may use another BLAS kernel, and another summation order, for each B).
+    Row by row in compiled code, each row summed in one fixed order, so row
+    i is the same bits whatever B is.
     """
-    return np.matmul(actions[:, None, :], self.matrix.T)[:, 0, :] + self.offset
-
-
-# Powers s^11 ... s^0, the order of the power-basis coefficients.
-_POWERS_HIGH_FIRST = np.arange(_DEGREE, -1, -1, dtype=np.float64)
+    out = np.empty((len(actions), len(self.offset)))
+    kernels.curve_vectors_kernel(np.ascontiguousarray(actions, np.float64),
+                                 self.matrix, self.offset, out)
+    return out
 
 
 def foot_targets_batch(vectors: np.ndarray, phases: np.ndarray) -> np.ndarray:
-  """Foot targets (B, legs, 2) relative to the hips: the one foot-target rule.
+  """Foot targets (B, legs, 2) relative to the hips (`kernels`).
 
   Args:
     vectors: (B, CURVE_VECTOR_SIZE) curve vectors (see the module doc).
     phases: (B, legs) leg phases in [0, 2): [0, 1) stance, [1, 2) swing.
   """
-  half_stride = vectors[:, _HALF_STRIDE, None]
-  depth = vectors[:, _DEPTH, None]
-  bases = vectors[:, _BASES].reshape(len(vectors), -1, 2)
-  # Stance: a straight push back with a cosine dip (Eq. 5).
-  along = 1.0 - 2.0 * phases
-  stance_x = half_stride * along
-  stance_y = depth * np.cos(0.5 * np.pi * along)
-  # Swing: the degree-11 Bezier curve in its power basis, at s = S - 1.
-  powers = np.power(np.maximum(phases - 1.0, 0.0)[..., None],
-                    _POWERS_HIGH_FIRST)                     # (B, legs, 12)
-  swing_x = np.matmul(powers, vectors[:, _X_SLICE, None])[..., 0]
-  swing_y = np.matmul(powers, vectors[:, _Y_SLICE, None])[..., 0]
-  in_stance = phases < 1.0
-  x = np.where(in_stance, stance_x, swing_x)
-  y = np.where(in_stance, stance_y, swing_y)
-  return bases + np.stack([x, y], axis=-1)
+  out = np.empty(phases.shape + (2,))
+  kernels.foot_targets_kernel(np.ascontiguousarray(vectors, np.float64),
+                              np.ascontiguousarray(phases, np.float64), out)
+  return out
 
 
 _KNEE_SIGNS = np.asarray(rat_constants.KNEE_SIGN, dtype=np.float64)
@@ -135,6 +121,27 @@ def joint_targets_batch(feet: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
   """IK of foot targets (B, legs, 2): (servo targets (B, 8), clamped (B, 4)).
 
   Servo order is `rat_constants.ACTUATOR_NAMES`: leg by leg, hip then knee.
+  The IK is `kinematics.leg_inverse_kinematics`, compiled.
   """
-  solution = kinematics.inverse_kinematics_batch(feet, _KNEE_SIGNS)
-  return solution.angles.reshape(len(feet), -1), solution.clamped
+  joints = np.empty((len(feet), 2 * feet.shape[1]))
+  clamped = np.empty((len(feet), feet.shape[1]), dtype=np.bool_)
+  kernels.joint_targets_kernel(np.ascontiguousarray(feet, np.float64),
+                               _KNEE_SIGNS, rat_constants.THIGH_LENGTH,
+                               rat_constants.SHANK_LENGTH, joints, clamped)
+  return joints, clamped
+
+
+def curve_joint_targets_batch(
+    actions: np.ndarray, times_s: np.ndarray, curve_map: AffineMap,
+    clock) -> tuple[np.ndarray, np.ndarray]:
+  """The whole step of a curve interface in one compiled call: servo
+  targets (B, 8) and clamped (B, 4) of actions (B, n) at times (B,)."""
+  joints = np.empty((len(actions), 2 * NUM_LEGS))
+  clamped = np.empty((len(actions), NUM_LEGS), dtype=np.bool_)
+  kernels.curve_joint_targets_kernel(
+      np.ascontiguousarray(actions, np.float64),
+      np.ascontiguousarray(times_s, np.float64), curve_map.matrix,
+      curve_map.offset, clock.period_s, clock.duty_factor, clock.cycle_shifts,
+      _KNEE_SIGNS, rat_constants.THIGH_LENGTH, rat_constants.SHANK_LENGTH,
+      joints, clamped)
+  return joints, clamped

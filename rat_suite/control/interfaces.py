@@ -179,8 +179,8 @@ class _CurveInterface(ActionInterface):
                                         self._clock.phases_batch(times_s))
 
   def joint_targets_and_clamped_batch(self, actions, times_s):
-    return fast_path.joint_targets_batch(
-        self.foot_targets_batch(actions, times_s))
+    return fast_path.curve_joint_targets_batch(actions, times_s,
+                                               self._curve_map, self._clock)
 
 
 class BezierInterface(_CurveInterface):

@@ -114,20 +114,19 @@ class GaitClock:
                        tuple(offset / 2.0 for offset in offsets))
 
   def phases_batch(self, times_s: np.ndarray) -> np.ndarray:
-    """Leg phases (B, legs) at elapsed times (B,): the one phase rule.
+    """Leg phases (B, legs) at elapsed times (B,): the one phase rule
+    (`kernels.leg_phase`), row by row. No checks (the per-step path)."""
+    from rat_suite.control import kernels  # pylint: disable=g-import-not-at-top
+    times_s = np.ascontiguousarray(times_s, dtype=np.float64)
+    out = np.empty((len(times_s), len(self.offsets)))
+    kernels.phases_kernel(times_s, self.period_s, self.duty_factor,
+                          self.cycle_shifts, out)
+    return out
 
-    Elementwise numpy only, so row i never depends on the batch size: a rat
-    stepped alone and the same rat stepped in a batch see the same phases,
-    bit for bit. No checks (the per-step path).
-    """
-    times_s = np.asarray(times_s, dtype=np.float64)
-    duty = self.duty_factor
-    shifts = np.asarray(self._cycle_shifts)  # pytype: disable=attribute-error
-    cycle = np.mod(times_s[:, None] / self.period_s + shifts, 1.0)
-    cycle = np.where(cycle >= 1.0, 0.0, cycle)
-    stance = np.minimum(cycle / duty, _BELOW_ONE)
-    swing = np.minimum(1.0 + (cycle - duty) / (1.0 - duty), _BELOW_TWO)
-    return np.where(cycle < duty, stance, swing)
+  @property
+  def cycle_shifts(self) -> np.ndarray:
+    """Each leg's offset as a fraction of a cycle (dS / 2)."""
+    return np.asarray(self._cycle_shifts)  # pytype: disable=attribute-error
 
   def phase_list(self, time_s: float) -> list[float]:
     """Leg phases at `time_s` as plain floats."""

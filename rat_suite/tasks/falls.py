@@ -73,6 +73,31 @@ RULES = {'tipped_or_stuck': DEFAULT_RULE, 'body_contact': CONTACT_RULE}
 """Named rules, for settings given as strings."""
 
 
+def fall_update(torso_up_z: float, height_above_ground: float,
+                low_steps: int, min_up_z: float, min_height_m: float,
+                stuck_steps: int) -> tuple[bool, int]:
+  """One rat's fall test after a step: the one rule, plain numbers.
+
+  Compiled as it stands for the per-step batch kernels (`step_rule`).
+  `min_height_m` NaN means never low (the rule's None).
+
+  Returns:
+    (fallen, the count of consecutive low steps including this one).
+  """
+  low = height_above_ground < min_height_m  # False for NaN.
+  new_low_steps = low_steps + 1 if low else 0
+  return (torso_up_z < min_up_z or new_low_steps >= stuck_steps,
+          new_low_steps)
+
+
+def rule_numbers(rule: FallRule,
+                 control_timestep: float) -> tuple[float, float, int]:
+  """(min_up_z, min_height_m or NaN, stuck_steps) of a rule, for kernels."""
+  return (rule.min_up_z,
+          math.nan if rule.min_height_m is None else float(rule.min_height_m),
+          rule.stuck_steps(control_timestep))
+
+
 def fall_step(rule: FallRule,
               torso_up_z: np.ndarray,
               height_above_ground: np.ndarray,
@@ -82,8 +107,8 @@ def fall_step(rule: FallRule,
               ) -> tuple[np.ndarray, np.ndarray]:
   """Whether each rat has fallen after this step, and its new low count.
 
-  Element by element: row i depends only on row i, whatever the batch size.
-  Call once per control step, after the physics has stepped, with the
+  `fall_update` row by row: row i depends only on row i, whatever the batch
+  size. Call once per control step, after the physics has stepped, with the
   counts this returned at the previous step (zeros at an episode's start).
 
   Args:
@@ -101,16 +126,13 @@ def fall_step(rule: FallRule,
   Returns:
     (fallen, low_steps): (B,) bool and the (B,) counts including this step.
   """
-  torso_up_z = np.asarray(torso_up_z, dtype=np.float64)
-  height = np.asarray(height_above_ground, dtype=np.float64)
-  low_steps = np.asarray(low_steps)
-  if rule.min_height_m is None:
-    low = np.zeros(height.shape, dtype=bool)
-  else:
-    low = height < rule.min_height_m
-  new_low_steps = np.where(low, low_steps + 1, 0).astype(np.int64)
-  fallen = ((torso_up_z < rule.min_up_z) |
-            (new_low_steps >= rule.stuck_steps(control_timestep)))
+  min_up_z, min_height, stuck = rule_numbers(rule, control_timestep)
+  pairs = [fall_update(float(z), float(h), int(n), min_up_z, min_height, stuck)
+           for z, h, n in zip(np.ravel(torso_up_z),
+                              np.ravel(height_above_ground),
+                              np.ravel(low_steps))]
+  fallen = np.array([p[0] for p in pairs], dtype=bool)
+  new_low_steps = np.array([p[1] for p in pairs], dtype=np.int64)
   if rule.body_contact:
     if body_touches is None:
       raise ValueError('This rule counts body contacts: give body_touches.')

@@ -310,15 +310,14 @@ class Locomotion(composer.Task):
   def fall_rule(self) -> falls.FallRule:
     return self._fall_rule
 
-  def step_outcome(self, readings: np.ndarray, low_steps: np.ndarray,
+  def step_outcome(self, raw_sensordata: np.ndarray, low_steps: np.ndarray,
                    body_touching: np.ndarray | None) -> step_rule.StepOutcome:
-    """Reward and fall test of a batch after a step (`step_rule`)."""
-    heights = step_rule.heights_above_ground(
-        readings, self._fall_rule.min_height_m,
-        self._arena.max_ground_height, self._arena.ground_height)
+    """Reading, reward and fall test of a batch after a step (`step_rule`)."""
     return step_rule.step_outcome(
-        readings, low_steps, heights, body_touching, self._goal_direction,
-        self._reward_config, self._fall_rule, self._control_timestep_s)
+        raw_sensordata, self.index.reading, low_steps, body_touching,
+        self._goal_direction, self._reward_config, self._fall_rule,
+        self._control_timestep_s, self._arena.max_ground_height,
+        self._arena.ground_height)
 
   def body_touching(self, data) -> bool:
     """Whether a trunk or head geom of the rat touches anything now."""
@@ -376,8 +375,7 @@ class Locomotion(composer.Task):
   def after_step(self, physics, random_state) -> None:
     del random_state
     data = physics.data
-    reading = data.sensordata[self.index.reading][None]
-    outcome = self.step_outcome(reading, self._low_steps,
+    outcome = self.step_outcome(data.sensordata[None], self._low_steps,
                                 np.array([self.body_touching(data)]))
     self._low_steps = outcome.low_steps
     self._reward_terms = {

@@ -31,27 +31,34 @@ class RewardConfig:
                        f'{self.velocity_weight!r}.')
 
 
+def eq7_terms(forward_velocity: float, velocity_weight: float,
+              velocity_threshold: float,
+              overspeed_penalty: float) -> tuple[float, float]:
+  """Eq. 7's two terms for one velocity: the one rule, plain floats.
+
+  (W_vel * v, 0) when v < T_vel, else (0, -r_p); the reward is their sum
+  (exactly one is non-zero, so the sum is that term, bit for bit). Compiled
+  as it stands for the per-step batch kernels (`step_rule`).
+  """
+  if forward_velocity < velocity_threshold:
+    return velocity_weight * forward_velocity, 0.0
+  return 0.0, -overspeed_penalty
+
+
 def reward_terms_batch(forward_velocities: np.ndarray,
                        config: RewardConfig = RewardConfig()
                        ) -> dict[str, np.ndarray]:
-  """The named terms of Eq. 7 for a batch (B,); the reward is their sum.
-
-  The one reward rule: every path, single or batched, comes here.
-
-  Args:
-    forward_velocities: v = V_vel . u_dir, the torso's world-frame velocity
-      along the goal direction, in m/s, shape (B,).
-    config: the reward's weights.
+  """The named terms of Eq. 7 for a batch (B,) (`eq7_terms`).
 
   Returns:
     {'forward_velocity': W_vel * v where v < T_vel else 0,
      'overspeed_penalty': -r_p where v >= T_vel else 0}, each (B,).
   """
-  v = np.asarray(forward_velocities, dtype=np.float64)
-  below = v < config.velocity_threshold
-  return {'forward_velocity': np.where(below, config.velocity_weight * v, 0.0),
-          'overspeed_penalty': np.where(below, 0.0,
-                                        -config.overspeed_penalty)}
+  terms = np.array([eq7_terms(float(v), config.velocity_weight,
+                              config.velocity_threshold,
+                              config.overspeed_penalty)
+                    for v in np.ravel(forward_velocities)]).reshape(-1, 2)
+  return {'forward_velocity': terms[:, 0], 'overspeed_penalty': terms[:, 1]}
 
 
 def thresholded_velocity_rewards(forward_velocities: np.ndarray,
@@ -59,19 +66,20 @@ def thresholded_velocity_rewards(forward_velocities: np.ndarray,
                                  ) -> np.ndarray:
   """Eq. 7 for a batch (B,): W_vel * v where v < T_vel, else -r_p."""
   terms = reward_terms_batch(forward_velocities, config)
-  # Exactly one term is non-zero, so the sum is that term, bit for bit.
   return terms['forward_velocity'] + terms['overspeed_penalty']
 
 
 def reward_terms(forward_velocity: float,
                  config: RewardConfig = RewardConfig()) -> Mapping[str, float]:
-  """The named terms of Eq. 7 for one velocity (see `reward_terms_batch`)."""
-  return {name: float(value[0]) for name, value in
-          reward_terms_batch(np.array([forward_velocity]), config).items()}
+  """The named terms of Eq. 7 for one velocity."""
+  forward, penalty = eq7_terms(float(forward_velocity), config.velocity_weight,
+                               config.velocity_threshold,
+                               config.overspeed_penalty)
+  return {'forward_velocity': forward, 'overspeed_penalty': penalty}
 
 
 def thresholded_velocity_reward(forward_velocity: float,
                                 config: RewardConfig = RewardConfig()) -> float:
   """Eq. 7 for one velocity: W_vel * v when v < T_vel, else -r_p."""
-  return float(thresholded_velocity_rewards(np.array([forward_velocity]),
-                                            config)[0])
+  return sum(eq7_terms(float(forward_velocity), config.velocity_weight,
+                       config.velocity_threshold, config.overspeed_penalty))

@@ -20,6 +20,7 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
+from rat_suite.control import kernels
 from rat_suite.tasks import falls
 from rat_suite.tasks import rewards
 
@@ -153,71 +154,112 @@ def body_touches(contact_geom_pairs: np.ndarray,
 @dataclasses.dataclass(frozen=True)
 class StepOutcome:
   """What one step gave each rat of a batch."""
+  readings: np.ndarray
   forward_velocity: np.ndarray
   reward: np.ndarray
   fallen: np.ndarray
   low_steps: np.ndarray
 
 
-def forward_velocity(readings: np.ndarray,
-                     goal_direction: np.ndarray) -> np.ndarray:
-  """v = V_vel . u_dir (B,): IMU world-frame velocity along the goal."""
-  linvel = readings[:, READING['world_linvel']]
-  return linvel[:, 0] * goal_direction[0] + linvel[:, 1] * goal_direction[1]
+_eq7_terms = kernels.jit(rewards.eq7_terms)
+_fall_update = kernels.jit(falls.fall_update)
+_LINVEL = READING['world_linvel'].start
+_UP_Z = READING['torso_zaxis'].start + 2
+_TORSO_Z = READING['torso_position'].start + 2
 
 
-def torso_up_z(readings: np.ndarray) -> np.ndarray:
-  """World z component of the torso's up axis (B,): 1 upright, -1 on its back."""
-  return readings[:, READING['torso_zaxis'].start + 2]
+@kernels.jit
+def _outcome_kernel(raw, reading_index, goal_x, goal_y, velocity_weight,
+                    velocity_threshold, overspeed_penalty, min_up_z,
+                    min_height_m, low_limit, stuck_steps, low_steps, readings,
+                    velocity, reward, fallen, new_low_steps, candidates):
+  for b in range(raw.shape[0]):
+    for j in range(reading_index.shape[0]):
+      readings[b, j] = raw[b, reading_index[j]]
+    v = (readings[b, _LINVEL] * goal_x + readings[b, _LINVEL + 1] * goal_y)
+    velocity[b] = v
+    forward, penalty = _eq7_terms(v, velocity_weight, velocity_threshold,
+                                  overspeed_penalty)
+    reward[b] = forward + penalty
+    z = readings[b, _TORSO_Z]
+    # Height above z = 0 stands in for the height above the ground where
+    # no ground can be that high; the caller fixes the candidates up.
+    candidates[b] = z < low_limit
+    fallen[b], new_low_steps[b] = _fall_update(
+        readings[b, _UP_Z], z, low_steps[b], min_up_z, min_height_m,
+        stuck_steps)
 
 
-def heights_above_ground(readings: np.ndarray, min_height_m: float | None,
-                         max_ground_height: float,
-                         ground_height: Callable[[float, float], float]
-                         ) -> np.ndarray:
-  """Torso origin height above the ground under it (B,), where it matters.
-
-  Only rats whose torso is below `min_height_m + max_ground_height` can be
-  low; the scene's `ground_height` is asked for those alone (a Python call
-  per rat), the others get their height above z = 0, which is then >= the
-  threshold as well.
-  """
-  position = readings[:, READING['torso_position']]
-  heights = position[:, 2].copy()
-  if min_height_m is None:
-    return heights
-  for i in np.flatnonzero(heights < min_height_m + max_ground_height):
-    heights[i] -= ground_height(float(position[i, 0]), float(position[i, 1]))
-  return heights
+@kernels.jit
+def _fall_kernel(up_z, heights, low_steps, min_up_z, min_height_m,
+                 stuck_steps, fallen, new_low_steps):
+  for b in range(up_z.shape[0]):
+    fallen[b], new_low_steps[b] = _fall_update(
+        up_z[b], heights[b], low_steps[b], min_up_z, min_height_m,
+        stuck_steps)
 
 
-def step_outcome(readings: np.ndarray,
+def step_outcome(raw_sensordata: np.ndarray,
+                 reading_index: np.ndarray,
                  low_steps: np.ndarray,
-                 heights: np.ndarray,
                  body_touching: np.ndarray | None,
                  goal_direction: np.ndarray,
                  reward_config: rewards.RewardConfig,
                  fall_rule: falls.FallRule,
-                 control_timestep: float) -> StepOutcome:
-  """Reward (Eq. 7) and fall test (`falls.fall_step`) of a batch after a step.
+                 control_timestep: float,
+                 max_ground_height: float,
+                 ground_height: Callable[[float, float], float]
+                 ) -> StepOutcome:
+  """The sensor reading, reward (Eq. 7) and fall test of a batch after a step.
+
+  One compiled call for the batch (`rewards.eq7_terms`, `falls.fall_update`
+  row by row); the scene's `ground_height` is asked only for rats whose
+  torso is low enough to be low above some ground (a Python call each).
 
   Args:
-    readings: (B, READING_SIZE) sensor readings after the step.
+    raw_sensordata: (B, nsensordata) each rat's `sensordata` after the step.
+    reading_index: `SensorIndex.reading`.
     low_steps: (B,) consecutive low steps before this one.
-    heights: (B,) torso heights above the ground (`heights_above_ground`).
     body_touching: (B,) bool, a trunk or head geom in contact; read only by
       a rule that counts contacts.
     goal_direction: (2,) unit vector u_dir.
     reward_config: Eq. 7's weights.
     fall_rule: When the rat counts as fallen.
     control_timestep: Seconds per step.
+    max_ground_height: The scene's highest ground.
+    ground_height: The scene's ground height at (x, y).
   """
-  velocity = forward_velocity(readings, goal_direction)
-  reward = rewards.thresholded_velocity_rewards(velocity, reward_config)
-  fallen, low_steps = falls.fall_step(fall_rule, torso_up_z(readings), heights,
-                                      low_steps, control_timestep,
-                                      body_touching)
-  return StepOutcome(velocity, reward, fallen, low_steps)
+  n = len(raw_sensordata)
+  readings = np.empty((n, READING_SIZE))
+  velocity, reward = np.empty(n), np.empty(n)
+  fallen = np.empty(n, dtype=np.bool_)
+  new_low_steps = np.empty(n, dtype=np.int64)
+  candidates = np.empty(n, dtype=np.bool_)
+  min_up_z, min_height, stuck = falls.rule_numbers(fall_rule, control_timestep)
+  low_limit = min_height + max_ground_height  # NaN: never a candidate.
+  low_steps = np.ascontiguousarray(low_steps, dtype=np.int64)
+  _outcome_kernel(np.ascontiguousarray(raw_sensordata, np.float64),
+                  reading_index, float(goal_direction[0]),
+                  float(goal_direction[1]), reward_config.velocity_weight,
+                  reward_config.velocity_threshold,
+                  reward_config.overspeed_penalty, min_up_z, min_height,
+                  low_limit, stuck, low_steps, readings, velocity, reward,
+                  fallen, new_low_steps, candidates)
+  if candidates.any():
+    rows = np.flatnonzero(candidates)
+    position = readings[rows][:, READING['torso_position']]
+    heights = np.array([z - ground_height(float(x), float(y))
+                        for x, y, z in position])
+    some_fallen = np.empty(len(rows), dtype=np.bool_)
+    some_low = np.empty(len(rows), dtype=np.int64)
+    _fall_kernel(readings[rows, _UP_Z], heights, low_steps[rows], min_up_z,
+                 min_height, stuck, some_fallen, some_low)
+    fallen[rows], new_low_steps[rows] = some_fallen, some_low
+  if fall_rule.body_contact:
+    if body_touching is None:
+      raise ValueError('This rule counts body contacts: give body_touching.')
+    fallen |= np.asarray(body_touching, dtype=bool)
+  return StepOutcome(readings, velocity, reward, fallen, new_low_steps)
 
 
 def states(prev_actions: np.ndarray, prev_rewards: np.ndarray,
