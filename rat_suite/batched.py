@@ -71,7 +71,8 @@ class BatchedLocomotion(dm_env.Environment):
   """A dm_env of B rats of one rat_suite task, stepped in lockstep."""
 
   def __init__(self, make_env: Callable[[], composer.Environment],
-               batch_size: int, seed: int | None = None) -> None:
+               batch_size: int, seed: int | None = None,
+               record_gait: bool = False) -> None:
     """Builds B rats.
 
     Args:
@@ -81,6 +82,8 @@ class BatchedLocomotion(dm_env.Environment):
       seed: Seeds the rats' random streams (rat i draws from
         `RandomState(SeedSequence(seed).spawn(B)[i])`); None draws one.
         `reset(seeds=...)` chooses terrains explicitly instead.
+      record_gait: Also record each episode's joint, servo and foot traces
+        for `gait_realism` (evaluation; training leaves it off).
     """
     if (isinstance(batch_size, bool) or not isinstance(batch_size, int) or
         batch_size < 1):
@@ -126,7 +129,14 @@ class BatchedLocomotion(dm_env.Environment):
     self._all_ids.setflags(write=False)
     self._fell = np.zeros(b, dtype=bool)
     self._low_steps = np.zeros(b, dtype=np.int64)
+    self._sensors = np.zeros((b, 14))
+    self._draws = [None] * b
+    hold, latency = task.servo_timing
+    self._servo_history = np.zeros((b, hold + latency, len(self._actuators)))
+    self._timed_servos = (hold, latency) != (1, 0)
     steps = self._episode_steps
+    self._gait = (np.zeros((b, steps, step_rule.READING_SIZE))
+                  if record_gait else None)
     # Per-episode traces for the metrics (rat_suite.metrics).
     self._positions = np.zeros((b, steps + 1, 2))
     self._heights = np.zeros((b, steps + 1))
@@ -210,6 +220,11 @@ class BatchedLocomotion(dm_env.Environment):
     self._needs_reset[i] = False
     self._fell[i] = False
     self._low_steps[i] = 0
+    self._servo_history[i] = 0.0
+    self._draws[i] = self._task.sensor_draw
+    self._sensors[i] = (self._task.state_sensors[0]
+                        if self._task.adds_sensor_noise else
+                        step_rule.state_sensors(self._readings[i:i + 1])[0])
     reading = self._readings[i]
     self._positions[i, 0] = reading[step_rule.READING['torso_position']][:2]
     self._heights[i, 0] = reading[step_rule.READING['torso_position']][2]
@@ -233,7 +248,12 @@ class BatchedLocomotion(dm_env.Environment):
     last = np.zeros(len(ids), dtype=bool)
     if len(go):
       task = self._task
-      targets = task.joint_targets_batch(actions_go, self._step_counts[go])
+      steps_go = self._step_counts[go]
+      targets = task.joint_targets_batch(actions_go, steps_go)
+      if self._timed_servos:
+        history = self._servo_history[go]
+        targets = task.servo_commands(targets, history, steps_go)
+        self._servo_history[go] = history
       touching = None
       if task.body_contact_is_fall:
         touching = np.zeros(len(go), dtype=bool)
@@ -253,6 +273,9 @@ class BatchedLocomotion(dm_env.Environment):
       readings = outcome.readings
       self._readings[go] = readings
       self._low_steps[go] = outcome.low_steps
+      self._sensors[go] = task.noisy_state_sensors(
+          readings, [self._draws[i] for i in go],
+          [self._random_states[i] for i in go])
       self._prev_actions[go] = actions_go
       self._prev_rewards[go] = outcome.reward
       counts = self._step_counts[go] + 1
@@ -262,6 +285,8 @@ class BatchedLocomotion(dm_env.Environment):
       self._heights[go, counts] = position[:, 2]
       self._accelerations[go, counts - 1] = readings[
           :, step_rule.READING['accelerometer']]
+      if self._gait is not None:
+        self._gait[go, counts - 1] = readings
       fell = outcome.fallen
       self._fell[go] |= fell
       ended = counts >= self._episode_steps
@@ -317,7 +342,7 @@ class BatchedLocomotion(dm_env.Environment):
               if self._include_phases else None)
     observation = step_rule.observations(
         self._prev_actions[ids], self._prev_rewards[ids],
-        self._readings[ids], phases)
+        self._sensors[ids], phases)
     # As EnvPool: a FIRST step carries reward 0 and discount 1 (dm_env's
     # single environments give None, which an array cannot hold).
     return dm_env.TimeStep(step_type=step_type, reward=rewards,
@@ -335,6 +360,31 @@ class BatchedLocomotion(dm_env.Environment):
         self._positions[i, :t + 1], self._heights[i, :t + 1],
         self._accelerations[i, :t], self._goal, bool(self._fell[i]),
         self._task.control_timestep_s)
+
+  def gait_realism(self, i: int) -> metrics_lib.GaitRealism:
+    """The gait-realism report of rat i's current or last episode (needs
+    `record_gait=True`)."""
+    if self._gait is None:
+      raise ValueError('Build the environment with record_gait=True for the '
+                       'gait-realism report.')
+    t = int(self._step_counts[i])
+    trace = self._gait[i, :t]
+
+    def part(name):
+      return trace[:, step_rule.READING[name]]
+    model = self._models[i]
+    nominal = self._task.nominal
+    velocities = part('joint_velocities')
+    torques = metrics_lib.shaft_torques(part('actuator_forces'), velocities,
+                                        model.dof_damping[nominal.dof_ids])
+    touch = part('foot_touch')
+    mass = float(model.body_mass[nominal.body_ids].sum())
+    return metrics_lib.gait_realism(
+        part('joint_angles'), velocities, torques, touch,
+        part('foot_positions').reshape(t, -1, 3),
+        self._task.control_timestep_s, mass,
+        self.episode_metrics(i).advance_distance,
+        self._task.walker.servo.max_speed)
 
   def close(self) -> None:
     self._env.close()

@@ -94,8 +94,18 @@ def default_config(controller: str,
       episode_steps=5000,
       control_timestep=0.002,
       include_phases=False,
-      terminate_on_fall=True,
+      # Algorithm 1 runs all M steps: a fall does not end a training episode
+      # (evaluation still reports it, by the same rule).
+      terminate_on_fall=False,
       settle_steps=50,
+      # 'tipped_or_stuck' (tipped past 60 deg, or the torso below 3 cm for
+      # 1 s) or 'body_contact' (the first rule: any trunk or head contact).
+      fall_rule='tipped_or_stuck',
+      # 'off' or 'sim2real' (masses, friction, servos, sensor noise).
+      randomisation='off',
+      # Servo command pulses every this many steps, acted on this late.
+      command_period_steps=1,
+      latency_steps=0,
       batch_size=0,
   ))
   config.arena = arena_defaults(task)
@@ -168,6 +178,7 @@ class RatEnvFactory:
   controller_config: dict[str, Any]
   task_kwargs: dict[str, Any]
   batch_size: int
+  record_gait: bool = False
 
   def make_single(self):
     import rat_suite  # pylint: disable=g-import-not-at-top
@@ -177,7 +188,8 @@ class RatEnvFactory:
 
   def __call__(self):
     from rat_suite import batched  # pylint: disable=g-import-not-at-top
-    return batched.BatchedLocomotion(self.make_single, self.batch_size)
+    return batched.BatchedLocomotion(self.make_single, self.batch_size,
+                                     record_gait=self.record_gait)
 
 
 def reset_rats(env, env_ids: np.ndarray, seeds) -> Any:

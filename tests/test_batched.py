@@ -39,6 +39,11 @@ def _composer_episode(env, theta, mean, inv_std, seed):
     ('random', 'foot_position', False, {}, 0.3),
     ('logs', 'rahme', False, {}, 0.2),
     ('planks', 'bezier', False, dict(fall_rule='body_contact'), 0.5),
+    # Randomised models and noisy sensors, drawn from each rat's stream.
+    ('random', 'bezier', False, dict(randomisation='sim2real'), 0.2),
+    # Servos that take a pulse every 3 steps and act 2 steps late.
+    ('hills', 'joint', False, dict(command_period_steps=3, latency_steps=2),
+     0.3),
     # Large weights: a violent, contact-rich episode.
     ('flat', 'joint', False, dict(fall_rule='body_contact'), 5.0),
 ])

@@ -24,6 +24,7 @@ from rat_suite.arenas import floors
 from rat_suite.control import interfaces
 from rat_suite.control import kinematics
 from rat_suite.tasks import falls
+from rat_suite.tasks import randomisation as randomisation_lib
 from rat_suite.tasks import rewards
 from rat_suite.tasks import step_rule
 from rat_suite.walkers import rat as rat_walker
@@ -81,7 +82,10 @@ class Locomotion(composer.Task):
                include_phases: bool = False,
                settle_steps: int = 50,
                initial_joint_noise: float = 0.0,
-               sleep: bool = True) -> None:
+               sleep: bool = True,
+               randomisation: str | randomisation_lib.Randomisation = 'off',
+               command_period_steps: int = 1,
+               latency_steps: int = 0) -> None:
     """Builds the task.
 
     Args:
@@ -109,6 +113,16 @@ class Locomotion(composer.Task):
         starts, so the rat begins at rest on its feet (the paper's code: 50).
       initial_joint_noise: Std in radians of Gaussian noise on the initial
         joint angles; 0 makes every episode start from the same state.
+      randomisation: What varies per episode (masses, foot friction, servo
+        torque, speed and gain) and the sensor noise: a
+        `randomisation.Randomisation` whose fields take numbers or
+        `composer.Variation`s, or a preset name: 'off' (the default) or
+        'sim2real' (docs/twin.md). Drawn from the environment's random state.
+      command_period_steps: The servos take a new command every this many
+        control steps (zero-order hold; 10 = a 20 ms analogue servo pulse at
+        2 ms steps, 1 = every step, the default).
+      latency_steps: Control steps between a command and the servo acting on
+        it (0, the default: at once).
       sleep: Enable MuJoCo's sleeping of bodies at rest: the static terrain
         then costs no pose update each step (1.6x -> 1.35x the flat cost on
         'random'), and a moving rat's trajectory is unchanged bit for bit.
@@ -164,6 +178,21 @@ class Locomotion(composer.Task):
       fall_rule = dataclasses.replace(fall_rule,
                                       body_contact=bool(body_contact_is_fall))
     self._fall_rule = fall_rule
+    if isinstance(randomisation, str):
+      randomisation = randomisation_lib.preset(randomisation)
+    if not isinstance(randomisation, randomisation_lib.Randomisation):
+      raise ValueError('randomisation must be a preset name or a '
+                       'Randomisation, got '
+                       f'{type(randomisation).__name__}.')
+    self._randomisation = randomisation
+    for name, value, minimum in (('command_period_steps',
+                                  command_period_steps, 1),
+                                 ('latency_steps', latency_steps, 0)):
+      if (isinstance(value, bool) or int(value) != value or value < minimum):
+        raise ValueError(f'{name} must be an integer >= {minimum}, got '
+                         f'{value!r}.')
+    self._hold_steps = int(command_period_steps)
+    self._latency_steps = int(latency_steps)
     self._body_contact_is_fall = fall_rule.body_contact
     self._low_steps = np.zeros(1, dtype=np.int64)
     self._include_phases = bool(include_phases)
@@ -195,6 +224,30 @@ class Locomotion(composer.Task):
     self._torso_zaxis_sensor = walker.mjcf_model.sensor.add(
         'framezaxis', name='torso_zaxis', objtype='xbody',
         objname=walker.root_body)
+    # The gait-realism report's traces (metrics.gait_realism), read with the
+    # rest in one gather.
+    sensors = walker.mjcf_model.sensor
+    self._gait_sensors = (
+        [sensors.add('jointpos', name=f'{j.name}_angle', joint=j)
+         for j in walker.observable_joints] +
+        [sensors.add('jointvel', name=f'{j.name}_speed', joint=j)
+         for j in walker.observable_joints] +
+        [sensors.add('actuatorfrc', name=f'{a.name}_force', actuator=a)
+         for a in walker.actuators] +
+        [sensors.add('framepos', name=f'{b.name}_position', objtype='xbody',
+                     objname=b) for b in walker.end_effectors])
+    self._sensor_draw: randomisation_lib.SensorDraw | None = None
+    self._physics_for_first_state = None
+    self._noisy = not randomisation_lib.sensor_noise_is_off(randomisation)
+    self._sensors = np.zeros((1, 14))
+    self._servo_history = np.zeros(
+        (1, self._hold_steps + self._latency_steps, len(walker.actuators)))
+    if self._noisy:
+      # The policy sees this episode's noisy sensors: the task draws them in
+      # its step rule, the observables show them.
+      for name, part in step_rule.STATE_SENSOR_OBSERVABLES.items():
+        getattr(walker.observables, name.split('/', 1)[1]).corruptor = (
+            self._shown_sensors(part))
 
     for name in ('sensors_world_linvel', 'sensors_gyro', 'sensors_framequat',
                  'sensors_foot_touch'):
@@ -310,6 +363,63 @@ class Locomotion(composer.Task):
   def fall_rule(self) -> falls.FallRule:
     return self._fall_rule
 
+  @property
+  def nominal(self) -> randomisation_lib.Nominal:
+    """The compiled model's own values of what randomisation changes."""
+    return self._nominal
+
+  @property
+  def randomisation(self) -> randomisation_lib.Randomisation:
+    return self._randomisation
+
+  @property
+  def sensor_draw(self) -> randomisation_lib.SensorDraw | None:
+    """This episode's sensor bias and noise std (None without noise)."""
+    return self._sensor_draw
+
+  @property
+  def state_sensors(self) -> np.ndarray:
+    """(1, 14) the noisy state sensors the policy last saw (with noise on)."""
+    return self._sensors.copy()
+
+  @property
+  def adds_sensor_noise(self) -> bool:
+    return self._noisy
+
+  @property
+  def standing_angles(self) -> np.ndarray:
+    return self._standing_angles.copy()
+
+  @property
+  def servo_timing(self) -> tuple[int, int]:
+    """(command_period_steps, latency_steps)."""
+    return self._hold_steps, self._latency_steps
+
+  def _shown_sensors(self, part: slice):
+    def corrupt(value, random_state=None):
+      del value  # Drawn in the step rule, once per step for all 14.
+      physics = self._physics_for_first_state
+      if physics is not None:
+        self._physics_for_first_state = None
+        reading = physics.data.sensordata[self.index.reading][None]
+        self._sensors = self.noisy_state_sensors(
+            reading, [self._sensor_draw], [random_state])
+      return self._sensors[0, part].copy()
+    return corrupt
+
+  def servo_commands(self, targets: np.ndarray, history: np.ndarray,
+                     step_counts: np.ndarray) -> np.ndarray:
+    """What the servos act on (`step_rule.servo_commands`)."""
+    return step_rule.servo_commands(targets, history, step_counts,
+                                    self._hold_steps, self._latency_steps,
+                                    self._standing_angles)
+
+  def noisy_state_sensors(self, readings: np.ndarray, draws,
+                          random_states) -> np.ndarray:
+    """The state's sensor block as the policy sees it (`step_rule`)."""
+    return step_rule.noisy_state_sensors(
+        readings, draws if self._noisy else None, random_states)
+
   def step_outcome(self, raw_sensordata: np.ndarray, low_steps: np.ndarray,
                    body_touching: np.ndarray | None) -> step_rule.StepOutcome:
     """Reading, reward and fall test of a batch after a step (`step_rule`)."""
@@ -331,7 +441,8 @@ class Locomotion(composer.Task):
     del random_state
     self._index = step_rule.SensorIndex.build(
         physics, self._walker, self._torso_position_sensor,
-        self._torso_zaxis_sensor)
+        self._torso_zaxis_sensor, self._gait_sensors)
+    self._nominal = randomisation_lib.Nominal.capture(physics, self._walker)
     if self._sleep:
       # Sleeping skips the pose updates of bodies at rest, here the world
       # body's terrain geoms, and leaves the rat's trajectory bit for bit
@@ -340,6 +451,13 @@ class Locomotion(composer.Task):
 
   def initialize_episode(self, physics, random_state) -> None:
     self._arena.regenerate_terrain(physics, random_state)
+    # In this order, so that with randomisation off the random stream
+    # (terrain, joint noise) is as it always was: nothing is drawn.
+    randomisation_lib.apply_model_randomisation(
+        physics, self._walker, self._randomisation, self._nominal,
+        random_state)
+    self._sensor_draw = (randomisation_lib.draw_sensor_noise(
+        self._randomisation, random_state) if self._noisy else None)
     angles = self._standing_angles
     if self._initial_joint_noise > 0:
       angles = angles + random_state.normal(0, self._initial_joint_noise,
@@ -363,17 +481,21 @@ class Locomotion(composer.Task):
     self._step_count = 0
     self._fallen = False
     self._low_steps = np.zeros(1, dtype=np.int64)
+    self._servo_history[:] = 0.0
+    # The first noisy state is drawn when composer first reads it, after
+    # its mj_forward of the settled physics (see `_shown_sensors`).
+    self._physics_for_first_state = physics
 
   def before_step(self, physics, action, random_state) -> None:
     del random_state
     action = interfaces.validate_action(action, self._action_spec)
-    targets = self.joint_targets_batch(action[None],
-                                       np.array([self._step_count]))
+    steps = np.array([self._step_count])
+    targets = self.servo_commands(self.joint_targets_batch(action[None], steps),
+                                  self._servo_history, steps)
     physics.data.ctrl[self.index.actuator_ids] = targets[0]
     self._prev_action = action
 
   def after_step(self, physics, random_state) -> None:
-    del random_state
     data = physics.data
     outcome = self.step_outcome(data.sensordata[None], self._low_steps,
                                 np.array([self.body_touching(data)]))
@@ -382,6 +504,8 @@ class Locomotion(composer.Task):
         name: float(value[0]) for name, value in rewards.reward_terms_batch(
             outcome.forward_velocity, self._reward_config).items()}
     self._prev_reward[0] = outcome.reward[0]
+    self._sensors = self.noisy_state_sensors(
+        outcome.readings, [self._sensor_draw], [random_state])
     self._step_count += 1
     self._fallen = bool(outcome.fallen[0])
 

@@ -297,6 +297,18 @@ def _sensor_settings(settings: Randomisation,
                    f'{", ".join(SENSOR_SIZES)}.')
 
 
+def sensor_noise_is_off(settings: Randomisation,
+                        sensors: Sequence[str] = STATE_SENSORS) -> bool:
+  """Whether `sensors` get neither noise nor bias (then nothing is drawn)."""
+  return all(std == 0.0 and bias == 0.0 for std, bias in
+             (_sensor_settings(settings, sensor) for sensor in sensors)
+             if not isinstance(std, variation_base.Variation) and
+             not isinstance(bias, variation_base.Variation)) and not any(
+                 isinstance(value, variation_base.Variation)
+                 for sensor in sensors
+                 for value in _sensor_settings(settings, sensor))
+
+
 def draw_sensor_noise(settings: Randomisation,
                       random_state: np.random.RandomState,
                       sensors: Sequence[str] = STATE_SENSORS) -> SensorDraw:

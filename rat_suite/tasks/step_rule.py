@@ -52,6 +52,10 @@ READING_LAYOUT: tuple[tuple[str, int], ...] = (
     ('accelerometer', 3),
     ('torso_position', 3),
     ('torso_zaxis', 3),
+    ('joint_angles', 8),
+    ('joint_velocities', 8),
+    ('actuator_forces', 8),
+    ('foot_positions', 12),
 )
 """What one sensor reading of a rat holds, in order (see `SensorIndex`)."""
 
@@ -74,7 +78,73 @@ _STATE_SENSORS = slice(READING['world_linvel'].start, READING['foot_touch'].stop
 STATE_SENSOR_OBSERVABLES = dict(zip(STATE_OBSERVABLES[2:], (
     READING['world_linvel'], READING['gyro'], READING['framequat'],
     READING['foot_touch'])))
-"""Observable name -> slice of the reading it shows."""
+"""Observable name -> its slice of the reading, and of the state's sensor
+block (the block is the reading's first 14 values)."""
+
+
+def noisy_state_sensors(readings: np.ndarray, draws, random_states
+                        ) -> np.ndarray:
+  """The state's sensor block with each rat's episode noise (B, 14).
+
+  Args:
+    readings: (B, READING_SIZE).
+    draws: B `randomisation.SensorDraw`s (this episode's bias and std of
+      each rat), or None when the task adds no noise.
+    random_states: B random states, rat i's own, so that its noise never
+      depends on the batch (the composer task passes its environment's).
+  """
+  clean = readings[:, _STATE_SENSORS]
+  if draws is None:
+    return clean
+  from rat_suite.tasks import randomisation  # pylint: disable=g-import-not-at-top
+  return np.stack([
+      randomisation.noisy_sensors(clean[b:b + 1], draw.bias, draw.std,
+                                  random_state)[0]
+      for b, (draw, random_state) in enumerate(zip(draws, random_states))])
+
+
+@kernels.jit
+def _servo_kernel(targets, history, step_counts, hold_steps, latency_steps,
+                  standing, applied):
+  size = history.shape[1]
+  for b in range(targets.shape[0]):
+    t = step_counts[b]
+    history[b, t % size] = targets[b]
+    # The servo holds the pulse sent at the last multiple of hold_steps, and
+    # acts on it latency_steps later.
+    sent = ((t - latency_steps) // hold_steps) * hold_steps
+    if t - latency_steps < 0:
+      applied[b] = standing
+    else:
+      applied[b] = history[b, sent % size]
+
+
+def servo_commands(targets: np.ndarray, history: np.ndarray,
+                   step_counts: np.ndarray, hold_steps: int,
+                   latency_steps: int, standing: np.ndarray) -> np.ndarray:
+  """What each servo acts on this step, given the controller's targets.
+
+  A servo takes a new command every `hold_steps` control steps (zero-order
+  hold: a 20 ms analogue pulse is 10 steps of 2 ms) and acts on it
+  `latency_steps` steps later; before its first command arrives it holds the
+  standing pose it settled in. With 1 and 0 the targets pass through.
+
+  Args:
+    targets: (B, 8) the controller's targets at this step.
+    history: (B, hold_steps + latency_steps, 8) each rat's recent targets,
+      updated in place (zeros at an episode's start).
+    step_counts: (B,) the steps taken so far this episode.
+    hold_steps: Control steps per command pulse, >= 1.
+    latency_steps: Control steps from pulse to action, >= 0.
+    standing: (8,) the settled pose's servo targets.
+  """
+  if hold_steps == 1 and latency_steps == 0:
+    return targets
+  applied = np.empty_like(targets)
+  _servo_kernel(np.ascontiguousarray(targets), history,
+                np.ascontiguousarray(step_counts, np.int64), hold_steps,
+                latency_steps, standing, applied)
+  return applied
 
 
 def state_size(action_size: int, include_phases: bool = False) -> int:
@@ -121,8 +191,8 @@ class SensorIndex:
   """(ngeom,) True for the rat's trunk and head geoms."""
 
   @classmethod
-  def build(cls, physics, walker, torso_position_sensor,
-            torso_zaxis_sensor) -> 'SensorIndex':
+  def build(cls, physics, walker, torso_position_sensor, torso_zaxis_sensor,
+            gait_sensors) -> 'SensorIndex':
     def addresses(sensor) -> np.ndarray:
       binding = physics.bind(sensor)
       start = int(binding.adr)
@@ -132,7 +202,8 @@ class SensorIndex:
         addresses(walker.world_linvel_sensor), addresses(walker.gyro_sensor),
         addresses(walker.framequat_sensor), touch,
         addresses(walker.accelerometer_sensor),
-        addresses(torso_position_sensor), addresses(torso_zaxis_sensor)])
+        addresses(torso_position_sensor), addresses(torso_zaxis_sensor)] +
+        [addresses(sensor) for sensor in gait_sensors])
     if len(reading) != READING_SIZE:
       raise ValueError(f'The rat\'s sensors give {len(reading)} values, the '
                        f'reading layout {READING_SIZE}.')
@@ -262,24 +333,37 @@ def step_outcome(raw_sensordata: np.ndarray,
   return StepOutcome(readings, velocity, reward, fallen, new_low_steps)
 
 
+def state_sensors(readings: np.ndarray) -> np.ndarray:
+  """The state's sensor block (B, 14) of readings, before any noise."""
+  return readings[:, _STATE_SENSORS]
+
+
 def states(prev_actions: np.ndarray, prev_rewards: np.ndarray,
-           readings: np.ndarray,
+           sensors: np.ndarray,
            phases: np.ndarray | None = None) -> np.ndarray:
   """Flat states (B, state_size) in `STATE_LAYOUT` order (+ phases)."""
-  parts = [prev_actions, prev_rewards[:, None], readings[:, _STATE_SENSORS]]
+  parts = [prev_actions, prev_rewards[:, None], sensors]
   if phases is not None:
     parts.append(phases)
   return np.concatenate(parts, axis=1)
 
 
 def observations(prev_actions: np.ndarray, prev_rewards: np.ndarray,
-                 readings: np.ndarray,
+                 sensors: np.ndarray,
                  phases: np.ndarray | None = None) -> dict[str, np.ndarray]:
-  """The task's observation dict for a batch: entries (B, k)."""
+  """The task's observation dict for a batch: entries (B, k).
+
+  Args:
+    prev_actions: (B, n).
+    prev_rewards: (B,).
+    sensors: (B, 14) the state's sensor block (`state_sensors`, with noise
+      when the task adds it).
+    phases: (B, 4) or None.
+  """
   out = {'prev_action': prev_actions.copy(),
          'prev_reward': prev_rewards[:, None].copy()}
   for name, part in STATE_SENSOR_OBSERVABLES.items():
-    out[name] = readings[:, part]
+    out[name] = sensors[:, part]
   if phases is not None:
     out[PHASE_OBSERVABLE] = phases
   return out
