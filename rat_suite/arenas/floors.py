@@ -12,7 +12,7 @@ from dm_control import composer
 from dm_control import mjcf
 import numpy as np
 
-from rat_suite.arenas import validation
+from rat_suite import validation
 
 # The rat is about 0.25 m long: a 0.1 m checker makes its progress easy to read.
 _CHECKER_SQUARE = 0.1

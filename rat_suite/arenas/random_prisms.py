@@ -38,7 +38,7 @@ import mujoco
 import numpy as np
 
 from rat_suite.arenas import floors
-from rat_suite.arenas import validation
+from rat_suite import validation
 
 DEFAULT_TILE_LENGTH = 0.1
 DEFAULT_TILE_WIDTH = 0.1

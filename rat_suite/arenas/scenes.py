@@ -21,7 +21,7 @@ from dm_control import mjcf
 import numpy as np
 
 from rat_suite.arenas import floors
-from rat_suite.arenas import validation
+from rat_suite import validation
 
 # Same friction as the floor: obstacles differ in shape only.
 _FRICTION = (1.0, 0.02, 0.01)

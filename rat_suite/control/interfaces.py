@@ -20,7 +20,7 @@ builds one from its settings; `default_config(name)` lists them all.
 """
 
 import abc
-import math
+import dataclasses
 from typing import Sequence
 
 from dm_env import specs
@@ -30,6 +30,7 @@ import numpy as np
 from rat_suite.control import fast_path
 from rat_suite.control import generators
 from rat_suite.control import kinematics
+from rat_suite import validation
 from rat_suite.control import phase
 from rat_suite.walkers import rat_constants
 
@@ -281,11 +282,119 @@ class JointInterface(ActionInterface):
 
 
 # ----------------------------------------------------------------- settings --
+#
+# Each interface's settings are a frozen dataclass whose fields are the
+# interface's constructor arguments (the clock's three given flat), checked
+# once in `__post_init__` through `rat_suite.validation`. `default_config`
+# is a dataclass at its defaults as a ConfigDict (so --config overrides are
+# typed by ml_collections), and `make_interface` builds the dataclass from a
+# config, then the interface from the dataclass.
 
-def _clock_fields() -> dict:
-  return dict(period_s=phase.DEFAULT_PERIOD_S,
-              duty_factor=phase.DEFAULT_DUTY_FACTOR,
-              phase_offsets=phase.TROT_OFFSETS)
+
+@dataclasses.dataclass(frozen=True)
+class ClockSettings:
+  """The gait clock (`phase.GaitClock`): every interface has one."""
+  period_s: float = phase.DEFAULT_PERIOD_S
+  duty_factor: float = phase.DEFAULT_DUTY_FACTOR
+  phase_offsets: tuple[float, ...] = phase.TROT_OFFSETS
+
+  def __post_init__(self):
+    offsets = validation.numbers(self.phase_offsets,
+                                 'config.phase_offsets (FL, FR, RL, RR)',
+                                 fast_path.NUM_LEGS)
+    object.__setattr__(self, 'phase_offsets', offsets)
+    try:
+      self.clock()
+    except ValueError as error:
+      raise ValueError(f'Bad gait clock in config: {error}') from None
+
+  def clock(self) -> phase.GaitClock:
+    return phase.GaitClock(self.period_s, self.duty_factor,
+                           self.phase_offsets)
+
+
+@dataclasses.dataclass(frozen=True)
+class BezierSettings(ClockSettings):
+  """`BezierInterface`'s arguments: k in metres, the range convention
+  ('authors' | 'table_ii') and the continuity ('none' | 'tie_swing_ends')."""
+  k: float = generators.DEFAULT_K
+  convention: str = 'authors'
+  continuity: str = 'none'
+
+  def __post_init__(self):
+    super().__post_init__()
+    validation.positive(self.k, 'config.k')
+    validation.choice(self.convention, 'config.convention',
+                      generators.CONVENTIONS)
+    validation.choice(self.continuity, 'config.continuity',
+                      generators.CONTINUITY_OPTIONS)
+
+  def build(self) -> 'BezierInterface':
+    return BezierInterface(k=float(self.k), convention=self.convention,
+                           continuity=self.continuity, clock=self.clock())
+
+
+@dataclasses.dataclass(frozen=True)
+class RahmeSettings(ClockSettings):
+  """`RahmeInterface`'s arguments, heights in units of k: k (the base half
+  stride L0), base_clearance_in_k (h0 / k, the authors' template apex),
+  stance_depth_in_k (<= 0) and residual_scale_m."""
+  k: float = generators.DEFAULT_K
+  base_clearance_in_k: float = generators.rahme_base_clearance_in_k()
+  stance_depth_in_k: float = float(generators.AUTHORS_TEMPLATE_IN_K[11])
+  residual_scale_m: float = DEFAULT_RESIDUAL_SCALE
+
+  def __post_init__(self):
+    super().__post_init__()
+    validation.positive(self.k, 'config.k')
+    validation.positive(self.base_clearance_in_k, 'config.base_clearance_in_k')
+    validation.at_most(
+        self.stance_depth_in_k,
+        'config.stance_depth_in_k (negative presses the foot below neutral)',
+        0.0)
+    validation.non_negative(self.residual_scale_m, 'config.residual_scale_m')
+
+  def build(self) -> 'RahmeInterface':
+    k = float(self.k)
+    return RahmeInterface(
+        k=k, base_clearance=k * float(self.base_clearance_in_k),
+        stance_depth=k * float(self.stance_depth_in_k),
+        residual_scale=float(self.residual_scale_m), clock=self.clock())
+
+
+@dataclasses.dataclass(frozen=True)
+class FootPositionSettings(ClockSettings):
+  """`FootPositionInterface`'s arguments: the box half-extents (x, y), m."""
+  box_half_extents_m: tuple[float, float] = DEFAULT_BOX_HALF_EXTENTS
+
+  def __post_init__(self):
+    super().__post_init__()
+    extents = validation.numbers(
+        self.box_half_extents_m,
+        'config.box_half_extents_m (x, y in metres)', 2)
+    for extent in extents:
+      validation.positive(extent, 'config.box_half_extents_m')
+    object.__setattr__(self, 'box_half_extents_m', extents)
+
+  def build(self) -> 'FootPositionInterface':
+    return FootPositionInterface(self.box_half_extents_m, clock=self.clock())
+
+
+@dataclasses.dataclass(frozen=True)
+class JointSettings(ClockSettings):
+  """`JointInterface`'s arguments: only the clock."""
+
+  def build(self) -> 'JointInterface':
+    return JointInterface(clock=self.clock())
+
+
+SETTINGS: dict[str, type[ClockSettings]] = {
+    'bezier': BezierSettings,
+    'rahme': RahmeSettings,
+    'foot_position': FootPositionSettings,
+    'joint': JointSettings,
+}
+"""Each interface name's settings dataclass."""
 
 
 def _check_name(name: str) -> str:
@@ -296,78 +405,34 @@ def _check_name(name: str) -> str:
 
 
 def default_config(name: str) -> ml_collections.ConfigDict:
-  """Every setting of interface `name`, at its default.
+  """Every setting of interface `name` at its default, as a ConfigDict.
 
-  Fields (all interfaces): period_s (0.8), duty_factor (0.5), phase_offsets
-  ((0, 1, 1, 0) for FL, FR, RL, RR). 'bezier': k (0.03 m), convention
-  ('authors' | 'table_ii'), continuity ('none' | 'tie_swing_ends'). 'rahme':
-  k (0.03 m, the base half stride L0), base_clearance_in_k (h0 / k, 0.3524:
-  the authors' template apex), stance_depth_in_k (-0.2), residual_scale_m
-  (0.01). 'foot_position': box_half_extents_m ((0.035, 0.02)). 'joint': only
-  the clock.
+  The fields are those of `SETTINGS[name]` (see each dataclass).
   """
-  fields = _clock_fields()
-  if _check_name(name) == 'bezier':
-    fields.update(k=generators.DEFAULT_K, convention='authors',
-                  continuity='none')
-  elif name == 'rahme':
-    fields.update(
-        k=generators.DEFAULT_K,
-        base_clearance_in_k=generators.rahme_base_clearance_in_k(),
-        stance_depth_in_k=float(generators.AUTHORS_TEMPLATE_IN_K[11]),
-        residual_scale_m=DEFAULT_RESIDUAL_SCALE)
-  elif name == 'foot_position':
-    fields.update(box_half_extents_m=DEFAULT_BOX_HALF_EXTENTS)
-  return ml_collections.ConfigDict(fields)
+  defaults = dataclasses.asdict(SETTINGS[_check_name(name)]())
+  return ml_collections.ConfigDict(
+      {k: list(v) if isinstance(v, tuple) else v for k, v in defaults.items()})
 
 
-def _number(config, field: str, condition, requirement: str) -> float:
-  value = config[field]
-  try:
-    number = float(value)
-  except (TypeError, ValueError):
-    number = math.nan
-  if isinstance(value, bool) or not (math.isfinite(number) and
-                                     condition(number)):
-    raise ValueError(f'config.{field} must be {requirement}, got {value!r}.')
-  return number
+def settings_from_config(name: str, config=None) -> ClockSettings:
+  """`SETTINGS[name]` from a config holding some or all of its fields.
 
-
-def _choice(config, field: str, allowed: tuple[str, ...]) -> str:
-  if config[field] not in allowed:
-    raise ValueError(f'config.{field} must be one of {", ".join(allowed)}; '
-                     f'got {config[field]!r}.')
-  return config[field]
-
-
-def _merged_config(name: str, config) -> ml_collections.ConfigDict:
-  merged = default_config(name)
-  if config is None:
-    return merged
-  unknown = sorted(set(config.keys()) - set(merged.keys()))
+  Raises:
+    ValueError: for an unknown name or setting (listing the allowed ones),
+      or a broken value (naming the field and what is allowed).
+  """
+  cls = SETTINGS[_check_name(name)]
+  given = {} if config is None else dict(config.items())
+  allowed = [f.name for f in dataclasses.fields(cls)]
+  unknown = sorted(set(given) - set(allowed))
   if unknown:
     raise ValueError(
         f'Unknown setting(s) {unknown} for action interface {name!r}; '
-        f'allowed: {", ".join(sorted(merged.keys()))}.')
-  with merged.unlocked():
-    for field in config.keys():
-      merged[field] = None  # Drops the default's type: checked below.
-      merged[field] = config[field]
-  return merged
-
-
-def _clock_from(config) -> phase.GaitClock:
-  try:
-    offsets = tuple(config.phase_offsets)
-  except TypeError:
-    offsets = ()
-  if len(offsets) != fast_path.NUM_LEGS:
-    raise ValueError(f'config.phase_offsets must hold {fast_path.NUM_LEGS} '
-                     f'numbers (FL, FR, RL, RR), got {config.phase_offsets!r}.')
-  try:
-    return phase.GaitClock(config.period_s, config.duty_factor, offsets)
-  except ValueError as error:
-    raise ValueError(f'Bad gait clock in config: {error}') from None
+        f'allowed: {", ".join(sorted(allowed))}.')
+  for key, value in given.items():
+    if isinstance(value, list):
+      given[key] = tuple(value)
+  return cls(**given)
 
 
 def make_interface(name: str,
@@ -383,37 +448,4 @@ def make_interface(name: str,
     ValueError: for an unknown name (listing the valid ones), an unknown
       setting, or a broken value (naming the field and what is allowed).
   """
-  config = _merged_config(_check_name(name), config)
-  clock = _clock_from(config)
-  if name == 'bezier':
-    return BezierInterface(
-        k=_number(config, 'k', lambda k: k > 0, 'a positive length in metres'),
-        convention=_choice(config, 'convention', generators.CONVENTIONS),
-        continuity=_choice(config, 'continuity',
-                           generators.CONTINUITY_OPTIONS),
-        clock=clock)
-  if name == 'rahme':
-    k = _number(config, 'k', lambda k: k > 0, 'a positive length in metres')
-    return RahmeInterface(
-        k=k,
-        base_clearance=k * _number(config, 'base_clearance_in_k',
-                                   lambda h: h > 0, 'a positive number'),
-        stance_depth=k * _number(
-            config, 'stance_depth_in_k', lambda d: d <= 0,
-            'a number <= 0 (negative presses the foot below neutral)'),
-        residual_scale=_number(config, 'residual_scale_m', lambda r: r >= 0,
-                               'a non-negative length in metres'),
-        clock=clock)
-  if name == 'foot_position':
-    extents = config.box_half_extents_m
-    try:
-      extents = tuple(float(e) for e in extents)
-    except (TypeError, ValueError):
-      extents = ()
-    if len(extents) != 2 or not all(math.isfinite(e) and e > 0
-                                    for e in extents):
-      raise ValueError(
-          f'config.box_half_extents_m must be two positive lengths (x, y) in '
-          f'metres, got {config.box_half_extents_m!r}.')
-    return FootPositionInterface(extents, clock=clock)
-  return JointInterface(clock=clock)
+  return settings_from_config(name, config).build()

@@ -20,6 +20,7 @@ from dm_env import specs
 import mujoco
 import numpy as np
 
+from rat_suite import validation
 from rat_suite.arenas import floors
 from rat_suite.control import interfaces
 from rat_suite.control import kinematics
@@ -130,15 +131,12 @@ class Locomotion(composer.Task):
     if not isinstance(controller, interfaces.ActionInterface):
       raise TypeError('controller must be a rat_suite.control ActionInterface, '
                       f'got {type(controller).__name__}.')
-    if int(episode_steps) != episode_steps or episode_steps < 1:
-      raise ValueError(f'episode_steps must be a positive integer, got '
-                       f'{episode_steps!r}.')
-    if int(settle_steps) != settle_steps or settle_steps < 0:
-      raise ValueError(f'settle_steps must be a non-negative integer, got '
-                       f'{settle_steps!r}.')
-    if not initial_joint_noise >= 0:
-      raise ValueError('initial_joint_noise must be >= 0 radians, got '
-                       f'{initial_joint_noise!r}.')
+    validation.count(episode_steps, 'episode_steps', minimum=1)
+    validation.count(settle_steps, 'settle_steps')
+    validation.non_negative(initial_joint_noise,
+                            'initial_joint_noise (radians)')
+    validation.count(command_period_steps, 'command_period_steps', minimum=1)
+    validation.count(latency_steps, 'latency_steps')
     direction = np.asarray(goal_direction, dtype=np.float64)
     if direction.shape != (2,) or not np.all(np.isfinite(direction)) or not (
         np.linalg.norm(direction) > 0):
@@ -185,12 +183,6 @@ class Locomotion(composer.Task):
                        'Randomisation, got '
                        f'{type(randomisation).__name__}.')
     self._randomisation = randomisation
-    for name, value, minimum in (('command_period_steps',
-                                  command_period_steps, 1),
-                                 ('latency_steps', latency_steps, 0)):
-      if (isinstance(value, bool) or int(value) != value or value < minimum):
-        raise ValueError(f'{name} must be an integer >= {minimum}, got '
-                         f'{value!r}.')
     self._hold_steps = int(command_period_steps)
     self._latency_steps = int(latency_steps)
     self._body_contact_is_fall = fall_rule.body_contact
