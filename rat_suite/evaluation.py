@@ -9,7 +9,7 @@ in training and one measured here mean the same thing (see
 
 import dataclasses
 import json
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -24,6 +24,7 @@ from rat_suite.ars import normalizer
 from rat_suite.ars import policy as policy_lib
 from rat_suite.ars import seeding
 from rat_suite.control import fixed_policies
+from rat_suite.ppo import checkpoint as ppo_checkpoint
 from rat_suite.tasks import rewards
 from rat_suite.tasks import step_rule
 
@@ -41,12 +42,16 @@ class PolicyToEvaluate:
   stats: normalizer.ObservationStats | None = None
   constant_action: np.ndarray | None = None
   std_floor: float = normalizer.DEFAULT_STD_FLOOR
+  # Any other learned policy, e.g. PPO's: flat states (n, d) -> actions (n, a).
+  batch_policy: Callable[[np.ndarray], np.ndarray] | None = None
 
 
 def from_checkpoint(path: str, which: str = 'best') -> PolicyToEvaluate:
   """The best or last policy of a training checkpoint, with its settings."""
   if which not in ('best', 'last'):
     raise ValueError(f"which must be 'best' or 'last', got {which!r}.")
+  if ppo_checkpoint.is_checkpoint(path):
+    return from_ppo_checkpoint(path)
   state = checkpoint_lib.load_checkpoint(path)
   config = state.config
   try:
@@ -69,6 +74,34 @@ def from_checkpoint(path: str, which: str = 'best') -> PolicyToEvaluate:
       label=f'{path} ({which})', controller=controller,
       controller_config=controller_config, task_kwargs=task_kwargs,
       theta=np.asarray(theta), stats=stats, std_floor=std_floor)
+
+
+def from_ppo_checkpoint(path: str) -> PolicyToEvaluate:
+  """A PPO checkpoint's policy, run deterministically (its mean action).
+
+  A PPO run keeps only its last policy, so `from_checkpoint`'s `which` has
+  no effect on it. The environment is the training run's, set up as for an
+  ARS checkpoint: its task settings, rat and reward, each scene's own arena.
+  Needs the `[ppo]` extra.
+  """
+  # Imported here: PyTorch is optional, and only PPO checkpoints need it.
+  from rat_suite.ppo import trainer as ppo_trainer  # pylint: disable=g-import-not-at-top
+  policy, saved = ppo_trainer.load_policy(path)
+  config = saved.config
+  try:
+    task_kwargs = {k: v for k, v in config['env'].items() if k != 'batch_size'}
+    task_kwargs['reward_config'] = rewards.RewardConfig(**config['reward'])
+    task_kwargs['walker_kwargs'] = {
+        k: v for k, v in config.get('walker', {}).items() if v is not None}
+    controller, controller_config = (config['controller'],
+                                     config['controller_config'])
+  except (KeyError, TypeError) as error:
+    raise ppo_checkpoint.CheckpointError(
+        f'{path} holds no usable training config ({error!r}).') from None
+  return PolicyToEvaluate(
+      label=f'{path} (PPO, last)', controller=controller,
+      controller_config=controller_config, task_kwargs=task_kwargs,
+      batch_policy=policy)
 
 
 def fixed_policy(name: str, controller: str = 'bezier',
@@ -125,6 +158,9 @@ def evaluate(policy: PolicyToEvaluate, task: str, episodes: int = 1,
       states = step_rule.flat_state(time_step.observation, include_phases)
       actions = policy_lib.policy_actions(thetas[active], mean[None],
                                           inv_std[None], states)
+    elif policy.batch_policy is not None:
+      actions = policy.batch_policy(
+          step_rule.flat_state(time_step.observation, include_phases))
     else:
       actions = np.repeat(np.asarray(action, dtype=np.float64)[None],
                           len(active), axis=0)
@@ -182,6 +218,10 @@ def dm_env_policy(policy: PolicyToEvaluate, action_spec):
   from rat_suite.control import fixed_policies as fixed  # pylint: disable=g-import-not-at-top
   from rat_suite.tasks import locomotion  # pylint: disable=g-import-not-at-top
 
+  if policy.batch_policy is not None:
+    batch_include_phases = bool(policy.task_kwargs.get('include_phases', False))
+    return lambda time_step: policy.batch_policy(locomotion.flat_state(
+        time_step.observation, batch_include_phases)[None])[0]
   if policy.theta is None:
     action = (policy.constant_action if policy.constant_action is not None
               else np.zeros(action_spec.shape))

@@ -83,7 +83,11 @@ def test_every_config_file_is_valid(config_file):
   from rat_suite import training  # pylint: disable=g-import-not-at-top
   config = config_flags.config_flags._LoadConfigModule(  # pylint: disable=protected-access
       config_file, str(ROOT / 'configs' / config_file)).get_config()
-  training.validate_config(config)
+  if config.get('algorithm') == 'ppo':  # configs/ppo_*.py
+    from rat_suite.ppo import rat_env  # pylint: disable=g-import-not-at-top
+    rat_env.validate_config(config)
+  else:
+    training.validate_config(config)
   env = training.make_hooks(config, batch_size=1).make_env()
   assert env.action_spec().shape[-1] == {
       'bezier': 12, 'rahme': 10, 'foot_position': 8, 'joint': 8}[

@@ -1,0 +1,85 @@
+"""The actor-critic that PPO trains, and the policy that evaluation runs.
+
+`TanhMeanPolicy` is SB3's `ActorCriticPolicy` (separate actor and critic
+MLPs) with the two features of the authors' actor that SB3 lacks: a tanh on
+the Gaussian's mean, and a std that stays at its initial value. A subclass
+rather than a fork, so that SB3's PPO, saving and loading work unchanged.
+
+`DeterministicPolicy` is what a checkpoint becomes for evaluation: VecNormalize's
+state normalisation, then the actor's mean (no sampling), clipped to the
+action box as SB3 clips actions before a step.
+"""
+
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common import policies
+import torch
+from torch import nn
+
+
+class TanhMeanPolicy(policies.ActorCriticPolicy):
+  """SB3's actor-critic with a tanh on the mean and, optionally, a fixed std."""
+
+  def __init__(self, *args, tanh_mean: bool = True, learn_std: bool = False,
+               **kwargs) -> None:
+    # Read by `_build`, which the parent's __init__ calls.
+    self.tanh_mean = tanh_mean
+    self.learn_std = learn_std
+    super().__init__(*args, **kwargs)
+
+  def _build(self, lr_schedule) -> None:
+    super()._build(lr_schedule)
+    if self.tanh_mean:
+      # The linear layer keeps SB3's small orthogonal init (gain 0.01), so the
+      # first policy's mean is near tanh(0) = 0: the zero action, where ARS's
+      # zero-initialised policy starts too.
+      self.action_net = nn.Sequential(self.action_net, nn.Tanh())
+    self.log_std.requires_grad_(self.learn_std)
+    # Rebuilt over the trainable parameters only: a frozen std must not be
+    # moved by Adam's weight decay or state, whatever the optimizer settings.
+    self.optimizer = self.optimizer_class(
+        [p for p in self.parameters() if p.requires_grad],
+        lr=lr_schedule(1), **self.optimizer_kwargs)
+
+  def _get_constructor_parameters(self) -> dict[str, Any]:
+    data = super()._get_constructor_parameters()
+    data.update(tanh_mean=self.tanh_mean, learn_std=self.learn_std)
+    return data
+
+
+class DeterministicPolicy:
+  """states (n, d) -> actions (n, a): a trained PPO actor's mean action."""
+
+  def __init__(self, policy: policies.ActorCriticPolicy,
+               normalization: dict[str, Any]) -> None:
+    """Wraps a trained policy.
+
+    Args:
+      policy: The SB3 policy (`model.policy`).
+      normalization: VecNormalize's state statistics and settings, as
+        `rat_suite.ppo.checkpoint.normalization_of` returns them.
+    """
+    self._policy = policy
+    self._norm_obs = bool(normalization['norm_obs'])
+    self._mean = np.asarray(normalization['obs_mean'], dtype=np.float64)
+    self._std = np.sqrt(np.asarray(normalization['obs_var'], np.float64) +
+                        float(normalization['epsilon']))
+    self._clip = float(normalization['clip_obs'])
+    space = policy.action_space
+    self._low, self._high = space.low, space.high
+
+  def normalize(self, states: np.ndarray) -> np.ndarray:
+    """VecNormalize.normalize_obs: the state the policy was trained on."""
+    # The VecEnv hands SB3 float32 states; normalising the same values keeps
+    # evaluation's input identical to training's.
+    states = np.asarray(states, dtype=np.float32)
+    if not self._norm_obs:
+      return states
+    return np.clip((states - self._mean) / self._std, -self._clip, self._clip)
+
+  def __call__(self, states: np.ndarray) -> np.ndarray:
+    with torch.no_grad():
+      actions, _ = self._policy.predict(self.normalize(states),
+                                        deterministic=True)
+    return np.clip(actions, self._low, self._high).astype(np.float64)
