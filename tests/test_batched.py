@@ -89,9 +89,11 @@ def test_each_rat_matches_composer_environment(task, controller,
     assert benv.episode_steps_taken(i) == len(expected) - 1
 
 
-def test_rat_models_equal_the_composer_model_after_reset():
+@pytest.mark.parametrize('randomisation', ['off', 'sim2real'])
+def test_rat_models_equal_the_composer_model_after_reset(randomisation):
   """Every model array a reset may change reaches the rat's model copy."""
-  benv = batched.BatchedLocomotion(lambda: rat_suite.load('random'), 2)
+  benv = batched.BatchedLocomotion(
+      lambda: rat_suite.load('random', randomisation=randomisation), 2)
   benv.reset(seeds=[3, 8])
   template = benv._env  # pylint: disable=protected-access
   template.random_state.seed(8)
