@@ -81,3 +81,39 @@ def test_unknown_schedule_lists_the_allowed_ones():
 def test_invalid_coordinates_are_rejected(arguments):
   with pytest.raises(ValueError, match='non-negative integer'):
     seeding.direction_seed(*arguments)
+
+
+def test_validation_and_test_seeds_are_pinned():
+  # The validation stream is the old evaluation stream under its new name.
+  assert seeding.validation_seed(0) == 2377455350
+  assert seeding.validation_seed(3, 2) == seeding.evaluation_terrain_seed(3, 2)
+  assert seeding.test_seed(0, 0) == 1905993885
+
+
+def test_training_validation_and_test_seeds_never_coincide():
+  # Every range the protocols use (rat_suite/experiments/protocol.py):
+  # paper's 4 run seeds x 500 epochs x 16 directions, both schedules; up to
+  # 8 validation episodes; 64 test episodes for each of 4 evaluation seeds.
+  training = set()
+  for run_seed in range(4):
+    for epoch in range(500):
+      training.add(seeding.terrain_seed(run_seed, epoch, 0, 'per_epoch'))
+      training.update(seeding.terrain_seed(run_seed, epoch, k, 'per_direction')
+                      for k in range(16))
+  validation = {seeding.validation_seed(run_seed, k)
+                for run_seed in range(4) for k in range(8)}
+  test = {seeding.test_seed(evaluation_seed, i)
+          for evaluation_seed in range(4) for i in range(64)}
+  assert len(training) == 4 * 500 * 17
+  assert len(validation) == 4 * 8 and len(test) == 4 * 64
+  assert not training & validation
+  assert not training & test
+  assert not validation & test
+
+
+def test_test_seeds_depend_on_the_evaluation_seed_not_the_run():
+  assert seeding.test_seed(0, 3) == seeding.test_seed(0, 3)
+  assert seeding.test_seed(0, 3) != seeding.test_seed(1, 3)
+  assert seeding.test_seed(0, 3) != seeding.test_seed(0, 4)
+  with pytest.raises(ValueError, match='non-negative integer'):
+    seeding.test_seed(0, -1)

@@ -207,3 +207,32 @@ def test_evaluation_of_a_checkpoint(tmp_path):
   act = evaluation.dm_env_policy(policy, env.action_spec())
   time_step = env.reset()
   assert act(time_step).shape == (12,)
+
+
+def test_validation_rollouts_choose_the_best_on_validation_seeds(tmp_path):
+  config = tiny_config(epochs=2)
+  config.ars.validation_episodes = 3
+  jobs = trainer.epoch_jobs(config, epoch=1)
+  validation = [j for j in jobs if j.sign == 0]
+  assert [j.seed for j in validation] == [
+      seeding.validation_seed(config.seed, k) for k in range(3)]
+  assert not any(j.collect_stats for j in validation)
+  training_seeds = {j.seed for j in jobs if j.sign != 0}
+  assert not training_seeds & {j.seed for j in validation}
+  # With start-pose noise the validation episodes differ on a fixed scene,
+  # and "best" is their mean.
+  config.env.initial_joint_noise = 0.05
+  state = training.train(config, str(tmp_path), log=_quiet)
+  with open(tmp_path / trainer.PROGRESS_NAME) as f:
+    rows = list(csv.DictReader(f))
+  assert int(rows[0]['steps']) == (2 * 3 + 3) * 40
+  best_row = rows[state.best_epoch]
+  assert state.best_distance == float(best_row['eval_advance'])
+  assert state.best_distance == max(float(r['eval_advance']) for r in rows)
+
+
+def test_validation_episodes_must_be_positive(tmp_path):
+  config = tiny_config()
+  config.ars.validation_episodes = 0
+  with pytest.raises(ValueError, match='ars.validation_episodes'):
+    training.train(config, str(tmp_path), log=_quiet)

@@ -26,6 +26,10 @@ def ars_config() -> ml_collections.ConfigDict:
       noise=0.05,             # sigma of the exploration noise
       step_along='unit',      # 'unit' (Mania et al.) or 'perturbation' (Eq. 4)
       std_floor=1e-7,         # normaliser: smaller stds are treated as 1
+      # Evaluation rollouts of theta per epoch, on validation episodes
+      # (`seeding.validation_seed`): the "best" policy is the one with the
+      # best mean advance over them. 1 keeps an epoch at 2N + 1 rollouts.
+      validation_episodes=1,
   ))
   # 'per_epoch': all rollouts of an epoch share one terrain (the paper's
   # reading); 'per_direction': the + and - rollouts of a direction share one.
@@ -85,7 +89,8 @@ def validate_config(config: ml_collections.ConfigDict) -> None:
   if missing:
     raise ValueError(f'config lacks {missing}; start from '
                      'rat_suite.ars.config.ars_config().')
-  for field in ('ars.num_epochs', 'ars.num_directions', 'ars.top_directions'):
+  for field in ('ars.num_epochs', 'ars.num_directions', 'ars.top_directions',
+                'ars.validation_episodes'):
     _positive_int(config, field)
   if config.ars.top_directions > config.ars.num_directions:
     _fail('ars.top_directions',

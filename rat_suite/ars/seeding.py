@@ -6,11 +6,26 @@ direction and terrain any other worker would. No random-generator state is
 shared, forked or saved.
 
 Each seed comes from `np.random.SeedSequence(entropy=run_seed,
-spawn_key=(purpose, ...))`; the purpose tag keeps the streams of directions,
-training terrain and evaluation terrain apart even at equal coordinates. The
-seeds are plain Python ints in [0, 2**32), accepted by
+spawn_key=(purpose, ...))`; the purpose tag keeps the streams apart even at
+equal coordinates. The seeds are plain Python ints in [0, 2**32), accepted by
 `np.random.default_rng`, `np.random.RandomState` and dm_control's `seed=` /
-`random_state=` arguments.
+`random_state=` arguments. An episode's seed fixes its terrain and its start
+pose (the task's `initial_joint_noise`), so on the fixed scenes, where the
+terrain never changes, different seeds still give different episodes when
+that noise is on.
+
+Three streams of episodes keep the protocol honest (docs/reproduce.md):
+
+  training (`terrain_seed`): the rollouts ARS learns from;
+  validation (`validation_seed`): the trainer's per-epoch evaluation
+    rollouts, which choose the "best" policy of a run;
+  test (`test_seed`): the episodes results are reported on. Its entropy is
+    the evaluation's own seed, not the run's, so every run and method is
+    tested on the same episodes.
+
+Different purpose tags make independent SeedSequence streams; that no seed of
+one stream equals one of another over every range the protocols use is
+checked in tests/test_ars_seeding.py.
 
 Terrain schedules (which rollouts share one random terrain):
 
@@ -34,7 +49,8 @@ TERRAIN_SCHEDULES = ('per_epoch', 'per_direction')
 _DIRECTION = 0
 _TERRAIN_PER_EPOCH = 1
 _TERRAIN_PER_DIRECTION = 2
-_EVALUATION_TERRAIN = 3
+_VALIDATION = 3  # Was _EVALUATION_TERRAIN: the same stream, renamed.
+_TEST = 4
 
 
 def _index(value: int, name: str) -> int:
@@ -86,12 +102,34 @@ def terrain_seed(run_seed: int, epoch: int, direction_index: int,
                    f'{", ".join(TERRAIN_SCHEDULES)}.')
 
 
-def evaluation_terrain_seed(run_seed: int, evaluation_index: int = 0) -> int:
-  """Seed of an evaluation terrain, from a stream apart from training's.
+def validation_seed(run_seed: int, index: int = 0) -> int:
+  """Seed of validation episode `index` of a run, apart from training's.
 
-  The trainer's per-epoch evaluation rollout should use index 0 at every
-  epoch, so that "best distance" compares epochs on the same terrain; an
-  evaluation script running K episodes uses indices 0 to K - 1.
+  The trainer's per-epoch evaluation rollouts use indices 0 to K - 1 at
+  every epoch, so that "best" compares epochs on the same K episodes.
   """
-  return _seed(run_seed, _EVALUATION_TERRAIN,
-               _index(evaluation_index, 'evaluation_index'))
+  return _seed(run_seed, _VALIDATION, _index(index, 'index'))
+
+
+def evaluation_terrain_seed(run_seed: int, evaluation_index: int = 0) -> int:
+  """The former name of `validation_seed` (the same seeds), kept for callers.
+
+  Report results on `test_seed` episodes, not on these: these choose the
+  best policy.
+  """
+  return validation_seed(run_seed, evaluation_index)
+
+
+def test_seed(evaluation_seed: int, index: int) -> int:
+  """Seed of test episode `index`: the episodes results are reported on.
+
+  Args:
+    evaluation_seed: The evaluation's seed (0 for the committed results),
+      the same for every run and method so that all meet the same episodes.
+    index: Episode index, from 0.
+
+  Returns:
+    A seed in [0, 2**32), from a stream apart from every training and
+    validation stream.
+  """
+  return _seed(evaluation_seed, _TEST, _index(index, 'index'))

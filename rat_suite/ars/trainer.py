@@ -1,8 +1,10 @@
 """The ARS v2-top training loop (Algorithm 1), resumable and reproducible.
 
 An epoch: N directions delta_i; for each, a rollout of theta + noise * delta_i
-and one of theta - noise * delta_i on the same terrain; one evaluation
-rollout of theta itself on a fixed evaluation terrain; then the update of
+and one of theta - noise * delta_i on the same terrain; K evaluation
+rollouts of theta itself on the run's fixed validation episodes
+(`config.ars.validation_episodes`, `seeding.validation_seed`), whose mean
+advance chooses the best policy; then the update of
 `update.ars_update` and the merge of the training rollouts' state statistics
 into the normaliser, in direction order.
 
@@ -62,16 +64,28 @@ class EpochLog:
     return dataclasses.asdict(self)
 
 
+def validation_episodes(config: ml_collections.ConfigDict) -> int:
+  """Evaluation rollouts per epoch; 1 for a config from before the setting."""
+  return int(config.ars.get('validation_episodes', 1))
+
+
 def epoch_jobs(config: ml_collections.ConfigDict,
                epoch: int) -> list[backends.RolloutJob]:
-  """The rollouts of an epoch: (+, -) per direction, then the evaluation."""
+  """The rollouts of an epoch: (+, -) per direction, then the validation ones.
+
+  The validation rollouts run theta itself on the same validation episodes
+  at every epoch, never on a training or test episode (`seeding`); they add
+  nothing to the normaliser, so that choosing "best" leaves training as it
+  would be without it.
+  """
   jobs = []
   for i in range(config.ars.num_directions):
     seed = seeding.terrain_seed(config.seed, epoch, i, config.terrain_schedule)
     jobs.append(backends.RolloutJob(i, +1, seed))
     jobs.append(backends.RolloutJob(i, -1, seed))
-  jobs.append(backends.RolloutJob(
-      -1, 0, seeding.evaluation_terrain_seed(config.seed), collect_stats=False))
+  for k in range(validation_episodes(config)):
+    jobs.append(backends.RolloutJob(
+        -1, 0, seeding.validation_seed(config.seed, k), collect_stats=False))
   return jobs
 
 
@@ -135,7 +149,8 @@ def run_epoch(state: checkpoint_lib.TrainerState,
       noise=ars.noise, std_floor=ars.std_floor)
   jobs = epoch_jobs(config, epoch)
   results = backend.run(payload, jobs)
-  training, evaluation = results[:-1], results[-1]
+  num_training = 2 * ars.num_directions
+  training, validation = results[:num_training], results[num_training:]
   rewards_plus = np.array([r.total_reward for r in training[0::2]])
   rewards_minus = np.array([r.total_reward for r in training[1::2]])
   step = update.ars_update(state.theta, directions, rewards_plus,
@@ -144,7 +159,9 @@ def run_epoch(state: checkpoint_lib.TrainerState,
   stats = normalizer.merge_all(
       state.stats, [r.observation_stats for r in training])
 
-  eval_advance = evaluation.metric
+  # The mean over the same validation episodes every epoch: epochs compare
+  # like with like, and no test episode has a say.
+  eval_advance = float(np.mean([r.metric for r in validation]))
   if eval_advance > state.best_distance:
     # The evaluation ran theta as it was at the start of this epoch.
     best = dict(best_theta=state.theta, best_stats=state.stats,
@@ -162,9 +179,9 @@ def run_epoch(state: checkpoint_lib.TrainerState,
       mean_return=float(returns.mean()),
       max_return=float(returns.max()),
       max_advance=float(max(r.metric for r in results)),
-      eval_return=evaluation.total_reward,
+      eval_return=float(np.mean([r.total_reward for r in validation])),
       eval_advance=eval_advance,
-      eval_fell=evaluation.terminated,
+      eval_fell=any(r.terminated for r in validation),
       sigma_r=step.sigma_r,
       steps=steps,
       total_steps=steps,  # Made cumulative by `train`.
