@@ -3,8 +3,10 @@
 Policies run through the batched environment (`rat_suite.batched`) and the
 policy rule of training (`ars.policy.policy_actions`), so a distance logged
 in training and one measured here mean the same thing (see
-`rat_suite.metrics` for the definitions). Episode `i` uses the terrain seed
-`seeding.evaluation_terrain_seed(seed, i)`.
+`rat_suite.metrics` for the definitions). Episode `i` is test episode `i`:
+its terrain and start pose come from `seeding.test_seed(seed, i)`, a stream
+apart from the training and validation ones, so a policy is never reported
+on an episode that trained it or chose it as "best" (docs/reproduce.md).
 """
 
 import dataclasses
@@ -129,7 +131,19 @@ def fixed_policy(name: str, controller: str = 'bezier',
 def evaluate(policy: PolicyToEvaluate, task: str, episodes: int = 1,
              seed: int = 0, episode_steps: int | None = None
              ) -> list[metrics_lib.EpisodeMetrics]:
-  """Runs `episodes` episodes of `policy` on `task`; their metrics."""
+  """Runs test episodes 0 to `episodes` - 1 of `policy` on `task`.
+
+  Args:
+    policy: What to run (`from_checkpoint`, `fixed_policy`).
+    task: A name of `rat_suite.ALL`.
+    episodes: How many test episodes.
+    seed: The evaluation seed of `seeding.test_seed`: the same seed gives
+      every policy the same episodes.
+    episode_steps: Overrides the policy's steps per episode.
+
+  Returns:
+    One `EpisodeMetrics` per episode, in order.
+  """
   if episodes < 1:
     raise ValueError(f'episodes must be >= 1, got {episodes!r}.')
   task_kwargs = dict(policy.task_kwargs)
@@ -140,7 +154,7 @@ def evaluate(policy: PolicyToEvaluate, task: str, episodes: int = 1,
       controller_config=dict(policy.controller_config),
       task_kwargs=task_kwargs, batch_size=episodes)
   env = factory()
-  time_step = env.reset(seeds=[seeding.evaluation_terrain_seed(seed, i)
+  time_step = env.reset(seeds=[seeding.test_seed(seed, i)
                                for i in range(episodes)])
   action_size = env.action_spec().shape[-1]
   if policy.theta is not None:

@@ -8,7 +8,9 @@ r"""Evaluates a trained policy (or a fixed gait) on one or more tasks.
 Prints, per episode and task: advance distance, maximum advance, maximum
 lateral offset, whether the rat fell, and the std of the accelerometer per
 axis (Table VI); then the same as JSON (also written to --json_output).
-Definitions: rat_suite/metrics.py.
+Definitions: rat_suite/metrics.py. The episodes are test episodes
+(`seeding.test_seed`), apart from those that trained the policy or chose it
+as the run's best; every policy meets the same ones for the same --seed.
 """
 
 import dataclasses
@@ -33,7 +35,9 @@ _CONTROLLER = flags.DEFINE_string(
 _TASKS = flags.DEFINE_list('task', ['flat'],
                            f'Tasks, comma-separated; from {rat_suite.ALL}.')
 _EPISODES = flags.DEFINE_integer('episodes', 1, 'Episodes per task.')
-_SEED = flags.DEFINE_integer('seed', 0, 'Seed of the evaluation terrains.')
+_SEED = flags.DEFINE_integer(
+    'seed', 0, 'Evaluation seed: episode i runs on test episode '
+    'seeding.test_seed(seed, i), never a training or validation one.')
 _STEPS = flags.DEFINE_integer(
     'episode_steps', None, 'Steps an episode; default: the training setting '
     '(5000 = 10 s for the paper\'s).')
