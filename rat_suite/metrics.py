@@ -15,7 +15,24 @@ used here, everywhere in rat_suite (training logs, evaluation, benchmarks):
 - accelerometer std: the standard deviation over the episode of each axis of
   the IMU's accelerometer, in m/s^2, in the IMU's frame (Table VI);
 - maximum climb: the largest rise of the torso above its starting height, in
-  metres (a stand-in for Table V's undefined "height clearance").
+  metres (kept for old reports; it mostly measures the terrain, so Table V
+  uses the obstacle clearance below instead);
+- deviated (Table IV's "deviation"): at some step the torso is more than
+  `DEVIATION_LATERAL_LIMIT` (0.2 m) to the side of the straight line through
+  its start along the goal, and farther to the side than tan(30 deg) times
+  its advance so far (`DEVIATION_ANGLE_DEG`): it has left a 30 degree wedge
+  around the goal line and is well off it. A rat that drifts 20 degrees
+  while walking 2 m has not deviated; one that turns to walk across the path,
+  or backs off sideways, has. A fall takes precedence in the tables.
+- maximum obstacle clearance (Table V's "maximum height clearance over
+  obstacles", `max_obstacle_clearance`): the largest height of a swinging
+  foot's lowest point above the terrain directly under it (the arena's
+  `ground_height` at the foot's (x, y)), over the steps at which the ground
+  under that foot is an obstacle (more than `OBSTACLE_MIN_HEIGHT`, 2 mm,
+  above the floor) and the foot touches nothing; in metres. A foot that
+  lifts high while over the floor does not count, and nor does one standing
+  on the obstacle (it touches it). Undefined (nan) when no foot swung over an
+  obstacle: the flat and random scenes in Table V ("-").
 
 Gait realism (`gait_realism`): whether a real NeRmo could make the gait.
 
@@ -42,6 +59,7 @@ Gait realism (`gait_realism`): whether a real NeRmo could make the gait.
 """
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -58,6 +76,7 @@ class EpisodeMetrics:
   accelerometer_std: tuple[float, float, float]
   max_climb: float
   gait: 'GaitRealism | None' = None
+  deviated: bool = False
 
   @property
   def mean_forward_speed(self) -> float:
@@ -122,7 +141,95 @@ def episode_metrics(positions_xy: np.ndarray, heights: np.ndarray,
       steps=steps,
       duration_s=steps * control_timestep,
       accelerometer_std=accel_std,
-      max_climb=float(max(0.0, (heights - heights[0]).max())))
+      max_climb=float(max(0.0, (heights - heights[0]).max())),
+      deviated=deviated(along, across))
+
+
+DEVIATION_LATERAL_LIMIT = 0.2
+"""Metres to the side of the goal line beyond which a rat may have deviated:
+half the obstacles' default 1 m width minus the rat's own half width and a
+margin."""
+
+DEVIATION_ANGLE_DEG = 30.0
+"""Degrees off the goal direction, seen from the start, beyond which a rat
+past the lateral limit has deviated."""
+
+
+def deviated(along: np.ndarray, across: np.ndarray,
+             lateral_limit: float = DEVIATION_LATERAL_LIMIT,
+             angle_limit_deg: float = DEVIATION_ANGLE_DEG) -> bool:
+  """Whether the rat left the goal's course (Table IV's "deviation").
+
+  Args:
+    along: (T,) displacement along the goal direction at each step (see
+      `progress_along`).
+    across: (T,) displacement to the side at the same steps.
+    lateral_limit: Metres to the side that are always tolerated.
+    angle_limit_deg: A point more than this many degrees off the goal
+      direction, seen from the start, and beyond `lateral_limit`, deviates.
+
+  Returns:
+    True when some step is both beyond `lateral_limit` and outside the
+    wedge of half-angle `angle_limit_deg` around the goal line; a step
+    behind the start is outside the wedge.
+  """
+  along = np.asarray(along, dtype=np.float64)
+  side = np.abs(np.asarray(across, dtype=np.float64))
+  if along.shape != side.shape:
+    raise ValueError(f'along {along.shape} and across {side.shape} differ.')
+  wedge = math.tan(math.radians(angle_limit_deg)) * np.maximum(along, 0.0)
+  return bool(np.any((side > lateral_limit) & (side > wedge)))
+
+
+OBSTACLE_MIN_HEIGHT = 0.002
+"""Metres above the floor at which the ground under a foot is an obstacle:
+above the floor's own numerical noise, below the lowest obstacle (1 cm)."""
+
+
+def obstacle_clearances(foot_heights: np.ndarray, ground_heights: np.ndarray,
+                        foot_touching: np.ndarray, floor_height: float = 0.0,
+                        obstacle_min_height: float = OBSTACLE_MIN_HEIGHT
+                        ) -> np.ndarray:
+  """(T, F) clearance of each swinging foot over an obstacle; nan elsewhere.
+
+  Args:
+    foot_heights: (T, F) height of each foot's lowest point (its sphere's
+      centre less its radius), metres.
+    ground_heights: (T, F) height of the terrain directly under each foot.
+    foot_touching: (T, F) bool, whether each foot touches anything.
+    floor_height: Height of the floor the obstacles stand on.
+    obstacle_min_height: Ground more than this above the floor is obstacle.
+
+  Returns:
+    foot height - ground height where the foot is off everything over an
+    obstacle, nan at the other (step, foot) pairs.
+  """
+  feet = _trace(foot_heights, 'foot_heights')
+  ground = _trace(ground_heights, 'ground_heights', feet.shape[1])
+  touching = np.asarray(foot_touching, dtype=bool)
+  if ground.shape != feet.shape or touching.shape != feet.shape:
+    raise ValueError(f'foot_heights {feet.shape}, ground_heights '
+                     f'{ground.shape} and foot_touching {touching.shape} '
+                     'must have the same shape.')
+  counted = ~touching & (ground > floor_height + obstacle_min_height)
+  return np.where(counted, feet - ground, np.nan)
+
+
+def max_obstacle_clearance(foot_heights: np.ndarray,
+                           ground_heights: np.ndarray,
+                           foot_touching: np.ndarray, floor_height: float = 0.0,
+                           obstacle_min_height: float = OBSTACLE_MIN_HEIGHT
+                           ) -> float:
+  """Table V's maximum height clearance over obstacles, metres.
+
+  The largest value of `obstacle_clearances` (see the module docstring);
+  nan when no foot swung over an obstacle.
+  """
+  clearances = obstacle_clearances(foot_heights, ground_heights, foot_touching,
+                                   floor_height, obstacle_min_height)
+  if not np.any(np.isfinite(clearances)):
+    return float('nan')
+  return float(np.nanmax(clearances))
 
 
 GRAVITY = 9.81
