@@ -1,0 +1,223 @@
+"""The methods the experiments compare, as one table.
+
+A `Method` names an action interface and how it gets its policy: a
+`Trainer` (ARS here; PPO when it exists), or a fixed policy of
+`rat_suite.evaluation` (the pure Bezier gait). The experiments ask a method
+only for the calls of `Trainer`, so a new learner joins every table and
+figure by adding a row:
+
+    class PpoTrainer(methods.Trainer):
+      ...  # config, epochs_done, train, policy, progress, policy_files
+
+    methods.register(methods.Method(
+        name='ppo_end', label='PPO-end', controller='joint',
+        trainer=PpoTrainer(), color='tab:brown'))
+
+and listing its name in the experiments that should show it
+(`paper.FIG5_METHODS`).
+"""
+
+import abc
+import dataclasses
+import math
+import os
+from typing import Any, Callable
+
+import numpy as np
+
+from rat_suite import evaluation
+from rat_suite import training
+from rat_suite.ars import backends
+from rat_suite.ars import checkpoint as checkpoint_lib
+from rat_suite.ars import trainer as ars_trainer
+from rat_suite.experiments import protocol as protocol_lib
+
+
+@dataclasses.dataclass(frozen=True)
+class Execution:
+  """Where rollouts run: settings of the run, not of what it computes."""
+  backend: str = 'process'
+  num_workers: int = 0
+  ray_address: str = ''
+
+
+class Trainer(abc.ABC):
+  """How a learned method trains a run and hands back its policy.
+
+  A run is one (method, training task, seed) in its own folder; `train`
+  must resume from whatever it left there, so that a killed run continues.
+  """
+
+  @abc.abstractmethod
+  def epochs_done(self, method: 'Method', task: str, seed: int,
+                  protocol: protocol_lib.Protocol, run_dir: str) -> int:
+    """Epochs already in `run_dir`; raises if they belong to another run."""
+
+  @abc.abstractmethod
+  def train(self, method: 'Method', task: str, seed: int,
+            protocol: protocol_lib.Protocol, execution: Execution,
+            run_dir: str, log: Callable[[str], None]) -> None:
+    """Trains (or resumes) the run to `protocol.num_epochs` epochs."""
+
+  @abc.abstractmethod
+  def policy(self, run_dir: str) -> evaluation.PolicyToEvaluate:
+    """The run's chosen policy (for ARS the validation-best one)."""
+
+  @abc.abstractmethod
+  def progress(self, run_dir: str) -> dict[str, np.ndarray]:
+    """Per-epoch columns; at least 'epoch' and 'max_advance' (Fig. 5)."""
+
+  @abc.abstractmethod
+  def summary(self, run_dir: str) -> dict[str, Any]:
+    """Small facts of the run for the results: epochs, wall time, best."""
+
+  @abc.abstractmethod
+  def policy_files(self, run_dir: str) -> list[str]:
+    """The files that hold the trained policy (copied into results/)."""
+
+
+class ArsTrainer(Trainer):
+  """ARS through `rat_suite.training`, one work directory per run."""
+
+  def config(self, method: 'Method', task: str, seed: int,
+             protocol: protocol_lib.Protocol,
+             execution: Execution = Execution()):
+    """The run's training config: the method's config file plus the
+    protocol's settings."""
+    config = training.default_config(method.controller, task)
+    config.seed = int(seed)
+    config.ars.num_epochs = protocol.num_epochs
+    config.ars.validation_episodes = protocol.validation_episodes
+    if protocol.num_directions is not None:
+      config.ars.num_directions = protocol.num_directions
+    if protocol.top_directions is not None:
+      config.ars.top_directions = protocol.top_directions
+    config.env.initial_joint_noise = float(protocol.start_noise)
+    if protocol.episode_steps is not None:
+      config.env.episode_steps = protocol.episode_steps
+    if protocol.settle_steps is not None:
+      config.env.settle_steps = protocol.settle_steps
+    config.backend = execution.backend
+    config.num_workers = execution.num_workers
+    config.ray_address = execution.ray_address
+    # All of an epoch's rollouts in one batch per worker: the validation
+    # rollouts would otherwise spill into a second, nearly empty batch.
+    workers = (1 if execution.backend == 'serial' else
+               execution.num_workers or backends.default_num_workers())
+    rollouts = 2 * config.ars.num_directions + protocol.validation_episodes
+    config.env.batch_size = math.ceil(rollouts / workers)
+    return config
+
+  def _checkpoint(self, run_dir: str) -> str:
+    return os.path.join(run_dir, ars_trainer.CHECKPOINT_NAME)
+
+  def epochs_done(self, method, task, seed, protocol, run_dir) -> int:
+    path = self._checkpoint(run_dir)
+    if not os.path.exists(path):
+      return 0
+    state = checkpoint_lib.load_checkpoint(path)
+    # A finished run is skipped without `train`'s own check: make it here,
+    # so that a changed protocol never passes off an old run as its own.
+    ars_trainer._check_same_run(  # pylint: disable=protected-access
+        state.config_json, self.config(method, task, seed, protocol), path)
+    return state.epoch
+
+  def train(self, method, task, seed, protocol, execution, run_dir, log):
+    training.train(self.config(method, task, seed, protocol, execution),
+                   run_dir, log=log)
+
+  def policy(self, run_dir):
+    return evaluation.from_checkpoint(self._checkpoint(run_dir), 'best')
+
+  def progress(self, run_dir):
+    path = os.path.join(run_dir, ars_trainer.PROGRESS_NAME)
+    return read_progress(path)
+
+  def summary(self, run_dir):
+    state = checkpoint_lib.load_checkpoint(self._checkpoint(run_dir))
+    return {'epochs': state.epoch, 'wall_time_s': state.wall_time_s,
+            'best_epoch': state.best_epoch,
+            'best_validation_advance': state.best_distance}
+
+  def policy_files(self, run_dir):
+    return [self._checkpoint(run_dir)]
+
+
+def read_progress(path: str) -> dict[str, np.ndarray]:
+  """The numeric columns of a progress.csv (True/False as 1/0)."""
+  import csv  # pylint: disable=g-import-not-at-top
+  with open(path, newline='') as f:
+    rows = list(csv.DictReader(f))
+  if not rows:
+    return {'epoch': np.zeros(0), 'max_advance': np.zeros(0)}
+
+  def number(text: str) -> float:
+    return float(text == 'True') if text in ('True', 'False') else float(text)
+  return {key: np.array([number(row[key]) for row in rows])
+          for key in rows[0]}
+
+
+@dataclasses.dataclass(frozen=True)
+class Method:
+  """One row of the method table.
+
+  Attributes:
+    name: Short name, used in folder names and results.
+    label: Name in tables and figures.
+    controller: The action interface (`rat_suite.control.interfaces`).
+    trainer: How it learns; None for a fixed policy.
+    fixed_policy: A name of `evaluation.FIXED_POLICIES` when `trainer` is None.
+    config_file: The configs/ file whose config the runs start from.
+    color: Its matplotlib colour in every figure.
+  """
+  name: str
+  label: str
+  controller: str
+  trainer: Trainer | None = None
+  fixed_policy: str | None = None
+  config_file: str | None = None
+  color: str = 'k'
+
+  @property
+  def trained(self) -> bool:
+    return self.trainer is not None
+
+  def fixed(self) -> evaluation.PolicyToEvaluate:
+    """The fixed policy of a method without a trainer."""
+    if self.trainer is not None:
+      raise ValueError(f'{self.name} is trained, not fixed.')
+    return evaluation.fixed_policy(self.fixed_policy, self.controller)
+
+
+_ARS = ArsTrainer()
+
+METHODS: dict[str, Method] = {}
+
+
+def register(method: Method) -> Method:
+  """Adds a method to `METHODS` (a new learner's hook; see module doc)."""
+  if method.name in METHODS:
+    raise ValueError(f'A method named {method.name!r} exists already.')
+  if (method.trainer is None) == (method.fixed_policy is None):
+    raise ValueError('A method has either a trainer or a fixed_policy.')
+  METHODS[method.name] = method
+  return method
+
+
+register(Method('ours', 'Ours (ARS + Bezier)', 'bezier', _ARS,
+                config_file='configs/ars_bezier.py', color='tab:red'))
+register(Method('rahme', 'Rahme et al.', 'rahme', _ARS,
+                config_file='configs/ars_rahme.py', color='tab:blue'))
+register(Method('ars_end', 'ARS-end', 'joint', _ARS,
+                config_file='configs/ars_joint.py', color='tab:green'))
+register(Method('ars_pos', 'ARS-pos', 'foot_position', _ARS,
+                config_file='configs/ars_foot_position.py', color='tab:purple'))
+register(Method('pure_bezier', 'Pure Bezier', 'bezier',
+                fixed_policy='pure_bezier', color='k'))
+
+
+def get(name: str) -> Method:
+  """The named method; a ValueError lists the names."""
+  if name not in METHODS:
+    raise ValueError(f'Unknown method {name!r}; known: {", ".join(METHODS)}.')
+  return METHODS[name]

@@ -1,0 +1,266 @@
+"""Markdown tables from the results files, and the README blocks they fill.
+
+A block in a Markdown file is
+
+    <!-- results:short/table4 -->
+    (anything: replaced)
+    <!-- /results:short/table4 -->
+
+and `fill_blocks` rewrites what lies between the two comments from
+`<results_root>/short/table4/table4.json`. The names after 'results:' are
+`<protocol>/<experiment>` for the experiments of `paper.EXPERIMENTS`, and
+`<protocol>/paper_vs_ours` for the side-by-side table of the paper's numbers
+and ours (Tables IV-VI). Every block says which command and protocol made
+it.
+"""
+
+import json
+import os
+import re
+from typing import Any, Callable
+
+from rat_suite.experiments import methods
+from rat_suite.experiments import paper
+from rat_suite.experiments import protocol as protocol_lib
+
+_BLOCK = re.compile(
+    r'(<!-- results:(?P<name>[\w./-]+) -->\n)(?P<body>.*?)'
+    r'(<!-- /results:(?P=name) -->)', re.DOTALL)
+
+COMPARISON = 'paper_vs_ours'
+
+
+def load(results_root: str, protocol: str, experiment: str
+         ) -> dict[str, Any] | None:
+  """The JSON of one experiment's results; None when it was not run yet."""
+  path = os.path.join(results_root, protocol, experiment, f'{experiment}.json')
+  if not os.path.exists(path):
+    return None
+  with open(path) as f:
+    return json.load(f)
+
+
+def _number(value, digits: int = 3, scale: float = 1.0) -> str:
+  if value is None:
+    return '-'
+  if isinstance(value, str):
+    return value
+  return f'{value * scale:.{digits}f}'
+
+
+def cell(outcome: dict[str, Any] | None, digits: int = 3,
+         scale: float = 1.0) -> str:
+  """An outcome (`paper.outcome`) as text: its label, +- std over seeds, and
+  the count of falls or deviations when there were any."""
+  if outcome is None:
+    return '-'
+  label = outcome['label']
+  if isinstance(label, str):
+    count = outcome['falls'] if label == paper.FALL else outcome['deviations']
+    return f'{label} ({count}/{outcome["episodes"]})'
+  text = _number(label, digits, scale)
+  if outcome.get('std_over_seeds') is not None and outcome['seeds'] > 1:
+    text += f' ± {_number(outcome["std_over_seeds"], digits, scale)}'
+  notes = []
+  if outcome['falls']:
+    notes.append(f'{outcome["falls"]}/{outcome["episodes"]} fell')
+  if outcome['deviations']:
+    notes.append(f'{outcome["deviations"]}/{outcome["episodes"]} deviated')
+  return text + (f' ({", ".join(notes)})' if notes else '')
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+  lines = ['| ' + ' | '.join(header) + ' |',
+           '|' + '|'.join(' --- ' for _ in header) + '|']
+  lines += ['| ' + ' | '.join(row) + ' |' for row in rows]
+  return '\n'.join(lines)
+
+
+def _protocol_of(data: dict[str, Any]) -> protocol_lib.Protocol:
+  fields = {k: v for k, v in data['protocol'].items() if k != 'streams'}
+  fields['seeds'] = tuple(fields['seeds'])
+  return protocol_lib.Protocol(**fields)
+
+
+def caption(data: dict[str, Any]) -> str:
+  """Which command, protocol and episodes made the results."""
+  protocol = _protocol_of(data)
+  training_time = protocol_lib.format_seconds(
+      data.get('training_wall_time_s', 0.0))
+  return (f'_Made by `{data["command"]}`: {protocol.summary_line()}. '
+          f'Training time of its runs: {training_time}. Means over run '
+          'seeds (± std over seeds) of each seed\'s mean over its test '
+          'episodes; measures as defined in docs/reproduce.md._')
+
+
+def _labels() -> dict[str, str]:
+  return {name: m.label for name, m in methods.METHODS.items()}
+
+
+def fig5(data: dict[str, Any]) -> str:
+  labels = _labels()
+  scenes = list(dict.fromkeys(e['task'] for e in data['end_points']))
+  names = list(dict.fromkeys(e['method'] for e in data['end_points']))
+  rows = []
+  for method in names:
+    row = [labels.get(method, method)]
+    for scene in scenes:
+      e = next(e for e in data['end_points']
+               if e['method'] == method and e['task'] == scene)
+      row.append(f'{_number(e["final_max_advance_mean"])} ± '
+                 f'{_number(e["final_max_advance_std"])} / '
+                 f'{cell(e["test_advance"])}')
+    rows.append(row)
+  baseline = data['baseline']
+  rows.append([labels.get(baseline['method'], baseline['method'])] +
+              ['- / ' + cell(baseline['by_task'][s]) for s in scenes])
+  return ('Fig. 5 end points: max advance in the last epoch (m, over seeds) / '
+          'final advance of the validation-best policy on test episodes of '
+          'its own scene (m).\n\n' +
+          _table(['method'] + scenes, rows))
+
+
+def table4(data: dict[str, Any]) -> str:
+  scenes = list(dict.fromkeys(r['tested_on'] for r in data['rows']))
+  rows = []
+  for trained in dict.fromkeys(r['trained_on'] for r in data['rows']):
+    row = [f'trained on {trained}']
+    for tested in scenes:
+      r = next(r for r in data['rows']
+               if r['trained_on'] == trained and r['tested_on'] == tested)
+      row.append(f'{cell(r)} [{_number(r["paper"])}]')
+    rows.append(row)
+  return ('Table IV: ours, final advance (m) on each scene; the paper\'s in '
+          'brackets.\n\n' +
+          _table([''] + [f'tested on {s}' for s in scenes], rows))
+
+
+def table5(data: dict[str, Any]) -> str:
+  labels = _labels()
+  names = list(dict.fromkeys(r['method'] for r in data['rows']))
+  rows = []
+  for scene in dict.fromkeys(r['tested_on'] for r in data['rows']):
+    row = [scene]
+    for key, paper_key, digits, scale in (
+        ('max_advance', 'paper_max_advance', 3, 1.0),
+        ('max_obstacle_clearance', 'paper_max_clearance', 1, 100.0)):
+      for method in names:
+        r = next(r for r in data['rows']
+                 if r['tested_on'] == scene and r['method'] == method)
+        row.append(f'{cell(r[key], digits, scale)} '
+                   f'[{_number(r[paper_key])}]')
+    rows.append(row)
+  header = (['scene'] +
+            [f'max advance (m), {labels.get(m, m)}' for m in names] +
+            [f'max clearance (cm), {labels.get(m, m)}' for m in names])
+  return ('Table V: trained on random; the paper\'s in brackets (its '
+          'clearance has no stated unit).\n\n' + _table(header, rows))
+
+
+def table6(data: dict[str, Any]) -> str:
+  labels = _labels()
+  columns = [(r['trained_on'], r['method']) for r in data['rows']]
+  rows = []
+  for measure in paper.TABLE6_MEASURES:
+    row = [measure.replace('_', ' ')]
+    for trained, method in columns:
+      r = next(r for r in data['rows']
+               if r['trained_on'] == trained and r['method'] == method)
+      row.append(f'{cell(r[measure])} [{_number(r["paper_" + measure])}]')
+    rows.append(row)
+  header = ['on flat'] + [f'{labels.get(m, m)}, trained on {t}'
+                          for t, m in columns]
+  return ('Table VI: stability on flat (m; m/s^2); the paper\'s in '
+          'brackets.\n\n' + _table(header, rows))
+
+
+def _figure_summary(data: dict[str, Any], key: str, extra: str) -> str:
+  labels = _labels()
+  rows = [[labels.get(r['method'], r['method']), r['run'] or '(fixed)',
+           _number(r['advance_distance']), str(r['fell'])] +
+          ([_number(r.get(extra), 1, 100.0)] if extra else [])
+          for r in data[key]]
+  header = ['method', 'run (best validation seed)', 'advance (m)', 'fell']
+  return _table(header + (['front-left max clearance (cm)'] if extra else []),
+                rows)
+
+
+def fig6(data: dict[str, Any]) -> str:
+  return ('Fig. 6: planks, test episode 0.\n\n' +
+          _figure_summary(data, 'rows', ''))
+
+
+def fig7(data: dict[str, Any]) -> str:
+  return ('Fig. 7: planks, test episode 0.\n\n' +
+          _figure_summary(data, 'summary', 'front_left_max_clearance'))
+
+
+def paper_vs_ours(results_root: str, protocol: str) -> str:
+  """One table of the paper's numbers beside ours, Tables IV to VI."""
+  rows = []
+  found = []
+  t4 = load(results_root, protocol, 'table4')
+  if t4:
+    found.append(t4)
+    for r in t4['rows']:
+      rows.append([f'IV: trained {r["trained_on"]}, tested {r["tested_on"]}',
+                   'final advance (m)', _number(r['paper']), cell(r)])
+  t5 = load(results_root, protocol, 'table5')
+  if t5:
+    found.append(t5)
+    for r in t5['rows']:
+      rows.append([f'V: {r["method"]}, tested {r["tested_on"]}',
+                   'max advance (m)', _number(r['paper_max_advance']),
+                   cell(r['max_advance'])])
+      if r['max_obstacle_clearance'] is not None:
+        rows.append([f'V: {r["method"]}, tested {r["tested_on"]}',
+                     'max clearance (ours cm, paper unit unstated)',
+                     _number(r['paper_max_clearance']),
+                     cell(r['max_obstacle_clearance'], 1, 100.0)])
+  t6 = load(results_root, protocol, 'table6')
+  if t6:
+    found.append(t6)
+    for r in t6['rows']:
+      for measure in paper.TABLE6_MEASURES:
+        rows.append([f'VI: {r["method"]}, trained {r["trained_on"]}',
+                     measure.replace('_', ' '),
+                     _number(r['paper_' + measure]), cell(r[measure])])
+  if not rows:
+    return f'_No results of protocol {protocol!r} yet._'
+  commands = ', '.join(f'`{d["command"]}`' for d in found)
+  return (f'_The paper\'s numbers beside ours, from {commands}; '
+          f'{_protocol_of(found[0]).summary_line()}._\n\n' +
+          _table(['table, case', 'measure', 'paper', 'ours'], rows))
+
+
+RENDERERS: dict[str, Callable[[dict[str, Any]], str]] = {
+    'fig5': fig5, 'table4': table4, 'table5': table5, 'table6': table6,
+    'fig6': fig6, 'fig7': fig7}
+
+
+def render(results_root: str, name: str) -> str:
+  """The Markdown of block `name` ('<protocol>/<experiment>')."""
+  protocol, _, experiment = name.partition('/')
+  if experiment == COMPARISON:
+    return paper_vs_ours(results_root, protocol)
+  if experiment not in RENDERERS:
+    raise ValueError(f'Unknown results block {name!r}; experiments: '
+                     f'{", ".join(list(RENDERERS) + [COMPARISON])}.')
+  data = load(results_root, protocol, experiment)
+  if data is None:
+    return (f'_Not run yet: `python -m rat_suite.scripts.reproduce '
+            f'--experiment={experiment} --protocol={protocol}`._')
+  figure = f'{protocol}/{experiment}/{experiment}.png'
+  return (f'{RENDERERS[experiment](data)}\n\n{caption(data)} '
+          f'Figure: `{os.path.join(results_root, figure)}`.')
+
+
+def fill_blocks(text: str, results_root: str) -> tuple[str, list[str]]:
+  """`text` with every results block rewritten; and the blocks' names."""
+  names = []
+
+  def replace(match):
+    names.append(match.group('name'))
+    body = render(results_root, match.group('name'))
+    return f'{match.group(1)}{body}\n{match.group(4)}'
+  return _BLOCK.sub(replace, text), names

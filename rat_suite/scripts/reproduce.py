@@ -1,0 +1,92 @@
+r"""Reproduces one of the paper's experiments (or all), resumably.
+
+    MUJOCO_GL=egl python -m rat_suite.scripts.reproduce --experiment=table4 \
+        --workdir=workdirs/reproduce --protocol=short
+    python -m rat_suite.scripts.reproduce --experiment=all \
+        --workdir=workdirs/reproduce --protocol=short --dry_run
+
+Experiments: fig5, table4, table5, table6, fig6, fig7 (see
+`rat_suite.experiments.paper`). Training runs live in
+`<workdir>/<protocol>/runs/<method>/<task>/seed_<n>/`; a rerun skips the
+finished ones and resumes the unfinished ones from their checkpoints, and
+experiments share runs (Table IV's are Fig. 5's). Results (JSON, CSV, PNG and
+the policies) go to --results_dir, by default `results/<protocol>`, the
+committed ones. --dry_run lists the runs and the estimated time left.
+The protocol, its seed streams and the time estimates: docs/reproduce.md.
+
+MUJOCO_GL must be set in the shell for fig6 (headless pictures).
+"""
+
+import os
+
+from absl import app
+from absl import flags
+
+from rat_suite.ars import backends
+from rat_suite.experiments import methods
+from rat_suite.experiments import paper
+from rat_suite.experiments import protocol as protocol_lib
+from rat_suite.experiments import runs
+
+_EXPERIMENT = flags.DEFINE_enum(
+    'experiment', None, list(paper.EXPERIMENTS) + ['all'],
+    'The experiment to reproduce; all runs them in order.', required=True)
+_WORKDIR = flags.DEFINE_string(
+    'workdir', None, 'Folder of the training runs and caches.', required=True)
+_PROTOCOL = flags.DEFINE_enum('protocol', 'short', list(protocol_lib.PROTOCOLS),
+                              'short (about 3 h for all on 2 cores) or paper.')
+_RESULTS = flags.DEFINE_string(
+    'results_dir', None, 'Where results go; default results/<protocol>.')
+_BACKEND = flags.DEFINE_enum('backend', 'process', list(backends.BACKENDS),
+                             'Where the rollouts of training run.')
+_WORKERS = flags.DEFINE_integer('num_workers', 0,
+                                'Rollout workers; 0: every core.')
+_RAY = flags.DEFINE_string('ray_address', '', "Ray cluster ('' starts one).")
+_DRY_RUN = flags.DEFINE_bool('dry_run', False,
+                             'List the runs and the time left; train nothing.')
+
+
+def plan(names, protocol: protocol_lib.Protocol, root: str) -> list[str]:
+  """Lines that say, per experiment, which runs are done and the time left."""
+  lines, counted = [], set()
+  total = 0.0
+  for name in names:
+    left = []
+    specs = paper.required_runs(name, protocol.seeds)
+    done = 0
+    for spec in specs:
+      current = runs.status(root, spec, protocol)
+      done += current.finished
+      if spec not in counted:
+        counted.add(spec)
+        left.append((spec.task, protocol.num_epochs - current.epochs_done))
+    seconds = protocol_lib.estimate_seconds(protocol, left)
+    total += seconds
+    lines.append(f'{name}: {done}/{len(specs)} runs finished; about '
+                 f'{protocol_lib.format_seconds(seconds)} of training left '
+                 'beyond the experiments before it')
+  lines.append(f'all listed: about {protocol_lib.format_seconds(total)} of '
+               'training, plus a few minutes of tests')
+  return lines
+
+
+def main(argv):
+  del argv
+  protocol = protocol_lib.get(_PROTOCOL.value)
+  names = (list(paper.EXPERIMENTS) if _EXPERIMENT.value == 'all'
+           else [_EXPERIMENT.value])
+  root = os.path.join(_WORKDIR.value, protocol.name)
+  print(protocol.summary_line())
+  if _DRY_RUN.value:
+    print('\n'.join(plan(names, protocol, root)))
+    return
+  ctx = paper.Context(
+      protocol=protocol, root=root,
+      results_dir=_RESULTS.value or os.path.join('results', protocol.name),
+      execution=methods.Execution(_BACKEND.value, _WORKERS.value, _RAY.value))
+  for name in names:
+    paper.run_experiment(name, ctx)
+
+
+if __name__ == '__main__':
+  app.run(main)

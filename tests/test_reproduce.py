@@ -1,0 +1,287 @@
+"""The experiment runner on a tiny protocol: skip and resume, results files,
+caches, the composer trace against the batched evaluation, the README
+tables, the method table, the video writer."""
+
+import importlib.util
+import json
+import os
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from rat_suite import evaluation
+from rat_suite import training
+from rat_suite.ars import checkpoint
+from rat_suite.ars import seeding
+from rat_suite.experiments import figures
+from rat_suite.experiments import measure
+from rat_suite.experiments import methods
+from rat_suite.experiments import paper
+from rat_suite.experiments import protocol as protocol_lib
+from rat_suite.experiments import runs
+from rat_suite.experiments import tables
+from rat_suite.experiments import video
+
+_REPO = pathlib.Path(__file__).resolve().parents[1]
+
+TINY = protocol_lib.Protocol(
+    name='tiny', num_epochs=2, seeds=(0, 1), validation_episodes=2,
+    test_episodes=2, trace_episodes=1, episode_steps=30, settle_steps=10,
+    num_directions=2, top_directions=1)
+SERIAL = methods.Execution(backend='serial')
+
+
+def _context(root, log=None):
+  return paper.Context(
+      TINY, str(root / 'work'), str(root / 'results'), SERIAL,
+      log=(log.append if log is not None else (lambda _: None)),
+      camera=measure.Camera(width=64, height=48), montage_frames=2)
+
+
+def test_protocols_have_three_seeds_or_more_and_the_paper_500_epochs():
+  assert protocol_lib.get('paper').num_epochs == 500
+  assert len(protocol_lib.get('paper').seeds) == 4
+  assert all(len(p.seeds) >= 3 for p in protocol_lib.PROTOCOLS.values())
+  with pytest.raises(ValueError, match='Unknown protocol'):
+    protocol_lib.get('long')
+  with pytest.raises(ValueError, match='trace_episodes'):
+    protocol_lib.Protocol('x', 1, (0,), test_episodes=1, trace_episodes=2)
+  # All experiments of 'short' fit the 3 h budget by the module's estimate.
+  short = protocol_lib.get('short')
+  distinct = set()
+  for name in paper.EXPERIMENTS:
+    distinct.update(paper.required_runs(name, short.seeds))
+  seconds = protocol_lib.estimate_seconds(
+      short, [(s.task, short.num_epochs) for s in distinct])
+  assert len(distinct) == 18 * 3
+  assert 2 * 3600 < seconds < 2.75 * 3600
+
+
+def test_runs_resume_unfinished_and_skip_finished(tmp_path, monkeypatch):
+  root = str(tmp_path)
+  spec = runs.RunSpec('ours', 'flat', 0)
+  method = methods.get('ours')
+  config = method.trainer.config(method, 'flat', 0, TINY, SERIAL)
+  # A run killed after its first epoch.
+  training.train(config, runs.run_dir(root, spec), log=lambda _: None,
+                 max_epochs_this_call=1)
+  assert runs.status(root, spec, TINY).epochs_done == 1
+  lines = []
+  statuses = runs.ensure_runs(root, [spec, spec], TINY, SERIAL, lines.append)
+  assert [s.finished for s in statuses] == [True]  # Listed twice, run once.
+  assert any('resuming after epoch 1' in line for line in lines)
+  assert any('Resuming' in line and 'after epoch 1' in line for line in lines)
+  # A rerun trains nothing: it never calls the trainer.
+  def refuse(*args, **kwargs):
+    raise AssertionError('a finished run was trained again')
+  monkeypatch.setattr(training, 'train', refuse)
+  lines = []
+  runs.ensure_runs(root, [spec], TINY, SERIAL, lines.append)
+  assert lines == ['[1/1 ours/flat/seed_0] finished (2 epochs): skipped.']
+  # A run of another protocol in the same folder is refused, not reused.
+  other = protocol_lib.Protocol(**{**TINY.__dict__, 'start_noise': 0.1})
+  with pytest.raises(checkpoint.CheckpointMismatchError,
+                     match='initial_joint_noise'):
+    runs.ensure_runs(root, [spec], other, SERIAL, lines.append)
+
+
+def test_run_configs_are_the_config_files_plus_the_protocol():
+  for name in ('ours', 'rahme', 'ars_end', 'ars_pos'):
+    method = methods.get(name)
+    path = _REPO / method.config_file
+    module_spec = importlib.util.spec_from_file_location('cfg', path)
+    module = importlib.util.module_from_spec(module_spec)
+    module_spec.loader.exec_module(module)
+    expected = module.get_config('planks')
+    config = method.trainer.config(method, 'planks', 2, TINY, SERIAL)
+    training.validate_config(config)
+    assert config.controller == expected.controller
+    assert config.controller_config == expected.controller_config
+    assert config.seed == 2 and config.ars.num_epochs == 2
+    assert config.ars.validation_episodes == 2
+    assert config.env.initial_joint_noise == TINY.start_noise
+    assert config.ars.step_size == expected.ars.step_size
+  with pytest.raises(ValueError, match='Unknown method'):
+    methods.get('ppo_end_to_end')
+  with pytest.raises(ValueError, match='exists already'):
+    methods.register(methods.Method('ours', 'again', 'bezier',
+                                    fixed_policy='pure_bezier'))
+
+
+def test_the_trace_replays_the_batched_test_episode():
+  policy = measure.protocol_policy(evaluation.fixed_policy('pure_bezier'),
+                                   TINY)
+  batched = evaluation.evaluate(policy, 'planks', 2, TINY.evaluation_seed)
+  for i in range(2):
+    trace = measure.trace_episode(policy, 'planks',
+                                  seeding.test_seed(TINY.evaluation_seed, i))
+    assert trace.steps == 30
+    assert trace.advance_distance == pytest.approx(
+        batched[i].advance_distance, abs=1e-12)
+    assert trace.feet.shape == (31, 4, 3) and trace.touching.shape == (31, 4)
+  # The start noise makes the test episodes on a fixed scene differ.
+  assert batched[0].advance_distance != batched[1].advance_distance
+
+
+@pytest.fixture(scope='module')
+def tiny_results(tmp_path_factory):
+  """table6, table5, fig6 and fig7 on the tiny protocol (8 runs)."""
+  root = tmp_path_factory.mktemp('reproduce')
+  log = []
+  ctx = _context(root, log)
+  for name in ('table6', 'table5', 'fig6', 'fig7'):
+    paper.run_experiment(name, ctx)
+  return root, log
+
+
+def test_experiments_write_results_figures_and_policies(tiny_results):
+  root, log = tiny_results
+  results = root / 'results'
+  for name in ('table6', 'table5', 'fig6', 'fig7'):
+    for suffix in ('json', 'png'):
+      assert (results / name / f'{name}.{suffix}').stat().st_size > 0
+    data = json.loads((results / name / f'{name}.json').read_text())
+    assert data['command'] == (
+        f'python -m rat_suite.scripts.reproduce --experiment={name} '
+        '--protocol=tiny')
+    assert data['protocol']['streams']['test'] == (
+        'seeding.test_seed(0, i), i < 2')
+    assert data['training_wall_time_s'] > 0
+  for name in ('table6', 'table5', 'fig7'):
+    assert (results / name / f'{name}.csv').read_text().count('\n') > 1
+  table6 = json.loads((results / 'table6' / 'table6.json').read_text())
+  assert len(table6['runs']) == 8
+  assert {r['trained_on'] for r in table6['rows']} == {'flat', 'random'}
+  table5 = json.loads((results / 'table5' / 'table5.json').read_text())
+  clearance = [r['max_obstacle_clearance'] for r in table5['rows']]
+  assert [c is None for c in clearance] == [True] * 4 + [False] * 6
+  assert table5['rows'][0]['paper_max_advance'] == 1.344
+  policies = sorted(p.relative_to(results / 'policies').as_posix()
+                    for p in (results / 'policies').rglob('*.npz'))
+  assert policies == sorted(f'{m}/{t}/seed_{s}/checkpoint.npz'
+                            for m in ('ours', 'rahme')
+                            for t in ('flat', 'random') for s in (0, 1))
+  # Experiments share runs: Table V's were trained by Table VI.
+  assert sum('training:' in line for line in log) == 8
+
+
+def test_a_rerun_recomputes_nothing(tiny_results, monkeypatch):
+  root, _ = tiny_results
+  def refuse(*args, **kwargs):
+    raise AssertionError('recomputed')
+  monkeypatch.setattr(training, 'train', refuse)
+  monkeypatch.setattr(evaluation, 'evaluate', refuse)
+  monkeypatch.setattr(measure, 'trace_episode', refuse)
+  before = (root / 'results' / 'table5' / 'table5.csv').read_text()
+  paper.run_experiment('table5', _context(root))
+  assert (root / 'results' / 'table5' / 'table5.csv').read_text() == before
+
+
+def test_readme_blocks_are_generated_from_the_results(tiny_results, tmp_path):
+  root, _ = tiny_results
+  results_root = tmp_path / 'results'
+  (results_root / 'tiny').mkdir(parents=True)
+  for name in ('table5', 'table6', 'fig6', 'fig7'):
+    os.symlink(root / 'results' / name, results_root / 'tiny' / name)
+  readme = tmp_path / 'README.md'
+  readme.write_text(
+      'Intro text.\n'
+      '<!-- results:tiny/table6 -->\nstale\n<!-- /results:tiny/table6 -->\n'
+      'Between.\n'
+      '<!-- results:tiny/table4 -->\n<!-- /results:tiny/table4 -->\n'
+      '<!-- results:tiny/paper_vs_ours -->\n'
+      '<!-- /results:tiny/paper_vs_ours -->\nEnd.\n')
+  script = [sys.executable, '-m', 'rat_suite.scripts.results_tables',
+            f'--target={readme}', f'--results_dir={results_root}']
+  check = subprocess.run(script + ['--check'], cwd=_REPO, capture_output=True,
+                         text=True)
+  assert check.returncode == 1 and 'out of date' in check.stdout
+  done = subprocess.run(script, cwd=_REPO, capture_output=True, text=True)
+  assert done.returncode == 0, done.stderr
+  text = readme.read_text()
+  assert text.startswith('Intro text.\n') and text.endswith('End.\n')
+  assert 'stale' not in text and '\nBetween.\n' in text
+  assert 'Table VI: stability on flat' in text
+  assert '| max lateral offset |' in text and '[0.181]' in text
+  assert ('--experiment=table6 --protocol=tiny`: protocol \'tiny\': 2 '
+          'epochs, run seeds 0, 1') in text
+  assert ('_Not run yet: `python -m rat_suite.scripts.reproduce '
+          '--experiment=table4 --protocol=tiny`._') in text
+  assert '| VI: ours, trained flat | max lateral offset | 0.181 |' in text
+  # Regenerating is idempotent.
+  again = subprocess.run(script + ['--check'], cwd=_REPO, capture_output=True,
+                         text=True)
+  assert again.returncode == 0, again.stdout
+  with pytest.raises(ValueError, match='Unknown results block'):
+    tables.render(str(results_root), 'tiny/table9')
+
+
+def test_a_table_cell_pools_seeds_and_names_falls_and_deviations():
+  def episode(advance, fell=False, deviated=False):
+    return {'advance_distance': advance, 'fell': fell, 'deviated': deviated}
+  cell = paper.outcome([[episode(1.0), episode(2.0)],
+                        [episode(3.0), episode(3.0, fell=True)]],
+                       'advance_distance')
+  assert cell['mean'] == pytest.approx((1.5 + 3.0) / 2)
+  assert cell['std_over_seeds'] == pytest.approx(0.75)
+  assert cell['falls'] == 1 and cell['episodes'] == 4
+  assert cell['label'] == pytest.approx(2.25)
+  fell = paper.outcome([[episode(0.1, fell=True), episode(0.2, fell=True)],
+                        [episode(0.3)]], 'advance_distance')
+  assert fell['label'] == paper.FALL
+  strayed = paper.outcome([[episode(0.1, deviated=True)],
+                           [episode(0.2, deviated=True)]], 'advance_distance')
+  assert strayed['label'] == paper.DEVIATION
+  # A measure some episodes lack (no obstacle under a swinging foot).
+  traced = paper.outcome([[{'max_obstacle_clearance': None, 'fell': False}]],
+                         'max_obstacle_clearance')
+  assert traced['mean'] is None and traced['label'] is None
+
+
+def test_a_table_cell_as_text():
+  cell = {'label': 1.23456, 'mean': 1.23456, 'std_over_seeds': 0.1,
+          'seeds': 3, 'falls': 1, 'deviations': 0, 'episodes': 30}
+  assert tables.cell(cell) == '1.235 ± 0.100 (1/30 fell)'
+  assert tables.cell(dict(cell, label=paper.FALL, falls=20)) == (
+      'fall down (20/30)')
+  assert tables.cell(None) == '-'
+
+
+def test_figures_from_plain_data(tmp_path):
+  pytest.importorskip('matplotlib')
+  curves = [{'method': m, 'task': t, 'epochs': [1, 2, 3],
+             'mean': [0.1, 0.2, 0.3], 'std': [0.0, 0.05, 0.1]}
+            for m in ('ours', 'rahme') for t in ('flat', 'planks')]
+  figures.training_curves(curves, {'flat': 0.9, 'planks': None},
+                          str(tmp_path / 'f5.png'), {}, {})
+  rows = [{'trained_on': a, 'tested_on': b, 'mean': 1.0,
+           'label': 1.0 if a == b else paper.FALL, 'paper': 2.0}
+          for a in ('flat', 'planks') for b in ('flat', 'planks')]
+  figures.transfer_grid(rows, ('flat', 'planks'), str(tmp_path / 't4.png'))
+  assert (tmp_path / 'f5.png').stat().st_size > 0
+  assert (tmp_path / 't4.png').stat().st_size > 0
+
+
+def test_video_frames_and_gif(tmp_path):
+  assert video.frame_steps(5000, 0.002, 10) == list(range(0, 5001, 50))
+  assert video.frame_steps(5000, 0.002, 10, seconds=1.0)[-1] == 500
+  frames = [np.full((8, 8, 3), v, np.uint8) for v in (0, 128, 255)]
+  path = video.write_video(frames, str(tmp_path / 'v.gif'), fps=10)
+  assert path.endswith('.gif') and os.path.getsize(path) > 0
+  with pytest.raises(ValueError, match='fps'):
+    video.frame_steps(10, 0.002, 0)
+
+
+def test_reproduce_dry_run_lists_runs_and_time(tmp_path):
+  result = subprocess.run(
+      [sys.executable, '-m', 'rat_suite.scripts.reproduce',
+       '--experiment=all', f'--workdir={tmp_path}', '--dry_run'],
+      cwd=_REPO, capture_output=True, text=True)
+  assert result.returncode == 0, result.stderr
+  assert "protocol 'short': 35 epochs, run seeds 0, 1, 2" in result.stdout
+  assert 'fig5: 0/48 runs finished; about 2.1 h' in result.stdout
+  assert 'all listed: about 2.4 h of training' in result.stdout
+  assert not os.listdir(tmp_path)  # A dry run writes nothing.
