@@ -152,7 +152,7 @@ def evaluate(policy: PolicyToEvaluate, task: str, episodes: int = 1,
   factory = training.RatEnvFactory(
       task=task, controller=policy.controller,
       controller_config=dict(policy.controller_config),
-      task_kwargs=task_kwargs, batch_size=episodes)
+      task_kwargs=task_kwargs, batch_size=episodes, record_gait=True)
   env = factory()
   time_step = env.reset(seeds=[seeding.test_seed(seed, i)
                                for i in range(episodes)])
@@ -181,7 +181,8 @@ def evaluate(policy: PolicyToEvaluate, task: str, episodes: int = 1,
     time_step = env.step(actions, active)
     done = np.asarray(time_step.step_type) == dm_env.StepType.LAST
     for i in active[done]:
-      results[i] = env.episode_metrics(int(i))
+      results[i] = dataclasses.replace(env.episode_metrics(int(i)),
+                                       gait=env.gait_realism(int(i)))
     time_step = time_step._replace(observation={
         k: v[~done] for k, v in time_step.observation.items()})
     active = active[~done]
@@ -203,7 +204,24 @@ def summary(episodes: Sequence[metrics_lib.EpisodeMetrics]) -> dict[str, Any]:
       'max_climb': float(np.mean([e.max_climb for e in episodes])),
       'mean_forward_speed': float(np.mean([e.mean_forward_speed
                                            for e in episodes])),
+      **_gait_summary(episodes),
   }
+
+
+GAIT_SUMMARY_FIELDS = ('peak_joint_speed', 'peak_speed_ratio',
+                       'joint_speed_p99', 'dominant_frequency_hz',
+                       'airborne_fraction', 'foot_slip_m',
+                       'mechanical_energy_j', 'mean_power_w',
+                       'cost_of_transport')
+"""The gait-realism figures (`metrics.GaitRealism`) averaged in a summary."""
+
+
+def _gait_summary(episodes) -> dict[str, Any]:
+  gaits = [e.gait for e in episodes if e.gait is not None]
+  if not gaits:
+    return {}
+  return {'gait': {name: float(np.mean([getattr(g, name) for g in gaits]))
+                   for name in GAIT_SUMMARY_FIELDS}}
 
 
 def format_table(rows: Sequence[tuple[str, metrics_lib.EpisodeMetrics]]) -> str:
