@@ -34,7 +34,7 @@ SCENES = ('flat', 'planks', 'hills', 'logs')
 RANDOM = 'random'
 """The randomised training environment of Section III-B."""
 
-EPOCH_SECONDS_FLAT = 3.4
+EPOCH_SECONDS_FLAT = 2.7
 """Measured wall time of one ARS epoch (2 x 16 + 1 = 33 episodes of 5000
 steps) on flat ground with both cores of the 2-core machine: the unit of
 `estimate_seconds`. Re-measure it when the rollout engine changes."""
@@ -121,9 +121,10 @@ class Protocol:
 
 PROTOCOLS = {
     'paper': Protocol(name='paper', num_epochs=500, seeds=(0, 1, 2, 3)),
-    # 35 epochs x 3 seeds: 68 flat-run units x 35 epochs x 3.6 s = 2.4 h of
-    # training, plus a few minutes of tests (docs/reproduce.md).
-    'short': Protocol(name='short', num_epochs=35, seeds=(0, 1, 2)),
+    # 15 epochs x 3 seeds: 68 flat-run units x 15 epochs x 2.9 s = 49 min of
+    # training, plus a few minutes of tests (docs/reproduce.md): sized to run
+    # beside everything else a 3-hour session does on 2 cores.
+    'short': Protocol(name='short', num_epochs=15, seeds=(0, 1, 2)),
 }
 
 
