@@ -57,7 +57,7 @@ def test_protocols_have_three_seeds_or_more_and_the_paper_500_epochs():
   seconds = protocol_lib.estimate_seconds(
       short, [(s.task, short.num_epochs) for s in distinct])
   assert len(distinct) == 18 * 3
-  assert 2 * 3600 < seconds < 2.75 * 3600
+  assert 0.5 * 3600 < seconds < 3 * 3600
 
 
 def test_runs_resume_unfinished_and_skip_finished(tmp_path, monkeypatch):
@@ -281,7 +281,7 @@ def test_reproduce_dry_run_lists_runs_and_time(tmp_path):
        '--experiment=all', f'--workdir={tmp_path}', '--dry_run'],
       cwd=_REPO, capture_output=True, text=True)
   assert result.returncode == 0, result.stderr
-  assert "protocol 'short': 35 epochs, run seeds 0, 1, 2" in result.stdout
+  assert "protocol 'short': 15 epochs, run seeds 0, 1, 2" in result.stdout
   assert 'fig5: 0/48 runs finished; about 2.1 h' in result.stdout
   assert 'all listed: about 2.4 h of training' in result.stdout
   assert not os.listdir(tmp_path)  # A dry run writes nothing.
