@@ -283,5 +283,5 @@ def test_reproduce_dry_run_lists_runs_and_time(tmp_path):
   assert result.returncode == 0, result.stderr
   assert "protocol 'short': 15 epochs, run seeds 0, 1, 2" in result.stdout
   assert 'fig5: 0/48 runs finished; about 43 min' in result.stdout
-  assert 'all listed: about 2.4 h of training' in result.stdout
+  assert 'all listed: about 49 min of training' in result.stdout
   assert not os.listdir(tmp_path)  # A dry run writes nothing.
