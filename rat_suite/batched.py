@@ -134,6 +134,7 @@ class BatchedLocomotion(dm_env.Environment):
     hold, latency = task.servo_timing
     self._servo_history = np.zeros((b, hold + latency, len(self._actuators)))
     self._timed_servos = (hold, latency) != (1, 0)
+    self._latency_steps = np.zeros(b, dtype=np.int64)
     steps = self._episode_steps
     self._gait = (np.zeros((b, steps, step_rule.READING_SIZE))
                   if record_gait else None)
@@ -221,6 +222,7 @@ class BatchedLocomotion(dm_env.Environment):
     self._fell[i] = False
     self._low_steps[i] = 0
     self._servo_history[i] = 0.0
+    self._latency_steps[i] = self._task.episode_latency_steps
     self._draws[i] = self._task.sensor_draw
     self._sensors[i] = (self._task.state_sensors[0]
                         if self._task.adds_sensor_noise else
@@ -252,7 +254,8 @@ class BatchedLocomotion(dm_env.Environment):
       targets = task.joint_targets_batch(actions_go, steps_go)
       if self._timed_servos:
         history = self._servo_history[go]
-        targets = task.servo_commands(targets, history, steps_go)
+        targets = task.servo_commands(targets, history, steps_go,
+                                      self._latency_steps[go])
         self._servo_history[go] = history
       touching = None
       if task.body_contact_is_fall:

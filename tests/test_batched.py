@@ -1,5 +1,6 @@
 """The batched environment reproduces the composer environment, bit for bit."""
 
+from dm_control.composer.variation import distributions
 import dm_env
 import numpy as np
 import pytest
@@ -44,6 +45,9 @@ def _composer_episode(env, theta, mean, inv_std, seed):
     # Servos that take a pulse every 3 steps and act 2 steps late.
     ('hills', 'joint', False, dict(command_period_steps=3, latency_steps=2),
      0.3),
+    # A latency drawn per episode: each rat its own.
+    ('flat', 'bezier', False, dict(
+        latency_steps=distributions.Uniform(0, 6), max_latency_steps=6), 0.2),
     # Large weights: a violent, contact-rich episode.
     ('flat', 'joint', False, dict(fall_rule='body_contact'), 5.0),
 ])

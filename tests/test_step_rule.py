@@ -16,7 +16,8 @@ def _servo_sequence(hold, latency, steps=8):
   out = []
   for t in range(steps):
     applied = step_rule.servo_commands(np.array([[t + 1.0]]), history,
-                                       np.array([t]), hold, latency, standing)
+                                       np.array([t]), hold, np.array([latency]),
+                                       standing)
     out.append(float(applied[0, 0]))
   return out
 
@@ -111,3 +112,18 @@ def test_sensor_noise_reaches_the_observation_and_repeats_by_seed():
   # The clean observation is the sensor itself.
   np.testing.assert_array_equal(
       gyros[0], clean.physics.named.data.sensordata['rat/imu_gyro'])
+
+
+def test_a_latency_variation_is_drawn_per_episode_and_repeats_by_seed():
+  from dm_control.composer.variation import distributions  # pylint: disable=g-import-not-at-top
+  env = rat_suite.load('flat', latency_steps=distributions.Uniform(0, 8),
+                       max_latency_steps=8)
+  drawn = []
+  for seed in (1, 2, 3, 4, 5, 6, 7, 8, 1):
+    env.random_state.seed(seed)
+    env.reset()
+    drawn.append(env.task.episode_latency_steps)
+  assert all(0 <= d <= 8 for d in drawn)
+  assert drawn[0] == drawn[-1] and len(set(drawn)) > 1
+  with pytest.raises(ValueError, match='max_latency_steps'):
+    rat_suite.load('flat', latency_steps=distributions.Uniform(0, 4))

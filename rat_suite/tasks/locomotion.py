@@ -15,6 +15,8 @@ import dataclasses
 from typing import Mapping, Sequence
 
 from dm_control import composer
+from dm_control.composer import variation
+from dm_control.composer.variation import base as variation_base
 from dm_control.composer.observation import observable
 from dm_env import specs
 import mujoco
@@ -86,7 +88,8 @@ class Locomotion(composer.Task):
                sleep: bool = True,
                randomisation: str | randomisation_lib.Randomisation = 'off',
                command_period_steps: int = 1,
-               latency_steps: int = 0) -> None:
+               latency_steps: int | variation_base.Variation = 0,
+               max_latency_steps: int | None = None) -> None:
     """Builds the task.
 
     Args:
@@ -123,7 +126,10 @@ class Locomotion(composer.Task):
         control steps (zero-order hold; 10 = a 20 ms analogue servo pulse at
         2 ms steps, 1 = every step, the default).
       latency_steps: Control steps between a command and the servo acting on
-        it (0, the default: at once).
+        it (0, the default: at once), or a `composer.Variation` drawn (and
+        rounded) per episode from the environment's random state.
+      max_latency_steps: The largest latency a `latency_steps` variation may
+        draw (required with one; draws are clipped to [0, it]).
       sleep: Enable MuJoCo's sleeping of bodies at rest: the static terrain
         then costs no pose update each step (1.6x -> 1.35x the flat cost on
         'random'), and a moving rat's trajectory is unchanged bit for bit.
@@ -136,7 +142,13 @@ class Locomotion(composer.Task):
     validation.non_negative(initial_joint_noise,
                             'initial_joint_noise (radians)')
     validation.count(command_period_steps, 'command_period_steps', minimum=1)
-    validation.count(latency_steps, 'latency_steps')
+    if isinstance(latency_steps, variation_base.Variation):
+      if max_latency_steps is None:
+        raise ValueError('max_latency_steps must be given when latency_steps '
+                         'is a variation: it sizes the servo buffer.')
+      max_latency = validation.count(max_latency_steps, 'max_latency_steps')
+    else:
+      max_latency = validation.count(latency_steps, 'latency_steps')
     direction = np.asarray(goal_direction, dtype=np.float64)
     if direction.shape != (2,) or not np.all(np.isfinite(direction)) or not (
         np.linalg.norm(direction) > 0):
@@ -184,7 +196,11 @@ class Locomotion(composer.Task):
                        f'{type(randomisation).__name__}.')
     self._randomisation = randomisation
     self._hold_steps = int(command_period_steps)
-    self._latency_steps = int(latency_steps)
+    self._latency_setting = latency_steps
+    self._max_latency_steps = int(max_latency)
+    self._latency_steps = (0 if isinstance(latency_steps,
+                                           variation_base.Variation)
+                           else int(latency_steps))
     self._body_contact_is_fall = fall_rule.body_contact
     self._low_steps = np.zeros(1, dtype=np.int64)
     self._include_phases = bool(include_phases)
@@ -233,7 +249,8 @@ class Locomotion(composer.Task):
     self._noisy = not randomisation_lib.sensor_noise_is_off(randomisation)
     self._sensors = np.zeros((1, 14))
     self._servo_history = np.zeros(
-        (1, self._hold_steps + self._latency_steps, len(walker.actuators)))
+        (1, self._hold_steps + self._max_latency_steps,
+         len(walker.actuators)))
     if self._noisy:
       # The policy sees this episode's noisy sensors: the task draws them in
       # its step rule, the observables show them.
@@ -384,8 +401,13 @@ class Locomotion(composer.Task):
 
   @property
   def servo_timing(self) -> tuple[int, int]:
-    """(command_period_steps, latency_steps)."""
-    return self._hold_steps, self._latency_steps
+    """(command_period_steps, the largest latency_steps)."""
+    return self._hold_steps, self._max_latency_steps
+
+  @property
+  def episode_latency_steps(self) -> int:
+    """This episode's servo latency in control steps."""
+    return self._latency_steps
 
   def _shown_sensors(self, part: slice):
     def corrupt(value, random_state=None):
@@ -400,10 +422,12 @@ class Locomotion(composer.Task):
     return corrupt
 
   def servo_commands(self, targets: np.ndarray, history: np.ndarray,
-                     step_counts: np.ndarray) -> np.ndarray:
-    """What the servos act on (`step_rule.servo_commands`)."""
+                     step_counts: np.ndarray,
+                     latency_steps: np.ndarray) -> np.ndarray:
+    """What the servos act on (`step_rule.servo_commands`), each rat with
+    its episode's latency."""
     return step_rule.servo_commands(targets, history, step_counts,
-                                    self._hold_steps, self._latency_steps,
+                                    self._hold_steps, latency_steps,
                                     self._standing_angles)
 
   def noisy_state_sensors(self, readings: np.ndarray, draws,
@@ -450,6 +474,11 @@ class Locomotion(composer.Task):
         random_state)
     self._sensor_draw = (randomisation_lib.draw_sensor_noise(
         self._randomisation, random_state) if self._noisy else None)
+    if isinstance(self._latency_setting, variation_base.Variation):
+      drawn = variation.evaluate(self._latency_setting,
+                                 random_state=random_state)
+      self._latency_steps = int(np.clip(np.round(drawn), 0,
+                                        self._max_latency_steps))
     angles = self._standing_angles
     if self._initial_joint_noise > 0:
       angles = angles + random_state.normal(0, self._initial_joint_noise,
@@ -483,7 +512,8 @@ class Locomotion(composer.Task):
     action = interfaces.validate_action(action, self._action_spec)
     steps = np.array([self._step_count])
     targets = self.servo_commands(self.joint_targets_batch(action[None], steps),
-                                  self._servo_history, steps)
+                                  self._servo_history, steps,
+                                  np.array([self._latency_steps]))
     physics.data.ctrl[self.index.actuator_ids] = targets[0]
     self._prev_action = action
 

@@ -112,16 +112,17 @@ def _servo_kernel(targets, history, step_counts, hold_steps, latency_steps,
     history[b, t % size] = targets[b]
     # The servo holds the pulse sent at the last multiple of hold_steps, and
     # acts on it latency_steps later.
-    sent = ((t - latency_steps) // hold_steps) * hold_steps
-    if t - latency_steps < 0:
+    late = t - latency_steps[b]
+    if late < 0:
       applied[b] = standing
     else:
-      applied[b] = history[b, sent % size]
+      applied[b] = history[b, ((late // hold_steps) * hold_steps) % size]
 
 
 def servo_commands(targets: np.ndarray, history: np.ndarray,
                    step_counts: np.ndarray, hold_steps: int,
-                   latency_steps: int, standing: np.ndarray) -> np.ndarray:
+                   latency_steps: np.ndarray, standing: np.ndarray
+                   ) -> np.ndarray:
   """What each servo acts on this step, given the controller's targets.
 
   A servo takes a new command every `hold_steps` control steps (zero-order
@@ -131,14 +132,15 @@ def servo_commands(targets: np.ndarray, history: np.ndarray,
 
   Args:
     targets: (B, 8) the controller's targets at this step.
-    history: (B, hold_steps + latency_steps, 8) each rat's recent targets,
-      updated in place (zeros at an episode's start).
+    history: (B, hold_steps + the largest latency, 8) each rat's recent
+      targets, updated in place (zeros at an episode's start).
     step_counts: (B,) the steps taken so far this episode.
     hold_steps: Control steps per command pulse, >= 1.
-    latency_steps: Control steps from pulse to action, >= 0.
+    latency_steps: (B,) each rat's latency this episode, in control steps.
     standing: (8,) the settled pose's servo targets.
   """
-  if hold_steps == 1 and latency_steps == 0:
+  latency_steps = np.ascontiguousarray(latency_steps, dtype=np.int64)
+  if hold_steps == 1 and not latency_steps.any():
     return targets
   applied = np.empty_like(targets)
   _servo_kernel(np.ascontiguousarray(targets), history,
