@@ -15,8 +15,10 @@ its `MjData` are taken from there. Every step runs the task's own step rule
 here gives the composer environment's observations, rewards and discounts
 bit for bit (`tests/test_batched.py`).
 
-What it costs per rat and step beyond `mj_step`: writing 8 controls and
-copying `sensordata`; everything else is a few numpy calls per batch.
+Physics runs in MuJoCo's own batch (`mujoco.batch.Batch`, persistent: one
+MjData per rat), one call a step for all rats: bit for bit a loop of
+`mj_step`. The per-step rule is compiled (`rat_suite.control.kernels`), so
+what a step costs beyond the physics is a few numpy calls per batch.
 """
 
 import copy
@@ -26,6 +28,7 @@ from dm_control import composer
 import dm_env
 from dm_env import specs
 import mujoco
+from mujoco import batch as mujoco_batch
 import numpy as np
 
 from rat_suite import metrics as metrics_lib
@@ -112,9 +115,19 @@ class BatchedLocomotion(dm_env.Environment):
     self._random_states = [np.random.RandomState(np.random.MT19937(child))
                            for child in sequence.spawn(batch_size)]
     self._models = [copy.copy(physics.model.ptr) for _ in range(batch_size)]
-    self._datas = [mujoco.MjData(model) for model in self._models]
-    self._ctrl = [data.ctrl for data in self._datas]
-    self._sensordata = [data.sensordata for data in self._datas]
+    # MuJoCo's own batch steps every rat in one call, each rat on its own
+    # model and, being persistent, its own MjData: bit for bit a loop of
+    # mj_step (tests/test_batched.py). One thread: the ARS workers are
+    # processes already.
+    self._batch = mujoco_batch.Batch(physics.model.ptr, batch_size, nthread=1,
+                                     persistent=True)
+    self._batch.set_models(self._models)
+    self._batch.reset()
+    self._ctrl = self._batch.bind('ctrl')
+    self._sensordata = self._batch.bind('sensordata')
+    self._state_size = mujoco.mj_stateSize(
+        physics.model.ptr, mujoco.mjtState.mjSTATE_INTEGRATION)
+    self._scratch = mujoco.MjData(physics.model.ptr)
     self._actuators = self._index.actuator_ids
     self._all_actuators_are_legs = np.array_equal(
         self._actuators, np.arange(physics.model.nu))
@@ -210,10 +223,15 @@ class BatchedLocomotion(dm_env.Environment):
       env.random_state.seed(seed)
     env.reset()
     self._random_states[i].set_state(env.random_state.get_state())
-    model, data = self._models[i], self._datas[i]
+    model, data = self._models[i], env.physics.data.ptr
     _copy_episode_model(model, env.physics.model.ptr)
-    mujoco.mj_copyData(data, model, env.physics.data.ptr)
-    self._raw[i] = self._sensordata[i]
+    # A fresh MjData for the rat (mj_resetData), then the composer reset's
+    # whole integration state, warm start included: its next step is the
+    # composer environment's next step.
+    self._batch.reset(np.array([i], dtype=np.int32))
+    mujoco.mj_getState(model, data, self._batch.state[i],
+                       mujoco.mjtState.mjSTATE_INTEGRATION)
+    self._raw[i] = data.sensordata
     self._readings[i] = self._raw[i, self._index.reading]
     self._step_counts[i] = 0
     self._prev_actions[i] = 0.0
@@ -260,18 +278,18 @@ class BatchedLocomotion(dm_env.Environment):
       touching = None
       if task.body_contact_is_fall:
         touching = np.zeros(len(go), dtype=bool)
-      ctrl, sensordata, raw = self._ctrl, self._sensordata, self._raw
-      models, datas, n_substeps = self._models, self._datas, self._n_substeps
-      mj_step = mujoco.mj_step
-      actuators = (slice(None) if self._all_actuators_are_legs else
-                   self._actuators)
-      # The one loop over rats: controls in, physics, sensors out.
-      for k, (i, row) in enumerate(zip(go.tolist(), targets)):
-        ctrl[i][actuators] = row
-        mj_step(models[i], datas[i], n_substeps)
-        raw[i] = sensordata[i]
-        if touching is not None:
-          touching[k] = task.body_touching(datas[i])
+      ids32 = go.astype(np.int32)
+      if self._all_actuators_are_legs:
+        self._ctrl[go] = targets
+      else:
+        self._ctrl[np.ix_(go, self._actuators)] = targets
+      self._batch.step(ids32, self._n_substeps)
+      raw = self._raw
+      raw[go] = self._sensordata[go]
+      if touching is not None:
+        for k, i in enumerate(go.tolist()):
+          self._batch.get_data(i, self._scratch)
+          touching[k] = task.body_touching(self._scratch)
       outcome = task.step_outcome(raw[go], self._low_steps[go], touching)
       readings = outcome.readings
       self._readings[go] = readings
@@ -321,10 +339,10 @@ class BatchedLocomotion(dm_env.Environment):
   def _check_divergence(self, ids: np.ndarray, rewards: np.ndarray) -> None:
     # MuJoCo resets a diverged simulation by itself and carries on; composer
     # raises instead, and so does this environment.
+    counts = self._batch.warning[:, :, 0]  # (rats, warnings): how many.
     for k, i in enumerate(ids.tolist()):
-      warnings = self._datas[i].warning
       diverged = [w.name for w in _DIVERGENCE_WARNINGS
-                  if warnings[w].number > 0]
+                  if counts[i, int(w)] > 0]
       if diverged or not np.isfinite(rewards[k]):
         raise PhysicsDivergedError(
             f'The physics of rat {i} diverged '
