@@ -264,60 +264,78 @@ class BatchedLocomotion(dm_env.Environment):
       go, actions_go = ids[~restart], actions[~restart]
     else:
       go, actions_go = ids, actions
+    # Every rat at once (training runs whole epochs in lockstep): plain
+    # slices, several times cheaper than fancy indexing.
+    sel = slice(None) if go is self._all_ids else go
     rewards = np.zeros(len(ids))
     last = np.zeros(len(ids), dtype=bool)
     if len(go):
       task = self._task
-      steps_go = self._step_counts[go]
+      steps_go = self._step_counts[sel]
       targets = task.joint_targets_batch(actions_go, steps_go)
       if self._timed_servos:
-        history = self._servo_history[go]
+        history = self._servo_history[sel]
         targets = task.servo_commands(targets, history, steps_go,
-                                      self._latency_steps[go])
-        self._servo_history[go] = history
+                                      self._latency_steps[sel])
+        self._servo_history[sel] = history
       touching = None
       if task.body_contact_is_fall:
         touching = np.zeros(len(go), dtype=bool)
-      ids32 = go.astype(np.int32)
       if self._all_actuators_are_legs:
-        self._ctrl[go] = targets
+        self._ctrl[sel] = targets
       else:
         self._ctrl[np.ix_(go, self._actuators)] = targets
-      self._batch.step(ids32, self._n_substeps)
-      raw = self._raw
-      raw[go] = self._sensordata[go]
+      self._batch.step(None if sel is not go else go.astype(np.int32),
+                       self._n_substeps)
+      raw = self._sensordata[sel]
       if touching is not None:
         for k, i in enumerate(go.tolist()):
           self._batch.get_data(i, self._scratch)
           touching[k] = task.body_touching(self._scratch)
-      outcome = task.step_outcome(raw[go], self._low_steps[go], touching)
+      outcome = task.step_outcome(raw, self._low_steps[sel], touching)
       readings = outcome.readings
-      self._readings[go] = readings
-      self._low_steps[go] = outcome.low_steps
-      self._sensors[go] = task.noisy_state_sensors(
-          readings, [self._draws[i] for i in go],
-          [self._random_states[i] for i in go])
-      self._prev_actions[go] = actions_go
-      self._prev_rewards[go] = outcome.reward
-      counts = self._step_counts[go] + 1
-      self._step_counts[go] = counts
+      self._readings[sel] = readings
+      self._low_steps[sel] = outcome.low_steps
+      if task.adds_sensor_noise:
+        self._sensors[sel] = task.noisy_state_sensors(
+            readings, [self._draws[i] for i in go],
+            [self._random_states[i] for i in go])
+      else:
+        self._sensors[sel] = step_rule.state_sensors(readings)
+      self._prev_actions[sel] = actions_go
+      self._prev_rewards[sel] = outcome.reward
+      counts = steps_go + 1
+      self._step_counts[sel] = counts
       position = readings[:, step_rule.READING['torso_position']]
-      self._positions[go, counts] = position[:, :2]
-      self._heights[go, counts] = position[:, 2]
-      self._accelerations[go, counts - 1] = readings[
-          :, step_rule.READING['accelerometer']]
-      if self._gait is not None:
-        self._gait[go, counts - 1] = readings
+      acceleration = readings[:, step_rule.READING['accelerometer']]
+      t = int(counts[0])
+      if sel is not go or (counts == t).all():
+        # Lockstep: one time index for the whole batch.
+        rows = sel
+        self._positions[rows, t] = position[:, :2]
+        self._heights[rows, t] = position[:, 2]
+        self._accelerations[rows, t - 1] = acceleration
+        if self._gait is not None:
+          self._gait[rows, t - 1] = readings
+      else:
+        self._positions[go, counts] = position[:, :2]
+        self._heights[go, counts] = position[:, 2]
+        self._accelerations[go, counts - 1] = acceleration
+        if self._gait is not None:
+          self._gait[go, counts - 1] = readings
       fell = outcome.fallen
-      self._fell[go] |= fell
+      self._fell[sel] |= fell
       ended = counts >= self._episode_steps
       if self._terminate_on_fall:
         ended = ended | fell
-      self._needs_reset[go] = ended
-      if not np.all(np.isfinite(outcome.reward)) or ended.any():
+      self._needs_reset[sel] = ended
+      if ended.any() or not np.isfinite(outcome.reward).all():
         self._check_divergence(go, outcome.reward)
-      rewards[~restart] = outcome.reward
-      last[~restart] = ended
+      if len(go) == len(ids):
+        rewards, last = outcome.reward.copy(), ended.copy()
+      else:
+        rewards[~restart] = outcome.reward
+        last[~restart] = ended
     return self._time_step(ids, first=restart, rewards=rewards, last=last)
 
   def _validate(self, action, n: int) -> np.ndarray:
@@ -351,19 +369,21 @@ class BatchedLocomotion(dm_env.Environment):
             'settings.')
 
   def _time_step(self, ids, first, rewards, last) -> dm_env.TimeStep:
+    sel = slice(None) if ids is self._all_ids else ids
     step_type = np.full(len(ids), int(dm_env.StepType.MID), dtype=np.int32)
     discount = np.ones(len(ids))
     if last.any():
       step_type[last] = dm_env.StepType.LAST
       if self._terminate_on_fall:
-        discount[last & self._fell[ids]] = 0.0
+        discount[last & self._fell[sel]] = 0.0
     if first.any():
       step_type[first] = dm_env.StepType.FIRST
-    phases = (self._task.leg_phases_batch(self._step_counts[ids])
+    phases = (self._task.leg_phases_batch(self._step_counts[sel])
               if self._include_phases else None)
+    # Copies: a TimeStep must not change when the environment steps on.
     observation = step_rule.observations(
-        self._prev_actions[ids], self._prev_rewards[ids],
-        self._sensors[ids], phases)
+        self._prev_actions[sel], self._prev_rewards[sel],
+        self._sensors[sel].copy(), phases)
     # As EnvPool: a FIRST step carries reward 0 and discount 1 (dm_env's
     # single environments give None, which an array cannot hold).
     return dm_env.TimeStep(step_type=step_type, reward=rewards,

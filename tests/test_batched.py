@@ -166,3 +166,18 @@ def test_bad_input_is_named(action, env_id, message):
 def test_batch_size_must_be_positive():
   with pytest.raises(ValueError, match='batch_size'):
     batched.BatchedLocomotion(lambda: rat_suite.load('flat'), 0)
+
+
+def test_a_time_step_does_not_change_when_the_environment_steps_on():
+  benv = batched.BatchedLocomotion(lambda: rat_suite.load('flat'), 2)
+  first = benv.reset()
+  second = benv.step(np.zeros((2, 12)))
+  kept = {k: v.copy() for k, v in second.observation.items()}
+  reward = second.reward.copy()
+  for _ in range(3):
+    benv.step(np.full((2, 12), 0.5))
+  for name, value in kept.items():
+    np.testing.assert_array_equal(second.observation[name], value)
+  np.testing.assert_array_equal(second.reward, reward)
+  assert not np.array_equal(first.observation['rat/sensors_gyro'],
+                            second.observation['rat/sensors_gyro'])

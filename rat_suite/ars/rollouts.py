@@ -109,7 +109,8 @@ def run_rollouts(env, hooks: EnvironmentHooks, thetas: np.ndarray,
         trace.append(row)
       actions = policy_lib.policy_actions(chunk_thetas[active], mean, inv_std,
                                           states)
-      time_step = env.step(actions, active)
+      # Every rat of the environment: no ids (its cheaper whole-batch path).
+      time_step = env.step(actions, None if len(active) == batch else active)
       returns[active] += np.asarray(time_step.reward, dtype=np.float64)
       steps[active] += 1
       done = np.asarray(time_step.step_type) == dm_env.StepType.LAST
