@@ -179,5 +179,7 @@ def test_a_time_step_does_not_change_when_the_environment_steps_on():
   for name, value in kept.items():
     np.testing.assert_array_equal(second.observation[name], value)
   np.testing.assert_array_equal(second.reward, reward)
-  assert not np.array_equal(first.observation['rat/sensors_gyro'],
+  later = benv.step(np.zeros((2, 12)))
+  assert not np.array_equal(later.observation['rat/sensors_gyro'],
                             second.observation['rat/sensors_gyro'])
+  del first
