@@ -102,18 +102,26 @@ def run_rollouts(env, hooks: EnvironmentHooks, thetas: np.ndarray,
     collect = any(collect_stats[j] for j in chunk)
     active = ids
     while len(active):
+      # While every rollout of the chunk runs (the usual case: training runs
+      # whole episodes), plain slices instead of fancy indexing.
+      rows = slice(None) if len(active) == len(chunk) else active
       states = hooks.flatten(time_step.observation)
       if collect:
-        row = np.empty((len(chunk), states.shape[-1]))
-        row[active] = states
-        trace.append(row)
-      actions = policy_lib.policy_actions(chunk_thetas[active], mean, inv_std,
+        if rows is active:
+          row = np.empty((len(chunk), states.shape[-1]))
+          row[active] = states
+          trace.append(row)
+        else:
+          trace.append(states)
+      actions = policy_lib.policy_actions(chunk_thetas[rows], mean, inv_std,
                                           states)
       # Every rat of the environment: no ids (its cheaper whole-batch path).
       time_step = env.step(actions, None if len(active) == batch else active)
-      returns[active] += np.asarray(time_step.reward, dtype=np.float64)
-      steps[active] += 1
+      returns[rows] += np.asarray(time_step.reward, dtype=np.float64)
+      steps[rows] += 1
       done = np.asarray(time_step.step_type) == dm_env.StepType.LAST
+      if not done.any():
+        continue
       terminal = np.asarray(time_step.discount) == 0.0
       for k in np.flatnonzero(done):
         i = active[k]
@@ -123,14 +131,13 @@ def run_rollouts(env, hooks: EnvironmentHooks, thetas: np.ndarray,
             total_reward=float(returns[i]), steps=int(steps[i]),
             metric=metric, terminated=bool(terminal[k]),
             observation_stats=None)
-      if done.any():
-        keep = ~done
-        active = active[keep]
-        time_step = dm_env.TimeStep(
-            step_type=np.asarray(time_step.step_type)[keep],
-            reward=np.asarray(time_step.reward)[keep],
-            discount=np.asarray(time_step.discount)[keep],
-            observation=_select(time_step.observation, keep))
+      keep = ~done
+      active = active[keep]
+      time_step = dm_env.TimeStep(
+          step_type=np.asarray(time_step.step_type)[keep],
+          reward=np.asarray(time_step.reward)[keep],
+          discount=np.asarray(time_step.discount)[keep],
+          observation=_select(time_step.observation, keep))
     if collect:
       trace_array = np.stack(trace, axis=1)  # (rats, steps, obs_size)
       for i in ids:
