@@ -34,7 +34,7 @@ _EXPERIMENT = flags.DEFINE_enum(
 _WORKDIR = flags.DEFINE_string(
     'workdir', None, 'Folder of the training runs and caches.', required=True)
 _PROTOCOL = flags.DEFINE_enum('protocol', 'short', list(protocol_lib.PROTOCOLS),
-                              'short (about 3 h for all on 2 cores) or paper.')
+                              'short (about 50 min of training for all on 2 cores) or paper.')
 _RESULTS = flags.DEFINE_string(
     'results_dir', None, 'Where results go; default results/<protocol>.')
 _BACKEND = flags.DEFINE_enum('backend', 'process', list(backends.BACKENDS),
