@@ -1,0 +1,55 @@
+"""Module boundaries the design promises, checked on the source."""
+
+import ast
+import pathlib
+
+import pytest
+
+from rat_suite import training
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def _imports(path: pathlib.Path) -> set[str]:
+  names = set()
+  for node in ast.walk(ast.parse(path.read_text())):
+    if isinstance(node, ast.Import):
+      names.update(alias.name for alias in node.names)
+    elif isinstance(node, ast.ImportFrom) and node.module:
+      names.add(node.module)
+  return names
+
+
+@pytest.mark.parametrize('path', sorted((ROOT / 'rat_suite' / 'ars').glob('*.py')),
+                         ids=lambda p: p.name)
+def test_ars_knows_no_rat(path):
+  rat = {name for name in _imports(path)
+         if name.startswith('rat_suite') and not name.startswith('rat_suite.ars')}
+  assert not rat, f'{path.name} imports {sorted(rat)}'
+
+
+def test_the_fast_path_and_the_hooks_share_one_step_rule():
+  # No second copy of the task's rules: the batched environment reaches the
+  # physics only through the task's step-rule methods.
+  source = (ROOT / 'rat_suite' / 'batched.py').read_text()
+  for rule in ('joint_targets_batch', 'step_outcome', 'servo_commands',
+               'noisy_state_sensors'):
+    assert f'task.{rule}(' in source, rule
+  for restated in ('velocity_threshold', 'min_up_z', 'cos(', 'arccos'):
+    assert restated not in source, restated
+  assert not (ROOT / 'rat_suite' / 'rollout.py').exists()
+
+
+def test_a_config_made_for_one_scene_runs_another():
+  config = training.default_config('bezier', 'random')
+  config.task = 'planks'
+  # random's own arena settings, at their defaults, are dropped...
+  assert training.arena_settings(config) == {}
+  # ... a changed one that planks does not take is an error naming it ...
+  config.arena.max_height = 0.02
+  with pytest.raises(ValueError, match='max_height'):
+    training.arena_settings(config)
+  # ... and one that planks does take reaches it.
+  config = training.default_config('bezier', 'planks')
+  config.arena.height = 0.02
+  assert training.arena_settings(config) == {'height': 0.02}
