@@ -54,7 +54,7 @@ _JSON = flags.DEFINE_string('json_output', None, 'Also write the JSON here.')
 
 def main(argv):
   del argv
-  if (_CHECKPOINT.value is None) == (_POLICY.value is None):
+  if bool(_CHECKPOINT.value) == (_POLICY.value is not None):
     raise app.UsageError('Give exactly one of --checkpoint or --policy.')
   unknown = [t for t in _TASKS.value if t not in rat_suite.ALL]
   if unknown:

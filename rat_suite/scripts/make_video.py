@@ -47,7 +47,9 @@ _HEIGHT = flags.DEFINE_integer('height', 240, 'Frame height in pixels.')
 
 def main(argv):
   del argv
-  if (_CHECKPOINT.value is None) == (_POLICY.value is None):
+  # An empty --checkpoint= (a shell glob that matched nothing) is no
+  # checkpoint, not a fixed policy named None.
+  if bool(_CHECKPOINT.value) == (_POLICY.value is not None):
     raise app.UsageError('Give exactly one of --checkpoint or --policy.')
   unknown = [t for t in _TASKS.value if t not in rat_suite.ALL]
   if unknown:
