@@ -15,13 +15,12 @@ continues bit for bit. Each epoch ends with an atomic checkpoint
 (`checkpoint.npz`) and a row of `progress.csv` in the work directory.
 """
 
-import csv
 import dataclasses
 import json
 import math
 import os
 import time
-from typing import Callable, Sequence
+from typing import Callable
 
 import ml_collections
 import numpy as np
@@ -33,6 +32,7 @@ from rat_suite.ars import normalizer
 from rat_suite.ars import policy
 from rat_suite.ars import seeding
 from rat_suite.ars import rollouts
+from rat_suite.ars import run_files
 from rat_suite.ars import update
 
 CHECKPOINT_NAME = 'checkpoint.npz'
@@ -89,37 +89,12 @@ def epoch_jobs(config: ml_collections.ConfigDict,
   return jobs
 
 
-def _config_json(config: ml_collections.ConfigDict) -> str:
-  return json.dumps(config.to_dict(), sort_keys=True)
-
-
-def _flatten(tree: dict, prefix: str = '') -> dict:
-  out = {}
-  for key, value in tree.items():
-    name = f'{prefix}{key}'
-    if isinstance(value, dict):
-      out.update(_flatten(value, name + '.'))
-    else:
-      out[name] = value
-  return out
-
-
-def _check_same_run(saved_json: str, config: ml_collections.ConfigDict,
-                    path: str) -> None:
+def check_same_run(saved_json: str, config: ml_collections.ConfigDict,
+                   path: str) -> None:
   """A checkpoint resumes only the run it came from."""
-  saved = _flatten(json.loads(saved_json))
-  current = _flatten(json.loads(_config_json(config)))
-  differing = sorted(
-      name for name in set(saved) | set(current)
-      if name not in config_lib.RESUMABLE_CHANGES and
-      saved.get(name) != current.get(name))
-  if differing:
-    details = '; '.join(f'{name}: checkpoint {saved.get(name)!r}, config '
-                        f'{current.get(name)!r}' for name in differing[:5])
-    raise checkpoint_lib.CheckpointMismatchError(
-        f'{path} belongs to a run with another config ({details}). Use a new '
-        f'--workdir, or the checkpoint\'s config. A resumed run may change '
-        f'only {", ".join(config_lib.RESUMABLE_CHANGES)}.')
+  run_files.check_same_run(json.loads(saved_json), config, path,
+                           config_lib.RESUMABLE_CHANGES,
+                           checkpoint_lib.CheckpointMismatchError)
 
 
 def initial_state(config: ml_collections.ConfigDict, obs_size: int,
@@ -129,7 +104,7 @@ def initial_state(config: ml_collections.ConfigDict, obs_size: int,
   return checkpoint_lib.TrainerState(
       epoch=0, theta=theta, stats=stats, best_theta=theta, best_stats=stats,
       best_distance=-math.inf, best_epoch=-1,
-      config_json=_config_json(config),
+      config_json=run_files.config_json(config),
       controller_name=str(config.get('controller', '')),
       task_name=str(config.get('task', '')))
 
@@ -190,27 +165,6 @@ def run_epoch(state: checkpoint_lib.TrainerState,
   return new_state, log
 
 
-def _read_progress(path: str, keep_epochs: int) -> list[dict]:
-  """Rows of an earlier run's progress.csv for the epochs a checkpoint holds."""
-  if not os.path.exists(path):
-    return []
-  with open(path, newline='') as f:
-    rows = [row for row in csv.DictReader(f)
-            if row.get('epoch', '').isdigit() and int(row['epoch']) < keep_epochs]
-  return rows
-
-
-def _write_progress(path: str, rows: Sequence[dict]) -> None:
-  tmp = path + '.tmp'
-  with open(tmp, 'w', newline='') as f:
-    writer = csv.DictWriter(f, fieldnames=PROGRESS_FIELDS)
-    writer.writeheader()
-    writer.writerows(rows)
-    f.flush()
-    os.fsync(f.fileno())
-  os.replace(tmp, path)
-
-
 def format_log(log: EpochLog, num_epochs: int) -> str:
   """The console line of an epoch, with an estimate of the time left."""
   remaining = num_epochs - log.epoch - 1
@@ -261,17 +215,14 @@ def train(config: ml_collections.ConfigDict,
     state = checkpoint_lib.load_checkpoint(
         checkpoint_path, expected_obs_size=obs_size,
         expected_action_size=action_size)
-    _check_same_run(state.config_json, config, checkpoint_path)
+    check_same_run(state.config_json, config, checkpoint_path)
     # Keep the (resumable) changes of this call, for example more epochs.
-    state = dataclasses.replace(state, config_json=_config_json(config))
+    state = dataclasses.replace(state, config_json=run_files.config_json(config))
     log(f'Resuming {checkpoint_path} after epoch {state.epoch}.')
   else:
     state = initial_state(config, obs_size, action_size)
-  with open(os.path.join(workdir, CONFIG_NAME) + '.tmp', 'w') as f:
-    f.write(config.to_json_best_effort(indent=2, sort_keys=True))
-  os.replace(os.path.join(workdir, CONFIG_NAME) + '.tmp',
-             os.path.join(workdir, CONFIG_NAME))
-  rows = _read_progress(progress_path, state.epoch)
+  run_files.write_config(os.path.join(workdir, CONFIG_NAME), config)
+  rows = run_files.read_progress(progress_path, 'epoch', state.epoch)
   total_steps = int(rows[-1]['total_steps']) if rows else 0
 
   own_backend = backend is None
@@ -290,7 +241,7 @@ def train(config: ml_collections.ConfigDict,
       # The progress row first: a run killed between the two writes resumes
       # from the older checkpoint and drops the row of the lost epoch.
       rows.append(epoch_log.as_row())
-      _write_progress(progress_path, rows)
+      run_files.write_progress(progress_path, PROGRESS_FIELDS, rows)
       checkpoint_lib.save_checkpoint(checkpoint_path, state)
       log(format_log(epoch_log, config.ars.num_epochs))
       epochs_run += 1

@@ -118,7 +118,7 @@ class ArsTrainer(Trainer):
     state = checkpoint_lib.load_checkpoint(path)
     # A finished run is skipped without `train`'s own check: make it here,
     # so that a changed protocol never passes off an old run as its own.
-    ars_trainer._check_same_run(  # pylint: disable=protected-access
+    ars_trainer.check_same_run(
         state.config_json, self.config(method, task, seed, protocol), path)
     return state.epoch
 

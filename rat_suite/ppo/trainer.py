@@ -13,14 +13,13 @@ seeded by the number of updates done) and PyTorch's sampling stream is
 re-seeded the same way.
 """
 
-import csv
 import dataclasses
 import io
 import json
 import math
 import os
 import time
-from typing import Callable, Sequence
+from typing import Callable
 
 import ml_collections
 import numpy as np
@@ -31,6 +30,7 @@ from stable_baselines3.common import utils as sb3_utils
 from stable_baselines3.common import vec_env as sb3_vec_env
 import torch
 
+from rat_suite.ars import run_files
 from rat_suite.ppo import checkpoint as checkpoint_lib
 from rat_suite.ppo import config as config_lib
 from rat_suite.ppo import policy as policy_lib
@@ -93,36 +93,6 @@ class _EpisodeCollector(callbacks.BaseCallback):
     return True
 
 
-def _config_json(config: ml_collections.ConfigDict) -> str:
-  return json.dumps(config.to_dict(), sort_keys=True)
-
-
-def _flatten(tree: dict, prefix: str = '') -> dict:
-  out = {}
-  for key, value in tree.items():
-    if isinstance(value, dict):
-      out.update(_flatten(value, f'{prefix}{key}.'))
-    else:
-      out[f'{prefix}{key}'] = value
-  return out
-
-
-def _check_same_run(saved: dict, config: ml_collections.ConfigDict,
-                    path: str) -> None:
-  saved = _flatten(saved)
-  current = _flatten(json.loads(_config_json(config)))
-  differing = sorted(name for name in set(saved) | set(current)
-                     if name not in config_lib.RESUMABLE_CHANGES and
-                     saved.get(name) != current.get(name))
-  if differing:
-    details = '; '.join(f'{name}: checkpoint {saved.get(name)!r}, config '
-                        f'{current.get(name)!r}' for name in differing[:5])
-    raise checkpoint_lib.CheckpointError(
-        f'{path} belongs to a run with another config ({details}). Use a new '
-        '--workdir, or the checkpoint\'s config. A resumed run may change '
-        f'only {", ".join(config_lib.RESUMABLE_CHANGES)}.')
-
-
 def _new_model(config: ml_collections.ConfigDict,
                env: sb3_vec_env.VecEnv) -> PPO:
   ppo = config.ppo
@@ -148,32 +118,6 @@ def _torch_seed(run_seed: int, updates_done: int) -> int:
   sequence = np.random.SeedSequence(entropy=run_seed,
                                     spawn_key=(101, updates_done))
   return int(sequence.generate_state(1, dtype=np.uint32)[0])
-
-
-def _read_progress(path: str, keep_updates: int) -> list[dict]:
-  if not os.path.exists(path):
-    return []
-  with open(path, newline='') as f:
-    return [row for row in csv.DictReader(f)
-            if row.get('update', '').isdigit() and
-            int(row['update']) < keep_updates]
-
-
-def _write_atomically(path: str, write: Callable) -> None:
-  tmp = path + '.tmp'
-  with open(tmp, 'w', newline='') as f:
-    write(f)
-    f.flush()
-    os.fsync(f.fileno())
-  os.replace(tmp, path)
-
-
-def _write_progress(path: str, rows: Sequence[dict]) -> None:
-  def write(f):
-    writer = csv.DictWriter(f, fieldnames=PROGRESS_FIELDS)
-    writer.writeheader()
-    writer.writerows(rows)
-  _write_atomically(path, write)
 
 
 def _count(n: int) -> str:
@@ -254,7 +198,9 @@ def train(config: ml_collections.ConfigDict,
   saved = None
   if os.path.exists(checkpoint_path):
     saved = checkpoint_lib.load(checkpoint_path)
-    _check_same_run(saved.config, config, checkpoint_path)
+    run_files.check_same_run(saved.config, config, checkpoint_path,
+                             config_lib.RESUMABLE_CHANGES,
+                             checkpoint_lib.CheckpointError)
   updates_done = saved.meta['updates'] if saved else 0
   total_steps = saved.meta['total_steps'] if saved else 0
   wall_time_s = saved.meta['wall_time_s'] if saved else 0.0
@@ -278,13 +224,12 @@ def train(config: ml_collections.ConfigDict,
     model = _new_model(config, vec_normalize)
   model.set_logger(sb3_logger.Logger(folder=None, output_formats=[]))
 
-  _write_atomically(os.path.join(workdir, CONFIG_NAME), lambda f: f.write(
-      config.to_json_best_effort(indent=2, sort_keys=True)))
-  rows = _read_progress(progress_path, updates_done)
+  run_files.write_config(os.path.join(workdir, CONFIG_NAME), config)
+  rows = run_files.read_progress(progress_path, 'update', updates_done)
   steps_per_update = ppo.n_steps * env.num_envs
   num_updates = math.ceil(ppo.total_steps / steps_per_update)
   meta_base = dict(
-      config=json.loads(_config_json(config)),
+      config=json.loads(run_files.config_json(config)),
       controller_name=str(config.get('controller', '')),
       task_name=str(config.get('task', '')),
       obs_size=int(env.observation_space.shape[0]),
@@ -315,7 +260,7 @@ def train(config: ml_collections.ConfigDict,
       # The progress row first: a run killed between the two writes resumes
       # from the older checkpoint and drops the row of the lost update.
       rows.append(update_log.as_row())
-      _write_progress(progress_path, rows)
+      run_files.write_progress(progress_path, PROGRESS_FIELDS, rows)
       checkpoint_lib.save(
           checkpoint_path,
           dict(meta_base, updates=updates_done, total_steps=total_steps,
