@@ -18,7 +18,6 @@ import numpy as np
 import rat_suite
 import dm_env
 
-from rat_suite import batched
 from rat_suite import metrics as metrics_lib
 from rat_suite import training
 from rat_suite.ars import checkpoint as checkpoint_lib
@@ -27,7 +26,6 @@ from rat_suite.ars import policy as policy_lib
 from rat_suite.ars import seeding
 from rat_suite.control import fixed_policies
 from rat_suite.ppo import checkpoint as ppo_checkpoint
-from rat_suite.tasks import rewards
 from rat_suite.tasks import step_rule
 
 FIXED_POLICIES = ('pure_bezier', 'zero')
@@ -57,17 +55,13 @@ def from_checkpoint(path: str, which: str = 'best') -> PolicyToEvaluate:
   state = checkpoint_lib.load_checkpoint(path)
   config = state.config
   try:
-    task_kwargs = dict(config['env'])
-    task_kwargs['reward_config'] = rewards.RewardConfig(**config['reward'])
     # The rat is the trained one; the training arena's settings are not
     # carried over: evaluation runs each scene at its own defaults.
-    task_kwargs.pop('batch_size', None)
-    task_kwargs['walker_kwargs'] = {
-        k: v for k, v in config.get('walker', {}).items() if v is not None}
+    task_kwargs = training.rat_task_kwargs(config)
     controller, controller_config = (config['controller'],
                                      config['controller_config'])
     std_floor = float(config['ars']['std_floor'])
-  except (KeyError, TypeError) as error:
+  except (KeyError, TypeError, AttributeError, ValueError) as error:
     raise checkpoint_lib.CheckpointError(
         f'{path} holds no usable training config ({error!r}).') from None
   theta, stats = ((state.best_theta, state.best_stats) if which == 'best' and
@@ -91,13 +85,10 @@ def from_ppo_checkpoint(path: str) -> PolicyToEvaluate:
   policy, saved = ppo_trainer.load_policy(path)
   config = saved.config
   try:
-    task_kwargs = {k: v for k, v in config['env'].items() if k != 'batch_size'}
-    task_kwargs['reward_config'] = rewards.RewardConfig(**config['reward'])
-    task_kwargs['walker_kwargs'] = {
-        k: v for k, v in config.get('walker', {}).items() if v is not None}
+    task_kwargs = training.rat_task_kwargs(config)
     controller, controller_config = (config['controller'],
                                      config['controller_config'])
-  except (KeyError, TypeError) as error:
+  except (KeyError, TypeError, AttributeError, ValueError) as error:
     raise ppo_checkpoint.CheckpointError(
         f'{path} holds no usable training config ({error!r}).') from None
   return PolicyToEvaluate(

@@ -161,13 +161,20 @@ def walker_settings(config: ml_collections.ConfigDict) -> dict[str, Any]:
           if v is not None}
 
 
-def task_kwargs(config: ml_collections.ConfigDict) -> dict[str, Any]:
-  """Keyword arguments of `rat_suite.load` for the config's task."""
+def rat_task_kwargs(config) -> dict[str, Any]:
+  """The task, reward and rat settings of a config (a ConfigDict or the
+  dict a checkpoint saved), without the arena's: what evaluation carries
+  from a training run to every scene, each at its own arena defaults."""
+  config = ml_collections.ConfigDict(dict(config))
   kwargs = {k: v for k, v in config.env.to_dict().items() if k != 'batch_size'}
   kwargs['reward_config'] = rewards.RewardConfig(**config.reward.to_dict())
-  kwargs['arena_kwargs'] = arena_settings(config)
   kwargs['walker_kwargs'] = walker_settings(config)
   return kwargs
+
+
+def task_kwargs(config: ml_collections.ConfigDict) -> dict[str, Any]:
+  """Keyword arguments of `rat_suite.load` for the config's task."""
+  return dict(rat_task_kwargs(config), arena_kwargs=arena_settings(config))
 
 
 @dataclasses.dataclass(frozen=True)

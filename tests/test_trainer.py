@@ -236,3 +236,14 @@ def test_validation_episodes_must_be_positive(tmp_path):
   config.ars.validation_episodes = 0
   with pytest.raises(ValueError, match='ars.validation_episodes'):
     training.train(config, str(tmp_path), log=_quiet)
+
+
+def test_evaluation_carries_the_rat_not_the_arena():
+  config = tiny_config(task='random')
+  config.arena.max_height = 0.02
+  config.walker.servo_max_speed = 6.5
+  kwargs = training.rat_task_kwargs(config.to_dict())
+  assert kwargs['walker_kwargs'] == {'servo_max_speed': 6.5}
+  assert 'arena_kwargs' not in kwargs and 'batch_size' not in kwargs
+  assert kwargs['episode_steps'] == 40
+  assert training.task_kwargs(config)['arena_kwargs'] == {'max_height': 0.02}
