@@ -97,6 +97,31 @@ def from_ppo_checkpoint(path: str) -> PolicyToEvaluate:
       batch_policy=policy)
 
 
+def chosen_policy(checkpoint: str | None, fixed: str | None,
+                  controller: str = 'bezier',
+                  which: str = 'best') -> PolicyToEvaluate:
+  """The policy a script's --checkpoint or --policy names (exactly one).
+
+  An empty checkpoint (a shell glob that matched nothing) counts as none.
+
+  Raises:
+    ValueError: for both or neither.
+  """
+  if bool(checkpoint) == (fixed is not None):
+    raise ValueError('Give exactly one of --checkpoint or --policy.')
+  if checkpoint:
+    return from_checkpoint(checkpoint, which)
+  return fixed_policy(fixed, controller)
+
+
+def check_tasks(tasks: Sequence[str]) -> None:
+  """ValueError naming the unknown task names and the valid ones."""
+  unknown = [t for t in tasks if t not in rat_suite.ALL]
+  if unknown:
+    raise ValueError(f'Unknown task(s) {unknown}; valid: '
+                     f'{", ".join(rat_suite.ALL)}.')
+
+
 def fixed_policy(name: str, controller: str = 'bezier',
                  controller_config: dict[str, Any] | None = None,
                  task_kwargs: dict[str, Any] | None = None) -> PolicyToEvaluate:

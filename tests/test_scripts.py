@@ -141,3 +141,13 @@ def test_plot_training_writes_a_png(tmp_path):
   result = _run('rat_suite.scripts.plot_training',
                 f'--workdirs={tmp_path / "nothing"}')
   assert result.returncode != 0 and 'progress.csv' in result.stderr
+
+
+@pytest.mark.parametrize('checkpoint, fixed', [(None, None), ('', None),
+                                               ('x.npz', 'pure_bezier')])
+def test_a_script_needs_exactly_one_policy(checkpoint, fixed):
+  from rat_suite import evaluation  # pylint: disable=g-import-not-at-top
+  with pytest.raises(ValueError, match='exactly one of --checkpoint'):
+    evaluation.chosen_policy(checkpoint, fixed)
+  with pytest.raises(ValueError, match=r"Unknown task\(s\) \['moon'\]"):
+    evaluation.check_tasks(['flat', 'moon'])

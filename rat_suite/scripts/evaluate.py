@@ -54,16 +54,12 @@ _JSON = flags.DEFINE_string('json_output', None, 'Also write the JSON here.')
 
 def main(argv):
   del argv
-  if bool(_CHECKPOINT.value) == (_POLICY.value is not None):
-    raise app.UsageError('Give exactly one of --checkpoint or --policy.')
-  unknown = [t for t in _TASKS.value if t not in rat_suite.ALL]
-  if unknown:
-    raise app.UsageError(f'Unknown task(s) {unknown}; valid: '
-                         f'{", ".join(rat_suite.ALL)}.')
-  if _CHECKPOINT.value:
-    policy = evaluation.from_checkpoint(_CHECKPOINT.value, _WHICH.value)
-  else:
-    policy = evaluation.fixed_policy(_POLICY.value, _CONTROLLER.value)
+  try:
+    evaluation.check_tasks(_TASKS.value)
+    policy = evaluation.chosen_policy(_CHECKPOINT.value, _POLICY.value,
+                                      _CONTROLLER.value, _WHICH.value)
+  except ValueError as error:
+    raise app.UsageError(str(error)) from None
   if _WALKER.value is not None:
     try:
       walker_kwargs = json.loads(_WALKER.value)

@@ -18,7 +18,6 @@ import os
 from absl import app
 from absl import flags
 
-import rat_suite
 from rat_suite import evaluation
 from rat_suite.ars import seeding
 from rat_suite.experiments import measure
@@ -47,21 +46,14 @@ _HEIGHT = flags.DEFINE_integer('height', 240, 'Frame height in pixels.')
 
 def main(argv):
   del argv
-  # An empty --checkpoint= (a shell glob that matched nothing) is no
-  # checkpoint, not a fixed policy named None.
-  if bool(_CHECKPOINT.value) == (_POLICY.value is not None):
-    raise app.UsageError('Give exactly one of --checkpoint or --policy.')
-  unknown = [t for t in _TASKS.value if t not in rat_suite.ALL]
-  if unknown:
-    raise app.UsageError(f'Unknown task(s) {unknown}; valid: '
-                         f'{", ".join(rat_suite.ALL)}.')
-  if _CHECKPOINT.value:
-    policy = evaluation.from_checkpoint(_CHECKPOINT.value, 'best')
-    label = _LABEL.value or os.path.basename(
-        os.path.dirname(os.path.abspath(_CHECKPOINT.value)))
-  else:
-    policy = evaluation.fixed_policy(_POLICY.value)
-    label = _LABEL.value or _POLICY.value
+  try:
+    evaluation.check_tasks(_TASKS.value)
+    policy = evaluation.chosen_policy(_CHECKPOINT.value, _POLICY.value)
+  except ValueError as error:
+    raise app.UsageError(str(error)) from None
+  label = _LABEL.value or (
+      os.path.basename(os.path.dirname(os.path.abspath(_CHECKPOINT.value)))
+      if _CHECKPOINT.value else _POLICY.value)
   # The test conditions of the experiments (start noise), not the training's.
   policy = measure.protocol_policy(policy, protocol_lib.get('short'))
   camera = measure.Camera(width=_WIDTH.value, height=_HEIGHT.value)
