@@ -154,9 +154,7 @@ def test_height_above_nothing_is_infinite():
       physics.bind(walker.root_body).xpos, exclude) == math.inf
 
 
-def test_old_helpers_unchanged():
-  assert falls.has_fallen(0.9, True, 0.5) and not falls.has_fallen(
-      0.9, True, 0.5, body_contact_is_fall=False)
+def test_tilt_limit_and_contact_helper():
   assert falls.max_tilt_to_min_up_z(60.0) == pytest.approx(0.5)
   mask = np.array([False, True, False])
   assert falls.contacts_touch_any(np.array([[0, 1]]), mask)

@@ -3,7 +3,7 @@
 A fall is the rat tipped over or lying stuck, not a belly that brushes an
 obstacle while the feet still carry the rat (`FallRule`, `fall_step`). The
 first rule, where any trunk or head contact is a fall, stays available for
-comparison (`CONTACT_RULE`, `has_fallen`). The figures behind the defaults
+comparison (`CONTACT_RULE`, with `contacts_touch_any`). The figures behind the defaults
 and the calls a task makes are in `docs/twin.md`.
 """
 
@@ -182,21 +182,6 @@ def max_tilt_to_min_up_z(max_tilt_deg: float) -> float:
   if not 0 < max_tilt_deg <= 180:
     raise ValueError(f'max_tilt_deg must lie in (0, 180], got {max_tilt_deg!r}.')
   return math.cos(math.radians(max_tilt_deg))
-
-
-def has_fallen(torso_up_z: float, body_touches_ground: bool,
-               min_up_z: float, body_contact_is_fall: bool = True) -> bool:
-  """The rat has fallen when its torso is tipped over or lies on the ground.
-
-  Args:
-    torso_up_z: World z component of the torso's up axis (1 upright, -1 on
-      its back).
-    body_touches_ground: Whether a trunk or head geom touches the ground or an
-      obstacle (the legs collapsed, or the rat rolled over).
-    min_up_z: Tipped over below this (see `max_tilt_to_min_up_z`).
-    body_contact_is_fall: Whether trunk contact alone counts as a fall.
-  """
-  return torso_up_z < min_up_z or (body_contact_is_fall and body_touches_ground)
 
 
 def contacts_touch_any(contact_geom_pairs: np.ndarray,

@@ -62,7 +62,7 @@ class Locomotion(composer.Task):
   Timing follows the paper's experiments: the policy acts at every 2 ms
   physics step and an episode lasts 5000 steps (10 s). Both are settings.
   An episode ends early, with discount 0, when the rat falls (see
-  `falls.has_fallen`); the paper's code had no such check, so
+  `falls.FallRule`); the paper's code had no such check, so
   `terminate_on_fall=False` restores its behaviour. At the step limit the
   episode ends with discount 1 (a time limit, not a terminal state).
   """
@@ -449,8 +449,8 @@ class Locomotion(composer.Task):
     """Whether a trunk or head geom of the rat touches anything now."""
     if not self._body_contact_is_fall or data.ncon == 0:
       return False
-    return step_rule.body_touches(data.contact.geom[:data.ncon],
-                                  self.index.body_geom_mask)
+    return falls.contacts_touch_any(data.contact.geom[:data.ncon],
+                                    self.index.body_geom_mask)
 
   # Episode logic.
   def after_compile(self, physics, random_state) -> None:
@@ -522,9 +522,8 @@ class Locomotion(composer.Task):
     outcome = self.step_outcome(data.sensordata[None], self._low_steps,
                                 np.array([self.body_touching(data)]))
     self._low_steps = outcome.low_steps
-    self._reward_terms = {
-        name: float(value[0]) for name, value in rewards.reward_terms_batch(
-            outcome.forward_velocity, self._reward_config).items()}
+    self._reward_terms = dict(rewards.reward_terms(
+        float(outcome.forward_velocity[0]), self._reward_config))
     self._prev_reward[0] = outcome.reward[0]
     self._sensors = self.noisy_state_sensors(
         outcome.readings, [self._sensor_draw], [random_state])

@@ -3,8 +3,6 @@
 import dataclasses
 from typing import Mapping
 
-import numpy as np
-
 
 @dataclasses.dataclass(frozen=True)
 class RewardConfig:
@@ -43,30 +41,6 @@ def eq7_terms(forward_velocity: float, velocity_weight: float,
   if forward_velocity < velocity_threshold:
     return velocity_weight * forward_velocity, 0.0
   return 0.0, -overspeed_penalty
-
-
-def reward_terms_batch(forward_velocities: np.ndarray,
-                       config: RewardConfig = RewardConfig()
-                       ) -> dict[str, np.ndarray]:
-  """The named terms of Eq. 7 for a batch (B,) (`eq7_terms`).
-
-  Returns:
-    {'forward_velocity': W_vel * v where v < T_vel else 0,
-     'overspeed_penalty': -r_p where v >= T_vel else 0}, each (B,).
-  """
-  terms = np.array([eq7_terms(float(v), config.velocity_weight,
-                              config.velocity_threshold,
-                              config.overspeed_penalty)
-                    for v in np.ravel(forward_velocities)]).reshape(-1, 2)
-  return {'forward_velocity': terms[:, 0], 'overspeed_penalty': terms[:, 1]}
-
-
-def thresholded_velocity_rewards(forward_velocities: np.ndarray,
-                                 config: RewardConfig = RewardConfig()
-                                 ) -> np.ndarray:
-  """Eq. 7 for a batch (B,): W_vel * v where v < T_vel, else -r_p."""
-  terms = reward_terms_batch(forward_velocities, config)
-  return terms['forward_velocity'] + terms['overspeed_penalty']
 
 
 def reward_terms(forward_velocity: float,

@@ -216,14 +216,6 @@ class SensorIndex:
         reading=reading.astype(np.intp), body_geom_mask=mask)
 
 
-def body_touches(contact_geom_pairs: np.ndarray,
-                 body_geom_mask: np.ndarray) -> bool:
-  """Whether any contact (ncon, 2) involves a trunk or head geom."""
-  if contact_geom_pairs.size == 0:
-    return False
-  return bool(body_geom_mask[contact_geom_pairs].any())
-
-
 @dataclasses.dataclass(frozen=True)
 class StepOutcome:
   """What one step gave each rat of a batch."""
@@ -338,16 +330,6 @@ def step_outcome(raw_sensordata: np.ndarray,
 def state_sensors(readings: np.ndarray) -> np.ndarray:
   """The state's sensor block (B, 14) of readings, before any noise."""
   return readings[:, _STATE_SENSORS]
-
-
-def states(prev_actions: np.ndarray, prev_rewards: np.ndarray,
-           sensors: np.ndarray,
-           phases: np.ndarray | None = None) -> np.ndarray:
-  """Flat states (B, state_size) in `STATE_LAYOUT` order (+ phases)."""
-  parts = [prev_actions, prev_rewards[:, None], sensors]
-  if phases is not None:
-    parts.append(phases)
-  return np.concatenate(parts, axis=1)
 
 
 def observations(prev_actions: np.ndarray, prev_rewards: np.ndarray,
