@@ -285,3 +285,37 @@ def test_reproduce_dry_run_lists_runs_and_time(tmp_path):
   assert 'fig5: 0/48 runs finished; about 43 min' in result.stdout
   assert 'all listed: about 49 min of training' in result.stdout
   assert not os.listdir(tmp_path)  # A dry run writes nothing.
+
+
+def test_ppo_experiment_trains_at_the_ars_budget_and_resumes(tmp_path):
+  """The PPO comparison on the tiny protocol: PPO runs get the ARS runs'
+  environment steps, are skipped when finished, and are tested like ARS."""
+  tiny = protocol_lib.Protocol(**{**TINY.__dict__, 'seeds': (0,)})
+  budget = methods.ars_budget_steps(tiny)
+  assert budget == 2 * (2 * 2 + 2) * 30  # epochs x (2N + validation) x steps
+  method = methods.get('ppo_end')
+  config = method.trainer.config(method, 'flat', 0, tiny)
+  assert config.ppo.total_steps == budget
+  assert config.controller == 'joint' and config.seed == 0
+  assert config.env.initial_joint_noise == tiny.start_noise
+  ctx = paper.Context(tiny, str(tmp_path / 'work'), str(tmp_path / 'results'),
+                      SERIAL, log=lambda _: None)
+  spec = runs.RunSpec('ppo_end', 'flat', 0)
+  assert runs.status(ctx.root, spec, tiny).epochs_done == 0
+  result = paper.run_experiment('ppo', ctx)
+  assert {c['method'] for c in result['cells']} == set(paper.PPO_METHODS)
+  for cell in result['cells']:
+    assert cell['steps_per_run'] >= budget
+    assert cell['test_advance']['episodes'] == tiny.test_episodes
+    assert cell['steps_per_second'] > 0
+  assert runs.status(ctx.root, spec, tiny).finished
+  folder = tmp_path / 'results' / 'ppo'
+  assert (folder / 'ppo.png').stat().st_size > 0
+  assert (folder / 'ppo.csv').exists() and (folder / 'ppo.json').exists()
+  assert (tmp_path / 'results' / 'policies' / 'ppo_end' / 'flat' / 'seed_0' /
+          'ppo_checkpoint.zip').exists()
+  # The PPO policy is tested deterministically: the same numbers again.
+  again = paper.measured(ctx, 'ppo_end', spec, 'flat')
+  first = paper.measured(ctx, 'ppo_end', spec, 'flat')
+  assert [e['advance_distance'] for e in again] == [
+      e['advance_distance'] for e in first]

@@ -28,17 +28,19 @@ def _save(figure, path: str) -> None:
 
 def training_curves(curves: Sequence[Mapping[str, Any]],
                     baselines: Mapping[str, float | None], path: str,
-                    labels: Mapping[str, str], colors: Mapping[str, str]
-                    ) -> None:
+                    labels: Mapping[str, str], colors: Mapping[str, str],
+                    x_key: str = 'epochs') -> None:
   """Fig. 5: per scene, each method's mean over seeds of the maximum advance
   per epoch, shaded +-1 std; the pure Bezier gait's test advance dashed.
 
   Args:
-    curves: Dicts of method, task, epochs, mean, std.
+    curves: Dicts of method, task, `x_key`, mean, std.
     baselines: Scene -> the pure Bezier gait's mean test advance.
     path: The PNG to write.
     labels: Method -> name in the legend.
     colors: Method -> colour.
+    x_key: 'epochs', or 'steps' (environment steps: the best maximum
+      advance so far, the axis that ARS and PPO share).
   """
   plt = _pyplot()
   tasks = list(dict.fromkeys(c['task'] for c in curves))
@@ -48,7 +50,7 @@ def training_curves(curves: Sequence[Mapping[str, Any]],
                               figsize=(5.2 * columns, 3.6 * rows))
   for ax, task in zip(axes.flat, tasks):
     for c in (c for c in curves if c['task'] == task):
-      epochs = np.asarray(c['epochs'])
+      epochs = np.asarray(c[x_key])
       mean, std = np.asarray(c['mean']), np.asarray(c['std'])
       color = colors.get(c['method'])
       ax.plot(epochs, mean, color=color, lw=1.6,
@@ -59,9 +61,13 @@ def training_curves(curves: Sequence[Mapping[str, Any]],
       ax.axhline(baselines[task], color='k', ls='--', lw=1.2,
                  label=labels.get('pure_bezier', 'pure Bezier'))
     ax.set_title(task)
-    ax.xaxis.get_major_locator().set_params(integer=True)
-    ax.set_xlabel('epoch')
-    ax.set_ylabel('max advance per epoch (m)')
+    if x_key == 'epochs':
+      ax.xaxis.get_major_locator().set_params(integer=True)
+      ax.set_xlabel('epoch')
+      ax.set_ylabel('max advance per epoch (m)')
+    else:
+      ax.set_xlabel('environment steps')
+      ax.set_ylabel('best max advance so far (m)')
     ax.grid(alpha=0.3)
   for ax in list(axes.flat)[len(tasks):]:
     ax.axis('off')

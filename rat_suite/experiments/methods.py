@@ -48,6 +48,10 @@ class Trainer(abc.ABC):
   must resume from whatever it left there, so that a killed run continues.
   """
 
+  relative_cost: float = 1.0
+  """Wall time of a run against an ARS run of the same protocol (for the
+  runner's time estimates only)."""
+
   @abc.abstractmethod
   def epochs_done(self, method: 'Method', task: str, seed: int,
                   protocol: protocol_lib.Protocol, run_dir: str) -> int:
@@ -106,6 +110,7 @@ class ArsTrainer(Trainer):
                execution.num_workers or backends.default_num_workers())
     rollouts = 2 * config.ars.num_directions + protocol.validation_episodes
     config.env.batch_size = math.ceil(rollouts / workers)
+    apply_overrides(config, method.overrides)
     return config
 
   def _checkpoint(self, run_dir: str) -> str:
@@ -143,6 +148,108 @@ class ArsTrainer(Trainer):
     return [self._checkpoint(run_dir)]
 
 
+def ars_budget_steps(protocol: protocol_lib.Protocol) -> int:
+  """Environment steps of an ARS run of `protocol`: every rollout of every
+  epoch, the validation ones included (the ARS progress' `total_steps`)."""
+  directions = protocol.num_directions or 16
+  rollouts = 2 * directions + protocol.validation_episodes
+  return protocol.num_epochs * rollouts * (protocol.episode_steps or 5000)
+
+
+class PpoTrainer(Trainer):
+  """Stable-Baselines3's PPO (`rat_suite.ppo`), one work directory per run.
+
+  Like for like with the ARS runs of the same protocol: the same task
+  settings and start noise, and the same number of environment steps
+  (`ars_budget_steps`). A PPO run keeps its last policy: it has no
+  validation episodes to choose a best one with, so its test episodes are
+  still never seen in training or choice. `epochs_done` counts the ARS
+  epochs' worth of steps done, so the runner's bookkeeping is the same.
+  Needs the `[ppo]` extra; runs in one process (PPO's rollouts are one
+  batched environment), whatever the `Execution`.
+  """
+
+  relative_cost = 4.7  # Measured: 3,860 against 17,990 steps/s (README).
+
+  def config(self, method: 'Method', task: str, seed: int,
+             protocol: protocol_lib.Protocol,
+             execution: Execution = Execution()):
+    """The run's PPO config: the method's config file plus the protocol's
+    settings and the ARS run's step budget."""
+    del execution  # One process; see the class docstring.
+    from rat_suite.ppo import rat_env  # pylint: disable=g-import-not-at-top
+    config = rat_env.default_config(method.controller, task)
+    config.seed = int(seed)
+    config.env.initial_joint_noise = float(protocol.start_noise)
+    if protocol.episode_steps is not None:
+      config.env.episode_steps = protocol.episode_steps
+    if protocol.settle_steps is not None:
+      config.env.settle_steps = protocol.settle_steps
+    config.ppo.total_steps = ars_budget_steps(protocol)
+    apply_overrides(config, method.overrides)
+    return config
+
+  def _checkpoint(self, run_dir: str) -> str:
+    from rat_suite.ppo import checkpoint as ppo_checkpoint  # pylint: disable=g-import-not-at-top
+    return os.path.join(run_dir, ppo_checkpoint.CHECKPOINT_NAME)
+
+  def epochs_done(self, method, task, seed, protocol, run_dir) -> int:
+    from rat_suite.ars import run_files  # pylint: disable=g-import-not-at-top
+    from rat_suite.ppo import checkpoint as ppo_checkpoint  # pylint: disable=g-import-not-at-top
+    from rat_suite.ppo import config as ppo_config  # pylint: disable=g-import-not-at-top
+    path = self._checkpoint(run_dir)
+    if not os.path.exists(path):
+      return 0
+    saved = ppo_checkpoint.load(path)
+    config = self.config(method, task, seed, protocol)
+    run_files.check_same_run(saved.config, config, path,
+                             ppo_config.RESUMABLE_CHANGES,
+                             ppo_checkpoint.CheckpointError)
+    steps = int(saved.meta['total_steps'])
+    if steps >= config.ppo.total_steps:
+      return protocol.num_epochs
+    return steps * protocol.num_epochs // config.ppo.total_steps
+
+  def train(self, method, task, seed, protocol, execution, run_dir, log):
+    from rat_suite.ppo import rat_env  # pylint: disable=g-import-not-at-top
+    rat_env.train(self.config(method, task, seed, protocol, execution),
+                  run_dir, log=log)
+
+  def policy(self, run_dir):
+    return evaluation.from_ppo_checkpoint(self._checkpoint(run_dir))
+
+  def progress(self, run_dir):
+    from rat_suite.ppo import trainer as ppo_trainer  # pylint: disable=g-import-not-at-top
+    progress = read_progress(os.path.join(run_dir, ppo_trainer.PROGRESS_NAME))
+    progress['epoch'] = progress.get('update', np.zeros(0)) + 1
+    return progress
+
+  def summary(self, run_dir):
+    from rat_suite.ppo import checkpoint as ppo_checkpoint  # pylint: disable=g-import-not-at-top
+    meta = ppo_checkpoint.load(self._checkpoint(run_dir)).meta
+    return {'updates': int(meta['updates']),
+            'total_steps': int(meta['total_steps']),
+            'wall_time_s': float(meta['wall_time_s']),
+            'best_validation_advance': None}
+
+  def policy_files(self, run_dir):
+    return [self._checkpoint(run_dir)]
+
+
+def apply_overrides(config, overrides) -> None:
+  """Sets each ('a.b', value) of a method's `overrides` in `config`; a path
+  the config lacks is an error, not a silent new field."""
+  for path, value in overrides:
+    parent = config
+    *parents, leaf = path.split('.')
+    for part in parents:
+      parent = parent[part]
+    if leaf not in parent:
+      raise ValueError(f'Method override {path!r}: the config has no such '
+                       'field.')
+    parent[leaf] = value
+
+
 def read_progress(path: str) -> dict[str, np.ndarray]:
   """The numeric columns of a progress.csv (True/False as 1/0)."""
   import csv  # pylint: disable=g-import-not-at-top
@@ -169,6 +276,9 @@ class Method:
     fixed_policy: A name of `evaluation.FIXED_POLICIES` when `trainer` is None.
     config_file: The configs/ file whose config the runs start from.
     color: Its matplotlib colour in every figure.
+    overrides: ('a.b', value) settings applied to the config file's config
+      (an ablation's one change); folder names keep runs of two variants
+      apart.
   """
   name: str
   label: str
@@ -177,6 +287,7 @@ class Method:
   fixed_policy: str | None = None
   config_file: str | None = None
   color: str = 'k'
+  overrides: tuple[tuple[str, Any], ...] = ()
 
   @property
   def trained(self) -> bool:
@@ -214,6 +325,11 @@ register(Method('ars_pos', 'ARS-pos', 'foot_position', _ARS,
                 config_file='configs/ars_foot_position.py', color='tab:purple'))
 register(Method('pure_bezier', 'Pure Bezier', 'bezier',
                 fixed_policy='pure_bezier', color='k'))
+_PPO = PpoTrainer()
+register(Method('ppo_end', 'PPO-end', 'joint', _PPO,
+                config_file='configs/ppo_joint.py', color='tab:brown'))
+register(Method('ppo_pos', 'PPO-pos', 'foot_position', _PPO,
+                config_file='configs/ppo_foot_position.py', color='tab:pink'))
 
 
 def get(name: str) -> Method:

@@ -19,6 +19,9 @@ the protocol and the command), `<name>.csv` (the table's rows) and
   fig6    a montage on planks: pure Bezier, ours, Rahme et al. (trained on
           'random'), one row each.
   fig7    the front-left foot's measured path on planks for the same three.
+  ppo     PPO-end and PPO-pos (Stable-Baselines3) against ours on flat and
+          'random', at the ARS runs' number of environment steps: curves by
+          environment steps, test advance, cost.
 """
 
 import dataclasses
@@ -26,6 +29,7 @@ import json
 import os
 import shutil
 import time
+import warnings
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -52,6 +56,9 @@ CLEARANCE_SCENES = ('planks', 'hills', 'logs')
 TABLE6_TRAINED_ON = ('flat', RANDOM)
 MONTAGE_SCENE = 'planks'
 MONTAGE_METHODS = (BASELINE,) + COMPARED
+PPO_METHODS = ('ours', 'ppo_end', 'ppo_pos')
+"""The PPO comparison: PPO on the paper's two PPO interfaces against ours."""
+PPO_TASKS = ('flat', RANDOM)
 
 FALL = 'fall down'
 DEVIATION = 'deviation'
@@ -215,6 +222,7 @@ def required_runs(name: str,
       'table6': (COMPARED, TABLE6_TRAINED_ON),
       'fig6': (COMPARED, (RANDOM,)),
       'fig7': (COMPARED, (RANDOM,)),
+      'ppo': (PPO_METHODS, PPO_TASKS),
   }[name]
   return runs_lib.specs_for(methods, tasks, seeds)
 
@@ -385,6 +393,66 @@ def fig7(ctx: Context) -> dict[str, Any]:
           'figure': lambda path: figures.foot_paths(paths, profile, path)}
 
 
+def ppo(ctx: Context) -> dict[str, Any]:
+  """PPO-end, PPO-pos and ours on flat and 'random', equal step budgets.
+
+  Curves: each run's per-update (PPO) or per-epoch (ARS) maximum advance of
+  its training episodes, against its cumulative environment steps, averaged
+  over seeds on a common grid of steps. Tests: each run's policy (ARS: the
+  validation-best; PPO: the last) on the protocol's test episodes of the task
+  it trained on. Cost: each run's training wall time and steps per second.
+  """
+  specs = required_runs('ppo', ctx.protocol.seeds)
+  _train(ctx, specs)
+  budget = methods_lib.ars_budget_steps(ctx.protocol)
+  grid = np.linspace(0, budget, 51)[1:]
+  curves, rows, cells = [], [], []
+  for task in PPO_TASKS:
+    for method in PPO_METHODS:
+      seeds = [s for s in specs if s.method == method and s.task == task]
+      values = []
+      for spec in seeds:
+        progress = _trainer(spec).progress(_dir(ctx, spec))
+        steps = np.asarray(progress['total_steps'], dtype=float)
+        best = np.asarray(progress['max_advance'], dtype=float)
+        # An update in which no episode ended has NaN: carry the last value.
+        best = np.maximum.accumulate(np.where(np.isfinite(best), best, -np.inf))
+        # The best advance so far at each grid point (a step curve).
+        index = np.searchsorted(steps, grid, side='right') - 1
+        values.append(np.where(index >= 0, best[np.maximum(index, 0)], np.nan))
+      values = np.array(values)
+      with warnings.catch_warnings():  # Grid points before any episode ended.
+        warnings.simplefilter('ignore', RuntimeWarning)
+        mean, std = np.nanmean(values, axis=0), np.nanstd(values, axis=0)
+      curves.append({'method': method, 'task': task, 'steps': grid.tolist(),
+                     'mean': mean.tolist(), 'std': std.tolist()})
+      rows += [{'method': method, 'task': task, 'steps': int(grid[k]),
+                'best_max_advance_mean': mean[k],
+                'best_max_advance_std': std[k], 'seeds': len(seeds)}
+               for k in range(len(grid))]
+      summaries = [_trainer(s).summary(_dir(ctx, s)) for s in seeds]
+      steps_done = [_total_steps(_trainer(s).progress(_dir(ctx, s)))
+                    for s in seeds]
+      wall = [f['wall_time_s'] for f in summaries]
+      cells.append({
+          'method': method, 'task': task,
+          'test_advance': outcome([measured(ctx, method, s, task)
+                                   for s in seeds], 'advance_distance'),
+          'steps_per_run': float(np.mean(steps_done)),
+          'wall_time_s_per_run': float(np.mean(wall)),
+          'steps_per_second': float(np.sum(steps_done) / np.sum(wall))})
+  return {'curves': curves, 'rows': rows, 'cells': cells,
+          'budget_steps': budget, 'runs': specs,
+          'figure': lambda path: figures.training_curves(
+              curves, {}, path, labels=_labels(), colors=_colors(),
+              x_key='steps')}
+
+
+def _total_steps(progress: dict[str, np.ndarray]) -> float:
+  steps = progress.get('total_steps')
+  return float(steps[-1]) if steps is not None and len(steps) else 0.0
+
+
 def _terrain_profile(task: str, paths) -> tuple[np.ndarray, np.ndarray]:
   """The scene's height along the path at the front-left foot's mean y."""
   import rat_suite  # pylint: disable=g-import-not-at-top
@@ -408,7 +476,7 @@ def _colors() -> dict[str, str]:
 
 
 EXPERIMENTS = {'fig5': fig5, 'table4': table4, 'table5': table5,
-               'table6': table6, 'fig6': fig6, 'fig7': fig7}
+               'table6': table6, 'fig6': fig6, 'fig7': fig7, 'ppo': ppo}
 """Every experiment, by its name on the command line."""
 
 

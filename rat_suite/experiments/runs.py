@@ -81,12 +81,13 @@ def ensure_runs(root: str, specs: Sequence[RunSpec],
       statuses.append(current)
       continue
     left = protocol.num_epochs - current.epochs_done
-    estimate = protocol_lib.estimate_seconds(protocol, [(spec.task, left)])
+    method = methods_lib.get(spec.method)
+    estimate = method.trainer.relative_cost * protocol_lib.estimate_seconds(
+        protocol, [(spec.task, left)])
     what = (f'resuming after epoch {current.epochs_done}'
             if current.epochs_done else 'training')
     log(f'{prefix} {what}: {left} epochs, about '
         f'{protocol_lib.format_seconds(estimate)}.')
-    method = methods_lib.get(spec.method)
     started = time.perf_counter()
     method.trainer.train(method, spec.task, spec.seed, protocol, execution,
                          run_dir(root, spec),

@@ -5,7 +5,7 @@ r"""Reproduces one of the paper's experiments (or all), resumably.
     python -m rat_suite.scripts.reproduce --experiment=all \
         --workdir=workdirs/reproduce --protocol=short --dry_run
 
-Experiments: fig5, table4, table5, table6, fig6, fig7 (see
+Experiments: fig5, table4, table5, table6, fig6, fig7, ppo (see
 `rat_suite.experiments.paper`). Training runs live in
 `<workdir>/<protocol>/runs/<method>/<task>/seed_<n>/`; a rerun skips the
 finished ones and resumes the unfinished ones from their checkpoints, and
@@ -59,7 +59,9 @@ def plan(names, protocol: protocol_lib.Protocol, root: str) -> list[str]:
       done += current.finished
       if spec not in counted:
         counted.add(spec)
-        left.append((spec.task, protocol.num_epochs - current.epochs_done))
+        cost = methods.get(spec.method).trainer.relative_cost
+        left.append((spec.task, cost *
+                     (protocol.num_epochs - current.epochs_done)))
     seconds = protocol_lib.estimate_seconds(protocol, left)
     total += seconds
     lines.append(f'{name}: {done}/{len(specs)} runs finished; about '
