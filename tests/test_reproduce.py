@@ -319,3 +319,41 @@ def test_ppo_experiment_trains_at_the_ars_budget_and_resumes(tmp_path):
   first = paper.measured(ctx, 'ppo_end', spec, 'flat')
   assert [e['advance_distance'] for e in again] == [
       e['advance_distance'] for e in first]
+
+
+def test_a_run_locked_by_a_live_runner_is_left_to_it_then_taken_when_it_dies(
+    tmp_path):
+  """Two runners on one workdir never train the same run; a dead runner's
+  lock does not make the other wait forever."""
+  root = str(tmp_path)
+  busy, free = runs.RunSpec('ours', 'flat', 0), runs.RunSpec('ours', 'flat', 1)
+  other = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)'])
+  try:
+    os.makedirs(runs.run_dir(root, busy))
+    with open(os.path.join(runs.run_dir(root, busy), runs.LOCK_NAME), 'w') as f:
+      f.write(str(other.pid))
+    assert runs.lock_holder(runs.run_dir(root, busy)) == other.pid
+    assert not runs.claim(runs.run_dir(root, busy))
+    lines = []
+
+    def log(line):
+      lines.append(line)
+      # The other runner is killed once this one has trained the free run.
+      if line.startswith('[2/2 ours/flat/seed_1] done'):
+        other.kill()
+        other.wait()
+    statuses = runs.ensure_runs(root, [busy, free], TINY, SERIAL, log,
+                                poll_seconds=0.05)
+  finally:
+    other.kill()
+    other.wait()
+  assert [s.finished for s in statuses] == [True, True]
+  assert lines[0] == (f'[1/2 ours/flat/seed_0] being trained by process '
+                      f'{other.pid}: left to it.')
+  assert lines[1].startswith('[2/2 ours/flat/seed_1] training')
+  assert any(line.startswith('[1/2 ours/flat/seed_0] training')
+             for line in lines[2:])
+  # Every lock is released.
+  assert not any(os.path.exists(os.path.join(runs.run_dir(root, s),
+                                             runs.LOCK_NAME))
+                 for s in (busy, free))

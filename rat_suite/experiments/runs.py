@@ -5,9 +5,18 @@ A run is (method, training task, seed) and lives in
 folder for the protocol (`<workdir>/<protocol>`), so runs of two protocols
 never mix. Experiments that need the same run share it: Table IV's runs of
 our method on the fixed scenes are Fig. 5's.
+
+Several runners may share one workdir (e.g. two experiments started side by
+side on a machine's cores): a runner trains a run only while it holds the
+run's lock file (`training.lock`, holding its process id). A run locked by
+another live process is left to it and waited for after the others; a lock
+whose process is gone (killed) is stale and taken over, so the run resumes
+from its checkpoint instead of waiting forever. Locks name processes of this
+machine: runners on two machines must not share a workdir.
 """
 
 import dataclasses
+import errno
 import os
 import time
 from typing import Callable, Iterable, Sequence
@@ -60,39 +69,121 @@ def status(root: str, spec: RunSpec,
   return RunStatus(spec, done, protocol.num_epochs)
 
 
+LOCK_NAME = 'training.lock'
+
+
+def _process_alive(pid: int) -> bool:
+  try:
+    os.kill(pid, 0)
+  except OSError as error:
+    return error.errno == errno.EPERM  # Alive, another user's.
+  return True
+
+
+def lock_holder(directory: str) -> int | None:
+  """The live process (not this one) that holds the run's lock, or None."""
+  try:
+    with open(os.path.join(directory, LOCK_NAME)) as f:
+      pid = int(f.read().strip() or 0)
+  except (OSError, ValueError):
+    return None
+  if pid <= 0 or pid == os.getpid() or not _process_alive(pid):
+    return None
+  return pid
+
+
+def claim(directory: str) -> bool:
+  """Takes the run's lock; False when another live process holds it.
+
+  A stale lock (its process is gone) is removed and taken.
+  """
+  os.makedirs(directory, exist_ok=True)
+  path = os.path.join(directory, LOCK_NAME)
+  while True:
+    try:
+      descriptor = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+    except FileExistsError:
+      if lock_holder(directory) is not None:
+        return False
+      try:
+        os.remove(path)  # Stale, or ours from before: taken afresh.
+      except FileNotFoundError:
+        pass
+      continue
+    with os.fdopen(descriptor, 'w') as f:
+      f.write(str(os.getpid()))
+    return True
+
+
+def release(directory: str) -> None:
+  try:
+    os.remove(os.path.join(directory, LOCK_NAME))
+  except FileNotFoundError:
+    pass
+
+
 def ensure_runs(root: str, specs: Sequence[RunSpec],
                 protocol: protocol_lib.Protocol,
                 execution: methods_lib.Execution,
-                log: Callable[[str], None] = print) -> list[RunStatus]:
+                log: Callable[[str], None] = print,
+                poll_seconds: float = 30.0) -> list[RunStatus]:
   """Trains every run of `specs` that is not finished; their final status.
 
   A finished run (its checkpoint holds `protocol.num_epochs` epochs of this
   very config) is skipped without building an environment; an unfinished one
   resumes from its checkpoint; a folder holding another config's run is an
-  error, not overwritten.
+  error, not overwritten. A run that another live runner is training (see
+  the module doc) is left to it; once the others are done, this waits for
+  it, checking every `poll_seconds`, and trains it itself if that runner
+  dies first.
   """
   unique = sorted(set(specs), key=specs.index)
-  statuses = []
-  for k, spec in enumerate(unique):
-    current = status(root, spec, protocol)
-    prefix = f'[{k + 1}/{len(unique)} {spec.name}]'
-    if current.finished:
-      log(f'{prefix} finished ({current.epochs_done} epochs): skipped.')
-      statuses.append(current)
-      continue
-    left = protocol.num_epochs - current.epochs_done
-    method = methods_lib.get(spec.method)
-    estimate = method.trainer.relative_cost * protocol_lib.estimate_seconds(
-        protocol, [(spec.task, left)])
-    what = (f'resuming after epoch {current.epochs_done}'
-            if current.epochs_done else 'training')
-    log(f'{prefix} {what}: {left} epochs, about '
-        f'{protocol_lib.format_seconds(estimate)}.')
-    started = time.perf_counter()
-    method.trainer.train(method, spec.task, spec.seed, protocol, execution,
-                         run_dir(root, spec),
-                         log=lambda line, p=prefix: log(f'{p} {line}'))
-    log(f'{prefix} done in '
-        f'{protocol_lib.format_seconds(time.perf_counter() - started)}.')
-    statuses.append(status(root, spec, protocol))
-  return statuses
+  done: dict[RunSpec, RunStatus] = {}
+  waiting_logged = set()
+  while len(done) < len(unique):
+    progressed = False
+    for k, spec in enumerate(unique):
+      if spec in done:
+        continue
+      prefix = f'[{k + 1}/{len(unique)} {spec.name}]'
+      directory = run_dir(root, spec)
+      holder = lock_holder(directory)
+      if holder is None and claim(directory):
+        try:
+          done[spec] = _ensure_one(root, spec, protocol, execution, log,
+                                   prefix)
+        finally:
+          release(directory)
+        progressed = True
+      elif spec not in waiting_logged:
+        log(f'{prefix} being trained by process {lock_holder(directory)}: '
+            'left to it.')
+        waiting_logged.add(spec)
+    if len(done) < len(unique) and not progressed:
+      time.sleep(poll_seconds)
+  return [done[spec] for spec in unique]
+
+
+def _ensure_one(root: str, spec: RunSpec, protocol: protocol_lib.Protocol,
+                execution: methods_lib.Execution,
+                log: Callable[[str], None], prefix: str) -> RunStatus:
+  """Trains or resumes one run, or skips it when finished."""
+  current = status(root, spec, protocol)
+  if current.finished:
+    log(f'{prefix} finished ({current.epochs_done} epochs): skipped.')
+    return current
+  left = protocol.num_epochs - current.epochs_done
+  method = methods_lib.get(spec.method)
+  estimate = method.trainer.relative_cost * protocol_lib.estimate_seconds(
+      protocol, [(spec.task, left)])
+  what = (f'resuming after epoch {current.epochs_done}'
+          if current.epochs_done else 'training')
+  log(f'{prefix} {what}: {left} epochs, about '
+      f'{protocol_lib.format_seconds(estimate)}.')
+  started = time.perf_counter()
+  method.trainer.train(method, spec.task, spec.seed, protocol, execution,
+                       run_dir(root, spec),
+                       log=lambda line, p=prefix: log(f'{p} {line}'))
+  log(f'{prefix} done in '
+      f'{protocol_lib.format_seconds(time.perf_counter() - started)}.')
+  return status(root, spec, protocol)
