@@ -35,3 +35,20 @@ def test_progress_round_trip_keeps_only_the_checkpointed_rows(tmp_path):
                                                                    (1, 1.5)]
   assert run_files.read_progress(str(tmp_path / 'none.csv'), 'epoch', 2) == []
   assert sorted(p.name for p in tmp_path.iterdir()) == ['progress.csv']
+
+
+def test_a_setting_added_later_matches_only_at_the_value_runs_had_before(
+    monkeypatch):
+  monkeypatch.setitem(run_files.SETTINGS_ADDED_LATER, 'a.new', 'old_way')
+  saved = {'a': {'x': 1}}  # Written before 'a.new' existed.
+  config = ml_collections.ConfigDict({'a': {'x': 1, 'new': 'old_way'}})
+  run_files.check_same_run(saved, config, 'ckpt', (), ValueError)
+  config.a.new = 'new_way'
+  with pytest.raises(ValueError, match="a.new: checkpoint 'old_way'"):
+    run_files.check_same_run(saved, config, 'ckpt', (), ValueError)
+  # A checkpoint that has the setting is compared as it is.
+  with pytest.raises(ValueError, match='a.new'):
+    run_files.check_same_run({'a': {'x': 1, 'new': 'other'}},
+                             ml_collections.ConfigDict(
+                                 {'a': {'x': 1, 'new': 'old_way'}}),
+                             'ckpt', (), ValueError)

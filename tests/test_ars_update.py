@@ -224,3 +224,27 @@ def test_perturbation_and_perturbed_theta():
       update.perturbed_theta(THETA0, delta, 0.05, -1), [[0.05, -0.1]])
   with pytest.raises(ValueError, match='sign must be'):
     update.perturbed_theta(THETA0, delta, 0.05, 0)
+
+
+def test_reward_std_readings_by_hand():
+  """sigma_R's three readings on a hand-worked case (b = 2 of 3)."""
+  theta = np.zeros(2)
+  directions = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+  plus, minus = np.array([3.0, 1.0, 0.0]), np.array([1.0, 2.0, 0.0])
+  # Kept by max(r+, r-): directions 0 (3) and 1 (2).
+  cases = {
+      'kept_rewards': np.std([3.0, 1.0, 1.0, 2.0]),   # 0.829...
+      'differences': np.std([2.0, -1.0]),             # 1.5
+      'sums': np.std([4.0, 3.0]),                     # 0.5
+  }
+  assert cases['differences'] == 1.5 and cases['sums'] == 0.5
+  for reading, sigma in cases.items():
+    result = update.ars_update(theta, directions, plus, minus, 0.1, 2,
+                               reward_std=reading)
+    assert result.sigma_r == pytest.approx(sigma)
+    # theta += alpha / (b sigma) * (2 * d0 - 1 * d1)
+    np.testing.assert_allclose(result.theta,
+                               0.1 / (2 * sigma) * np.array([2.0, -1.0]))
+  with pytest.raises(ValueError, match='reward_std.*allowed: kept_rewards'):
+    update.ars_update(theta, directions, plus, minus, 0.1, 2,
+                      reward_std='rewards')

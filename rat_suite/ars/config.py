@@ -9,6 +9,10 @@ Every value can be overridden from the command line, for example
 
 import ml_collections
 
+from rat_suite.ars import run_files
+
+run_files.register_added_setting('ars.reward_std', 'kept_rewards')
+
 
 def ars_config() -> ml_collections.ConfigDict:
   """The paper's ARS setting (Table III, Algorithm 1), for any environment.
@@ -25,6 +29,9 @@ def ars_config() -> ml_collections.ConfigDict:
       step_size=0.03,         # alpha
       noise=0.05,             # sigma of the exploration noise
       step_along='unit',      # 'unit' (Mania et al.) or 'perturbation' (Eq. 4)
+      # sigma_R: std of the 2b kept rewards (Mania et al.); 'differences'
+      # (the paper's text) and 'sums' (the authors' code) for the ablation.
+      reward_std='kept_rewards',
       std_floor=1e-7,         # normaliser: smaller stds are treated as 1
       # Evaluation rollouts of theta per epoch, on validation episodes
       # (`seeding.validation_seed`): the "best" policy is the one with the
@@ -102,6 +109,9 @@ def validate_config(config: ml_collections.ConfigDict) -> None:
   if config.ars.step_along not in update.STEP_ALONG_CHOICES:
     _fail('ars.step_along', f'one of {", ".join(update.STEP_ALONG_CHOICES)}',
           config.ars.step_along)
+  if config.ars.get('reward_std') not in update.REWARD_STD_CHOICES:
+    _fail('ars.reward_std', f'one of {", ".join(update.REWARD_STD_CHOICES)}',
+          config.ars.get('reward_std'))
   if config.terrain_schedule not in seeding.TERRAIN_SCHEDULES:
     _fail('terrain_schedule', f'one of {", ".join(seeding.TERRAIN_SCHEDULES)}',
           config.terrain_schedule)

@@ -31,6 +31,18 @@ def flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
   return out
 
 
+SETTINGS_ADDED_LATER: dict[str, Any] = {}
+"""Setting -> the value that runs from before the setting existed computed
+with. A checkpoint without the setting matches a config with that value, so
+adding a setting does not orphan earlier runs. Filled by
+`register_added_setting` in the modules that own the settings."""
+
+
+def register_added_setting(name: str, value_before: Any) -> None:
+  """Declares that dotted setting `name` is new, and what earlier runs did."""
+  SETTINGS_ADDED_LATER[name] = value_before
+
+
 def check_same_run(saved: Mapping[str, Any], config: ml_collections.ConfigDict,
                    path: str, resumable: Sequence[str],
                    error: type[Exception]) -> None:
@@ -45,6 +57,9 @@ def check_same_run(saved: Mapping[str, Any], config: ml_collections.ConfigDict,
   """
   saved = flatten(saved)
   current = flatten(json.loads(config_json(config)))
+  for name, value in SETTINGS_ADDED_LATER.items():
+    if name not in saved and name in current:
+      saved[name] = value
   differing = sorted(name for name in set(saved) | set(current)
                      if name not in resumable and
                      saved.get(name) != current.get(name))

@@ -130,7 +130,8 @@ def run_epoch(state: checkpoint_lib.TrainerState,
   rewards_minus = np.array([r.total_reward for r in training[1::2]])
   step = update.ars_update(state.theta, directions, rewards_plus,
                            rewards_minus, ars.step_size, ars.top_directions,
-                           step_along=ars.step_along, noise=ars.noise)
+                           step_along=ars.step_along, noise=ars.noise,
+                           reward_std=ars.reward_std)
   stats = normalizer.merge_all(
       state.stats, [r.observation_stats for r in training])
 

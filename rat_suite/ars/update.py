@@ -6,11 +6,13 @@
     kept; ties go to the lower index, so the choice is deterministic. (ARS's
     reference code keeps every direction at or above a percentile, which can
     keep more than b on ties.)
-  * sigma_R is the population standard deviation (np.std) of the 2b rewards
-    of the kept directions, as in Mania et al. and their code. Two other
-    readings exist and are NOT used: the paper's text says "the standard
-    deviation of all r+ - r-", and the authors' code took the std of the b
-    sums r+ + r- (a defect: it ignores the spread between the two signs).
+  * sigma_R is, by default (`reward_std='kept_rewards'`), the population
+    standard deviation (np.std) of the 2b rewards of the kept directions, as
+    in Mania et al. and their code. Two other readings are settings for the
+    ablation study: 'differences', the paper's text ("the standard deviation
+    of all r+ - r-", over the b kept directions), and 'sums', the authors'
+    code (the std of the b sums r+ + r-: a defect, it ignores the spread
+    between the two signs).
   * If sigma_R == 0, all kept rewards are equal, every kept r+ - r- is 0 and
     the directions carry no information: the step is zero (no division by
     zero; ARS's code would produce NaN).
@@ -36,6 +38,9 @@ from rat_suite.ars import seeding
 
 STEP_ALONG_CHOICES = ('unit', 'perturbation')
 """The allowed `step_along` values of `ars_update`."""
+
+REWARD_STD_CHOICES = ('kept_rewards', 'differences', 'sums')
+"""The allowed `reward_std` values of `ars_update` (sigma_R's readings)."""
 
 SeedLike = int | np.random.SeedSequence | np.random.Generator
 
@@ -130,7 +135,7 @@ def _require_finite(values: np.ndarray, name: str) -> None:
 def _validate(theta: np.ndarray, directions: np.ndarray,
               rewards_plus: np.ndarray, rewards_minus: np.ndarray,
               step_size: float, top_directions: int, step_along: str,
-              noise: float | None) -> None:
+              noise: float | None, reward_std: str) -> None:
   """Raises ValueError, naming the argument, for any inconsistent input."""
   if theta.ndim < 1:
     raise ValueError('theta must have at least one dimension.')
@@ -161,6 +166,9 @@ def _validate(theta: np.ndarray, directions: np.ndarray,
   if step_along not in STEP_ALONG_CHOICES:
     raise ValueError(f'Unknown step_along {step_along!r}; allowed: '
                      f'{", ".join(STEP_ALONG_CHOICES)}.')
+  if reward_std not in REWARD_STD_CHOICES:
+    raise ValueError(f'Unknown reward_std {reward_std!r}; allowed: '
+                     f'{", ".join(REWARD_STD_CHOICES)}.')
   if step_along == 'perturbation' and not (
       noise is not None and np.isfinite(noise) and noise > 0):
     raise ValueError(f"step_along='perturbation' needs the exploration noise "
@@ -175,7 +183,8 @@ def ars_update(theta: np.ndarray,
                top_directions: int,
                *,
                step_along: str = 'unit',
-               noise: float | None = None) -> UpdateResult:
+               noise: float | None = None,
+               reward_std: str = 'kept_rewards') -> UpdateResult:
   """One ARS V2-t step; see the module doc for the rule and its choices.
 
   The inputs are not modified.
@@ -190,6 +199,9 @@ def ars_update(theta: np.ndarray,
     step_along: 'unit' (Mania et al., the default) or 'perturbation' (step
       along noise * delta_k: the paper's literal Eq. 4; needs `noise`).
     noise: The exploration noise nu; used by 'perturbation' only.
+    reward_std: Which spread sigma_R is (see the module doc):
+      'kept_rewards' (the 2b kept rewards, the default), 'differences' (the
+      b kept r+ - r-) or 'sums' (the b kept r+ + r-).
 
   Returns:
     The new theta, the sigma_R used and the kept directions.
@@ -203,12 +215,16 @@ def ars_update(theta: np.ndarray,
   rewards_plus = np.asarray(rewards_plus, dtype=np.float64)
   rewards_minus = np.asarray(rewards_minus, dtype=np.float64)
   _validate(theta, directions, rewards_plus, rewards_minus, step_size,
-            top_directions, step_along, noise)
+            top_directions, step_along, noise, reward_std)
   b = int(top_directions)
   kept = select_top_directions(rewards_plus, rewards_minus, b)
-  sigma_r = float(
-      np.std(np.concatenate([rewards_plus[kept], rewards_minus[kept]])))
   differences = rewards_plus - rewards_minus
+  sigma_r = float(np.std({
+      'kept_rewards': np.concatenate([rewards_plus[kept],
+                                      rewards_minus[kept]]),
+      'differences': differences[kept],
+      'sums': rewards_plus[kept] + rewards_minus[kept],
+  }[reward_std]))
   if sigma_r == 0.0 or not np.any(differences[kept]):
     return UpdateResult(theta=theta.copy(), sigma_r=sigma_r, kept_indices=kept)
 
