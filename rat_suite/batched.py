@@ -148,6 +148,8 @@ class BatchedLocomotion(dm_env.Environment):
     self._servo_history = np.zeros((b, hold + latency, len(self._actuators)))
     self._timed_servos = (hold, latency) != (1, 0)
     self._latency_steps = np.zeros(b, dtype=np.int64)
+    self._memory = (step_rule.ControllerMemory.zeros(b, a)
+                    if task.has_controller_memory else None)
     steps = self._episode_steps
     self._gait = (np.zeros((b, steps, step_rule.READING_SIZE))
                   if record_gait else None)
@@ -240,6 +242,8 @@ class BatchedLocomotion(dm_env.Environment):
     self._fell[i] = False
     self._low_steps[i] = 0
     self._servo_history[i] = 0.0
+    if self._memory is not None:
+      self._memory.clear(i)
     self._latency_steps[i] = self._task.episode_latency_steps
     self._draws[i] = self._task.sensor_draw
     self._sensors[i] = (self._task.state_sensors[0]
@@ -272,7 +276,12 @@ class BatchedLocomotion(dm_env.Environment):
     if len(go):
       task = self._task
       steps_go = self._step_counts[sel]
-      targets = task.joint_targets_batch(actions_go, steps_go)
+      if self._memory is None:
+        targets = task.joint_targets_batch(actions_go, steps_go)
+      else:
+        memory = self._memory.take(sel)
+        targets = task.joint_targets_batch(actions_go, steps_go, memory)
+        self._memory.put(sel, memory)
       if self._timed_servos:
         history = self._servo_history[sel]
         targets = task.servo_commands(targets, history, steps_go,

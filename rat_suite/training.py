@@ -29,6 +29,7 @@ import numpy as np
 
 from rat_suite.ars import config as ars_config_lib
 from rat_suite.ars import rollouts
+from rat_suite.ars import run_files
 from rat_suite.ars import trainer
 from rat_suite.control import interfaces
 from rat_suite.tasks import rewards
@@ -82,6 +83,10 @@ def walker_defaults() -> ml_collections.ConfigDict:
       {k: _as_config_value(v) for k, v in _settings_of(rat.Rat).items()})
 
 
+# Runs trained before these settings existed computed with these values.
+run_files.register_added_setting('env.action_filter', 0.0)
+
+
 def default_config(controller: str,
                    task: str = 'random') -> ml_collections.ConfigDict:
   """The paper's setting (Table III, Algorithm 1) for `controller` on `task`."""
@@ -106,6 +111,9 @@ def default_config(controller: str,
       # Servo command pulses every this many steps, acted on this late.
       command_period_steps=1,
       latency_steps=0,
+      # Rahme et al.'s action filter: the previous command's weight (theirs
+      # 0.7); 0 passes the action through.
+      action_filter=0.0,
       batch_size=0,
   ))
   config.arena = arena_defaults(task)

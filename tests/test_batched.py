@@ -50,6 +50,24 @@ def _composer_episode(env, theta, mean, inv_std, seed):
         latency_steps=distributions.Uniform(0, 6), max_latency_steps=6), 0.2),
     # Large weights: a violent, contact-rich episode.
     ('flat', 'joint', False, dict(fall_rule='body_contact'), 5.0),
+    # Every other task setting, off its default: reward weights and goal
+    # direction, termination on a fall (rats then end apart, so the batch
+    # steps subsets), the action filter, the Bezier readings.
+    ('flat', 'bezier', False, dict(
+        goal_direction=(0.6, 0.8), reward_config=dict(
+            velocity_weight=2.0, velocity_threshold=0.2,
+            overspeed_penalty=0.5)), 0.2),
+    ('planks', 'joint', False, dict(terminate_on_fall=True,
+                                    fall_rule='body_contact'), 5.0),
+    ('flat', 'bezier', False, dict(terminate_on_fall=True,
+                                   max_tilt_deg=10.0), 2.0),
+    ('flat', 'rahme', False, dict(action_filter=0.7), 0.2),
+    ('random', 'bezier', False, dict(
+        controller_config=dict(continuity='at_lift_off')), 0.3),
+    ('flat', 'bezier', True, dict(
+        controller_config=dict(convention='authors_clipped',
+                               continuity='at_lift_off'),
+        action_filter=0.7, settle_steps=5, initial_joint_noise=0.05), 0.3),
 ])
 def test_each_rat_matches_composer_environment(task, controller,
                                                 include_phases, extra, scale):

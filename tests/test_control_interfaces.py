@@ -211,3 +211,62 @@ def test_interfaces_pickle_for_worker_processes(name):
                                 interface.joint_targets(action, 0.41))
   np.testing.assert_array_equal(copy.leg_phases(0.41),
                                 interface.leg_phases(0.41))
+
+
+def test_authors_clipped_keeps_the_half_of_each_range_inside_table_ii():
+  bounds = generators.action_bounds('authors_clipped')
+  # Table II is [Hyun's value, 0] (or [0, Hyun's]); the authors' template
+  # is Hyun's value, so only the half of [-1, 1] towards 0 is inside.
+  np.testing.assert_array_equal(bounds[[0, 1, 2, 11]], [[0.0, 1.0]] * 4)
+  np.testing.assert_array_equal(bounds[4:11], [[-1.0, 0.0]] * 7)
+  np.testing.assert_array_equal(bounds[3], [-1.0, 1.0])
+  np.testing.assert_allclose(generators.parameter_ranges('authors_clipped', 1.0),
+                             generators.TABLE_II_RANGES_IN_K)
+  clipped = interfaces.BezierInterface(convention='authors_clipped')
+  authors = interfaces.BezierInterface(convention='authors')
+  action = np.linspace(-1.0, 1.0, 12)
+  inside = np.clip(action, bounds[:, 0], bounds[:, 1])
+  np.testing.assert_array_equal(clipped.joint_targets(action, 0.3),
+                                authors.joint_targets(inside, 0.3))
+  np.testing.assert_array_equal(clipped.curve(action).swing_points,
+                                authors.curve(inside).swing_points)
+  # p0 of a = -1 would be -2k; clipped it is Table II's -k.
+  assert clipped.curve(-np.ones(12)).swing_points[0, 0] == pytest.approx(
+      -generators.DEFAULT_K)
+
+
+def test_at_lift_off_holds_a_swinging_foot_until_touch_down():
+  """The policy changes its action mid-swing: the held leg ignores it until
+  its next lift-off; in stance it follows at once."""
+  held = interfaces.BezierInterface(continuity='at_lift_off')
+  free = interfaces.BezierInterface(continuity='none')
+  assert held.latches_swing and not free.latches_swing
+  first, second = np.zeros((1, 12)), np.full((1, 12), 0.5)
+  clock = held.clock
+  swing_actions = np.zeros((1, 4, 12))
+  in_swing = np.zeros((1, 4), dtype=bool)
+  period = clock.period_s
+  # FL (offset 0) is in stance for the first half period, then swings.
+  t_stance, t_lift, t_mid = 0.1 * period, 0.55 * period, 0.8 * period
+  for t, action in ((t_stance, first), (t_lift, first), (t_mid, second)):
+    got = held.joint_targets_latched_batch(action, np.array([t]),
+                                           swing_actions, in_swing)[0]
+    phases = clock.phases(t)
+    for leg in range(4):
+      # A swinging leg follows the action of its lift-off (the first one
+      # here: every leg lifted off before the action changed).
+      expected_action = first if phases[leg] >= 1.0 else action
+      want = free.joint_targets(expected_action[0], t)
+      np.testing.assert_array_equal(got[2 * leg:2 * leg + 2],
+                                    want[2 * leg:2 * leg + 2])
+  assert in_swing[0].tolist() == [bool(p >= 1.0) for p in clock.phases(t_mid)]
+  # Next lift-off of FL (after a step in stance) takes the new action.
+  held.joint_targets_latched_batch(second, np.array([1.2 * period]),
+                                   swing_actions, in_swing)
+  assert not in_swing[0, 0]
+  t_next = 1.55 * period
+  got = held.joint_targets_latched_batch(second, np.array([t_next]),
+                                         swing_actions, in_swing)[0]
+  np.testing.assert_array_equal(got[:2],
+                                free.joint_targets(second[0], t_next)[:2])
+  np.testing.assert_array_equal(swing_actions[0, 0], second[0])

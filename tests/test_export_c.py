@@ -466,3 +466,14 @@ def test_compiled_c_walks_the_rat_in_closed_loop(walking_policy):
   assert max(reward_errors) < 1e-5
   assert python_distance > 0.8
   assert difference < 0.01
+
+
+def test_refuses_the_ablation_settings_it_cannot_run():
+  config = _config('bezier')
+  config['env']['action_filter'] = 0.7
+  with pytest.raises(ValueError, match='no env.action_filter'):
+    c_policy.settings_from_config(config)
+  config = _config('bezier')
+  config['controller_config']['continuity'] = 'at_lift_off'
+  with pytest.raises(ValueError, match='at_lift_off'):
+    c_policy.settings_from_config(config)

@@ -274,3 +274,31 @@ def test_phase_clock_restarts_with_each_episode():
   # ... and a new episode starts it again.
   np.testing.assert_allclose(env.reset().observation['leg_phases'],
                              [0.0, 1.0, 1.0, 0.0])
+
+
+def test_action_filter_gives_rahmes_exponential_command_by_hand():
+  """w = 0.7: commands 0.3 a, 0.51 a, 0.657 a for a constant action a; the
+  state's previous action stays the policy's own."""
+  env = rat_suite.load('flat', controller='joint', action_filter=0.7,
+                       episode_steps=5)
+  plain = rat_suite.load('flat', controller='joint', episode_steps=5)
+  env.reset()
+  plain.reset()
+  action = np.full(8, 0.4)
+  for expected_fraction in (0.3, 0.51, 0.657):
+    time_step = env.step(action)
+    command = plain.task.joint_targets_batch(
+        expected_fraction * action[None], np.array([0]))[0]
+    np.testing.assert_allclose(env.physics.data.ctrl[:8], command,
+                               rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(time_step.observation['prev_action'],
+                                  action)
+  # A new episode starts from a zero command again.
+  env.reset()
+  env.step(action)
+  np.testing.assert_allclose(
+      env.physics.data.ctrl[:8],
+      plain.task.joint_targets_batch(0.3 * action[None], np.array([0]))[0],
+      atol=1e-12)
+  with pytest.raises(ValueError, match=r'action_filter.*\[0, 1\)'):
+    rat_suite.load('flat', action_filter=1.0)

@@ -357,3 +357,43 @@ def test_a_run_locked_by_a_live_runner_is_left_to_it_then_taken_when_it_dies(
   assert not any(os.path.exists(os.path.join(runs.run_dir(root, s),
                                              runs.LOCK_NAME))
                  for s in (busy, free))
+
+
+def test_ablation_tables_each_factor_beside_the_baselines(tmp_path,
+                                                         monkeypatch):
+  """The ablation on the tiny protocol with two of its variants: every
+  factor's table holds the baselines and its readings, and each variant's
+  run is its base's config with the one change."""
+  from rat_suite.experiments import ablation  # pylint: disable=g-import-not-at-top
+  for variant in ablation.VARIANTS:
+    method = methods.get(variant.method)
+    base = methods.get(variant.base)
+    config = method.trainer.config(method, 'random', 0, TINY, SERIAL)
+    expected = base.trainer.config(base, 'random', 0, TINY, SERIAL)
+    for path, value in variant.overrides:
+      parent = expected
+      *parents, leaf = path.split('.')
+      for part in parents:
+        parent = parent[part]
+      assert parent[leaf] != value  # A real change...
+      parent[leaf] = value
+    assert config == expected  # ...and the only one.
+    training.validate_config(config)
+  chosen = tuple(v for v in ablation.VARIANTS
+                 if v.method in ('ours_at_lift_off', 'rahme_filter_0.7'))
+  monkeypatch.setattr(ablation, 'VARIANTS', chosen)
+  tiny = protocol_lib.Protocol(**{**TINY.__dict__, 'seeds': (0,)})
+  ctx = paper.Context(tiny, str(tmp_path / 'work'), str(tmp_path / 'results'),
+                      SERIAL, log=lambda _: None)
+  result = paper.run_experiment('ablation', ctx)
+  by_factor = {}
+  for row in result['rows']:
+    by_factor.setdefault(row['factor'], []).append(row['method'])
+  assert by_factor['continuity'] == ['ours', 'rahme', 'ours_at_lift_off']
+  assert by_factor['action filter'] == ['ours', 'rahme', 'rahme_filter_0.7']
+  assert by_factor['sigma_R'] == ['ours', 'rahme']
+  row = result['rows'][-1]
+  for tested in paper.ABLATION_TESTS:
+    assert row[f'advance_{tested}']['episodes'] == tiny.test_episodes
+  assert row['cost_of_transport']['mean'] > 0
+  assert (tmp_path / 'results' / 'ablation' / 'ablation.png').exists()

@@ -9,6 +9,13 @@ gait parameters p (metres) by an affine map, the *range convention*:
               is equal to it).
   'table_ii'  Table II read literally: a in [-1, 1] maps linearly onto each
               range, so a = 0 is the middle of every range (half the template).
+  'authors_clipped'
+              the authors' map, then each parameter clipped to its Table II
+              range: a = 0 is still the template, and the template is the
+              edge of Table II's box. As the map is affine per parameter with
+              a positive slope, the clip is a clip of the action
+              (`action_bounds`: [0, 1] for every parameter but p3's,
+              [-1, 1]), so the map stays affine on the clipped action.
 
 The parameters then give the swing control points of Table I,
 
@@ -21,7 +28,12 @@ Continuity. Stance ends at (-p10, 0) and begins at (p10, 0); swing runs from P0
 to P11. With 'none' (the paper's code) the foot jumps wherever p0 != -p10 or
 p6 != p10 (up to 6 cm with saturated actions, re-chosen every 2 ms). With
 'tie_swing_ends' P0.x := -p10 and P11.x := p10, so the path is continuous (a0
-and a6 then have no effect).
+and a6 then have no effect). With 'at_lift_off' each leg's swing curve is the
+one of the action at its lift-off, held until touch-down, so the policy
+cannot move a swinging foot (the ends are not tied; the stance follows the
+current action). That needs memory of the lift-off action, so it lives in the
+task's step (`BezierInterface.latches_swing`); a single curve here is the
+'none' one.
 
 The template the authors call Hyun's: at a = 0 ('authors') the x coordinates
 are Hyun's at L = k and the heights are 0.3k (P2..P6) and 0.4k (P7..P9).
@@ -77,8 +89,8 @@ AUTHORS_SLOPE_IN_K = np.array(
 """dp/da of the authors' map in units of k: p0 = k(a - 1), ..., p3 = 0.5 k a,
 ..., p11 = 0.2 k (a - 1)."""
 
-CONVENTIONS = ('authors', 'table_ii')
-CONTINUITY_OPTIONS = ('none', 'tie_swing_ends')
+CONVENTIONS = ('authors', 'table_ii', 'authors_clipped')
+CONTINUITY_OPTIONS = ('none', 'tie_swing_ends', 'at_lift_off')
 
 # Which parameter gives each control point's coordinates (Table I); -1 = 0.
 _CONTROL_POINT_X = np.array([0, 1, 2, 2, 2, 3, 3, 3, 4, 4, 5, 6])
@@ -133,17 +145,31 @@ def parameter_map(convention: str = 'authors',
   """The affine map action -> parameters of a range convention (see top)."""
   _check_choice(convention, 'convention', CONVENTIONS)
   k = _check_k(k)
-  if convention == 'authors':
+  if convention in ('authors', 'authors_clipped'):
     return ParameterMap(k * AUTHORS_TEMPLATE_IN_K, k * AUTHORS_SLOPE_IN_K)
   low, high = TABLE_II_RANGES_IN_K[:, 0], TABLE_II_RANGES_IN_K[:, 1]
   return ParameterMap(k * (low + high) / 2.0, k * (high - low) / 2.0)
+
+
+def action_bounds(convention: str = 'authors') -> np.ndarray:
+  """(12, 2) (low, high) of each action component that the convention uses:
+  [-1, 1] but for 'authors_clipped', where it is the part of [-1, 1] that
+  the authors' map sends into Table II's range (independent of k)."""
+  _check_choice(convention, 'convention', CONVENTIONS)
+  bounds = np.tile([-1.0, 1.0], (ACTION_SIZE, 1))
+  if convention == 'authors_clipped':
+    table = (TABLE_II_RANGES_IN_K - AUTHORS_TEMPLATE_IN_K[:, None]
+             ) / AUTHORS_SLOPE_IN_K[:, None]
+    bounds = np.clip(table, -1.0, 1.0)
+  return bounds
 
 
 def parameter_ranges(convention: str = 'authors',
                      k: float = DEFAULT_K) -> np.ndarray:
   """(12, 2) (min, max) of each parameter over actions in [-1, 1], metres."""
   offset, slope = parameter_map(convention, k)
-  return np.stack([offset - np.abs(slope), offset + np.abs(slope)], axis=-1)
+  low, high = action_bounds(convention).T
+  return np.stack([offset + slope * low, offset + slope * high], axis=-1)
 
 
 def action_to_parameters(action, mapping: ParameterMap) -> np.ndarray:
@@ -169,6 +195,8 @@ def paper_control_points(parameters, continuity: str = 'none') -> np.ndarray:
   if parameters.shape != (ACTION_SIZE,):
     raise ValueError(f'Expected {ACTION_SIZE} gait parameters, got shape '
                      f'{parameters.shape}.')
+  # 'at_lift_off' holds a whole curve through a swing (the task does that):
+  # any one curve is the 'none' curve.
   padded = np.append(parameters, 0.0)  # Index -1 reads the 0 of Table I.
   points = np.stack(
       [padded[_CONTROL_POINT_X], padded[_CONTROL_POINT_Y]], axis=-1)

@@ -183,6 +183,19 @@ class _CurveInterface(ActionInterface):
     return fast_path.curve_joint_targets_batch(actions, times_s,
                                                self._curve_map, self._clock)
 
+  latches_swing = False
+  """Whether a leg's swing curve is held from its lift-off (needs the
+  per-rat memory of `joint_targets_latched_batch`; the task keeps it)."""
+
+  def joint_targets_latched_batch(
+      self, actions: np.ndarray, times_s: np.ndarray,
+      swing_actions: np.ndarray, in_swing: np.ndarray) -> np.ndarray:
+    """Servo targets (B, 8) with each swing curve held from lift-off; the
+    memory swing_actions (B, 4, n) and in_swing (B, 4) is updated."""
+    return fast_path.curve_joint_targets_latched_batch(
+        actions, times_s, self._curve_map, self._clock, swing_actions,
+        in_swing)[0]
+
 
 class BezierInterface(_CurveInterface):
   """The paper's 12-D Bezier generator (Table I, Table II, Eq. 5)."""
@@ -195,15 +208,45 @@ class BezierInterface(_CurveInterface):
     self.parameter_map = generators.parameter_map(convention, k)
     self.convention = convention
     self.continuity = continuity  # Checked by the first `curve` below.
-    super().__init__(generators.ACTION_SIZE, clock, self._curve_vector)
+    self.latches_swing = continuity == 'at_lift_off'
+    low, high = generators.action_bounds(convention).T
+    # Only 'authors_clipped' clips; the others take [-1, 1] as it is.
+    self._clip = (None if convention != 'authors_clipped' else
+                  (np.ascontiguousarray(low), np.ascontiguousarray(high)))
+    # The affine map is of the action after the clip (the batch paths below
+    # clip first).
+    super().__init__(generators.ACTION_SIZE, clock,
+                     self._curve_vector_of_clipped)
+
+  def clip_actions(self, actions: np.ndarray) -> np.ndarray:
+    """The actions the convention uses ('authors_clipped' clips them)."""
+    if self._clip is None:
+      return actions
+    return np.clip(actions, self._clip[0], self._clip[1])
 
   def curve(self, action) -> generators.FootCurve:
     """The foot curve an action sets (direct evaluation)."""
+    return self._curve_of_clipped(
+        self.clip_actions(np.asarray(action, dtype=np.float64)))
+
+  def _curve_of_clipped(self, action) -> generators.FootCurve:
     parameters = generators.action_to_parameters(action, self.parameter_map)
     return generators.paper_curve(parameters, self.continuity)
 
-  def _curve_vector(self, action) -> np.ndarray:
-    return fast_path.curve_vector(self.curve(action))
+  def _curve_vector_of_clipped(self, action) -> np.ndarray:
+    return fast_path.curve_vector(self._curve_of_clipped(action))
+
+  def foot_targets_batch(self, actions, times_s):
+    return super().foot_targets_batch(self.clip_actions(actions), times_s)
+
+  def joint_targets_and_clamped_batch(self, actions, times_s):
+    return super().joint_targets_and_clamped_batch(self.clip_actions(actions),
+                                                   times_s)
+
+  def joint_targets_latched_batch(self, actions, times_s, swing_actions,
+                                  in_swing):
+    return super().joint_targets_latched_batch(
+        self.clip_actions(actions), times_s, swing_actions, in_swing)
 
 
 class RahmeInterface(_CurveInterface):
@@ -316,7 +359,8 @@ class ClockSettings:
 @dataclasses.dataclass(frozen=True)
 class BezierSettings(ClockSettings):
   """`BezierInterface`'s arguments: k in metres, the range convention
-  ('authors' | 'table_ii') and the continuity ('none' | 'tie_swing_ends')."""
+  ('authors' | 'table_ii' | 'authors_clipped') and the continuity ('none' |
+  'tie_swing_ends' | 'at_lift_off')."""
   k: float = generators.DEFAULT_K
   convention: str = 'authors'
   continuity: str = 'none'

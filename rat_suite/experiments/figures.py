@@ -233,3 +233,29 @@ def foot_paths(paths: Sequence[tuple[str, str, np.ndarray, np.ndarray]],
   axes[-1, 0].set_xlabel('x along the path (m)')
   axes[0, 0].set_title('front-left foot, planks (test episode 0)')
   _save(figure, path)
+
+
+def ablation_bars(rows: Sequence[Mapping[str, Any]], path: str) -> None:
+  """The ablation: each factor's rows as bars of the mean test advance on
+  'random' (+-1 std over seeds), the baselines first in every group."""
+  plt = _pyplot()
+  factors = list(dict.fromkeys(r['factor'] for r in rows))
+  figure, axes = plt.subplots(len(factors), 1, squeeze=False,
+                              figsize=(7.5, 1.1 + 0.9 * len(rows) / 2))
+  for ax, factor in zip(axes[:, 0], factors):
+    group = [r for r in rows if r['factor'] == factor]
+    cells = [r['advance_random'] for r in group]
+    means = [c['mean'] if c['mean'] is not None else 0.0 for c in cells]
+    stds = [c['std_over_seeds'] or 0.0 for c in cells]
+    colors = ['tab:red' if r['method'] == 'ours' else
+              'tab:blue' if r['method'] == 'rahme' else 'tab:gray'
+              for r in group]
+    y = np.arange(len(group))
+    ax.barh(y, means, xerr=stds, color=colors, alpha=0.8)
+    ax.set_yticks(y)
+    ax.set_yticklabels([r['method'] for r in group], fontsize=7)
+    ax.invert_yaxis()
+    ax.set_title(factor, fontsize=9)
+    ax.grid(alpha=0.3, axis='x')
+  axes[-1, 0].set_xlabel("advance on the 'random' test terrains (m)")
+  _save(figure, path)

@@ -22,6 +22,10 @@ the protocol and the command), `<name>.csv` (the table's rows) and
   ppo     PPO-end and PPO-pos (Stable-Baselines3) against ours on flat and
           'random', at the ARS runs' number of environment steps: curves by
           environment steps, test advance, cost.
+  ablation
+          the readings that differ between ours and Rahme et al.'s
+          generator, one factor at a time (`ablation.VARIANTS`), trained on
+          'random': test advance on 'random' and the four scenes, falls, gait.
 """
 
 import dataclasses
@@ -35,6 +39,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from rat_suite.ars import seeding
+from rat_suite.experiments import ablation as ablation_lib
 from rat_suite.experiments import figures
 from rat_suite.experiments import measure
 from rat_suite.experiments import methods as methods_lib
@@ -59,6 +64,17 @@ MONTAGE_METHODS = (BASELINE,) + COMPARED
 PPO_METHODS = ('ours', 'ppo_end', 'ppo_pos')
 """The PPO comparison: PPO on the paper's two PPO interfaces against ours."""
 PPO_TASKS = ('flat', RANDOM)
+
+
+def ablation_methods() -> tuple[str, ...]:
+  """The ablation's baselines, then every variant's method."""
+  return ablation_lib.BASELINES + tuple(v.method
+                                        for v in ablation_lib.VARIANTS)
+
+
+ABLATION_TESTS = (RANDOM,) + SCENES
+GAIT_MEASURES = ('peak_speed_ratio', 'airborne_fraction', 'foot_slip_m',
+                 'cost_of_transport')
 
 FALL = 'fall down'
 DEVIATION = 'deviation'
@@ -158,6 +174,8 @@ def traced(ctx: Context, method: str, spec: runs_lib.RunSpec | None,
 
 
 def _value(episode: dict[str, Any], key: str):
+  if key.startswith('gait.'):
+    return (episode.get('gait') or {}).get(key[len('gait.'):])
   if key.startswith('accelerometer_std_'):
     return episode['accelerometer_std']['xyz'.index(key[-1])]
   return episode[key]
@@ -223,6 +241,7 @@ def required_runs(name: str,
       'fig6': (COMPARED, (RANDOM,)),
       'fig7': (COMPARED, (RANDOM,)),
       'ppo': (PPO_METHODS, PPO_TASKS),
+      'ablation': (ablation_methods(), (ablation_lib.TASK,)),
   }[name]
   return runs_lib.specs_for(methods, tasks, seeds)
 
@@ -448,6 +467,42 @@ def ppo(ctx: Context) -> dict[str, Any]:
               x_key='steps')}
 
 
+def ablation(ctx: Context) -> dict[str, Any]:
+  """One table per factor: the baselines and each reading of the factor,
+  trained on 'random', tested on 'random' and the four scenes."""
+  specs = required_runs('ablation', ctx.protocol.seeds)
+  _train(ctx, specs)
+
+  def row(method: str, factor: str, reading: str) -> dict[str, Any]:
+    seeds = [s for s in specs if s.method == method]
+    out = {'factor': factor, 'method': method, 'reading': reading,
+           'label': methods_lib.get(method).label}
+    for tested in ABLATION_TESTS:
+      out[f'advance_{tested}'] = outcome(
+          [measured(ctx, method, s, tested) for s in seeds],
+          'advance_distance')
+    on_random = [measured(ctx, method, s, RANDOM) for s in seeds]
+    for measure_name in GAIT_MEASURES:
+      out[measure_name] = outcome(on_random, 'gait.' + measure_name)
+    out['best_epoch'] = [_trainer(s).summary(_dir(ctx, s))['best_epoch']
+                         for s in seeds]
+    return out
+
+  rows = []
+  for factor in ablation_lib.FACTORS:
+    variants = [v for v in ablation_lib.VARIANTS if v.factor == factor]
+    bases = sorted({v.base for v in variants} | {'ours', 'rahme'},
+                   key=ablation_lib.BASELINES.index)
+    for base in bases:
+      rows.append(row(base, factor, ablation_lib.BASE_READINGS[factor]
+                      if base == 'ours' or
+                      any(v.base == base for v in variants)
+                      else 'as configured (reference)'))
+    rows += [row(v.method, factor, v.reading) for v in variants]
+  return {'rows': rows, 'factors': ablation_lib.FACTORS, 'runs': specs,
+          'figure': lambda path: figures.ablation_bars(rows, path)}
+
+
 def _total_steps(progress: dict[str, np.ndarray]) -> float:
   steps = progress.get('total_steps')
   return float(steps[-1]) if steps is not None and len(steps) else 0.0
@@ -476,7 +531,8 @@ def _colors() -> dict[str, str]:
 
 
 EXPERIMENTS = {'fig5': fig5, 'table4': table4, 'table5': table5,
-               'table6': table6, 'fig6': fig6, 'fig7': fig7, 'ppo': ppo}
+               'table6': table6, 'fig6': fig6, 'fig7': fig7, 'ppo': ppo,
+               'ablation': ablation}
 """Every experiment, by its name on the command line."""
 
 

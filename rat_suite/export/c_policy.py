@@ -156,6 +156,21 @@ def settings_from_config(config: Mapping[str, Any]) -> ExportSettings:
   if settings.controller not in interfaces.INTERFACE_NAMES:
     raise ValueError(f'Unknown controller {settings.controller!r}; known: '
                      f'{", ".join(interfaces.INTERFACE_NAMES)}.')
+  # The ablation's readings with controller memory or a clip: the C step is
+  # the stateless affine one.
+  unsupported = {
+      'env.action_filter': float(config['env'].get('action_filter', 0.0)) != 0,
+      'controller_config.continuity=at_lift_off':
+          settings.controller_config.get('continuity') == 'at_lift_off',
+      'controller_config.convention=authors_clipped':
+          settings.controller_config.get('convention') == 'authors_clipped',
+  }
+  named = [name for name, used in unsupported.items() if used]
+  if named:
+    raise ValueError(f'The C export has no {", ".join(named)} (ablation '
+                     'settings); it exports the default controller step '
+                     '(action filter 0, continuity none or tie_swing_ends, '
+                     'convention authors or table_ii).')
   return settings
 
 

@@ -89,7 +89,8 @@ class Locomotion(composer.Task):
                randomisation: str | randomisation_lib.Randomisation = 'off',
                command_period_steps: int = 1,
                latency_steps: int | variation_base.Variation = 0,
-               max_latency_steps: int | None = None) -> None:
+               max_latency_steps: int | None = None,
+               action_filter: float = 0.0) -> None:
     """Builds the task.
 
     Args:
@@ -130,6 +131,9 @@ class Locomotion(composer.Task):
         rounded) per episode from the environment's random state.
       max_latency_steps: The largest latency a `latency_steps` variation may
         draw (required with one; draws are clipped to [0, it]).
+      action_filter: Weight w of the previous command in Rahme et al.'s
+        action filter, command = w * previous + (1 - w) * action (theirs:
+        0.7); 0, the default, passes the action through. In [0, 1).
       sleep: Enable MuJoCo's sleeping of bodies at rest: the static terrain
         then costs no pose update each step (1.6x -> 1.35x the flat cost on
         'random'), and a moving rat's trajectory is unchanged bit for bit.
@@ -207,6 +211,12 @@ class Locomotion(composer.Task):
     self._settle_steps = int(settle_steps)
     self._initial_joint_noise = float(initial_joint_noise)
     self._standing_angles = standing_joint_angles()
+    validation.non_negative(action_filter, 'action_filter')
+    if not action_filter < 1:
+      raise ValueError('action_filter (the weight of the previous command) '
+                       f'must be in [0, 1), got {action_filter!r}.')
+    self._action_filter = float(action_filter)
+    self._latches_swing = bool(getattr(controller, 'latches_swing', False))
 
     start_x, start_y = arena.start_position
     frame = arena.add_free_entity(walker)
@@ -216,6 +226,7 @@ class Locomotion(composer.Task):
     self._control_timestep_s = float(control_timestep)
 
     self._action_size = controller.action_size
+    self._memory = step_rule.ControllerMemory.zeros(1, self._action_size)
     self._prev_action = np.zeros(self._action_size)
     self._prev_reward = np.zeros(1)
     self._reward_terms = {'forward_velocity': 0.0, 'overspeed_penalty': 0.0}
@@ -357,11 +368,34 @@ class Locomotion(composer.Task):
 
   # The step rule with this task's settings: the hooks below and the batched
   # environment both call these.
-  def joint_targets_batch(self, actions: np.ndarray,
-                          step_counts: np.ndarray) -> np.ndarray:
-    """Servo targets (B, 8) of valid actions (B, n) at step indices (B,)."""
-    return self._controller.joint_targets_batch(
-        actions, step_counts * self._control_timestep_s)
+  @property
+  def has_controller_memory(self) -> bool:
+    """Whether the controller step remembers anything between steps (the
+    action filter, or swing curves held from lift-off)."""
+    return self._action_filter > 0 or self._latches_swing
+
+  def joint_targets_batch(self, actions: np.ndarray, step_counts: np.ndarray,
+                          memory: step_rule.ControllerMemory | None = None
+                          ) -> np.ndarray:
+    """Servo targets (B, 8) of valid actions (B, n) at step indices (B,).
+
+    `memory` (the rats' `step_rule.ControllerMemory`, updated) is needed when
+    `has_controller_memory`.
+    """
+    times = step_counts * self._control_timestep_s
+    if not self.has_controller_memory:
+      return self._controller.joint_targets_batch(actions, times)
+    if memory is None:
+      raise ValueError('This task\'s controller step has memory (action '
+                       'filter or swing held from lift-off): pass it.')
+    if self._action_filter > 0:
+      actions = step_rule.filter_commands(actions, memory.commands,
+                                          self._action_filter)
+      memory.commands[...] = actions
+    if self._latches_swing:
+      return self._controller.joint_targets_latched_batch(
+          actions, times, memory.swing_actions, memory.in_swing)
+    return self._controller.joint_targets_batch(actions, times)
 
   def leg_phases_batch(self, step_counts: np.ndarray) -> np.ndarray:
     """Leg phases (B, 4) at step indices (B,)."""
@@ -503,6 +537,7 @@ class Locomotion(composer.Task):
     self._fallen = False
     self._low_steps = np.zeros(1, dtype=np.int64)
     self._servo_history[:] = 0.0
+    self._memory.clear()
     # The first noisy state is drawn when composer first reads it, after
     # its mj_forward of the settled physics (see `_shown_sensors`).
     self._physics_for_first_state = physics
@@ -511,7 +546,8 @@ class Locomotion(composer.Task):
     del random_state
     action = interfaces.validate_action(action, self._action_spec)
     steps = np.array([self._step_count])
-    targets = self.servo_commands(self.joint_targets_batch(action[None], steps),
+    targets = self.servo_commands(self.joint_targets_batch(action[None], steps,
+                                                           self._memory),
                                   self._servo_history, steps,
                                   np.array([self._latency_steps]))
     physics.data.ctrl[self.index.actuator_ids] = targets[0]

@@ -149,6 +149,53 @@ def servo_commands(targets: np.ndarray, history: np.ndarray,
   return applied
 
 
+@dataclasses.dataclass
+class ControllerMemory:
+  """What the controller step remembers per rat between steps.
+
+  Attributes:
+    commands: (B, n) the last filtered command (`filter_commands`).
+    swing_actions: (B, legs, n) each leg's action at its last lift-off
+      (continuity 'at_lift_off').
+    in_swing: (B, legs) whether each leg was in swing at the last step.
+  """
+  commands: np.ndarray
+  swing_actions: np.ndarray
+  in_swing: np.ndarray
+
+  @classmethod
+  def zeros(cls, batch_size: int, action_size: int,
+            legs: int = 4) -> 'ControllerMemory':
+    return cls(np.zeros((batch_size, action_size)),
+               np.zeros((batch_size, legs, action_size)),
+               np.zeros((batch_size, legs), dtype=bool))
+
+  def clear(self, rows=slice(None)) -> None:
+    """A new episode for `rows`: a zero command, every leg out of swing."""
+    self.commands[rows] = 0.0
+    self.swing_actions[rows] = 0.0
+    self.in_swing[rows] = False
+
+  def take(self, rows) -> 'ControllerMemory':
+    """The memory of `rows`: views for a slice, copies for indices (write
+    them back with `put`)."""
+    return ControllerMemory(self.commands[rows], self.swing_actions[rows],
+                            self.in_swing[rows])
+
+  def put(self, rows, part: 'ControllerMemory') -> None:
+    self.commands[rows] = part.commands
+    self.swing_actions[rows] = part.swing_actions
+    self.in_swing[rows] = part.in_swing
+
+
+def filter_commands(actions: np.ndarray, previous: np.ndarray,
+                    weight: float) -> np.ndarray:
+  """Rahme et al.'s action filter: weight * previous + (1 - weight) * new
+  (their 0.7 and 0.3 is weight 0.7). The state's previous action stays the
+  policy's own output; the filtered command is what the controller gets."""
+  return weight * previous + (1.0 - weight) * actions
+
+
 def state_size(action_size: int, include_phases: bool = False) -> int:
   """Length of the flat state for an action of `action_size` values."""
   sensors = sum(size for _, size in STATE_LAYOUT[1:])
