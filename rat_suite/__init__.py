@@ -22,9 +22,9 @@ import numpy as np
 from rat_suite import _registry
 from rat_suite import suite as _suite  # Registers the factories.
 from rat_suite import tags
+from rat_suite.tasks.locomotion import STATE_OBSERVABLES
 from rat_suite.tasks.locomotion import flat_state
 from rat_suite.tasks.locomotion import state_size
-from rat_suite.tasks.locomotion import STATE_OBSERVABLES
 
 del _suite
 
@@ -42,8 +42,13 @@ def names_by_tag(tag: str) -> tuple[str, ...]:
   return tuple(_registry.get_names_by_tag(tag))
 
 
-def load(name: str, *, controller: Any = 'bezier', seed: int | np.random.RandomState | None = None,
-         **task_kwargs: Any) -> composer.Environment:
+def load(
+  name: str,
+  *,
+  controller: Any = 'bezier',
+  seed: int | np.random.RandomState | None = None,
+  **task_kwargs: Any,
+) -> composer.Environment:
   """Builds a rat_suite environment, like `dm_control.suite.load`.
 
   Args:
@@ -64,19 +69,21 @@ def load(name: str, *, controller: Any = 'bezier', seed: int | np.random.RandomS
     ValueError: for an unknown task name or a bad setting.
   """
   if name not in ALL:
-    raise ValueError(f'Unknown rat_suite task {name!r}; valid names: '
-                     f'{", ".join(ALL)}.')
+    raise ValueError(
+      f'Unknown rat_suite task {name!r}; valid names: {", ".join(ALL)}.'
+    )
   task = _registry.get_constructor(name)(controller=controller, **task_kwargs)
   return composer.Environment(
-      task,
-      random_state=seed,
-      strip_singleton_obs_buffer_dim=True,
-      # The task counts steps itself: the settling steps of a reset advance
-      # physics time, and floating-point time would make the last step flaky.
-      time_limit=float('inf'),
-      # MuJoCo's own mj_step, which the fast training rollout also calls, so
-      # both paths produce the same trajectory.
-      legacy_step=False,
-      # Terrain varies by moving geoms in the compiled model, never by
-      # rewriting the MJCF: reset needs no recompile.
-      recompile_mjcf_every_episode=False)
+    task,
+    random_state=seed,
+    strip_singleton_obs_buffer_dim=True,
+    # The task counts steps itself: the settling steps of a reset advance
+    # physics time, and floating-point time would make the last step flaky.
+    time_limit=float('inf'),
+    # MuJoCo's own mj_step, which the fast training rollout also calls, so
+    # both paths produce the same trajectory.
+    legacy_step=False,
+    # Terrain varies by moving geoms in the compiled model, never by
+    # rewriting the MJCF: reset needs no recompile.
+    recompile_mjcf_every_episode=False,
+  )

@@ -7,7 +7,9 @@ per origin, each with a README). setup.cfg installs that folder as the package
 
 import pathlib
 
-_SOURCE_TREE_ASSETS = pathlib.Path(__file__).resolve().parent.parent / 'third_party_assets'
+_SOURCE_TREE_ASSETS = (
+  pathlib.Path(__file__).resolve().parent.parent / 'third_party_assets'
+)
 
 
 def assets_dir() -> pathlib.Path:
@@ -24,6 +26,7 @@ def rat_xml_path() -> pathlib.Path:
   path = assets_dir() / 'rat' / 'rat.xml'
   if not path.is_file():
     raise FileNotFoundError(
-        f'The rat model is missing: expected {path}. Reinstall rat_suite '
-        '(pip install .) or run from a complete source checkout.')
+      f'The rat model is missing: expected {path}. Reinstall rat_suite '
+      '(pip install .) or run from a complete source checkout.'
+    )
   return path

@@ -9,15 +9,16 @@ apart from the training and validation ones, so a policy is never reported
 on an episode that trained it or chose it as "best" (docs/reproduce.md).
 """
 
+from collections.abc import Callable
+from collections.abc import Sequence
 import dataclasses
 import json
-from typing import Any, Callable, Sequence
+from typing import Any
 
+import dm_env
 import numpy as np
 
 import rat_suite
-import dm_env
-
 from rat_suite import metrics as metrics_lib
 from rat_suite import training
 from rat_suite.ars import checkpoint as checkpoint_lib
@@ -34,6 +35,7 @@ FIXED_POLICIES = ('pure_bezier', 'zero')
 @dataclasses.dataclass(frozen=True)
 class PolicyToEvaluate:
   """A linear policy (theta, stats) or a constant action, and its settings."""
+
   label: str
   controller: str
   controller_config: dict[str, Any]
@@ -58,18 +60,29 @@ def from_checkpoint(path: str, which: str = 'best') -> PolicyToEvaluate:
     # The rat is the trained one; the training arena's settings are not
     # carried over: evaluation runs each scene at its own defaults.
     task_kwargs = training.rat_task_kwargs(config)
-    controller, controller_config = (config['controller'],
-                                     config['controller_config'])
+    controller, controller_config = (
+      config['controller'],
+      config['controller_config'],
+    )
     std_floor = float(config['ars']['std_floor'])
   except (KeyError, TypeError, AttributeError, ValueError) as error:
     raise checkpoint_lib.CheckpointError(
-        f'{path} holds no usable training config ({error!r}).') from None
-  theta, stats = ((state.best_theta, state.best_stats) if which == 'best' and
-                  state.best_epoch >= 0 else (state.theta, state.stats))
+      f'{path} holds no usable training config ({error!r}).'
+    ) from None
+  theta, stats = (
+    (state.best_theta, state.best_stats)
+    if which == 'best' and state.best_epoch >= 0
+    else (state.theta, state.stats)
+  )
   return PolicyToEvaluate(
-      label=f'{path} ({which})', controller=controller,
-      controller_config=controller_config, task_kwargs=task_kwargs,
-      theta=np.asarray(theta), stats=stats, std_floor=std_floor)
+    label=f'{path} ({which})',
+    controller=controller,
+    controller_config=controller_config,
+    task_kwargs=task_kwargs,
+    theta=np.asarray(theta),
+    stats=stats,
+    std_floor=std_floor,
+  )
 
 
 def from_ppo_checkpoint(path: str) -> PolicyToEvaluate:
@@ -82,24 +95,34 @@ def from_ppo_checkpoint(path: str) -> PolicyToEvaluate:
   """
   # Imported here: PyTorch is optional, and only PPO checkpoints need it.
   from rat_suite.ppo import trainer as ppo_trainer  # pylint: disable=g-import-not-at-top
+
   policy, saved = ppo_trainer.load_policy(path)
   config = saved.config
   try:
     task_kwargs = training.rat_task_kwargs(config)
-    controller, controller_config = (config['controller'],
-                                     config['controller_config'])
+    controller, controller_config = (
+      config['controller'],
+      config['controller_config'],
+    )
   except (KeyError, TypeError, AttributeError, ValueError) as error:
     raise ppo_checkpoint.CheckpointError(
-        f'{path} holds no usable training config ({error!r}).') from None
+      f'{path} holds no usable training config ({error!r}).'
+    ) from None
   return PolicyToEvaluate(
-      label=f'{path} (PPO, last)', controller=controller,
-      controller_config=controller_config, task_kwargs=task_kwargs,
-      batch_policy=policy)
+    label=f'{path} (PPO, last)',
+    controller=controller,
+    controller_config=controller_config,
+    task_kwargs=task_kwargs,
+    batch_policy=policy,
+  )
 
 
-def chosen_policy(checkpoint: str | None, fixed: str | None,
-                  controller: str = 'bezier',
-                  which: str = 'best') -> PolicyToEvaluate:
+def chosen_policy(
+  checkpoint: str | None,
+  fixed: str | None,
+  controller: str = 'bezier',
+  which: str = 'best',
+) -> PolicyToEvaluate:
   """The policy a script's --checkpoint or --policy names (exactly one).
 
   An empty checkpoint (a shell glob that matched nothing) counts as none.
@@ -118,35 +141,50 @@ def check_tasks(tasks: Sequence[str]) -> None:
   """ValueError naming the unknown task names and the valid ones."""
   unknown = [t for t in tasks if t not in rat_suite.ALL]
   if unknown:
-    raise ValueError(f'Unknown task(s) {unknown}; valid: '
-                     f'{", ".join(rat_suite.ALL)}.')
+    raise ValueError(
+      f'Unknown task(s) {unknown}; valid: {", ".join(rat_suite.ALL)}.'
+    )
 
 
-def fixed_policy(name: str, controller: str = 'bezier',
-                 controller_config: dict[str, Any] | None = None,
-                 task_kwargs: dict[str, Any] | None = None) -> PolicyToEvaluate:
+def fixed_policy(
+  name: str,
+  controller: str = 'bezier',
+  controller_config: dict[str, Any] | None = None,
+  task_kwargs: dict[str, Any] | None = None,
+) -> PolicyToEvaluate:
   """'pure_bezier' (the paper's benchmark gait) or 'zero' (the zero action)."""
   if name not in FIXED_POLICIES:
-    raise ValueError(f'Unknown fixed policy {name!r}; allowed: '
-                     f'{", ".join(FIXED_POLICIES)}.')
+    raise ValueError(
+      f'Unknown fixed policy {name!r}; allowed: {", ".join(FIXED_POLICIES)}.'
+    )
   controller_config = dict(controller_config or {})
   if name == 'pure_bezier':
     if controller != 'bezier':
-      raise ValueError("The pure Bezier gait runs on the 'bezier' controller, "
-                       f'got {controller!r}.')
+      raise ValueError(
+        "The pure Bezier gait runs on the 'bezier' controller, "
+        f'got {controller!r}.'
+      )
     action = fixed_policies.pure_bezier_action(
-        controller_config.get('convention', 'authors'))
+      controller_config.get('convention', 'authors')
+    )
   else:
     action = None  # Sized once the environment is built.
-  return PolicyToEvaluate(label=name, controller=controller,
-                          controller_config=controller_config,
-                          task_kwargs=dict(task_kwargs or {}),
-                          constant_action=action)
+  return PolicyToEvaluate(
+    label=name,
+    controller=controller,
+    controller_config=controller_config,
+    task_kwargs=dict(task_kwargs or {}),
+    constant_action=action,
+  )
 
 
-def evaluate(policy: PolicyToEvaluate, task: str, episodes: int = 1,
-             seed: int = 0, episode_steps: int | None = None
-             ) -> list[metrics_lib.EpisodeMetrics]:
+def evaluate(
+  policy: PolicyToEvaluate,
+  task: str,
+  episodes: int = 1,
+  seed: int = 0,
+  episode_steps: int | None = None,
+) -> list[metrics_lib.EpisodeMetrics]:
   """Runs test episodes 0 to `episodes` - 1 of `policy` on `task`.
 
   Args:
@@ -166,41 +204,55 @@ def evaluate(policy: PolicyToEvaluate, task: str, episodes: int = 1,
   if episode_steps is not None:
     task_kwargs['episode_steps'] = int(episode_steps)
   factory = training.RatEnvFactory(
-      task=task, controller=policy.controller,
-      controller_config=dict(policy.controller_config),
-      task_kwargs=task_kwargs, batch_size=episodes, record_gait=True)
+    task=task,
+    controller=policy.controller,
+    controller_config=dict(policy.controller_config),
+    task_kwargs=task_kwargs,
+    batch_size=episodes,
+    record_gait=True,
+  )
   env = factory()
-  time_step = env.reset(seeds=[seeding.test_seed(seed, i)
-                               for i in range(episodes)])
+  time_step = env.reset(
+    seeds=[seeding.test_seed(seed, i) for i in range(episodes)]
+  )
   action_size = env.action_spec().shape[-1]
   if policy.theta is not None:
     thetas = np.repeat(np.asarray(policy.theta)[None], episodes, axis=0)
-    mean, inv_std = normalizer.normalization_arrays(policy.stats,
-                                                    policy.std_floor)
+    mean, inv_std = normalizer.normalization_arrays(
+      policy.stats, policy.std_floor
+    )
   else:
-    action = (policy.constant_action if policy.constant_action is not None
-              else np.zeros(action_size))
+    action = (
+      policy.constant_action
+      if policy.constant_action is not None
+      else np.zeros(action_size)
+    )
   include_phases = bool(task_kwargs.get('include_phases', False))
   active = np.arange(episodes)
   results: list = [None] * episodes
   while len(active):
     if policy.theta is not None:
       states = step_rule.flat_state(time_step.observation, include_phases)
-      actions = policy_lib.policy_actions(thetas[active], mean[None],
-                                          inv_std[None], states)
+      actions = policy_lib.policy_actions(
+        thetas[active], mean[None], inv_std[None], states
+      )
     elif policy.batch_policy is not None:
       actions = policy.batch_policy(
-          step_rule.flat_state(time_step.observation, include_phases))
+        step_rule.flat_state(time_step.observation, include_phases)
+      )
     else:
-      actions = np.repeat(np.asarray(action, dtype=np.float64)[None],
-                          len(active), axis=0)
+      actions = np.repeat(
+        np.asarray(action, dtype=np.float64)[None], len(active), axis=0
+      )
     time_step = env.step(actions, active)
     done = np.asarray(time_step.step_type) == dm_env.StepType.LAST
     for i in active[done]:
-      results[i] = dataclasses.replace(env.episode_metrics(int(i)),
-                                       gait=env.gait_realism(int(i)))
-    time_step = time_step._replace(observation={
-        k: v[~done] for k, v in time_step.observation.items()})
+      results[i] = dataclasses.replace(
+        env.episode_metrics(int(i)), gait=env.gait_realism(int(i))
+      )
+    time_step = time_step._replace(
+      observation={k: v[~done] for k, v in time_step.observation.items()}
+    )
     active = active[~done]
   env.close()
   return results
@@ -209,26 +261,35 @@ def evaluate(policy: PolicyToEvaluate, task: str, episodes: int = 1,
 def summary(episodes: Sequence[metrics_lib.EpisodeMetrics]) -> dict[str, Any]:
   """Means over episodes (and the fall count) of every metric."""
   return {
-      'episodes': len(episodes),
-      'advance_distance': float(np.mean([e.advance_distance for e in episodes])),
-      'max_advance': float(np.mean([e.max_advance for e in episodes])),
-      'max_lateral_offset': float(np.mean([e.max_lateral_offset
-                                           for e in episodes])),
-      'falls': int(sum(e.fell for e in episodes)),
-      'accelerometer_std': [float(v) for v in np.mean(
-          [e.accelerometer_std for e in episodes], axis=0)],
-      'max_climb': float(np.mean([e.max_climb for e in episodes])),
-      'mean_forward_speed': float(np.mean([e.mean_forward_speed
-                                           for e in episodes])),
-      **_gait_summary(episodes),
+    'episodes': len(episodes),
+    'advance_distance': float(np.mean([e.advance_distance for e in episodes])),
+    'max_advance': float(np.mean([e.max_advance for e in episodes])),
+    'max_lateral_offset': float(
+      np.mean([e.max_lateral_offset for e in episodes])
+    ),
+    'falls': int(sum(e.fell for e in episodes)),
+    'accelerometer_std': [
+      float(v) for v in np.mean([e.accelerometer_std for e in episodes], axis=0)
+    ],
+    'max_climb': float(np.mean([e.max_climb for e in episodes])),
+    'mean_forward_speed': float(
+      np.mean([e.mean_forward_speed for e in episodes])
+    ),
+    **_gait_summary(episodes),
   }
 
 
-GAIT_SUMMARY_FIELDS = ('peak_joint_speed', 'peak_speed_ratio',
-                       'joint_speed_p99', 'dominant_frequency_hz',
-                       'airborne_fraction', 'foot_slip_m',
-                       'mechanical_energy_j', 'mean_power_w',
-                       'cost_of_transport')
+GAIT_SUMMARY_FIELDS = (
+  'peak_joint_speed',
+  'peak_speed_ratio',
+  'joint_speed_p99',
+  'dominant_frequency_hz',
+  'airborne_fraction',
+  'foot_slip_m',
+  'mechanical_energy_j',
+  'mean_power_w',
+  'cost_of_transport',
+)
 """The gait-realism figures (`metrics.GaitRealism`) averaged in a summary."""
 
 
@@ -236,21 +297,29 @@ def _gait_summary(episodes) -> dict[str, Any]:
   gaits = [e.gait for e in episodes if e.gait is not None]
   if not gaits:
     return {}
-  return {'gait': {name: float(np.mean([getattr(g, name) for g in gaits]))
-                   for name in GAIT_SUMMARY_FIELDS}}
+  return {
+    'gait': {
+      name: float(np.mean([getattr(g, name) for g in gaits]))
+      for name in GAIT_SUMMARY_FIELDS
+    }
+  }
 
 
 def format_table(rows: Sequence[tuple[str, metrics_lib.EpisodeMetrics]]) -> str:
   """A plain-text table, one row per (label, episode metrics)."""
-  header = (f'{"episode":<24} {"advance m":>9} {"max adv m":>9} '
-            f'{"lateral m":>9} {"fell":>5} {"acc std x":>9} {"acc std y":>9} '
-            f'{"acc std z":>9} {"steps":>6}')
+  header = (
+    f'{"episode":<24} {"advance m":>9} {"max adv m":>9} '
+    f'{"lateral m":>9} {"fell":>5} {"acc std x":>9} {"acc std y":>9} '
+    f'{"acc std z":>9} {"steps":>6}'
+  )
   lines = [header, '-' * len(header)]
   for label, e in rows:
     sx, sy, sz = e.accelerometer_std
-    lines.append(f'{label:<24} {e.advance_distance:9.3f} {e.max_advance:9.3f} '
-                 f'{e.max_lateral_offset:9.3f} {str(e.fell):>5} {sx:9.3f} '
-                 f'{sy:9.3f} {sz:9.3f} {e.steps:6d}')
+    lines.append(
+      f'{label:<24} {e.advance_distance:9.3f} {e.max_advance:9.3f} '
+      f'{e.max_lateral_offset:9.3f} {e.fell!s:>5} {sx:9.3f} '
+      f'{sy:9.3f} {sz:9.3f} {e.steps:6d}'
+    )
   return '\n'.join(lines)
 
 
@@ -268,23 +337,28 @@ def dm_env_policy(policy: PolicyToEvaluate, action_spec):
 
   if policy.batch_policy is not None:
     batch_include_phases = bool(policy.task_kwargs.get('include_phases', False))
-    return lambda time_step: policy.batch_policy(locomotion.flat_state(
-        time_step.observation, batch_include_phases)[None])[0]
+    return lambda time_step: policy.batch_policy(
+      locomotion.flat_state(time_step.observation, batch_include_phases)[None]
+    )[0]
   if policy.theta is None:
-    action = (policy.constant_action if policy.constant_action is not None
-              else np.zeros(action_spec.shape))
+    action = (
+      policy.constant_action
+      if policy.constant_action is not None
+      else np.zeros(action_spec.shape)
+    )
     return fixed.ConstantActionPolicy(action_spec, action)
-  linear = policy_lib.LinearPolicy(policy.theta, policy.stats,
-                                   policy.std_floor)
+  linear = policy_lib.LinearPolicy(policy.theta, policy.stats, policy.std_floor)
   include_phases = bool(policy.task_kwargs.get('include_phases', False))
 
   def act(time_step):
     return linear(locomotion.flat_state(time_step.observation, include_phases))
+
   return act
 
 
-def viewer_inputs(task: str, controller: str, policy: str,
-                  checkpoint: str | None, seed: int):
+def viewer_inputs(
+  task: str, controller: str, policy: str, checkpoint: str | None, seed: int
+):
   """The environment loader and policy for dm_control's viewer.
 
   `policy` is 'zero' or 'none' (the viewer's own sliders); a checkpoint
@@ -301,13 +375,20 @@ def viewer_inputs(task: str, controller: str, policy: str,
   else:
     to_run = None
   if to_run is None:
+
     def environment_loader():
       return rat_suite.load(task, controller=controller, seed=seed)
+
     return environment_loader, None
 
   def environment_loader():  # pylint: disable=function-redefined
-    return rat_suite.load(task, controller=to_run.controller,
-                          controller_config=to_run.controller_config or None,
-                          seed=seed, **to_run.task_kwargs)
+    return rat_suite.load(
+      task,
+      controller=to_run.controller,
+      controller_config=to_run.controller_config or None,
+      seed=seed,
+      **to_run.task_kwargs,
+    )
+
   agent = dm_env_policy(to_run, environment_loader().action_spec())
   return environment_loader, agent

@@ -67,6 +67,7 @@ import numpy as np
 @dataclasses.dataclass(frozen=True)
 class EpisodeMetrics:
   """What one episode achieved; see the module docstring for definitions."""
+
   advance_distance: float
   max_advance: float
   max_lateral_offset: float
@@ -91,8 +92,9 @@ class EpisodeMetrics:
     return out
 
 
-def progress_along(positions_xy: np.ndarray,
-                   goal_direction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def progress_along(
+  positions_xy: np.ndarray, goal_direction: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
   """Displacements from the first position along and across the goal.
 
   Args:
@@ -104,19 +106,28 @@ def progress_along(positions_xy: np.ndarray,
     signed distance to its left.
   """
   positions_xy = np.asarray(positions_xy, dtype=np.float64)
-  if positions_xy.ndim != 2 or positions_xy.shape[1] != 2 or not len(
-      positions_xy):
-    raise ValueError('positions_xy must have shape (T >= 1, 2), got '
-                     f'{positions_xy.shape}.')
+  if (
+    positions_xy.ndim != 2
+    or positions_xy.shape[1] != 2
+    or not len(positions_xy)
+  ):
+    raise ValueError(
+      f'positions_xy must have shape (T >= 1, 2), got {positions_xy.shape}.'
+    )
   u = np.asarray(goal_direction, dtype=np.float64)
   left = np.array([-u[1], u[0]])
   delta = positions_xy - positions_xy[0]
   return delta @ u, delta @ left
 
 
-def episode_metrics(positions_xy: np.ndarray, heights: np.ndarray,
-                    accelerations: np.ndarray, goal_direction: np.ndarray,
-                    fell: bool, control_timestep: float) -> EpisodeMetrics:
+def episode_metrics(
+  positions_xy: np.ndarray,
+  heights: np.ndarray,
+  accelerations: np.ndarray,
+  goal_direction: np.ndarray,
+  fell: bool,
+  control_timestep: float,
+) -> EpisodeMetrics:
   """Metrics of one episode from its recorded trajectory.
 
   Args:
@@ -130,19 +141,23 @@ def episode_metrics(positions_xy: np.ndarray, heights: np.ndarray,
   along, across = progress_along(positions_xy, goal_direction)
   steps = len(along) - 1
   accelerations = np.asarray(accelerations, dtype=np.float64).reshape(-1, 3)
-  accel_std = (tuple(float(s) for s in accelerations.std(axis=0))
-               if len(accelerations) else (0.0, 0.0, 0.0))
+  accel_std = (
+    tuple(float(s) for s in accelerations.std(axis=0))
+    if len(accelerations)
+    else (0.0, 0.0, 0.0)
+  )
   heights = np.asarray(heights, dtype=np.float64)
   return EpisodeMetrics(
-      advance_distance=float(along[-1]),
-      max_advance=float(along.max()),
-      max_lateral_offset=float(np.abs(across).max()),
-      fell=bool(fell),
-      steps=steps,
-      duration_s=steps * control_timestep,
-      accelerometer_std=accel_std,
-      max_climb=float(max(0.0, (heights - heights[0]).max())),
-      deviated=deviated(along, across))
+    advance_distance=float(along[-1]),
+    max_advance=float(along.max()),
+    max_lateral_offset=float(np.abs(across).max()),
+    fell=bool(fell),
+    steps=steps,
+    duration_s=steps * control_timestep,
+    accelerometer_std=accel_std,
+    max_climb=float(max(0.0, (heights - heights[0]).max())),
+    deviated=deviated(along, across),
+  )
 
 
 DEVIATION_LATERAL_LIMIT = 0.2
@@ -155,9 +170,12 @@ DEVIATION_ANGLE_DEG = 30.0
 past the lateral limit has deviated."""
 
 
-def deviated(along: np.ndarray, across: np.ndarray,
-             lateral_limit: float = DEVIATION_LATERAL_LIMIT,
-             angle_limit_deg: float = DEVIATION_ANGLE_DEG) -> bool:
+def deviated(
+  along: np.ndarray,
+  across: np.ndarray,
+  lateral_limit: float = DEVIATION_LATERAL_LIMIT,
+  angle_limit_deg: float = DEVIATION_ANGLE_DEG,
+) -> bool:
   """Whether the rat left the goal's course (Table IV's "deviation").
 
   Args:
@@ -186,10 +204,13 @@ OBSTACLE_MIN_HEIGHT = 0.002
 above the floor's own numerical noise, below the lowest obstacle (1 cm)."""
 
 
-def obstacle_clearances(foot_heights: np.ndarray, ground_heights: np.ndarray,
-                        foot_touching: np.ndarray, floor_height: float = 0.0,
-                        obstacle_min_height: float = OBSTACLE_MIN_HEIGHT
-                        ) -> np.ndarray:
+def obstacle_clearances(
+  foot_heights: np.ndarray,
+  ground_heights: np.ndarray,
+  foot_touching: np.ndarray,
+  floor_height: float = 0.0,
+  obstacle_min_height: float = OBSTACLE_MIN_HEIGHT,
+) -> np.ndarray:
   """(T, F) clearance of each swinging foot over an obstacle; nan elsewhere.
 
   Args:
@@ -208,25 +229,34 @@ def obstacle_clearances(foot_heights: np.ndarray, ground_heights: np.ndarray,
   ground = _trace(ground_heights, 'ground_heights', feet.shape[1])
   touching = np.asarray(foot_touching, dtype=bool)
   if ground.shape != feet.shape or touching.shape != feet.shape:
-    raise ValueError(f'foot_heights {feet.shape}, ground_heights '
-                     f'{ground.shape} and foot_touching {touching.shape} '
-                     'must have the same shape.')
+    raise ValueError(
+      f'foot_heights {feet.shape}, ground_heights '
+      f'{ground.shape} and foot_touching {touching.shape} '
+      'must have the same shape.'
+    )
   counted = ~touching & (ground > floor_height + obstacle_min_height)
   return np.where(counted, feet - ground, np.nan)
 
 
-def max_obstacle_clearance(foot_heights: np.ndarray,
-                           ground_heights: np.ndarray,
-                           foot_touching: np.ndarray, floor_height: float = 0.0,
-                           obstacle_min_height: float = OBSTACLE_MIN_HEIGHT
-                           ) -> float:
+def max_obstacle_clearance(
+  foot_heights: np.ndarray,
+  ground_heights: np.ndarray,
+  foot_touching: np.ndarray,
+  floor_height: float = 0.0,
+  obstacle_min_height: float = OBSTACLE_MIN_HEIGHT,
+) -> float:
   """Table V's maximum height clearance over obstacles, metres.
 
   The largest value of `obstacle_clearances` (see the module docstring);
   nan when no foot swung over an obstacle.
   """
-  clearances = obstacle_clearances(foot_heights, ground_heights, foot_touching,
-                                   floor_height, obstacle_min_height)
+  clearances = obstacle_clearances(
+    foot_heights,
+    ground_heights,
+    foot_touching,
+    floor_height,
+    obstacle_min_height,
+  )
   if not np.any(np.isfinite(clearances)):
     return float('nan')
   return float(np.nanmax(clearances))
@@ -241,6 +271,7 @@ _FFT_PADDING = 16
 @dataclasses.dataclass(frozen=True)
 class GaitRealism:
   """How real one episode's gait is; see the module docstring."""
+
   peak_joint_speed: float
   peak_speed_ratio: float
   peak_joint_speeds: tuple[float, ...]
@@ -257,12 +288,14 @@ class GaitRealism:
     return dataclasses.asdict(self)
 
 
-def _trace(values, name: str, width: int | None = None,
-           ndim: int = 2) -> np.ndarray:
+def _trace(
+  values, name: str, width: int | None = None, ndim: int = 2
+) -> np.ndarray:
   values = np.asarray(values, dtype=np.float64)
   if values.ndim != ndim or (width is not None and values.shape[1] != width):
-    want = '(T, ' + (str(width) if width else 'n') + (', 3)' if ndim == 3
-                                                      else ')')
+    want = (
+      '(T, ' + (str(width) if width else 'n') + (', 3)' if ndim == 3 else ')')
+    )
     raise ValueError(f'{name} must have shape {want}, got {values.shape}.')
   return values
 
@@ -322,8 +355,9 @@ def airborne_fraction(foot_touch: np.ndarray, threshold: float = 0.0) -> float:
   return float(np.mean(~down.any(axis=1)))
 
 
-def foot_slip(foot_positions: np.ndarray, foot_touch: np.ndarray,
-              threshold: float = 0.0) -> np.ndarray:
+def foot_slip(
+  foot_positions: np.ndarray, foot_touch: np.ndarray, threshold: float = 0.0
+) -> np.ndarray:
   """(4,) horizontal distance each foot moved while loaded, metres.
 
   A move between two consecutive rows counts when the foot is down at both:
@@ -338,8 +372,9 @@ def foot_slip(foot_positions: np.ndarray, foot_touch: np.ndarray,
   positions = _trace(foot_positions, 'foot_positions', 4, ndim=3)
   down = feet_down(foot_touch, threshold)
   if len(positions) != len(down):
-    raise ValueError(f'{len(positions)} foot positions but {len(down)} touch '
-                     'readings.')
+    raise ValueError(
+      f'{len(positions)} foot positions but {len(down)} touch readings.'
+    )
   if len(positions) < 2:
     return np.zeros(4)
   moves = np.linalg.norm(np.diff(positions[:, :, :2], axis=0), axis=2)
@@ -347,8 +382,11 @@ def foot_slip(foot_positions: np.ndarray, foot_touch: np.ndarray,
   return (moves * loaded).sum(axis=0)
 
 
-def shaft_torques(actuator_forces: np.ndarray, joint_velocities: np.ndarray,
-                  joint_damping: np.ndarray) -> np.ndarray:
+def shaft_torques(
+  actuator_forces: np.ndarray,
+  joint_velocities: np.ndarray,
+  joint_damping: np.ndarray,
+) -> np.ndarray:
   """(T, n) torque at each servo's output shaft, N m.
 
   The actuator's force less the joint's damping: in `Rat` the damping is the
@@ -364,8 +402,9 @@ def shaft_torques(actuator_forces: np.ndarray, joint_velocities: np.ndarray,
   return forces - np.asarray(joint_damping, dtype=np.float64) * velocities
 
 
-def mechanical_energy(joint_torques: np.ndarray, joint_velocities: np.ndarray,
-                      dt: float) -> float:
+def mechanical_energy(
+  joint_torques: np.ndarray, joint_velocities: np.ndarray, dt: float
+) -> float:
   """Sum over steps and joints of |tau * omega| dt, in J.
 
   Args:
@@ -376,8 +415,10 @@ def mechanical_energy(joint_torques: np.ndarray, joint_velocities: np.ndarray,
   torques = _trace(joint_torques, 'joint_torques')
   velocities = _trace(joint_velocities, 'joint_velocities', torques.shape[1])
   if torques.shape != velocities.shape:
-    raise ValueError(f'joint_torques {torques.shape} and joint_velocities '
-                     f'{velocities.shape} differ.')
+    raise ValueError(
+      f'joint_torques {torques.shape} and joint_velocities '
+      f'{velocities.shape} differ.'
+    )
   return float(np.abs(torques * velocities).sum() * dt)
 
 
@@ -388,11 +429,18 @@ def cost_of_transport(energy: float, mass: float, distance: float) -> float:
   return float(energy / (mass * GRAVITY * distance))
 
 
-def gait_realism(joint_angles: np.ndarray, joint_velocities: np.ndarray,
-                 joint_torques: np.ndarray, foot_touch: np.ndarray,
-                 foot_positions: np.ndarray, dt: float, mass: float,
-                 distance: float, servo_max_speed: float | None,
-                 touch_threshold: float = 0.0) -> GaitRealism:
+def gait_realism(
+  joint_angles: np.ndarray,
+  joint_velocities: np.ndarray,
+  joint_torques: np.ndarray,
+  foot_touch: np.ndarray,
+  foot_positions: np.ndarray,
+  dt: float,
+  mass: float,
+  distance: float,
+  servo_max_speed: float | None,
+  touch_threshold: float = 0.0,
+) -> GaitRealism:
   """The gait-realism report of one episode, from its traces.
 
   Args:
@@ -411,21 +459,24 @@ def gait_realism(joint_angles: np.ndarray, joint_velocities: np.ndarray,
   speeds = peak_joint_speeds(joint_velocities)
   peak = float(speeds.max()) if len(speeds) else 0.0
   fastest = np.abs(np.asarray(joint_velocities, dtype=np.float64)).max(
-      axis=1, initial=0.0)
+    axis=1, initial=0.0
+  )
   p99 = float(np.percentile(fastest, 99)) if len(fastest) else 0.0
   slip = foot_slip(foot_positions, foot_touch, touch_threshold)
   energy = mechanical_energy(joint_torques, joint_velocities, dt)
   duration = len(np.asarray(joint_velocities)) * dt
   return GaitRealism(
-      peak_joint_speed=peak,
-      peak_speed_ratio=(peak / servo_max_speed if servo_max_speed
-                        else float('nan')),
-      peak_joint_speeds=tuple(float(v) for v in speeds),
-      joint_speed_p99=p99,
-      dominant_frequency_hz=dominant_frequency(joint_angles, dt),
-      airborne_fraction=airborne_fraction(foot_touch, touch_threshold),
-      foot_slip_m=float(slip.mean()),
-      foot_slip_per_foot=tuple(float(v) for v in slip),
-      mechanical_energy_j=energy,
-      mean_power_w=energy / duration if duration else 0.0,
-      cost_of_transport=cost_of_transport(energy, mass, distance))
+    peak_joint_speed=peak,
+    peak_speed_ratio=(
+      peak / servo_max_speed if servo_max_speed else float('nan')
+    ),
+    peak_joint_speeds=tuple(float(v) for v in speeds),
+    joint_speed_p99=p99,
+    dominant_frequency_hz=dominant_frequency(joint_angles, dt),
+    airborne_fraction=airborne_fraction(foot_touch, touch_threshold),
+    foot_slip_m=float(slip.mean()),
+    foot_slip_per_foot=tuple(float(v) for v in slip),
+    mechanical_energy_j=energy,
+    mean_power_w=energy / duration if duration else 0.0,
+    cost_of_transport=cost_of_transport(energy, mass, distance),
+  )

@@ -18,10 +18,11 @@ Config (ml_collections), as the files in configs/ build it:
              own (`rat_suite.ars.config`).
 """
 
+from collections.abc import Callable
 import dataclasses
 import inspect
 import math
-from typing import Any, Callable
+from typing import Any
 
 import ml_collections
 from ml_collections import config_dict
@@ -38,6 +39,7 @@ from rat_suite.tasks import step_rule
 
 def _arena_classes() -> dict[str, type]:
   from rat_suite import suite  # pylint: disable=g-import-not-at-top
+
   return dict(suite.ARENA_CLASSES)
 
 
@@ -49,8 +51,11 @@ def _settings_of(cls: type, method: str = '_build') -> dict[str, Any]:
       continue
     parameters = inspect.signature(vars(klass)[method]).parameters.values()
     for p in parameters:
-      if (p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and
-          p.name not in ('self', 'name') and p.name not in settings):
+      if (
+        p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+        and p.name not in ('self', 'name')
+        and p.name not in settings
+      ):
         settings[p.name] = p.default
     if not any(p.kind == p.VAR_KEYWORD for p in parameters):
       break
@@ -73,29 +78,34 @@ def arena_defaults(task: str) -> ml_collections.ConfigDict:
   if task not in classes:
     raise ValueError(f'Unknown task {task!r}; valid: {", ".join(classes)}.')
   return ml_collections.ConfigDict(
-      {k: _as_config_value(v) for k, v in _settings_of(classes[task]).items()})
+    {k: _as_config_value(v) for k, v in _settings_of(classes[task]).items()}
+  )
 
 
 def walker_defaults() -> ml_collections.ConfigDict:
   """The rat's settings at their defaults."""
   from rat_suite.walkers import rat  # pylint: disable=g-import-not-at-top
+
   return ml_collections.ConfigDict(
-      {k: _as_config_value(v) for k, v in _settings_of(rat.Rat).items()})
+    {k: _as_config_value(v) for k, v in _settings_of(rat.Rat).items()}
+  )
 
 
 # Runs trained before these settings existed computed with these values.
 run_files.register_added_setting('env.action_filter', 0.0)
 
 
-def default_config(controller: str,
-                   task: str = 'random') -> ml_collections.ConfigDict:
+def default_config(
+  controller: str, task: str = 'random'
+) -> ml_collections.ConfigDict:
   """The paper's setting (Table III, Algorithm 1) for `controller` on `task`."""
   config = ars_config_lib.ars_config()
   config.task = task
   config.controller = controller
   config.controller_config = interfaces.default_config(controller)
   # The paper's code acted every 2 ms for 5000 steps (10 s).
-  config.env = ml_collections.ConfigDict(dict(
+  config.env = ml_collections.ConfigDict(
+    dict(
       episode_steps=5000,
       control_timestep=0.002,
       include_phases=False,
@@ -115,16 +125,19 @@ def default_config(controller: str,
       # 0.7); 0 passes the action through.
       action_filter=0.0,
       batch_size=0,
-  ))
+    )
+  )
   config.arena = arena_defaults(task)
   config.walker = walker_defaults()
-  config.reward = ml_collections.ConfigDict(dict(
-      velocity_weight=4.0, velocity_threshold=0.35, overspeed_penalty=0.1))
+  config.reward = ml_collections.ConfigDict(
+    dict(velocity_weight=4.0, velocity_threshold=0.35, overspeed_penalty=0.1)
+  )
   return config
 
 
-def _changed(settings: ml_collections.ConfigDict,
-             defaults: ml_collections.ConfigDict) -> dict[str, Any]:
+def _changed(
+  settings: ml_collections.ConfigDict, defaults: ml_collections.ConfigDict
+) -> dict[str, Any]:
   out = {}
   for key, value in settings.items():
     if key not in defaults or value != defaults[key]:
@@ -146,15 +159,18 @@ def arena_settings(config: ml_collections.ConfigDict) -> dict[str, Any]:
   for key, value in changed.items():
     if key in own:
       continue
-    other_defaults = [_settings_of(cls).get(key, object())
-                      for cls in classes.values()]
-    if not any(value == (tuple(d) if isinstance(d, list) else d)
-               for d in other_defaults):
+    other_defaults = [
+      _settings_of(cls).get(key, object()) for cls in classes.values()
+    ]
+    if not any(
+      value == (tuple(d) if isinstance(d, list) else d) for d in other_defaults
+    ):
       foreign[key] = value
   if foreign:
     raise ValueError(
-        f'config.arena sets {foreign}, which the {config.task!r} arena does '
-        f'not take; its settings: {", ".join(sorted(own))}.')
+      f'config.arena sets {foreign}, which the {config.task!r} arena does '
+      f'not take; its settings: {", ".join(sorted(own))}.'
+    )
   return {k: v for k, v in changed.items() if k in own}
 
 
@@ -163,10 +179,13 @@ def walker_settings(config: ml_collections.ConfigDict) -> dict[str, Any]:
   defaults = walker_defaults()
   unknown = sorted(set(config.walker.keys()) - set(defaults.keys()))
   if unknown:
-    raise ValueError(f'config.walker has unknown settings {unknown}; '
-                     f'allowed: {", ".join(sorted(defaults))}.')
-  return {k: v for k, v in _changed(config.walker, defaults).items()
-          if v is not None}
+    raise ValueError(
+      f'config.walker has unknown settings {unknown}; '
+      f'allowed: {", ".join(sorted(defaults))}.'
+    )
+  return {
+    k: v for k, v in _changed(config.walker, defaults).items() if v is not None
+  }
 
 
 def rat_task_kwargs(config) -> dict[str, Any]:
@@ -188,6 +207,7 @@ def task_kwargs(config: ml_collections.ConfigDict) -> dict[str, Any]:
 @dataclasses.dataclass(frozen=True)
 class RatEnvFactory:
   """A picklable recipe for a batched rat environment (one per worker)."""
+
   task: str
   controller: str
   controller_config: dict[str, Any]
@@ -197,14 +217,20 @@ class RatEnvFactory:
 
   def make_single(self):
     import rat_suite  # pylint: disable=g-import-not-at-top
-    return rat_suite.load(self.task, controller=self.controller,
-                          controller_config=self.controller_config or None,
-                          **self.task_kwargs)
+
+    return rat_suite.load(
+      self.task,
+      controller=self.controller,
+      controller_config=self.controller_config or None,
+      **self.task_kwargs,
+    )
 
   def __call__(self):
     from rat_suite import batched  # pylint: disable=g-import-not-at-top
-    return batched.BatchedLocomotion(self.make_single, self.batch_size,
-                                     record_gait=self.record_gait)
+
+    return batched.BatchedLocomotion(
+      self.make_single, self.batch_size, record_gait=self.record_gait
+    )
 
 
 def reset_rats(env, env_ids: np.ndarray, seeds) -> Any:
@@ -217,14 +243,19 @@ def advance_distance(env, env_id: int) -> float:
   return env.episode_metrics(env_id).advance_distance
 
 
-def hooks_for(factory: RatEnvFactory,
-              include_phases: bool) -> rollouts.EnvironmentHooks:
+def hooks_for(
+  factory: RatEnvFactory, include_phases: bool
+) -> rollouts.EnvironmentHooks:
   import functools  # pylint: disable=g-import-not-at-top
+
   return rollouts.EnvironmentHooks(
-      make_env=factory,
-      flatten=functools.partial(step_rule.flat_state,
-                                include_phases=include_phases),
-      reset_with_seeds=reset_rats, episode_metric=advance_distance)
+    make_env=factory,
+    flatten=functools.partial(
+      step_rule.flat_state, include_phases=include_phases
+    ),
+    reset_with_seeds=reset_rats,
+    episode_metric=advance_distance,
+  )
 
 
 def batch_size_for(config: ml_collections.ConfigDict) -> int:
@@ -232,8 +263,12 @@ def batch_size_for(config: ml_collections.ConfigDict) -> int:
   if config.env.batch_size:
     return int(config.env.batch_size)
   from rat_suite.ars import backends  # pylint: disable=g-import-not-at-top
-  workers = (1 if config.backend == 'serial' else
-             config.num_workers or backends.default_num_workers())
+
+  workers = (
+    1
+    if config.backend == 'serial'
+    else config.num_workers or backends.default_num_workers()
+  )
   rollouts_per_epoch = 2 * config.ars.num_directions + 1
   return math.ceil(rollouts_per_epoch / workers)
 
@@ -241,47 +276,74 @@ def batch_size_for(config: ml_collections.ConfigDict) -> int:
 def validate_config(config: ml_collections.ConfigDict) -> None:
   """Raises ValueError naming the first broken field and what is allowed."""
   import rat_suite  # pylint: disable=g-import-not-at-top
+
   ars_config_lib.validate_config(config)
-  for name in ('task', 'controller', 'controller_config', 'env', 'arena',
-               'walker', 'reward'):
+  for name in (
+    'task',
+    'controller',
+    'controller_config',
+    'env',
+    'arena',
+    'walker',
+    'reward',
+  ):
     if name not in config:
-      raise ValueError(f'config lacks {name!r}; start from '
-                       'rat_suite.training.default_config(controller).')
+      raise ValueError(
+        f'config lacks {name!r}; start from '
+        'rat_suite.training.default_config(controller).'
+      )
   if config.task not in rat_suite.ALL:
-    raise ValueError(f'config.task must be one of {", ".join(rat_suite.ALL)}, '
-                     f'got {config.task!r}.')
+    raise ValueError(
+      f'config.task must be one of {", ".join(rat_suite.ALL)}, '
+      f'got {config.task!r}.'
+    )
   if config.controller not in interfaces.INTERFACE_NAMES:
-    raise ValueError('config.controller must be one of '
-                     f'{", ".join(interfaces.INTERFACE_NAMES)}, got '
-                     f'{config.controller!r}.')
-  foreign = sorted(set(config.controller_config.keys()) -
-                   set(interfaces.default_config(config.controller).keys()))
+    raise ValueError(
+      'config.controller must be one of '
+      f'{", ".join(interfaces.INTERFACE_NAMES)}, got '
+      f'{config.controller!r}.'
+    )
+  foreign = sorted(
+    set(config.controller_config.keys())
+    - set(interfaces.default_config(config.controller).keys())
+  )
   if foreign:
     raise ValueError(
-        f'config.controller_config holds {foreign}, which the '
-        f'{config.controller!r} controller does not take: it is the config of '
-        f'another controller. Start from configs/ars_{config.controller}.py.')
+      f'config.controller_config holds {foreign}, which the '
+      f'{config.controller!r} controller does not take: it is the config of '
+      f'another controller. Start from configs/ars_{config.controller}.py.'
+    )
   batch = config.env.batch_size
   if isinstance(batch, bool) or not isinstance(batch, int) or batch < 0:
-    raise ValueError('config.env.batch_size must be an integer >= 0 (0: a '
-                     f'worker\'s share of an epoch), got {batch!r}.')
+    raise ValueError(
+      'config.env.batch_size must be an integer >= 0 (0: a '
+      f"worker's share of an epoch), got {batch!r}."
+    )
   arena_settings(config)
   walker_settings(config)
 
 
-def make_hooks(config: ml_collections.ConfigDict,
-               batch_size: int | None = None) -> rollouts.EnvironmentHooks:
+def make_hooks(
+  config: ml_collections.ConfigDict, batch_size: int | None = None
+) -> rollouts.EnvironmentHooks:
   """The ARS hooks of the config's environment."""
   factory = RatEnvFactory(
-      task=config.task, controller=config.controller,
-      controller_config=config.controller_config.to_dict(),
-      task_kwargs=task_kwargs(config),
-      batch_size=batch_size or batch_size_for(config))
+    task=config.task,
+    controller=config.controller,
+    controller_config=config.controller_config.to_dict(),
+    task_kwargs=task_kwargs(config),
+    batch_size=batch_size or batch_size_for(config),
+  )
   return hooks_for(factory, config.env.include_phases)
 
 
-def train(config: ml_collections.ConfigDict, workdir: str, *,
-          log: Callable[[str], None] = print, **kwargs):
+def train(
+  config: ml_collections.ConfigDict,
+  workdir: str,
+  *,
+  log: Callable[[str], None] = print,
+  **kwargs,
+):
   """Validates the rat config and trains it with `rat_suite.ars.trainer`."""
   validate_config(config)
   return trainer.train(config, workdir, make_hooks(config), log=log, **kwargs)

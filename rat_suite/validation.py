@@ -6,7 +6,7 @@ arenas, action interfaces, the task. (`rat_suite.ars` keeps its own checks:
 it knows nothing of rat_suite.)
 """
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -34,10 +34,12 @@ def non_negative(value, field: str) -> float:
 
 def count(value, field: str, minimum: int = 0) -> int:
   """`value` as an int; ValueError unless it is an integer >= `minimum`."""
-  if (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or
-      value < minimum):
-    raise ValueError(f'{field} must be an integer >= {minimum}, got '
-                     f'{value!r}.')
+  if (
+    isinstance(value, bool)
+    or not isinstance(value, (int, np.integer))
+    or value < minimum
+  ):
+    raise ValueError(f'{field} must be an integer >= {minimum}, got {value!r}.')
   return int(value)
 
 
@@ -58,8 +60,9 @@ def at_most(value, field: str, maximum: float) -> float:
 def choice(value, field: str, allowed: Sequence[str]) -> str:
   """`value`; ValueError naming `allowed` unless it is one of them."""
   if value not in allowed:
-    raise ValueError(f'{field} must be one of {", ".join(allowed)}; got '
-                     f'{value!r}.')
+    raise ValueError(
+      f'{field} must be one of {", ".join(allowed)}; got {value!r}.'
+    )
   return value
 
 
@@ -70,6 +73,7 @@ def numbers(values, field: str, size: int) -> tuple[float, ...]:
   except (TypeError, ValueError):
     out = ()
   if len(out) != size or not all(np.isfinite(out)):
-    raise ValueError(f'{field} must hold {size} finite numbers, got '
-                     f'{values!r}.')
+    raise ValueError(
+      f'{field} must hold {size} finite numbers, got {values!r}.'
+    )
   return out

@@ -15,24 +15,31 @@ from rat_suite.ars import policy
 OBS_SIZE, ACTION_SIZE = 27, 12
 
 
-def _state(epoch: int = 5, best_distance: float = 1.2345678901234567,
-           **overrides) -> checkpoint.TrainerState:
+def _state(
+  epoch: int = 5, best_distance: float = 1.2345678901234567, **overrides
+) -> checkpoint.TrainerState:
   rng = np.random.default_rng(abs(epoch))
   stats = normalizer.stats_from_batch(rng.normal(size=(100, OBS_SIZE)))
   best_stats = normalizer.stats_from_batch(rng.normal(size=(60, OBS_SIZE)))
   fields = dict(
-      epoch=epoch,
-      theta=rng.normal(size=(OBS_SIZE, ACTION_SIZE)),
-      stats=stats,
-      best_theta=rng.normal(size=(OBS_SIZE, ACTION_SIZE)),
-      best_stats=best_stats,
-      best_distance=best_distance,
-      best_epoch=3,
-      config_json=json.dumps({'run_seed': 7, 'step_size': 0.03,
-                              'nested': {'b': 10, 'tags': ['a', 'b']}}),
-      controller_name='bezier',
-      task_name='random',
-      wall_time_s=123.456)
+    epoch=epoch,
+    theta=rng.normal(size=(OBS_SIZE, ACTION_SIZE)),
+    stats=stats,
+    best_theta=rng.normal(size=(OBS_SIZE, ACTION_SIZE)),
+    best_stats=best_stats,
+    best_distance=best_distance,
+    best_epoch=3,
+    config_json=json.dumps(
+      {
+        'run_seed': 7,
+        'step_size': 0.03,
+        'nested': {'b': 10, 'tags': ['a', 'b']},
+      }
+    ),
+    controller_name='bezier',
+    task_name='random',
+    wall_time_s=123.456,
+  )
   fields.update(overrides)
   return checkpoint.TrainerState(**fields)
 
@@ -62,10 +69,14 @@ def test_round_trip_is_exact(tmp_path):
   state = _state()
   checkpoint.save_checkpoint(path, state)
   loaded = checkpoint.load_checkpoint(
-      path, expected_obs_size=OBS_SIZE, expected_action_size=ACTION_SIZE)
+    path, expected_obs_size=OBS_SIZE, expected_action_size=ACTION_SIZE
+  )
   _assert_states_identical(loaded, state)
-  assert loaded.config == {'run_seed': 7, 'step_size': 0.03,
-                           'nested': {'b': 10, 'tags': ['a', 'b']}}
+  assert loaded.config == {
+    'run_seed': 7,
+    'step_size': 0.03,
+    'nested': {'b': 10, 'tags': ['a', 'b']},
+  }
   assert (loaded.obs_size, loaded.action_size) == (OBS_SIZE, ACTION_SIZE)
 
 
@@ -74,8 +85,15 @@ def test_round_trip_before_any_evaluation_and_with_a_str_path(tmp_path):
   theta = policy.init_theta(OBS_SIZE, ACTION_SIZE)
   empty = normalizer.empty_stats(OBS_SIZE)
   state = checkpoint.TrainerState(
-      epoch=0, theta=theta, stats=empty, best_theta=theta, best_stats=empty,
-      best_distance=-math.inf, best_epoch=-1, config_json='{}')
+    epoch=0,
+    theta=theta,
+    stats=empty,
+    best_theta=theta,
+    best_stats=empty,
+    best_distance=-math.inf,
+    best_epoch=-1,
+    config_json='{}',
+  )
   checkpoint.save_checkpoint(path, state)
   assert os.listdir(tmp_path) == ['fresh.ckpt']
   loaded = checkpoint.load_checkpoint(path)
@@ -131,7 +149,7 @@ def test_truncated_file_is_reported_as_corrupt(tmp_path, keep_fraction):
   path = tmp_path / 'checkpoint.npz'
   checkpoint.save_checkpoint(path, _state())
   data = path.read_bytes()
-  path.write_bytes(data[:int(len(data) * keep_fraction)])
+  path.write_bytes(data[: int(len(data) * keep_fraction)])
   with pytest.raises(checkpoint.CheckpointError, match='corrupt') as error:
     checkpoint.load_checkpoint(path)
   assert str(path) in str(error.value)
@@ -199,8 +217,9 @@ def test_missing_fields_are_named(tmp_path):
   assert str(path) in str(error.value)
   checkpoint.save_checkpoint(path, _state())
   _rewrite(path, drop=('best_theta', 'stats_m2'))
-  with pytest.raises(checkpoint.CheckpointError,
-                     match='missing arrays stats_m2, best_theta'):
+  with pytest.raises(
+    checkpoint.CheckpointError, match='missing arrays stats_m2, best_theta'
+  ):
     checkpoint.load_checkpoint(path)
 
 
@@ -208,8 +227,10 @@ def test_wrong_format_version_is_refused(tmp_path):
   path = tmp_path / 'checkpoint.npz'
   checkpoint.save_checkpoint(path, _state())
   _rewrite(path, format_version=2)
-  with pytest.raises(checkpoint.CheckpointError,
-                     match='format version 2; this code reads version 1'):
+  with pytest.raises(
+    checkpoint.CheckpointError,
+    match='format version 2; this code reads version 1',
+  ):
     checkpoint.load_checkpoint(path)
 
 
@@ -229,8 +250,9 @@ def test_shape_mismatch_names_both_shapes(tmp_path):
   path = tmp_path / 'checkpoint.npz'
   checkpoint.save_checkpoint(path, _state())
   with pytest.raises(checkpoint.CheckpointMismatchError) as error:
-    checkpoint.load_checkpoint(path, expected_obs_size=31,
-                               expected_action_size=ACTION_SIZE)
+    checkpoint.load_checkpoint(
+      path, expected_obs_size=31, expected_action_size=ACTION_SIZE
+    )
   message = str(error.value)
   assert str(path) in message
   assert '(27, 12)' in message and '(31, 12)' in message

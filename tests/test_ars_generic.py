@@ -39,7 +39,7 @@ class PointToTarget(dm_env.Environment):
   def step(self, action):
     self._x = float(np.clip(self._x + 0.2 * float(action[0]), -2, 2))
     self._t += 1
-    reward = -(self._x - 0.5) ** 2
+    reward = -((self._x - 0.5) ** 2)
     observation = np.array([self._x, 1.0])
     if self._t >= 20:
       return dm_env.truncation(reward, observation)
@@ -68,8 +68,9 @@ def _make_batch():
   return rollouts.SerialBatch(PointToTarget, 4, _seed_env)
 
 
-HOOKS = rollouts.EnvironmentHooks(make_env=_make_batch, flatten=_flatten,
-                                  reset_with_seeds=_reset)
+HOOKS = rollouts.EnvironmentHooks(
+  make_env=_make_batch, flatten=_flatten, reset_with_seeds=_reset
+)
 
 
 def _config(epochs=30, backend='serial', workers=0):
@@ -87,6 +88,7 @@ def _config(epochs=30, backend='serial', workers=0):
 def test_ars_climbs_on_a_dm_env_that_is_not_a_rat(tmp_path):
   state = trainer.train(_config(), str(tmp_path), HOOKS, log=lambda _: None)
   import csv  # pylint: disable=g-import-not-at-top
+
   with open(tmp_path / trainer.PROGRESS_NAME) as f:
     returns = [float(row['eval_return']) for row in csv.DictReader(f)]
   assert np.mean(returns[-5:]) > np.mean(returns[:3]) + 0.5
@@ -101,14 +103,17 @@ def test_theta_is_the_same_for_any_batch_size_and_backend(tmp_path):
   config.ars.num_directions = 3
   config.ars.top_directions = 2
   results = []
-  for name, batch, backend, workers in [('a', 1, 'serial', 0),
-                                        ('b', 7, 'serial', 0),
-                                        ('c', 2, 'process', 2)]:
+  for name, batch, backend, workers in [
+    ('a', 1, 'serial', 0),
+    ('b', 7, 'serial', 0),
+    ('c', 2, 'process', 2),
+  ]:
     config.env.batch_size = batch
     config.backend = backend
     config.num_workers = workers
-    results.append(training.train(config, str(tmp_path / name),
-                                  log=lambda _: None))
+    results.append(
+      training.train(config, str(tmp_path / name), log=lambda _: None)
+    )
   for other in results[1:]:
     np.testing.assert_array_equal(results[0].theta, other.theta)
     np.testing.assert_array_equal(results[0].stats.m2, other.stats.m2)
@@ -129,6 +134,7 @@ def test_a_killed_worker_is_replaced_and_the_epoch_rerun():
     def kill_soon():
       time.sleep(0.2)
       os.kill(victim, signal.SIGKILL)
+
     threading.Thread(target=kill_soon).start()
     _, log = trainer.run_epoch(state, config, pool)
   assert any(str(victim) in line and 'died' in line for line in lines), lines

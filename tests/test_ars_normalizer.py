@@ -12,9 +12,11 @@ from rat_suite.ars import normalizer
 def _batch(seed: int, steps: int = 500, size: int = 5) -> np.ndarray:
   rng = np.random.default_rng(seed)
   # Offsets and scales far from (0, 1), as real sensors have.
-  return rng.normal(loc=[1e3, -2.0, 0.0, 5.0, 1e-3][:size],
-                    scale=[1e-2, 3.0, 1.0, 1e2, 1e-4][:size],
-                    size=(steps, size))
+  return rng.normal(
+    loc=[1e3, -2.0, 0.0, 5.0, 1e-3][:size],
+    scale=[1e-2, 3.0, 1.0, 1e2, 1e-4][:size],
+    size=(steps, size),
+  )
 
 
 def _rollout_stats(seed: int) -> normalizer.ObservationStats:
@@ -22,8 +24,11 @@ def _rollout_stats(seed: int) -> normalizer.ObservationStats:
 
 
 def _bits(stats: normalizer.ObservationStats) -> bytes:
-  return (np.float64(stats.count).tobytes() + stats.mean.tobytes() +
-          stats.m2.tobytes())
+  return (
+    np.float64(stats.count).tobytes()
+    + stats.mean.tobytes()
+    + stats.m2.tobytes()
+  )
 
 
 def test_stats_from_batch_equals_numpy_mean_and_var():
@@ -31,10 +36,12 @@ def test_stats_from_batch_equals_numpy_mean_and_var():
   stats = normalizer.stats_from_batch(batch)
   assert stats.count == 500
   np.testing.assert_allclose(stats.mean, np.mean(batch, axis=0), rtol=1e-13)
-  np.testing.assert_allclose(stats.population_variance, np.var(batch, axis=0),
-                             rtol=1e-12)
-  np.testing.assert_allclose(stats.sample_std, np.std(batch, axis=0, ddof=1),
-                             rtol=1e-12)
+  np.testing.assert_allclose(
+    stats.population_variance, np.var(batch, axis=0), rtol=1e-12
+  )
+  np.testing.assert_allclose(
+    stats.sample_std, np.std(batch, axis=0, ddof=1), rtol=1e-12
+  )
 
 
 def test_stats_of_an_empty_batch_are_empty():
@@ -46,8 +53,9 @@ def test_stats_of_an_empty_batch_are_empty():
 
 def test_merge_of_two_batches_equals_stats_of_the_concatenation():
   a, b = _batch(1, steps=700), _batch(2, steps=300) + 0.5
-  merged = normalizer.merge_stats(normalizer.stats_from_batch(a),
-                                  normalizer.stats_from_batch(b))
+  merged = normalizer.merge_stats(
+    normalizer.stats_from_batch(a), normalizer.stats_from_batch(b)
+  )
   whole = normalizer.stats_from_batch(np.concatenate([a, b]))
   assert merged.count == whole.count == 1000
   np.testing.assert_allclose(merged.mean, whole.mean, rtol=1e-12, atol=1e-12)
@@ -55,11 +63,13 @@ def test_merge_of_two_batches_equals_stats_of_the_concatenation():
 
 
 def test_merge_of_many_uneven_batches_equals_the_concatenation():
-  batches = [_batch(seed, steps=steps)
-             for seed, steps in enumerate([1, 2, 50, 5000, 3])]
+  batches = [
+    _batch(seed, steps=steps) for seed, steps in enumerate([1, 2, 50, 5000, 3])
+  ]
   merged = normalizer.merge_all(
-      normalizer.empty_stats(5),
-      [normalizer.stats_from_batch(batch) for batch in batches])
+    normalizer.empty_stats(5),
+    [normalizer.stats_from_batch(batch) for batch in batches],
+  )
   whole = normalizer.stats_from_batch(np.concatenate(batches))
   assert merged.count == whole.count
   np.testing.assert_allclose(merged.mean, whole.mean, rtol=1e-12, atol=1e-12)
@@ -79,11 +89,12 @@ def test_stats_from_batch_does_not_depend_on_memory_layout():
   reference = _bits(normalizer.stats_from_batch(batch))
   # The same values at another offset in a larger buffer, and in F order.
   buffer = np.empty(batch.size + 3)
-  shifted = buffer[1:1 + batch.size].reshape(batch.shape)
+  shifted = buffer[1 : 1 + batch.size].reshape(batch.shape)
   shifted[...] = batch
   assert _bits(normalizer.stats_from_batch(shifted)) == reference
   assert _bits(normalizer.stats_from_batch(np.asfortranarray(batch))) == (
-      reference)
+    reference
+  )
 
 
 @pytest.mark.parametrize('workers', [1, 3])
@@ -91,23 +102,29 @@ def test_merge_in_fixed_order_is_bit_identical_whatever_the_workers(workers):
   seeds = list(range(8))
   # Reference: every rollout's statistics computed here, in order.
   expected = normalizer.merge_all(
-      normalizer.empty_stats(5), [_rollout_stats(seed) for seed in seeds])
+    normalizer.empty_stats(5), [_rollout_stats(seed) for seed in seeds]
+  )
   # Workers finish in any order; the results are put back in rollout order.
   with concurrent.futures.ProcessPoolExecutor(max_workers=workers) as pool:
-    futures = {pool.submit(_rollout_stats, seed): seed
-               for seed in reversed(seeds)}
-    by_seed = {futures[future]: future.result()
-               for future in concurrent.futures.as_completed(futures)}
+    futures = {
+      pool.submit(_rollout_stats, seed): seed for seed in reversed(seeds)
+    }
+    by_seed = {
+      futures[future]: future.result()
+      for future in concurrent.futures.as_completed(futures)
+    }
   merged = normalizer.merge_all(
-      normalizer.empty_stats(5), [by_seed[seed] for seed in seeds])
+    normalizer.empty_stats(5), [by_seed[seed] for seed in seeds]
+  )
   assert _bits(merged) == _bits(expected)
 
 
 def test_normalize_with_no_samples_passes_observations_through():
   stats = normalizer.empty_stats(3)
   observation = np.array([1.5, -2.0, 300.0])
-  np.testing.assert_array_equal(normalizer.normalize(stats, observation),
-                                observation)
+  np.testing.assert_array_equal(
+    normalizer.normalize(stats, observation), observation
+  )
   mean, inverse = normalizer.normalization_arrays(stats)
   np.testing.assert_array_equal(mean, np.zeros(3))
   np.testing.assert_array_equal(inverse, np.ones(3))
@@ -116,7 +133,8 @@ def test_normalize_with_no_samples_passes_observations_through():
 def test_normalize_with_one_sample_only_centres():
   stats = normalizer.stats_from_batch(np.array([[1.0, 2.0, 3.0]]))
   np.testing.assert_array_equal(
-      normalizer.normalize(stats, np.array([2.0, 2.0, 0.0])), [1.0, 0.0, -3.0])
+    normalizer.normalize(stats, np.array([2.0, 2.0, 0.0])), [1.0, 0.0, -3.0]
+  )
 
 
 def test_normalize_divides_by_the_sample_std():
@@ -124,17 +142,22 @@ def test_normalize_divides_by_the_sample_std():
   stats = normalizer.stats_from_batch(batch)
   observation = batch[17]
   expected = (observation - batch.mean(axis=0)) / batch.std(axis=0, ddof=1)
-  np.testing.assert_allclose(normalizer.normalize(stats, observation),
-                             expected, rtol=1e-9)
+  np.testing.assert_allclose(
+    normalizer.normalize(stats, observation), expected, rtol=1e-9
+  )
   # A (T, n) batch is normalised row by row.
   assert normalizer.normalize(stats, batch).shape == batch.shape
 
 
 def test_components_with_a_tiny_std_are_only_centred():
-  batch = np.stack([np.linspace(0.0, 1.0, 11),   # Spread 0.33.
-                    np.full(11, 7.0),             # Constant.
-                    7.0 + 1e-9 * np.arange(11)],  # Std 3.3e-9, under 1e-7.
-                   axis=1)
+  batch = np.stack(
+    [
+      np.linspace(0.0, 1.0, 11),  # Spread 0.33.
+      np.full(11, 7.0),  # Constant.
+      7.0 + 1e-9 * np.arange(11),
+    ],  # Std 3.3e-9, under 1e-7.
+    axis=1,
+  )
   stats = normalizer.stats_from_batch(batch)
   inverse = normalizer.inverse_std(stats)
   assert inverse[0] == pytest.approx(1.0 / np.std(batch[:, 0], ddof=1))
@@ -149,7 +172,8 @@ def test_components_with_a_tiny_std_are_only_centred():
 
 def test_normalization_arrays_are_read_only():
   mean, inverse = normalizer.normalization_arrays(
-      normalizer.stats_from_batch(_batch(6)))
+    normalizer.stats_from_batch(_batch(6))
+  )
   for array in (mean, inverse):
     with pytest.raises(ValueError):
       array[0] = 0.0
@@ -167,14 +191,17 @@ def test_stats_are_immutable_copies():
     stats.count = 5.0
 
 
-@pytest.mark.parametrize('count, mean, m2, message', [
+@pytest.mark.parametrize(
+  'count, mean, m2, message',
+  [
     (-1, [0.0], [0.0], 'count must be finite and >= 0'),
     (np.nan, [0.0], [0.0], 'count must be finite and >= 0'),
     (1, [0.0, 1.0], [0.0], 'same shape'),
     (1, [[0.0]], [[0.0]], '1-D'),
     (2, [0.0], [-1.0], 'm2'),
     (2, [np.inf], [0.0], 'finite'),
-])
+  ],
+)
 def test_invalid_stats_are_rejected(count, mean, m2, message):
   with pytest.raises(ValueError, match=message):
     normalizer.ObservationStats(count, np.array(mean), np.array(m2))

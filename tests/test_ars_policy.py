@@ -14,7 +14,8 @@ OBS_SIZE, ACTION_SIZE = 27, 12
 def _stats(seed: int = 0) -> normalizer.ObservationStats:
   rng = np.random.default_rng(seed)
   return normalizer.stats_from_batch(
-      rng.normal(loc=2.0, scale=3.0, size=(200, OBS_SIZE)))
+    rng.normal(loc=2.0, scale=3.0, size=(200, OBS_SIZE))
+  )
 
 
 def _reference(theta, stats, obs):
@@ -45,8 +46,9 @@ def test_action_matches_eq_8_and_stays_within_tanh_bounds():
     theta = scale * rng.normal(size=(OBS_SIZE, ACTION_SIZE))
     obs = rng.normal(loc=2.0, scale=30.0, size=OBS_SIZE)
     action = policy.policy_action(theta, mean, inv_std, obs)
-    np.testing.assert_allclose(action, _reference(theta, stats, obs),
-                               rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(
+      action, _reference(theta, stats, obs), rtol=1e-12, atol=1e-15
+    )
     assert np.all(np.abs(action) <= 1.0)
 
 
@@ -61,21 +63,25 @@ def test_batched_rows_do_not_depend_on_the_batch():
   actions = policy.policy_actions(thetas, mean[None], inv_std[None], obs)
   for i in range(batch):
     np.testing.assert_array_equal(
-        actions[i], policy.policy_action(thetas[i], mean, inv_std, obs[i]))
+      actions[i], policy.policy_action(thetas[i], mean, inv_std, obs[i])
+    )
   np.testing.assert_array_equal(
-      actions[5:9], policy.policy_actions(thetas[5:9], mean[None],
-                                          inv_std[None], obs[5:9]))
+    actions[5:9],
+    policy.policy_actions(thetas[5:9], mean[None], inv_std[None], obs[5:9]),
+  )
 
 
 def test_hand_worked_action():
   theta = np.array([[1.0], [-2.0]])
   mean, inv_std = np.array([1.0, 0.0]), np.array([0.5, 2.0])
   # ((3 - 1) * 0.5) * 1 + ((0.25 - 0) * 2) * -2 = 1 - 1 = 0 -> tanh 0.
-  assert policy.policy_action(theta, mean, inv_std,
-                              np.array([3.0, 0.25]))[0] == 0.0
+  assert (
+    policy.policy_action(theta, mean, inv_std, np.array([3.0, 0.25]))[0] == 0.0
+  )
   # ((2 - 1) * 0.5) * 1 = 0.5 -> tanh(0.5).
   assert policy.policy_action(theta, mean, inv_std, np.array([2.0, 0.0]))[
-      0] == pytest.approx(np.tanh(0.5), abs=1e-15)
+    0
+  ] == pytest.approx(np.tanh(0.5), abs=1e-15)
 
 
 def test_linear_policy_call():
@@ -110,8 +116,9 @@ def test_linear_policy_validation():
 
 def test_linear_policy_survives_pickling():
   rng = np.random.default_rng(5)
-  linear = policy.LinearPolicy(rng.normal(size=(OBS_SIZE, ACTION_SIZE)),
-                               _stats())
+  linear = policy.LinearPolicy(
+    rng.normal(size=(OBS_SIZE, ACTION_SIZE)), _stats()
+  )
   copy = pickle.loads(pickle.dumps(linear))
   obs = rng.normal(size=OBS_SIZE)
   np.testing.assert_array_equal(copy(obs), linear(obs))

@@ -9,15 +9,18 @@ from rat_suite.ars import seeding
 
 
 def test_same_inputs_give_the_same_plain_int_seed():
-  for seed in (seeding.direction_seed(3, 4, 5),
-               seeding.terrain_seed(3, 4, 5, 'per_epoch'),
-               seeding.terrain_seed(3, 4, 5, 'per_direction'),
-               seeding.evaluation_terrain_seed(3, 1)):
+  for seed in (
+    seeding.direction_seed(3, 4, 5),
+    seeding.terrain_seed(3, 4, 5, 'per_epoch'),
+    seeding.terrain_seed(3, 4, 5, 'per_direction'),
+    seeding.evaluation_terrain_seed(3, 1),
+  ):
     assert type(seed) is int  # pylint: disable=unidiomatic-typecheck
     assert 0 <= seed < 2**32
   assert seeding.direction_seed(3, 4, 5) == seeding.direction_seed(3, 4, 5)
   assert seeding.direction_seed(np.int64(3), np.int32(4), 5) == (
-      seeding.direction_seed(3, 4, 5))
+    seeding.direction_seed(3, 4, 5)
+  )
   # Usable by the usual consumers.
   np.random.default_rng(seeding.direction_seed(3, 4, 5))
   np.random.RandomState(seeding.direction_seed(3, 4, 5))
@@ -36,8 +39,10 @@ def test_every_coordinate_changes_the_direction_seed():
   assert seeding.direction_seed(1, 2, 4) != base
   assert seeding.direction_seed(1, 3, 3) != base
   assert seeding.direction_seed(2, 2, 3) != base
-  grid = {seeding.direction_seed(1, epoch, k)
-          for epoch, k in itertools.product(range(20), range(16))}
+  grid = {
+    seeding.direction_seed(1, epoch, k)
+    for epoch, k in itertools.product(range(20), range(16))
+  }
   assert len(grid) == 20 * 16
 
 
@@ -56,28 +61,38 @@ def test_per_direction_terrain_differs_between_directions():
 
 
 def test_streams_of_different_purposes_differ():
-  training = {seeding.terrain_seed(1, epoch, k, schedule)
-              for epoch, k, schedule in itertools.product(
-                  range(10), range(4), seeding.TERRAIN_SCHEDULES)}
-  directions = {seeding.direction_seed(1, epoch, k)
-                for epoch, k in itertools.product(range(10), range(4))}
+  training = {
+    seeding.terrain_seed(1, epoch, k, schedule)
+    for epoch, k, schedule in itertools.product(
+      range(10), range(4), seeding.TERRAIN_SCHEDULES
+    )
+  }
+  directions = {
+    seeding.direction_seed(1, epoch, k)
+    for epoch, k in itertools.product(range(10), range(4))
+  }
   evaluation = {seeding.evaluation_terrain_seed(1, i) for i in range(10)}
   assert len(evaluation) == 10
   assert not evaluation & training
   assert not directions & training
   assert seeding.evaluation_terrain_seed(1) == (
-      seeding.evaluation_terrain_seed(1, 0))
+    seeding.evaluation_terrain_seed(1, 0)
+  )
 
 
 def test_unknown_schedule_lists_the_allowed_ones():
-  with pytest.raises(ValueError,
-                     match="Unknown terrain schedule 'per_step'; allowed: "
-                     'per_epoch, per_direction'):
+  with pytest.raises(
+    ValueError,
+    match="Unknown terrain schedule 'per_step'; allowed: "
+    'per_epoch, per_direction',
+  ):
     seeding.terrain_seed(0, 0, 0, 'per_step')
 
 
-@pytest.mark.parametrize('arguments', [(-1, 0, 0), (0, -1, 0), (0, 0, -1),
-                                       (0.5, 0, 0), (0, True, 0), (0, 0, '1')])
+@pytest.mark.parametrize(
+  'arguments',
+  [(-1, 0, 0), (0, -1, 0), (0, 0, -1), (0.5, 0, 0), (0, True, 0), (0, 0, '1')],
+)
 def test_invalid_coordinates_are_rejected(arguments):
   with pytest.raises(ValueError, match='non-negative integer'):
     seeding.direction_seed(*arguments)
@@ -98,12 +113,20 @@ def test_training_validation_and_test_seeds_never_coincide():
   for run_seed in range(4):
     for epoch in range(500):
       training.add(seeding.terrain_seed(run_seed, epoch, 0, 'per_epoch'))
-      training.update(seeding.terrain_seed(run_seed, epoch, k, 'per_direction')
-                      for k in range(16))
-  validation = {seeding.validation_seed(run_seed, k)
-                for run_seed in range(4) for k in range(8)}
-  test = {seeding.test_seed(evaluation_seed, i)
-          for evaluation_seed in range(4) for i in range(64)}
+      training.update(
+        seeding.terrain_seed(run_seed, epoch, k, 'per_direction')
+        for k in range(16)
+      )
+  validation = {
+    seeding.validation_seed(run_seed, k)
+    for run_seed in range(4)
+    for k in range(8)
+  }
+  test = {
+    seeding.test_seed(evaluation_seed, i)
+    for evaluation_seed in range(4)
+    for i in range(64)
+  }
   assert len(training) == 4 * 500 * 17
   assert len(validation) == 4 * 8 and len(test) == 4 * 64
   assert not training & validation

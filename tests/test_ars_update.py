@@ -32,7 +32,8 @@ R_MINUS = np.array([1.0, 3.0, 0.0])
 
 def test_hand_worked_example_unit_step():
   result = update.ars_update(
-      THETA0, DIRECTIONS, R_PLUS, R_MINUS, step_size=0.5, top_directions=2)
+    THETA0, DIRECTIONS, R_PLUS, R_MINUS, step_size=0.5, top_directions=2
+  )
   np.testing.assert_allclose(result.theta, [[0.6, 1.3]], rtol=0, atol=1e-15)
   assert result.sigma_r == 1.0
   assert result.kept_indices.tolist() == [0, 1]
@@ -40,14 +41,22 @@ def test_hand_worked_example_unit_step():
 
 def test_hand_worked_example_perturbation_step():
   result = update.ars_update(
-      THETA0, DIRECTIONS, R_PLUS, R_MINUS, step_size=0.5, top_directions=2,
-      step_along='perturbation', noise=0.1)
+    THETA0,
+    DIRECTIONS,
+    R_PLUS,
+    R_MINUS,
+    step_size=0.5,
+    top_directions=2,
+    step_along='perturbation',
+    noise=0.1,
+  )
   np.testing.assert_allclose(result.theta, [[0.15, -0.05]], rtol=0, atol=1e-15)
 
 
 def test_sigma_uses_the_2b_kept_rewards_not_the_authors_sums():
   result = update.ars_update(
-      THETA0, DIRECTIONS, R_PLUS, R_MINUS, step_size=0.5, top_directions=2)
+    THETA0, DIRECTIONS, R_PLUS, R_MINUS, step_size=0.5, top_directions=2
+  )
   kept = [0, 1]
   two_b_rewards = np.concatenate([R_PLUS[kept], R_MINUS[kept]])
   assert result.sigma_r == np.std(two_b_rewards) == 1.0
@@ -63,19 +72,22 @@ def test_matches_the_direct_formula_on_random_data():
   directions = rng.standard_normal((n, *shape))
   r_plus, r_minus = rng.normal(size=n), rng.normal(size=n)
   result = update.ars_update(
-      theta, directions, r_plus, r_minus, step_size=0.03, top_directions=b)
+    theta, directions, r_plus, r_minus, step_size=0.03, top_directions=b
+  )
 
   kept = np.argsort(-np.maximum(r_plus, r_minus), kind='stable')[:b]
   sigma = np.std(np.concatenate([r_plus[kept], r_minus[kept]]))
   expected = theta + 0.03 / (b * sigma) * np.tensordot(
-      r_plus[kept] - r_minus[kept], directions[kept], axes=1)
+    r_plus[kept] - r_minus[kept], directions[kept], axes=1
+  )
   np.testing.assert_allclose(result.theta, expected, rtol=1e-12, atol=1e-14)
   assert result.sigma_r == pytest.approx(sigma, rel=1e-15)
 
 
 def test_b_equal_to_n_keeps_every_direction():
   result = update.ars_update(
-      THETA0, DIRECTIONS, R_PLUS, R_MINUS, step_size=0.5, top_directions=3)
+    THETA0, DIRECTIONS, R_PLUS, R_MINUS, step_size=0.5, top_directions=3
+  )
   assert result.kept_indices.tolist() == [0, 1, 2]
 
 
@@ -94,7 +106,8 @@ def test_ties_go_to_the_lower_index():
   assert update.select_top_directions(equal, equal, 4).tolist() == [0, 1, 2, 3]
   # A tie may come from either sign: scores [4, 4, 4].
   kept = update.select_top_directions(
-      np.array([0.0, 4.0, 1.0]), np.array([4.0, 0.0, 4.0]), 2)
+    np.array([0.0, 4.0, 1.0]), np.array([4.0, 0.0, 4.0]), 2
+  )
   assert kept.tolist() == [0, 1]
 
 
@@ -104,28 +117,40 @@ def test_the_tie_break_decides_the_update():
   r_plus = np.array([9.0, 5.0, 5.0])
   r_minus = np.array([0.0, 0.0, 4.0])
   result = update.ars_update(
-      THETA0, directions, r_plus, r_minus, step_size=1.0, top_directions=2)
+    THETA0, directions, r_plus, r_minus, step_size=1.0, top_directions=2
+  )
   assert result.kept_indices.tolist() == [0, 1]
   # Kept rewards {9, 5, 0, 0}: mean 3.5, sigma = sqrt((30.25 + 2.25 + 12.25 +
   # 12.25) / 4) = sqrt(14.25); step = 1 / (2 sigma) * (9 d0 + 5 d1).
   sigma = np.sqrt(14.25)
   np.testing.assert_allclose(
-      result.theta, THETA0 + np.array([[9.0, 5.0]]) / (2 * sigma), rtol=1e-14)
+    result.theta, THETA0 + np.array([[9.0, 5.0]]) / (2 * sigma), rtol=1e-14
+  )
 
 
 def test_zero_sigma_gives_a_zero_step():
   # b = 1: scores [2, 1, 0] keep direction 0, whose two rewards are equal
   # (2 and 2): sigma_R = 0 and r+ - r- = 0, so no step, no division by zero.
   result = update.ars_update(
-      THETA0, DIRECTIONS, np.array([2.0, 1.0, 0.0]), np.array([2.0, 0.0, 0.0]),
-      step_size=0.5, top_directions=1)
+    THETA0,
+    DIRECTIONS,
+    np.array([2.0, 1.0, 0.0]),
+    np.array([2.0, 0.0, 0.0]),
+    step_size=0.5,
+    top_directions=1,
+  )
   assert result.sigma_r == 0.0
   assert result.kept_indices.tolist() == [0]
   np.testing.assert_array_equal(result.theta, THETA0)
   # b = 2: the four kept rewards are equal; the dropped direction differs.
   result = update.ars_update(
-      THETA0, DIRECTIONS, np.array([2.0, 2.0, 1.0]), np.array([2.0, 2.0, 0.0]),
-      step_size=0.5, top_directions=2)
+    THETA0,
+    DIRECTIONS,
+    np.array([2.0, 2.0, 1.0]),
+    np.array([2.0, 2.0, 0.0]),
+    step_size=0.5,
+    top_directions=2,
+  )
   assert result.sigma_r == 0.0
   assert result.kept_indices.tolist() == [0, 1]
   np.testing.assert_array_equal(result.theta, THETA0)
@@ -135,7 +160,8 @@ def test_inputs_are_not_modified_and_the_result_is_new():
   theta, directions = THETA0.copy(), DIRECTIONS.copy()
   r_plus, r_minus = R_PLUS.copy(), R_MINUS.copy()
   result = update.ars_update(
-      theta, directions, r_plus, r_minus, step_size=0.5, top_directions=2)
+    theta, directions, r_plus, r_minus, step_size=0.5, top_directions=2
+  )
   np.testing.assert_array_equal(theta, THETA0)
   np.testing.assert_array_equal(directions, DIRECTIONS)
   np.testing.assert_array_equal(r_plus, R_PLUS)
@@ -143,35 +169,56 @@ def test_inputs_are_not_modified_and_the_result_is_new():
   assert result.theta is not theta
 
 
-@pytest.mark.parametrize('kwargs, message', [
+@pytest.mark.parametrize(
+  'kwargs, message',
+  [
     ({'top_directions': 0}, r'top_directions must be in \[1, 3\]'),
     ({'top_directions': 4}, r'top_directions must be in \[1, 3\]'),
     ({'top_directions': 1.5}, 'top_directions must be an integer'),
     ({'top_directions': True}, 'top_directions must be an integer'),
-    ({'directions': DIRECTIONS[:, :, :1]},
-     r'directions must have shape \(N, \*theta.shape\) = \(N, 1, 2\)'),
+    (
+      {'directions': DIRECTIONS[:, :, :1]},
+      r'directions must have shape \(N, \*theta.shape\) = \(N, 1, 2\)',
+    ),
     ({'directions': DIRECTIONS[0]}, 'directions must have shape'),
     ({'directions': DIRECTIONS[:0]}, 'at least one direction'),
     ({'directions': np.full((3, 1, 2), np.nan)}, 'directions must be finite'),
     ({'rewards_plus': R_PLUS[:2]}, r'rewards_plus must have shape \(3,\)'),
-    ({'rewards_minus': R_MINUS.reshape(3, 1)},
-     r'rewards_minus must have shape \(3,\)'),
-    ({'rewards_plus': np.array([1.0, np.nan, 0.0])},
-     'rewards_plus must be finite'),
-    ({'rewards_minus': np.array([1.0, np.inf, 0.0])},
-     'rewards_minus must be finite'),
+    (
+      {'rewards_minus': R_MINUS.reshape(3, 1)},
+      r'rewards_minus must have shape \(3,\)',
+    ),
+    (
+      {'rewards_plus': np.array([1.0, np.nan, 0.0])},
+      'rewards_plus must be finite',
+    ),
+    (
+      {'rewards_minus': np.array([1.0, np.inf, 0.0])},
+      'rewards_minus must be finite',
+    ),
     ({'theta': np.array([[np.nan, 0.0]])}, 'theta must be finite'),
     ({'step_size': 0.0}, 'step_size must be finite and > 0'),
     ({'step_size': np.inf}, 'step_size must be finite and > 0'),
-    ({'step_along': 'sideways'},
-     "Unknown step_along 'sideways'; allowed: unit, perturbation"),
+    (
+      {'step_along': 'sideways'},
+      "Unknown step_along 'sideways'; allowed: unit, perturbation",
+    ),
     ({'step_along': 'perturbation'}, 'needs the exploration noise'),
-    ({'step_along': 'perturbation', 'noise': -0.1},
-     'needs the exploration noise'),
-])
+    (
+      {'step_along': 'perturbation', 'noise': -0.1},
+      'needs the exploration noise',
+    ),
+  ],
+)
 def test_validation_errors(kwargs, message):
-  arguments = dict(theta=THETA0, directions=DIRECTIONS, rewards_plus=R_PLUS,
-                   rewards_minus=R_MINUS, step_size=0.5, top_directions=2)
+  arguments = dict(
+    theta=THETA0,
+    directions=DIRECTIONS,
+    rewards_plus=R_PLUS,
+    rewards_minus=R_MINUS,
+    step_size=0.5,
+    top_directions=2,
+  )
   arguments.update(kwargs)
   with pytest.raises(ValueError, match=message):
     update.ars_update(**arguments)
@@ -203,13 +250,16 @@ def test_epoch_directions_are_reproducible_one_by_one():
   assert directions.shape == (5, 4, 3)
   for k in range(5):
     np.testing.assert_array_equal(
-        directions[k], update.direction(11, 7, k, shape))
+      directions[k], update.direction(11, 7, k, shape)
+    )
     seed = seeding.direction_seed(11, 7, k)
     np.testing.assert_array_equal(
-        directions[k], update.sample_directions(seed, 1, shape)[0])
+      directions[k], update.sample_directions(seed, 1, shape)[0]
+    )
   # The first directions do not depend on how many are drawn.
   np.testing.assert_array_equal(
-      update.epoch_directions(11, 7, 2, shape), directions[:2])
+    update.epoch_directions(11, 7, 2, shape), directions[:2]
+  )
   assert not np.array_equal(update.direction(11, 8, 0, shape), directions[0])
   assert not np.array_equal(directions[0], directions[1])
 
@@ -217,11 +267,14 @@ def test_epoch_directions_are_reproducible_one_by_one():
 def test_perturbation_and_perturbed_theta():
   delta = np.array([[1.0, -2.0]])
   np.testing.assert_array_equal(
-      update.perturbation(delta, 0.05), [[0.05, -0.1]])
+    update.perturbation(delta, 0.05), [[0.05, -0.1]]
+  )
   np.testing.assert_allclose(
-      update.perturbed_theta(THETA0, delta, 0.05, +1), [[0.15, -0.3]])
+    update.perturbed_theta(THETA0, delta, 0.05, +1), [[0.15, -0.3]]
+  )
   np.testing.assert_allclose(
-      update.perturbed_theta(THETA0, delta, 0.05, -1), [[0.05, -0.1]])
+    update.perturbed_theta(THETA0, delta, 0.05, -1), [[0.05, -0.1]]
+  )
   with pytest.raises(ValueError, match='sign must be'):
     update.perturbed_theta(THETA0, delta, 0.05, 0)
 
@@ -233,18 +286,21 @@ def test_reward_std_readings_by_hand():
   plus, minus = np.array([3.0, 1.0, 0.0]), np.array([1.0, 2.0, 0.0])
   # Kept by max(r+, r-): directions 0 (3) and 1 (2).
   cases = {
-      'kept_rewards': np.std([3.0, 1.0, 1.0, 2.0]),   # 0.829...
-      'differences': np.std([2.0, -1.0]),             # 1.5
-      'sums': np.std([4.0, 3.0]),                     # 0.5
+    'kept_rewards': np.std([3.0, 1.0, 1.0, 2.0]),  # 0.829...
+    'differences': np.std([2.0, -1.0]),  # 1.5
+    'sums': np.std([4.0, 3.0]),  # 0.5
   }
   assert cases['differences'] == 1.5 and cases['sums'] == 0.5
   for reading, sigma in cases.items():
-    result = update.ars_update(theta, directions, plus, minus, 0.1, 2,
-                               reward_std=reading)
+    result = update.ars_update(
+      theta, directions, plus, minus, 0.1, 2, reward_std=reading
+    )
     assert result.sigma_r == pytest.approx(sigma)
     # theta += alpha / (b sigma) * (2 * d0 - 1 * d1)
-    np.testing.assert_allclose(result.theta,
-                               0.1 / (2 * sigma) * np.array([2.0, -1.0]))
+    np.testing.assert_allclose(
+      result.theta, 0.1 / (2 * sigma) * np.array([2.0, -1.0])
+    )
   with pytest.raises(ValueError, match='reward_std.*allowed: kept_rewards'):
-    update.ars_update(theta, directions, plus, minus, 0.1, 2,
-                      reward_std='rewards')
+    update.ars_update(
+      theta, directions, plus, minus, 0.1, 2, reward_std='rewards'
+    )

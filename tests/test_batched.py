@@ -33,7 +33,9 @@ def _composer_episode(env, theta, mean, inv_std, seed):
   return steps
 
 
-@pytest.mark.parametrize('task, controller, include_phases, extra, scale', [
+@pytest.mark.parametrize(
+  'task, controller, include_phases, extra, scale',
+  [
     ('flat', 'bezier', False, {}, 0.2),
     ('flat', 'joint', True, {}, 0.2),
     ('random', 'bezier', False, dict(control_timestep=0.01), 0.2),
@@ -43,56 +45,109 @@ def _composer_episode(env, theta, mean, inv_std, seed):
     # Randomised models and noisy sensors, drawn from each rat's stream.
     ('random', 'bezier', False, dict(randomisation='sim2real'), 0.2),
     # Servos that take a pulse every 3 steps and act 2 steps late.
-    ('hills', 'joint', False, dict(command_period_steps=3, latency_steps=2),
-     0.3),
+    (
+      'hills',
+      'joint',
+      False,
+      dict(command_period_steps=3, latency_steps=2),
+      0.3,
+    ),
     # A latency drawn per episode: each rat its own.
-    ('flat', 'bezier', False, dict(
-        latency_steps=distributions.Uniform(0, 6), max_latency_steps=6), 0.2),
+    (
+      'flat',
+      'bezier',
+      False,
+      dict(latency_steps=distributions.Uniform(0, 6), max_latency_steps=6),
+      0.2,
+    ),
     # Large weights: a violent, contact-rich episode.
     ('flat', 'joint', False, dict(fall_rule='body_contact'), 5.0),
     # Every other task setting, off its default: reward weights and goal
     # direction, termination on a fall (rats then end apart, so the batch
     # steps subsets), the action filter, the Bezier readings.
-    ('flat', 'bezier', False, dict(
-        goal_direction=(0.6, 0.8), reward_config=dict(
-            velocity_weight=2.0, velocity_threshold=0.2,
-            overspeed_penalty=0.5)), 0.2),
-    ('planks', 'joint', False, dict(terminate_on_fall=True,
-                                    fall_rule='body_contact'), 5.0),
-    ('flat', 'bezier', False, dict(terminate_on_fall=True,
-                                   max_tilt_deg=10.0), 2.0),
+    (
+      'flat',
+      'bezier',
+      False,
+      dict(
+        goal_direction=(0.6, 0.8),
+        reward_config=dict(
+          velocity_weight=2.0, velocity_threshold=0.2, overspeed_penalty=0.5
+        ),
+      ),
+      0.2,
+    ),
+    (
+      'planks',
+      'joint',
+      False,
+      dict(terminate_on_fall=True, fall_rule='body_contact'),
+      5.0,
+    ),
+    (
+      'flat',
+      'bezier',
+      False,
+      dict(terminate_on_fall=True, max_tilt_deg=10.0),
+      2.0,
+    ),
     ('flat', 'rahme', False, dict(action_filter=0.7), 0.2),
-    ('random', 'bezier', False, dict(
-        controller_config=dict(continuity='at_lift_off')), 0.3),
-    ('flat', 'bezier', True, dict(
-        controller_config=dict(convention='authors_clipped',
-                               continuity='at_lift_off'),
-        action_filter=0.7, settle_steps=5, initial_joint_noise=0.05), 0.3),
-])
-def test_each_rat_matches_composer_environment(task, controller,
-                                                include_phases, extra, scale):
-  kwargs = dict(controller=controller, include_phases=include_phases,
-                episode_steps=STEPS, **extra)
+    (
+      'random',
+      'bezier',
+      False,
+      dict(controller_config=dict(continuity='at_lift_off')),
+      0.3,
+    ),
+    (
+      'flat',
+      'bezier',
+      True,
+      dict(
+        controller_config=dict(
+          convention='authors_clipped', continuity='at_lift_off'
+        ),
+        action_filter=0.7,
+        settle_steps=5,
+        initial_joint_noise=0.05,
+      ),
+      0.3,
+    ),
+  ],
+)
+def test_each_rat_matches_composer_environment(
+  task, controller, include_phases, extra, scale
+):
+  kwargs = dict(
+    controller=controller,
+    include_phases=include_phases,
+    episode_steps=STEPS,
+    **extra,
+  )
   env = rat_suite.load(task, **kwargs)
   seeds = [4, 9, 4]
-  benv = batched.BatchedLocomotion(lambda: rat_suite.load(task, **kwargs),
-                                   len(seeds))
+  benv = batched.BatchedLocomotion(
+    lambda: rat_suite.load(task, **kwargs), len(seeds)
+  )
   size = step_rule.state_size(env.action_spec().shape[0], include_phases)
-  theta, (mean, inv_std) = _policy_inputs(size, env.action_spec().shape[0],
-                                          scale)
+  theta, (mean, inv_std) = _policy_inputs(
+    size, env.action_spec().shape[0], scale
+  )
   thetas = np.repeat(theta[None], len(seeds), axis=0)
   time_step = benv.reset(seeds=seeds)
   batch_steps = [time_step]
   active = np.arange(len(seeds))
   for _ in range(STEPS):
     states = step_rule.flat_state(time_step.observation)
-    actions = policy.policy_actions(thetas[active], mean[None], inv_std[None],
-                                    states)
+    actions = policy.policy_actions(
+      thetas[active], mean[None], inv_std[None], states
+    )
     time_step = benv.step(actions, active)
     batch_steps.append((active, time_step))
     keep = time_step.step_type != dm_env.StepType.LAST
-    time_step = time_step._replace(observation={
-        k: v[keep] for k, v in time_step.observation.items()})
+    time_step = time_step._replace(
+      observation={k: v[keep] for k, v in time_step.observation.items()}
+    )
     active = active[keep]
     if not len(active):
       break
@@ -115,7 +170,8 @@ def test_each_rat_matches_composer_environment(task, controller,
 def test_rat_models_equal_the_composer_model_after_reset(randomisation):
   """Every model array a reset may change reaches the rat's model copy."""
   benv = batched.BatchedLocomotion(
-      lambda: rat_suite.load('random', randomisation=randomisation), 2)
+    lambda: rat_suite.load('random', randomisation=randomisation), 2
+  )
   benv.reset(seeds=[3, 8])
   template = benv._env  # pylint: disable=protected-access
   template.random_state.seed(8)
@@ -130,8 +186,9 @@ def test_rat_models_equal_the_composer_model_after_reset(randomisation):
 def test_a_rat_is_the_same_in_any_batch():
   kwargs = dict(episode_steps=80)
   one = batched.BatchedLocomotion(lambda: rat_suite.load('random', **kwargs), 1)
-  many = batched.BatchedLocomotion(lambda: rat_suite.load('random', **kwargs),
-                                   5)
+  many = batched.BatchedLocomotion(
+    lambda: rat_suite.load('random', **kwargs), 5
+  )
   rng = np.random.default_rng(1)
   actions = rng.uniform(-1, 1, (80, 5, 12))
   one.reset(seeds=[7])
@@ -140,8 +197,9 @@ def test_a_rat_is_the_same_in_any_batch():
     a = one.step(actions[t, 2:3])
     b = many.step(actions[t])
     for name in a.observation:
-      np.testing.assert_array_equal(a.observation[name][0],
-                                    b.observation[name][2])
+      np.testing.assert_array_equal(
+        a.observation[name][0], b.observation[name][2]
+      )
     assert a.reward[0] == b.reward[2]
 
 
@@ -161,19 +219,27 @@ def test_specs_have_a_batch_dimension_and_steps_match_them():
 
 def test_episode_end_then_auto_reset():
   benv = batched.BatchedLocomotion(
-      lambda: rat_suite.load('flat', episode_steps=3), 2)
+    lambda: rat_suite.load('flat', episode_steps=3), 2
+  )
   benv.reset()
   types = [benv.step(np.zeros((2, 12))).step_type[0] for _ in range(4)]
-  assert types == [dm_env.StepType.MID, dm_env.StepType.MID,
-                   dm_env.StepType.LAST, dm_env.StepType.FIRST]
+  assert types == [
+    dm_env.StepType.MID,
+    dm_env.StepType.MID,
+    dm_env.StepType.LAST,
+    dm_env.StepType.FIRST,
+  ]
 
 
-@pytest.mark.parametrize('action, env_id, message', [
+@pytest.mark.parametrize(
+  'action, env_id, message',
+  [
     (np.zeros((2, 11)), None, 'shape'),
     (np.full((2, 12), np.nan), None, 'non-finite'),
     (np.zeros((1, 12)), [5], 'env_id'),
     (np.zeros((2, 12)), [0, 0], 'env_id'),
-])
+  ],
+)
 def test_bad_input_is_named(action, env_id, message):
   benv = batched.BatchedLocomotion(lambda: rat_suite.load('flat'), 2)
   benv.reset()
@@ -198,6 +264,8 @@ def test_a_time_step_does_not_change_when_the_environment_steps_on():
     np.testing.assert_array_equal(second.observation[name], value)
   np.testing.assert_array_equal(second.reward, reward)
   later = benv.step(np.zeros((2, 12)))
-  assert not np.array_equal(later.observation['rat/sensors_gyro'],
-                            second.observation['rat/sensors_gyro'])
+  assert not np.array_equal(
+    later.observation['rat/sensors_gyro'],
+    second.observation['rat/sensors_gyro'],
+  )
   del first

@@ -20,11 +20,17 @@ def _imports(path: pathlib.Path) -> set[str]:
   return names
 
 
-@pytest.mark.parametrize('path', sorted((ROOT / 'rat_suite' / 'ars').glob('*.py')),
-                         ids=lambda p: p.name)
+@pytest.mark.parametrize(
+  'path',
+  sorted((ROOT / 'rat_suite' / 'ars').glob('*.py')),
+  ids=lambda p: p.name,
+)
 def test_ars_knows_no_rat(path):
-  rat = {name for name in _imports(path)
-         if name.startswith('rat_suite') and not name.startswith('rat_suite.ars')}
+  rat = {
+    name
+    for name in _imports(path)
+    if name.startswith('rat_suite') and not name.startswith('rat_suite.ars')
+  }
   assert not rat, f'{path.name} imports {sorted(rat)}'
 
 
@@ -32,8 +38,12 @@ def test_the_fast_path_and_the_hooks_share_one_step_rule():
   # No second copy of the task's rules: the batched environment reaches the
   # physics only through the task's step-rule methods.
   source = (ROOT / 'rat_suite' / 'batched.py').read_text()
-  for rule in ('joint_targets_batch', 'step_outcome', 'servo_commands',
-               'noisy_state_sensors'):
+  for rule in (
+    'joint_targets_batch',
+    'step_outcome',
+    'servo_commands',
+    'noisy_state_sensors',
+  ):
     assert f'task.{rule}(' in source, rule
   for restated in ('velocity_threshold', 'min_up_z', 'cos(', 'arccos'):
     assert restated not in source, restated

@@ -18,12 +18,13 @@ def test_bernstein_weights_are_a_partition_of_unity():
 
 def test_bernstein_hand_worked():
   # Degree 2 at s = 0.25: (0.75^2, 2 * 0.25 * 0.75, 0.25^2).
-  np.testing.assert_allclose(bezier.bernstein_basis(0.25, 2),
-                             [0.5625, 0.375, 0.0625])
+  np.testing.assert_allclose(
+    bezier.bernstein_basis(0.25, 2), [0.5625, 0.375, 0.0625]
+  )
   # Degree 11 at s = 0.5: C(11, i) / 2^11.
   np.testing.assert_allclose(
-      bezier.bernstein_basis(0.5),
-      [math.comb(11, i) / 2**11 for i in range(12)])
+    bezier.bernstein_basis(0.5), [math.comb(11, i) / 2**11 for i in range(12)]
+  )
 
 
 def test_bernstein_broadcasts_over_any_shape():
@@ -38,17 +39,20 @@ def test_curve_interpolates_its_end_points():
 
 def test_linear_bezier_is_a_straight_line():
   points = np.array([[0.0, 0.0], [2.0, 4.0]])
-  np.testing.assert_allclose(bezier.bezier_curve(points, [0.25, 0.5]),
-                             [[0.5, 1.0], [1.0, 2.0]])
+  np.testing.assert_allclose(
+    bezier.bezier_curve(points, [0.25, 0.5]), [[0.5, 1.0], [1.0, 2.0]]
+  )
 
 
 def test_derivative_matches_finite_difference():
   points = np.random.default_rng(1).normal(size=(12, 2))
   s, h = 0.37, 1e-6
-  numeric = (bezier.bezier_curve(points, s + h) -
-             bezier.bezier_curve(points, s - h)) / (2 * h)
-  np.testing.assert_allclose(bezier.bezier_derivative(points, s), numeric,
-                             rtol=1e-6, atol=1e-8)
+  numeric = (
+    bezier.bezier_curve(points, s + h) - bezier.bezier_curve(points, s - h)
+  ) / (2 * h)
+  np.testing.assert_allclose(
+    bezier.bezier_derivative(points, s), numeric, rtol=1e-6, atol=1e-8
+  )
 
 
 def test_stance_curve_end_points_and_middle():
@@ -70,8 +74,9 @@ def test_power_basis_is_an_exact_change_of_basis():
   s = np.linspace(0, 1, 57)
   direct = bezier.bezier_curve(points, s)
   via_power = np.stack(
-      [np.polynomial.polynomial.polyval(s, coefficients[:, d])
-       for d in range(2)], axis=-1)
+    [np.polynomial.polynomial.polyval(s, coefficients[:, d]) for d in range(2)],
+    axis=-1,
+  )
   np.testing.assert_allclose(via_power, direct, atol=1e-12)
 
 

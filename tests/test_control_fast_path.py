@@ -19,22 +19,29 @@ def _times():
 @pytest.mark.parametrize('convention', generators.CONVENTIONS)
 @pytest.mark.parametrize('continuity', generators.CONTINUITY_OPTIONS)
 def test_bezier_fast_path_equals_direct(convention, continuity):
-  interface = interfaces.BezierInterface(convention=convention,
-                                         continuity=continuity)
+  interface = interfaces.BezierInterface(
+    convention=convention, continuity=continuity
+  )
   rng = np.random.default_rng(0)
+  low, high = generators.action_bounds(convention).T
   for action in rng.uniform(-1, 1, (10, 12)):
     curve = generators.paper_curve(
-        generators.action_to_parameters(
-            action, generators.parameter_map(convention)), continuity)
+      generators.action_to_parameters(
+        np.clip(action, low, high), generators.parameter_map(convention)
+      ),
+      continuity,
+    )
     for time_s in _times()[::7]:
       phases = interface.leg_phases(time_s)
       direct_feet = _NEUTRAL + generators.foot_offsets(phases, curve)
-      np.testing.assert_allclose(interface.foot_targets(action, time_s),
-                                 direct_feet, atol=1e-12)
+      np.testing.assert_allclose(
+        interface.foot_targets(action, time_s), direct_feet, atol=1e-12
+      )
       direct_joints = kinematics.inverse_kinematics_batch(direct_feet)
       joints, clamped = interface.joint_targets_and_clamped(action, time_s)
-      np.testing.assert_allclose(joints, direct_joints.angles.ravel(),
-                                 atol=1e-9)
+      np.testing.assert_allclose(
+        joints, direct_joints.angles.ravel(), atol=1e-9
+      )
       np.testing.assert_array_equal(clamped, direct_joints.clamped)
 
 
@@ -46,8 +53,9 @@ def test_rahme_fast_path_equals_direct():
     for time_s in _times()[::11]:
       phases = interface.leg_phases(time_s)
       direct = _NEUTRAL + residuals + generators.foot_offsets(phases, curve)
-      np.testing.assert_allclose(interface.foot_targets(action, time_s),
-                                 direct, atol=1e-12)
+      np.testing.assert_allclose(
+        interface.foot_targets(action, time_s), direct, atol=1e-12
+      )
 
 
 def test_affine_map_refuses_a_non_affine_function():
@@ -58,6 +66,7 @@ def test_affine_map_refuses_a_non_affine_function():
 def test_affine_map_reproduces_an_affine_function():
   matrix = np.arange(6.0).reshape(3, 2)
   affine = fast_path.AffineMap.from_function(
-      lambda a: matrix @ a + np.array([1.0, 2.0, 3.0]), 2)
+    lambda a: matrix @ a + np.array([1.0, 2.0, 3.0]), 2
+  )
   np.testing.assert_allclose(affine.matrix, matrix)
   np.testing.assert_allclose(affine.offset, [1.0, 2.0, 3.0])

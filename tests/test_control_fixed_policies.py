@@ -34,19 +34,24 @@ def test_pure_bezier_is_the_template_in_both_conventions(convention):
   action = fixed_policies.pure_bezier_action(convention)
   mapping = generators.parameter_map(convention, 0.03)
   np.testing.assert_allclose(
-      generators.action_to_parameters(action, mapping),
-      generators.template_parameters(0.03), atol=1e-15)
+    generators.action_to_parameters(action, mapping),
+    generators.template_parameters(0.03),
+    atol=1e-15,
+  )
   policy = fixed_policies.pure_bezier_policy(
-      interfaces.make_action_spec(12), convention)
+    interfaces.make_action_spec(12), convention
+  )
   np.testing.assert_array_equal(policy(_TIME_STEP), action)
 
 
 def test_pure_bezier_is_the_zero_action_under_the_authors_convention():
-  np.testing.assert_array_equal(fixed_policies.pure_bezier_action('authors'),
-                                np.zeros(12))
   np.testing.assert_array_equal(
-      fixed_policies.pure_bezier_action('table_ii'),
-      [-1, -1, -1, 0, 1, 1, 1, 1, 1, 1, 1, -1])
+    fixed_policies.pure_bezier_action('authors'), np.zeros(12)
+  )
+  np.testing.assert_array_equal(
+    fixed_policies.pure_bezier_action('table_ii'),
+    [-1, -1, -1, 0, 1, 1, 1, 1, 1, 1, 1, -1],
+  )
 
 
 def test_pure_bezier_needs_the_12d_interface():

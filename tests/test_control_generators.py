@@ -15,9 +15,15 @@ _TABLE_II = generators.TABLE_II_RANGES_IN_K
 def _corner_and_random_actions(size=12, count=300):
   rng = np.random.default_rng(0)
   corners = rng.choice([-1.0, 1.0], size=(count, size))
-  return np.concatenate([corners, rng.uniform(-1, 1, (count, size)),
-                         np.zeros((1, size)), np.ones((1, size)),
-                         -np.ones((1, size))])
+  return np.concatenate(
+    [
+      corners,
+      rng.uniform(-1, 1, (count, size)),
+      np.zeros((1, size)),
+      np.ones((1, size)),
+      -np.ones((1, size)),
+    ]
+  )
 
 
 def test_table_ii_convention_stays_in_table_ii():
@@ -28,22 +34,35 @@ def test_table_ii_convention_stays_in_table_ii():
     assert np.all(parameters <= K * _TABLE_II[:, 1] + 1e-15)
   # And reaches both ends of every range.
   np.testing.assert_allclose(
-      generators.action_to_parameters(-np.ones(12), mapping),
-      K * _TABLE_II[:, 0])
+    generators.action_to_parameters(-np.ones(12), mapping), K * _TABLE_II[:, 0]
+  )
   np.testing.assert_allclose(
-      generators.action_to_parameters(np.ones(12), mapping),
-      K * _TABLE_II[:, 1])
+    generators.action_to_parameters(np.ones(12), mapping), K * _TABLE_II[:, 1]
+  )
 
 
 def test_authors_convention_hand_worked():
   mapping = generators.parameter_map('authors', K)
   a = 0.5
-  expected = K * np.array([a - 1, 1.4 * (a - 1), 1.5 * (a - 1), 0.5 * a,
-                           1.5 * (a + 1), 1.4 * (a + 1), a + 1,
-                           0.3 * (a + 1), 0.3 * (a + 1), 0.4 * (a + 1),
-                           a + 1, 0.2 * (a - 1)])
+  expected = K * np.array(
+    [
+      a - 1,
+      1.4 * (a - 1),
+      1.5 * (a - 1),
+      0.5 * a,
+      1.5 * (a + 1),
+      1.4 * (a + 1),
+      a + 1,
+      0.3 * (a + 1),
+      0.3 * (a + 1),
+      0.4 * (a + 1),
+      a + 1,
+      0.2 * (a - 1),
+    ]
+  )
   np.testing.assert_allclose(
-      generators.action_to_parameters(np.full(12, a), mapping), expected)
+    generators.action_to_parameters(np.full(12, a), mapping), expected
+  )
 
 
 def test_authors_ranges_are_twice_table_ii_except_a3():
@@ -78,17 +97,31 @@ def test_authors_zero_action_is_the_template():
 def test_table_i_layout():
   parameters = np.arange(1.0, 13.0)  # p_i = i + 1, easy to spot.
   points = generators.paper_control_points(parameters)
-  expected = [(1, 0), (2, 0), (3, 8), (3, 8), (3, 8), (4, 9), (4, 9),
-              (4, 10), (5, 10), (5, 10), (6, 0), (7, 0)]
+  expected = [
+    (1, 0),
+    (2, 0),
+    (3, 8),
+    (3, 8),
+    (3, 8),
+    (4, 9),
+    (4, 9),
+    (4, 10),
+    (5, 10),
+    (5, 10),
+    (6, 0),
+    (7, 0),
+  ]
   np.testing.assert_array_equal(points, expected)
 
 
 def test_hyun_control_points():
   points = generators.hyun_control_points(2.0, 10.0)
   np.testing.assert_allclose(
-      points[:, 0], [-2, -2.8, -3, -3, -3, 0, 0, 0, 3, 3, 2.8, 2])
-  np.testing.assert_allclose(points[:, 1],
-                             [0, 0, 9, 9, 9, 9, 9, 11, 11, 11, 0, 0])
+    points[:, 0], [-2, -2.8, -3, -3, -3, 0, 0, 0, 3, 3, 2.8, 2]
+  )
+  np.testing.assert_allclose(
+    points[:, 1], [0, 0, 9, 9, 9, 9, 9, 11, 11, 11, 0, 0]
+  )
 
 
 @pytest.mark.parametrize('convention', generators.CONVENTIONS)
@@ -96,7 +129,8 @@ def test_swing_ends_on_the_ground_with_zero_vertical_velocity(convention):
   mapping = generators.parameter_map(convention, K)
   for action in _corner_and_random_actions(count=20):
     points = generators.paper_control_points(
-        generators.action_to_parameters(action, mapping))
+      generators.action_to_parameters(action, mapping)
+    )
     start, end = bezier.bezier_curve(points, [0.0, 1.0])
     np.testing.assert_allclose(start, points[0])
     np.testing.assert_allclose(end, points[-1])
@@ -114,8 +148,10 @@ def _jumps(curve):
   """Gaps at lift-off (stance end -> swing start) and touch-down."""
   lift_off = generators.foot_offsets([np.nextafter(1.0, 0.0), 1.0], curve)
   touch_down = generators.foot_offsets([np.nextafter(2.0, 0.0), 0.0], curve)
-  return (np.linalg.norm(lift_off[1] - lift_off[0]),
-          np.linalg.norm(touch_down[1] - touch_down[0]))
+  return (
+    np.linalg.norm(lift_off[1] - lift_off[0]),
+    np.linalg.norm(touch_down[1] - touch_down[0]),
+  )
 
 
 def test_continuity_none_jumps_and_tie_swing_ends_does_not():
@@ -143,25 +179,30 @@ def test_foot_offsets_follow_stance_and_swing():
   np.testing.assert_allclose(offsets[0], [K, 0.0], atol=1e-15)
   np.testing.assert_allclose(offsets[1], [0.0, -0.2 * K], atol=1e-15)
   np.testing.assert_allclose(offsets[2], [-K, 0.0], atol=1e-15)
-  np.testing.assert_allclose(offsets[3],
-                             bezier.bezier_curve(curve.swing_points, 0.5))
+  np.testing.assert_allclose(
+    offsets[3], bezier.bezier_curve(curve.swing_points, 0.5)
+  )
 
 
 def test_template_swing_apex_is_about_one_centimetre():
   apex = generators.swing_apex_height(
-      generators.paper_control_points(generators.template_parameters(K)))
+    generators.paper_control_points(generators.template_parameters(K))
+  )
   assert apex == pytest.approx(0.0103, abs=1e-4)
 
 
 def test_rahme_zero_action_is_hyun_with_the_template_apex():
   h0 = generators.rahme_base_clearance_in_k() * K
   curve = generators.rahme_curve(np.zeros(10), K, h0, -0.2 * K)
-  np.testing.assert_allclose(curve.swing_points,
-                             generators.hyun_control_points(K, h0))
+  np.testing.assert_allclose(
+    curve.swing_points, generators.hyun_control_points(K, h0)
+  )
   template_apex = generators.swing_apex_height(
-      generators.paper_control_points(generators.template_parameters(K)))
+    generators.paper_control_points(generators.template_parameters(K))
+  )
   assert generators.swing_apex_height(curve.swing_points) == pytest.approx(
-      template_apex, rel=1e-6)
+    template_apex, rel=1e-6
+  )
   assert curve.half_stride == K and curve.stance_depth == -0.2 * K
 
 
@@ -169,11 +210,13 @@ def test_rahme_map_hand_worked():
   action = np.array([0.5, -0.5, 1, -1, 0, 0, 0.5, 0.5, -1, 1])
   curve = generators.rahme_curve(action, K, 0.01, -0.006)
   assert curve.half_stride == pytest.approx(1.5 * K)
-  np.testing.assert_allclose(curve.swing_points,
-                             generators.hyun_control_points(1.5 * K, 0.005))
   np.testing.assert_allclose(
-      generators.rahme_residuals(action, 0.01),
-      [[0.01, -0.01], [0, 0], [0.005, 0.005], [-0.01, 0.01]])
+    curve.swing_points, generators.hyun_control_points(1.5 * K, 0.005)
+  )
+  np.testing.assert_allclose(
+    generators.rahme_residuals(action, 0.01),
+    [[0.01, -0.01], [0, 0], [0.005, 0.005], [-0.01, 0.01]],
+  )
 
 
 def test_parameters_to_action_inverts():
@@ -181,20 +224,27 @@ def test_parameters_to_action_inverts():
     mapping = generators.parameter_map(convention, K)
     action = np.random.default_rng(3).uniform(-1, 1, 12)
     np.testing.assert_allclose(
-        generators.parameters_to_action(
-            generators.action_to_parameters(action, mapping), mapping),
-        action)
+      generators.parameters_to_action(
+        generators.action_to_parameters(action, mapping), mapping
+      ),
+      action,
+    )
 
 
-@pytest.mark.parametrize('call, message', [
+@pytest.mark.parametrize(
+  'call, message',
+  [
     (lambda: generators.parameter_map('paper', K), 'convention'),
     (lambda: generators.parameter_map('authors', -0.03), 'k must be'),
     (lambda: generators.parameter_map('authors', float('nan')), 'k must be'),
     (lambda: generators.parameter_map('authors', True), 'k must be'),
-    (lambda: generators.paper_control_points(np.zeros(12), 'smooth'),
-     'continuity'),
+    (
+      lambda: generators.paper_control_points(np.zeros(12), 'smooth'),
+      'continuity',
+    ),
     (lambda: generators.paper_control_points(np.zeros(10)), '12 gait'),
-])
+  ],
+)
 def test_bad_arguments_raise(call, message):
   with pytest.raises(ValueError, match=message):
     call()
@@ -203,8 +253,10 @@ def test_bad_arguments_raise(call, message):
 def test_every_corner_of_table_ii_gives_finite_curves():
   mapping = generators.parameter_map('table_ii', K)
   phases = np.linspace(0, 2, 41)[:-1]
-  for signs in itertools.islice(itertools.product([-1.0, 1.0], repeat=12),
-                                0, 4096, 97):
+  for signs in itertools.islice(
+    itertools.product([-1.0, 1.0], repeat=12), 0, 4096, 97
+  ):
     curve = generators.paper_curve(
-        generators.action_to_parameters(np.array(signs), mapping))
+      generators.action_to_parameters(np.array(signs), mapping)
+    )
     assert np.all(np.isfinite(generators.foot_offsets(phases, curve)))

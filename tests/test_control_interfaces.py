@@ -17,8 +17,10 @@ K = 0.03
 _NEUTRAL = np.asarray(consts.NEUTRAL_FOOT_POSITION)
 
 
-@pytest.mark.parametrize('name, size', [('bezier', 12), ('rahme', 10),
-                                        ('foot_position', 8), ('joint', 8)])
+@pytest.mark.parametrize(
+  'name, size',
+  [('bezier', 12), ('rahme', 10), ('foot_position', 8), ('joint', 8)],
+)
 def test_specs(name, size):
   interface = interfaces.make_interface(name)
   spec = interface.action_spec()
@@ -45,9 +47,25 @@ def test_every_interface_gives_finite_targets_and_a_clock(name):
 
 def test_zero_bezier_action_gives_the_template_foot_path():
   interface = interfaces.make_interface('bezier')
-  template = np.array([[-1, 0], [-1.4, 0], [-1.5, 0.3], [-1.5, 0.3],
-                       [-1.5, 0.3], [0, 0.3], [0, 0.3], [0, 0.4], [1.5, 0.4],
-                       [1.5, 0.4], [1.4, 0], [1, 0]]) * K
+  template = (
+    np.array(
+      [
+        [-1, 0],
+        [-1.4, 0],
+        [-1.5, 0.3],
+        [-1.5, 0.3],
+        [-1.5, 0.3],
+        [0, 0.3],
+        [0, 0.3],
+        [0, 0.4],
+        [1.5, 0.4],
+        [1.5, 0.4],
+        [1.4, 0],
+        [1, 0],
+      ]
+    )
+    * K
+  )
   for time_s in np.arange(0, 400) * 0.002:
     phases = interface.leg_phases(time_s)
     expected = np.empty((4, 2))
@@ -56,16 +74,18 @@ def test_zero_bezier_action_gives_the_template_foot_path():
         expected[leg] = bezier.stance_curve(s, K, -0.2 * K)
       else:
         expected[leg] = bezier.bezier_curve(template, s - 1)
-    np.testing.assert_allclose(interface.foot_targets(np.zeros(12), time_s),
-                               _NEUTRAL + expected, atol=1e-12)
+    np.testing.assert_allclose(
+      interface.foot_targets(np.zeros(12), time_s),
+      _NEUTRAL + expected,
+      atol=1e-12,
+    )
 
 
 def test_template_gait_is_reachable_with_knees_in_range():
   interface = interfaces.make_interface('bezier')
   knee_ranges = np.asarray(consts.KNEE_RANGES)
   for time_s in np.arange(0, 400) * 0.002:
-    joints, clamped = interface.joint_targets_and_clamped(np.zeros(12),
-                                                          time_s)
+    joints, clamped = interface.joint_targets_and_clamped(np.zeros(12), time_s)
     assert not clamped.any()
     knees = joints[1::2]
     assert np.all(knees >= knee_ranges[:, 0])
@@ -80,28 +100,36 @@ def test_foot_position_interface():
   expected = _NEUTRAL + action.reshape(4, 2) * [0.035, 0.02]
   np.testing.assert_allclose(interface.foot_targets(action, 0.3), expected)
   joints = interface.joint_targets(action, 0.3).reshape(4, 2)
-  np.testing.assert_allclose(kinematics.forward_kinematics(joints), expected,
-                             atol=1e-9)
+  np.testing.assert_allclose(
+    kinematics.forward_kinematics(joints), expected, atol=1e-9
+  )
   # The zero action stands on the neutral points.
   np.testing.assert_allclose(
-      kinematics.forward_kinematics(
-          interface.joint_targets(np.zeros(8), 0.0).reshape(4, 2)),
-      _NEUTRAL, atol=1e-12)
+    kinematics.forward_kinematics(
+      interface.joint_targets(np.zeros(8), 0.0).reshape(4, 2)
+    ),
+    _NEUTRAL,
+    atol=1e-12,
+  )
 
 
 def test_joint_interface_maps_onto_joint_ranges():
   interface = interfaces.make_interface('joint')
   ranges = np.asarray(consts.JOINT_RANGES)
-  np.testing.assert_allclose(interface.joint_targets(-np.ones(8), 0.0),
-                             ranges[:, 0])
-  np.testing.assert_allclose(interface.joint_targets(np.ones(8), 0.0),
-                             ranges[:, 1])
-  np.testing.assert_allclose(interface.joint_targets(np.zeros(8), 0.0),
-                             ranges.mean(axis=1))
+  np.testing.assert_allclose(
+    interface.joint_targets(-np.ones(8), 0.0), ranges[:, 0]
+  )
+  np.testing.assert_allclose(
+    interface.joint_targets(np.ones(8), 0.0), ranges[:, 1]
+  )
+  np.testing.assert_allclose(
+    interface.joint_targets(np.zeros(8), 0.0), ranges.mean(axis=1)
+  )
   joints = interface.joint_targets(np.full(8, 0.3), 0.0)
   np.testing.assert_allclose(
-      interface.foot_targets(np.full(8, 0.3), 0.0),
-      kinematics.forward_kinematics(joints.reshape(4, 2)))
+    interface.foot_targets(np.full(8, 0.3), 0.0),
+    kinematics.forward_kinematics(joints.reshape(4, 2)),
+  )
 
 
 def test_rahme_residuals_move_the_feet():
@@ -109,9 +137,11 @@ def test_rahme_residuals_move_the_feet():
   action = np.zeros(10)
   action[2:] = [1, 0, 0, -1, 0, 0, 0, 0]
   moved = interface.foot_targets(action, 0.2) - interface.foot_targets(
-      np.zeros(10), 0.2)
-  np.testing.assert_allclose(moved, [[0.01, 0], [0, -0.01], [0, 0], [0, 0]],
-                             atol=1e-15)
+    np.zeros(10), 0.2
+  )
+  np.testing.assert_allclose(
+    moved, [[0.01, 0], [0, -0.01], [0, 0], [0, 0]], atol=1e-15
+  )
 
 
 # ------------------------------------------------------------ validation --
@@ -127,27 +157,34 @@ def test_validate_action_clips_and_converts():
 
 def test_validate_action_passes_valid_actions_and_per_element_bounds():
   action = np.linspace(-1, 1, 12)
-  np.testing.assert_array_equal(interfaces.validate_action(action, _SPEC),
-                                action)
-  spec = specs.BoundedArray((3,), np.float64, [-1.0, 0.0, -2.0],
-                            [1.0, 0.5, 2.0], name='action')
   np.testing.assert_array_equal(
-      interfaces.validate_action([3.0, 3.0, 3.0], spec), [1.0, 0.5, 2.0])
+    interfaces.validate_action(action, _SPEC), action
+  )
+  spec = specs.BoundedArray(
+    (3,), np.float64, [-1.0, 0.0, -2.0], [1.0, 0.5, 2.0], name='action'
+  )
+  np.testing.assert_array_equal(
+    interfaces.validate_action([3.0, 3.0, 3.0], spec), [1.0, 0.5, 2.0]
+  )
 
 
-@pytest.mark.parametrize('action, message', [
+@pytest.mark.parametrize(
+  'action, message',
+  [
     (np.zeros(11), 'shape'),
     (np.zeros((12, 1)), 'shape'),
     (np.array([np.nan] + [0.0] * 11), 'non-finite.*\\[0\\]'),
     (np.array([0.0] * 5 + [np.inf] + [0.0] * 6), 'non-finite.*\\[5\\]'),
     ('forward', 'numeric'),
-])
+  ],
+)
 def test_validate_action_errors(action, message):
   with pytest.raises(ValueError, match=message):
     interfaces.validate_action(action, _SPEC)
 
 
 # --------------------------------------------------------------- factory --
+
 
 def test_unknown_name_lists_the_valid_ones():
   with pytest.raises(ValueError, match='bezier, rahme, foot_position, joint'):
@@ -164,23 +201,30 @@ def test_default_config_builds_the_default_interface(name):
   interface = interfaces.make_interface(name, config)
   action = np.linspace(-1, 1, interface.action_size)
   np.testing.assert_array_equal(
-      interface.joint_targets(action, 0.3),
-      interfaces.make_interface(name).joint_targets(action, 0.3))
+    interface.joint_targets(action, 0.3),
+    interfaces.make_interface(name).joint_targets(action, 0.3),
+  )
 
 
 def test_config_overrides_are_used():
-  config = ml_collections.ConfigDict(dict(k=0.02, convention='table_ii',
-                                          continuity='tie_swing_ends',
-                                          period_s=1.0))
+  config = ml_collections.ConfigDict(
+    dict(
+      k=0.02, convention='table_ii', continuity='tie_swing_ends', period_s=1.0
+    )
+  )
   interface = interfaces.make_interface('bezier', config)
   assert interface.convention == 'table_ii'
   assert interface.continuity == 'tie_swing_ends'
   assert interface.clock.period_s == 1.0
-  np.testing.assert_allclose(interface.parameter_map.offset,
-                             generators.parameter_map('table_ii', 0.02).offset)
+  np.testing.assert_allclose(
+    interface.parameter_map.offset,
+    generators.parameter_map('table_ii', 0.02).offset,
+  )
 
 
-@pytest.mark.parametrize('name, overrides, message', [
+@pytest.mark.parametrize(
+  'name, overrides, message',
+  [
     ('bezier', dict(k=-0.03), 'config.k must be a positive'),
     ('bezier', dict(k='big'), 'config.k'),
     ('bezier', dict(convention='paper'), 'config.convention.*authors'),
@@ -192,11 +236,18 @@ def test_config_overrides_are_used():
     ('rahme', dict(residual_scale_m=-0.01), 'config.residual_scale_m'),
     ('rahme', dict(stance_depth_in_k=0.2), 'config.stance_depth_in_k'),
     ('rahme', dict(base_clearance_in_k=0.0), 'config.base_clearance_in_k'),
-    ('foot_position', dict(box_half_extents_m=(0.03,)),
-     'config.box_half_extents_m'),
-    ('foot_position', dict(box_half_extents_m=(0.03, -0.01)),
-     'config.box_half_extents_m'),
-])
+    (
+      'foot_position',
+      dict(box_half_extents_m=(0.03,)),
+      'config.box_half_extents_m',
+    ),
+    (
+      'foot_position',
+      dict(box_half_extents_m=(0.03, -0.01)),
+      'config.box_half_extents_m',
+    ),
+  ],
+)
 def test_config_errors_name_the_field(name, overrides, message):
   with pytest.raises(ValueError, match=message):
     interfaces.make_interface(name, ml_collections.ConfigDict(overrides))
@@ -207,10 +258,12 @@ def test_interfaces_pickle_for_worker_processes(name):
   interface = interfaces.make_interface(name)
   copy = pickle.loads(pickle.dumps(interface))
   action = np.linspace(-1, 1, interface.action_size)
-  np.testing.assert_array_equal(copy.joint_targets(action, 0.41),
-                                interface.joint_targets(action, 0.41))
-  np.testing.assert_array_equal(copy.leg_phases(0.41),
-                                interface.leg_phases(0.41))
+  np.testing.assert_array_equal(
+    copy.joint_targets(action, 0.41), interface.joint_targets(action, 0.41)
+  )
+  np.testing.assert_array_equal(
+    copy.leg_phases(0.41), interface.leg_phases(0.41)
+  )
 
 
 def test_authors_clipped_keeps_the_half_of_each_range_inside_table_ii():
@@ -220,19 +273,24 @@ def test_authors_clipped_keeps_the_half_of_each_range_inside_table_ii():
   np.testing.assert_array_equal(bounds[[0, 1, 2, 11]], [[0.0, 1.0]] * 4)
   np.testing.assert_array_equal(bounds[4:11], [[-1.0, 0.0]] * 7)
   np.testing.assert_array_equal(bounds[3], [-1.0, 1.0])
-  np.testing.assert_allclose(generators.parameter_ranges('authors_clipped', 1.0),
-                             generators.TABLE_II_RANGES_IN_K)
+  np.testing.assert_allclose(
+    generators.parameter_ranges('authors_clipped', 1.0),
+    generators.TABLE_II_RANGES_IN_K,
+  )
   clipped = interfaces.BezierInterface(convention='authors_clipped')
   authors = interfaces.BezierInterface(convention='authors')
   action = np.linspace(-1.0, 1.0, 12)
   inside = np.clip(action, bounds[:, 0], bounds[:, 1])
-  np.testing.assert_array_equal(clipped.joint_targets(action, 0.3),
-                                authors.joint_targets(inside, 0.3))
-  np.testing.assert_array_equal(clipped.curve(action).swing_points,
-                                authors.curve(inside).swing_points)
+  np.testing.assert_array_equal(
+    clipped.joint_targets(action, 0.3), authors.joint_targets(inside, 0.3)
+  )
+  np.testing.assert_array_equal(
+    clipped.curve(action).swing_points, authors.curve(inside).swing_points
+  )
   # p0 of a = -1 would be -2k; clipped it is Table II's -k.
   assert clipped.curve(-np.ones(12)).swing_points[0, 0] == pytest.approx(
-      -generators.DEFAULT_K)
+    -generators.DEFAULT_K
+  )
 
 
 def test_at_lift_off_holds_a_swinging_foot_until_touch_down():
@@ -249,24 +307,29 @@ def test_at_lift_off_holds_a_swinging_foot_until_touch_down():
   # FL (offset 0) is in stance for the first half period, then swings.
   t_stance, t_lift, t_mid = 0.1 * period, 0.55 * period, 0.8 * period
   for t, action in ((t_stance, first), (t_lift, first), (t_mid, second)):
-    got = held.joint_targets_latched_batch(action, np.array([t]),
-                                           swing_actions, in_swing)[0]
+    got = held.joint_targets_latched_batch(
+      action, np.array([t]), swing_actions, in_swing
+    )[0]
     phases = clock.phases(t)
     for leg in range(4):
       # A swinging leg follows the action of its lift-off (the first one
       # here: every leg lifted off before the action changed).
       expected_action = first if phases[leg] >= 1.0 else action
       want = free.joint_targets(expected_action[0], t)
-      np.testing.assert_array_equal(got[2 * leg:2 * leg + 2],
-                                    want[2 * leg:2 * leg + 2])
+      np.testing.assert_array_equal(
+        got[2 * leg : 2 * leg + 2], want[2 * leg : 2 * leg + 2]
+      )
   assert in_swing[0].tolist() == [bool(p >= 1.0) for p in clock.phases(t_mid)]
   # Next lift-off of FL (after a step in stance) takes the new action.
-  held.joint_targets_latched_batch(second, np.array([1.2 * period]),
-                                   swing_actions, in_swing)
+  held.joint_targets_latched_batch(
+    second, np.array([1.2 * period]), swing_actions, in_swing
+  )
   assert not in_swing[0, 0]
   t_next = 1.55 * period
-  got = held.joint_targets_latched_batch(second, np.array([t_next]),
-                                         swing_actions, in_swing)[0]
-  np.testing.assert_array_equal(got[:2],
-                                free.joint_targets(second[0], t_next)[:2])
+  got = held.joint_targets_latched_batch(
+    second, np.array([t_next]), swing_actions, in_swing
+  )[0]
+  np.testing.assert_array_equal(
+    got[:2], free.joint_targets(second[0], t_next)[:2]
+  )
   np.testing.assert_array_equal(swing_actions[0, 0], second[0])

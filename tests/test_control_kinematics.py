@@ -15,32 +15,36 @@ INNER, OUTER = abs(L1 - L2), L1 + L2
 def _random_reachable(rng, count):
   # Uniform over the annulus, kept off its boundary circles, where acos is
   # ill-conditioned.
-  radius = np.sqrt(rng.uniform((INNER + 1e-4)**2, (OUTER - 1e-4)**2, count))
+  radius = np.sqrt(rng.uniform((INNER + 1e-4) ** 2, (OUTER - 1e-4) ** 2, count))
   angle = rng.uniform(-np.pi, np.pi, count)
   return np.stack([radius * np.sin(angle), -radius * np.cos(angle)], axis=-1)
 
 
 def test_forward_kinematics_hand_worked():
   # Straight leg hanging down; thigh forward and shank down; knee at 90 deg.
-  np.testing.assert_allclose(kinematics.forward_kinematics([0.0, 0.0]),
-                             [0.0, -OUTER], atol=1e-15)
   np.testing.assert_allclose(
-      kinematics.forward_kinematics([math.pi / 2, -math.pi / 2]),
-      [L1, -L2], atol=1e-15)
+    kinematics.forward_kinematics([0.0, 0.0]), [0.0, -OUTER], atol=1e-15
+  )
   np.testing.assert_allclose(
-      kinematics.forward_kinematics([0.0, math.pi / 2]), [L2, -L1],
-      atol=1e-15)
+    kinematics.forward_kinematics([math.pi / 2, -math.pi / 2]),
+    [L1, -L2],
+    atol=1e-15,
+  )
+  np.testing.assert_allclose(
+    kinematics.forward_kinematics([0.0, math.pi / 2]), [L2, -L1], atol=1e-15
+  )
 
 
 @pytest.mark.parametrize('knee_sign', [1.0, -1.0])
 def test_ik_then_fk_returns_the_target(knee_sign):
   targets = _random_reachable(np.random.default_rng(0), 2000)
   for start in range(0, len(targets), 4):
-    legs = targets[start:start + 4]
+    legs = targets[start : start + 4]
     solution = kinematics.inverse_kinematics(legs, [knee_sign] * 4)
     assert not solution.clamped.any()
-    np.testing.assert_allclose(kinematics.forward_kinematics(solution.angles),
-                               legs, atol=1e-9)
+    np.testing.assert_allclose(
+      kinematics.forward_kinematics(solution.angles), legs, atol=1e-9
+    )
     knees = solution.angles[:, 1]
     assert np.all(knees * knee_sign >= 0)
 
@@ -64,9 +68,18 @@ def test_batch_equals_scalar():
     np.testing.assert_array_equal(batch.clamped[index], single.clamped)
 
 
-@pytest.mark.parametrize('target', [
-    (0.1, -0.1), (0.0, -0.2), (0.5, 0.3), (-0.001, 0.0005), (0.0, 0.0),
-    (1e300, -1e300), (0.0, -0.002)])
+@pytest.mark.parametrize(
+  'target',
+  [
+    (0.1, -0.1),
+    (0.0, -0.2),
+    (0.5, 0.3),
+    (-0.001, 0.0005),
+    (0.0, 0.0),
+    (1e300, -1e300),
+    (0.0, -0.002),
+  ],
+)
 def test_unreachable_targets_clamp_onto_the_boundary(target):
   solution = kinematics.inverse_kinematics(np.array([target] * 4))
   assert np.all(np.isfinite(solution.angles))
@@ -78,8 +91,9 @@ def test_unreachable_targets_clamp_onto_the_boundary(target):
   if target != (0.0, 0.0):
     # The direction from the hip is kept.
     direction = np.array(target) / math.hypot(*target)
-    np.testing.assert_allclose(feet / radius[:, None],
-                               np.tile(direction, (4, 1)), atol=1e-6)
+    np.testing.assert_allclose(
+      feet / radius[:, None], np.tile(direction, (4, 1)), atol=1e-6
+    )
   else:
     np.testing.assert_allclose(feet, [[0.0, -INNER]] * 4, atol=1e-9)
 
@@ -93,11 +107,9 @@ def test_clamp_to_workspace_keeps_reachable_targets():
 
 def test_clip_to_joint_ranges():
   clipped = kinematics.clip_to_joint_ranges(np.full(8, 3.0))
-  np.testing.assert_array_equal(clipped,
-                                [r[1] for r in consts.JOINT_RANGES])
+  np.testing.assert_array_equal(clipped, [r[1] for r in consts.JOINT_RANGES])
   clipped = kinematics.clip_to_joint_ranges(np.full(8, -3.0))
-  np.testing.assert_array_equal(clipped,
-                                [r[0] for r in consts.JOINT_RANGES])
+  np.testing.assert_array_equal(clipped, [r[0] for r in consts.JOINT_RANGES])
 
 
 def test_bad_inputs_raise():

@@ -18,8 +18,9 @@ def test_default_advance_per_step_is_the_authors_0_005():
 
 
 def test_phases_lie_in_half_open_interval():
-  times = np.concatenate([np.linspace(-3, 10, 5001), [-1e-20, 1e-20, 0.4,
-                                                      0.8 - 1e-17]])
+  times = np.concatenate(
+    [np.linspace(-3, 10, 5001), [-1e-20, 1e-20, 0.4, 0.8 - 1e-17]]
+  )
   for time_s in times:
     phases = phase.leg_phases(time_s, duty_factor=0.37)
     assert np.all((phases >= 0.0) & (phases < 2.0)), (time_s, phases)
@@ -40,14 +41,16 @@ def test_hand_worked_values():
   np.testing.assert_allclose(phase.leg_phases(0.1), [0.25, 1.25, 1.25, 0.25])
   # Duty 0.75: c = 0.5 is stance at 2/3; c = 0.875 is swing at 1.5.
   np.testing.assert_allclose(
-      phase.leg_phases(0.4, period_s=0.8, duty_factor=0.75,
-                       offsets=(0.0, 0.75)), [2 / 3, 1.5])
+    phase.leg_phases(0.4, period_s=0.8, duty_factor=0.75, offsets=(0.0, 0.75)),
+    [2 / 3, 1.5],
+  )
 
 
 def test_stance_and_swing_take_the_duty_fractions():
   times = np.linspace(0, 1.0, 100001)[:-1]
-  stance = np.array([phase.leg_phases(t, 1.0, 0.7, (0.0,))[0] < 1.0
-                     for t in times])
+  stance = np.array(
+    [phase.leg_phases(t, 1.0, 0.7, (0.0,))[0] < 1.0 for t in times]
+  )
   assert stance.mean() == pytest.approx(0.7, abs=1e-4)
 
 
@@ -55,11 +58,14 @@ def test_clock_matches_function():
   clock = phase.GaitClock(0.6, 0.4, (0.0, 0.5, 1.0, 1.5))
   for time_s in (0.0, 0.17, 1.3):
     np.testing.assert_array_equal(
-        clock.phases(time_s), phase.leg_phases(time_s, 0.6, 0.4,
-                                               (0.0, 0.5, 1.0, 1.5)))
+      clock.phases(time_s),
+      phase.leg_phases(time_s, 0.6, 0.4, (0.0, 0.5, 1.0, 1.5)),
+    )
 
 
-@pytest.mark.parametrize('kwargs, message', [
+@pytest.mark.parametrize(
+  'kwargs, message',
+  [
     (dict(period_s=0.0), 'period_s'),
     (dict(period_s=-1.0), 'period_s'),
     (dict(period_s=float('inf')), 'period_s'),
@@ -69,7 +75,8 @@ def test_clock_matches_function():
     (dict(offsets=()), 'offsets'),
     (dict(offsets=(0.0, float('nan'))), 'offsets'),
     (dict(offsets=3.0), 'offsets'),
-])
+  ],
+)
 def test_bad_settings_raise(kwargs, message):
   with pytest.raises(ValueError, match=message):
     phase.leg_phases(0.1, **kwargs)

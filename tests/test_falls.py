@@ -19,16 +19,28 @@ def _up_z(tilt_deg):
 
 def _one(rule, up_z, height, low_steps=0, body_touches=None, dt=_DT):
   touches = None if body_touches is None else np.array([body_touches])
-  fallen, count = falls.fall_step(rule, np.array([up_z]), np.array([height]),
-                                  np.array([low_steps]), dt, touches)
+  fallen, count = falls.fall_step(
+    rule,
+    np.array([up_z]),
+    np.array([height]),
+    np.array([low_steps]),
+    dt,
+    touches,
+  )
   return bool(fallen[0]), int(count[0])
 
 
-@pytest.mark.parametrize('tilt_deg, fallen', [
-    (0.0, False), (30.0, False), (59.0, False),
-    (61.0, True), (90.0, True),  # On its side.
+@pytest.mark.parametrize(
+  'tilt_deg, fallen',
+  [
+    (0.0, False),
+    (30.0, False),
+    (59.0, False),
+    (61.0, True),
+    (90.0, True),  # On its side.
     (180.0, True),  # On its back.
-])
+  ],
+)
 def test_tilt(tilt_deg, fallen):
   assert _one(_RULE, _up_z(tilt_deg), height=0.05) == (fallen, 0)
 
@@ -39,7 +51,8 @@ def test_tilt_threshold_is_exclusive():
   assert not _one(rule, rule.min_up_z, 0.05)[0]  # On the limit: upright.
   assert _one(rule, -1e-9, 0.05)[0]
   assert falls.FallRule(max_tilt_deg=45.0).min_up_z == pytest.approx(
-      math.sqrt(0.5))
+    math.sqrt(0.5)
+  )
 
 
 def test_low_for_exactly_the_stuck_time_is_a_fall():
@@ -53,13 +66,18 @@ def test_low_for_exactly_the_stuck_time_is_a_fall():
 
 def test_stuck_counted_over_an_episode():
   """A belly on an obstacle for 0.6 s, up again, then down for good."""
-  heights = np.r_[np.full(100, 0.05), np.full(300, 0.02),  # 0.6 s low.
-                  np.full(100, 0.05), np.full(600, 0.021)]
+  heights = np.r_[
+    np.full(100, 0.05),
+    np.full(300, 0.02),  # 0.6 s low.
+    np.full(100, 0.05),
+    np.full(600, 0.021),
+  ]
   low = np.zeros(1, dtype=np.int64)
   fallen_at = None
   for i, height in enumerate(heights):
-    fallen, low = falls.fall_step(_RULE, np.ones(1), np.array([height]), low,
-                                  _DT)
+    fallen, low = falls.fall_step(
+      _RULE, np.ones(1), np.array([height]), low, _DT
+    )
     if fallen[0] and fallen_at is None:
       fallen_at = i
   # Down for good from step 500: the 500th low step (index 999) is the fall.
@@ -71,7 +89,9 @@ def test_a_climb_with_the_belly_on_a_log_is_not_a_fall():
   assert _one(_RULE, _up_z(20.0), 0.021, body_touches=True) == (False, 1)
   # ...but it is under the first rule, which is kept for comparison.
   assert _one(falls.CONTACT_RULE, _up_z(20.0), 0.021, body_touches=True) == (
-      True, 0)
+    True,
+    0,
+  )
   assert _one(falls.CONTACT_RULE, 1.0, 0.05, body_touches=False) == (False, 0)
   with pytest.raises(ValueError, match='body_touches'):
     _one(falls.CONTACT_RULE, 1.0, 0.05)
@@ -95,8 +115,14 @@ def test_rows_do_not_depend_on_the_batch():
   for rule in (_RULE, falls.CONTACT_RULE):
     fallen, count = falls.fall_step(rule, up_z, height, low, _DT, touches)
     for i in (0, 17, 63):
-      alone = falls.fall_step(rule, up_z[i:i + 1], height[i:i + 1],
-                              low[i:i + 1], _DT, touches[i:i + 1])
+      alone = falls.fall_step(
+        rule,
+        up_z[i : i + 1],
+        height[i : i + 1],
+        low[i : i + 1],
+        _DT,
+        touches[i : i + 1],
+      )
       assert (alone[0][0], alone[1][0]) == (fallen[i], count[i])
     expected = (up_z < 0.5) | (count >= 500)
     if rule.body_contact:
@@ -118,8 +144,12 @@ def _rat_over_a_box(box_height):
   """A free rat above a floor with a box (top at `box_height`) under it."""
   arena = mjcf.RootElement()
   arena.worldbody.add('geom', type='plane', size=(1, 1, 0.1))
-  arena.worldbody.add('geom', type='box', pos=(0.3, 0, box_height / 2),
-                      size=(0.05, 0.05, box_height / 2))
+  arena.worldbody.add(
+    'geom',
+    type='box',
+    pos=(0.3, 0, box_height / 2),
+    size=(0.05, 0.05, box_height / 2),
+  )
   walker = rat.Rat()
   arena.attach(walker.mjcf_model).add('freejoint')
   physics = mjcf.Physics.from_mjcf_model(arena)
@@ -135,23 +165,33 @@ def test_height_above_terrain_sees_through_the_rat(x, ground):
   physics.data.qpos[:3] = (x, 0, ground + 0.049)
   physics.forward()
   height = falls.height_above_terrain(
-      physics.model.ptr, physics.data.ptr, torso.xpos, exclude)
+    physics.model.ptr, physics.data.ptr, torso.xpos, exclude
+  )
   # The torso origin lies inside the rear trunk capsule and the spine cover:
   # the probe goes through both to the floor or the box.
   assert height == pytest.approx(0.049, abs=1e-5)
   # Without the rat's geoms excluded it would stop inside the rat.
-  assert falls.height_above_terrain(
-      physics.model.ptr, physics.data.ptr, torso.xpos,
-      np.zeros_like(exclude)) < 0.02
+  assert (
+    falls.height_above_terrain(
+      physics.model.ptr, physics.data.ptr, torso.xpos, np.zeros_like(exclude)
+    )
+    < 0.02
+  )
 
 
 def test_height_above_nothing_is_infinite():
   physics, walker, exclude = _rat_over_a_box(0.03)
   physics.data.qpos[:3] = (0, 0, -0.5)  # Below the floor plane.
   physics.forward()
-  assert falls.height_above_terrain(
-      physics.model.ptr, physics.data.ptr,
-      physics.bind(walker.root_body).xpos, exclude) == math.inf
+  assert (
+    falls.height_above_terrain(
+      physics.model.ptr,
+      physics.data.ptr,
+      physics.bind(walker.root_body).xpos,
+      exclude,
+    )
+    == math.inf
+  )
 
 
 def test_tilt_limit_and_contact_helper():

@@ -5,16 +5,20 @@ import pytest
 from rat_suite import evaluation
 
 
-@pytest.mark.parametrize('name, controller, controller_config', [
+@pytest.mark.parametrize(
+  'name, controller, controller_config',
+  [
     ('pure_bezier', 'bezier', {}),
     ('zero', 'bezier', {}),  # 'authors' convention: zero is the template.
     ('pure_bezier', 'bezier', {'convention': 'table_ii'}),
-    ('zero', 'rahme', {}),   # Hyun's curve with zero residuals.
-])
-def test_template_gaits_walk_about_a_metre_straight_on_flat(name, controller,
-                                                      controller_config):
+    ('zero', 'rahme', {}),  # Hyun's curve with zero residuals.
+  ],
+)
+def test_template_gaits_walk_about_a_metre_straight_on_flat(
+  name, controller, controller_config
+):
   policy = evaluation.fixed_policy(name, controller, controller_config)
-  episode, = evaluation.evaluate(policy, 'flat')  # 5000 steps = 10 s.
+  (episode,) = evaluation.evaluate(policy, 'flat')  # 5000 steps = 10 s.
   assert episode.steps == 5000
   assert not episode.fell
   # 0.945 m with NeRmo's servo (the default), 1.234 m with the ideal one.

@@ -51,9 +51,14 @@ def test_is_a_dm_env_with_conventional_specs(flat_env):
   assert isinstance(discount, specs.BoundedArray)
   assert (discount.minimum, discount.maximum) == (0.0, 1.0)
   obs_spec = flat_env.observation_spec()
-  expected = {'prev_action': (12,), 'prev_reward': (1,),
-              'rat/sensors_world_linvel': (3,), 'rat/sensors_gyro': (3,),
-              'rat/sensors_framequat': (4,), 'rat/sensors_foot_touch': (4,)}
+  expected = {
+    'prev_action': (12,),
+    'prev_reward': (1,),
+    'rat/sensors_world_linvel': (3,),
+    'rat/sensors_gyro': (3,),
+    'rat/sensors_framequat': (4,),
+    'rat/sensors_foot_touch': (4,),
+  }
   assert {k: v.shape for k, v in obs_spec.items()} == expected
 
 
@@ -90,8 +95,9 @@ def test_flat_state_is_27_d_in_paper_order(flat_env):
 def test_phase_observable_optional():
   env = rat_suite.load('flat', seed=0, include_phases=True, **SHORT)
   time_step = env.reset()
-  np.testing.assert_allclose(time_step.observation['leg_phases'],
-                             [0.0, 1.0, 1.0, 0.0])
+  np.testing.assert_allclose(
+    time_step.observation['leg_phases'], [0.0, 1.0, 1.0, 0.0]
+  )
   assert rat_suite.flat_state(time_step.observation).shape == (31,)
 
 
@@ -115,14 +121,19 @@ def test_control_timestep_setting():
   assert env.physics.time() - t0 == pytest.approx(0.01)
 
 
-@pytest.mark.parametrize('velocity, expected', [
-    (0.1, 0.4),      # Below T_vel: W_vel * v.
-    (-0.2, -0.8),    # Going backward is punished linearly.
-    (0.35, -0.1),    # At T_vel: the penalty.
-    (0.5, -0.1),     # Above T_vel: the penalty.
-])
+@pytest.mark.parametrize(
+  'velocity, expected',
+  [
+    (0.1, 0.4),  # Below T_vel: W_vel * v.
+    (-0.2, -0.8),  # Going backward is punished linearly.
+    (0.35, -0.1),  # At T_vel: the penalty.
+    (0.5, -0.1),  # Above T_vel: the penalty.
+  ],
+)
 def test_reward_formula(velocity, expected):
-  assert rewards.thresholded_velocity_reward(velocity) == pytest.approx(expected)
+  assert rewards.thresholded_velocity_reward(velocity) == pytest.approx(
+    expected
+  )
   terms = rewards.reward_terms(velocity)
   assert sum(terms.values()) == pytest.approx(expected)
 
@@ -147,8 +158,9 @@ def test_env_reward_uses_world_forward_velocity(flat_env):
 
 @pytest.mark.parametrize('terminate_on_fall', [True, False])
 def test_flipped_rat_terminates_with_discount_zero(terminate_on_fall):
-  env = rat_suite.load('flat', seed=0, terminate_on_fall=terminate_on_fall,
-                       **SHORT)
+  env = rat_suite.load(
+    'flat', seed=0, terminate_on_fall=terminate_on_fall, **SHORT
+  )
   env.reset()
   physics = env.physics
   # Upside down, a little above the floor.
@@ -179,8 +191,9 @@ def test_resets_differ_with_initial_noise_and_repeat_without():
   assert not np.array_equal(first, second)
   plain = rat_suite.load('flat', seed=1, **SHORT)
   np.testing.assert_array_equal(
-      plain.reset().observation['rat/sensors_framequat'],
-      plain.reset().observation['rat/sensors_framequat'])
+    plain.reset().observation['rat/sensors_framequat'],
+    plain.reset().observation['rat/sensors_framequat'],
+  )
 
 
 def test_starts_standing_at_rest(flat_env):
@@ -212,13 +225,16 @@ def test_out_of_range_action_is_clipped(flat_env):
   np.testing.assert_array_equal(time_step.observation['prev_action'], 1.0)
 
 
-@pytest.mark.parametrize('kwargs, match', [
+@pytest.mark.parametrize(
+  'kwargs, match',
+  [
     (dict(episode_steps=0), 'episode_steps'),
     (dict(goal_direction=(0, 0)), 'goal_direction'),
     (dict(max_tilt_deg=0), 'max_tilt_deg'),
     (dict(settle_steps=-1), 'settle_steps'),
     (dict(arena_kwargs=dict(length_ahead=-1)), 'length_ahead'),
-])
+  ],
+)
 def test_bad_settings_are_clear_errors(kwargs, match):
   with pytest.raises(ValueError, match=match):
     rat_suite.load('flat', **kwargs)
@@ -231,27 +247,37 @@ def test_reward_terms_logged(flat_env):
   assert set(terms) == {'forward_velocity', 'overspeed_penalty'}
 
 
-@pytest.mark.parametrize('kwargs, match', [
+@pytest.mark.parametrize(
+  'kwargs, match',
+  [
     (dict(speed=3), r"Unknown task setting\(s\) \['speed'\].*episode_steps"),
-    (dict(arena_kwargs=dict(bogus=1)), r"Unknown Flat setting\(s\).*length_ahead"),
-    (dict(walker_kwargs=dict(legs=6)), r"Unknown walker setting\(s\).*servo_gain"),
+    (
+      dict(arena_kwargs=dict(bogus=1)),
+      r'Unknown Flat setting\(s\).*length_ahead',
+    ),
+    (
+      dict(walker_kwargs=dict(legs=6)),
+      r'Unknown walker setting\(s\).*servo_gain',
+    ),
     (dict(reward_config=dict(weight=2)), 'velocity_weight'),
     (dict(reward_config=3), 'RewardConfig'),
-])
+  ],
+)
 def test_unknown_settings_name_the_allowed_ones(kwargs, match):
   with pytest.raises(ValueError, match=match):
     rat_suite.load('flat', **kwargs)
 
 
 def test_reward_config_as_a_mapping():
-  env = rat_suite.load('flat', reward_config=dict(velocity_weight=2.0),
-                       **SHORT)
+  env = rat_suite.load('flat', reward_config=dict(velocity_weight=2.0), **SHORT)
   assert env.task.reward_config.velocity_weight == 2.0
 
 
 @pytest.mark.parametrize('task', rat_suite.ALL)
-@pytest.mark.parametrize('controller, size', [
-    ('bezier', 12), ('rahme', 10), ('foot_position', 8), ('joint', 8)])
+@pytest.mark.parametrize(
+  'controller, size',
+  [('bezier', 12), ('rahme', 10), ('foot_position', 8), ('joint', 8)],
+)
 def test_every_controller_on_every_task(task, controller, size):
   env = rat_suite.load(task, controller=controller, seed=0, episode_steps=3)
   assert env.action_spec().shape == (size,)
@@ -269,18 +295,21 @@ def test_phase_clock_restarts_with_each_episode():
   for _ in range(37):
     time_step = env.step(np.zeros(12))
   # 37 steps of 0.005: the clock has moved on ...
-  np.testing.assert_allclose(time_step.observation['leg_phases'],
-                             np.array([0, 1, 1, 0]) + 37 * 0.005)
+  np.testing.assert_allclose(
+    time_step.observation['leg_phases'], np.array([0, 1, 1, 0]) + 37 * 0.005
+  )
   # ... and a new episode starts it again.
-  np.testing.assert_allclose(env.reset().observation['leg_phases'],
-                             [0.0, 1.0, 1.0, 0.0])
+  np.testing.assert_allclose(
+    env.reset().observation['leg_phases'], [0.0, 1.0, 1.0, 0.0]
+  )
 
 
 def test_action_filter_gives_rahmes_exponential_command_by_hand():
   """w = 0.7: commands 0.3 a, 0.51 a, 0.657 a for a constant action a; the
   state's previous action stays the policy's own."""
-  env = rat_suite.load('flat', controller='joint', action_filter=0.7,
-                       episode_steps=5)
+  env = rat_suite.load(
+    'flat', controller='joint', action_filter=0.7, episode_steps=5
+  )
   plain = rat_suite.load('flat', controller='joint', episode_steps=5)
   env.reset()
   plain.reset()
@@ -288,17 +317,19 @@ def test_action_filter_gives_rahmes_exponential_command_by_hand():
   for expected_fraction in (0.3, 0.51, 0.657):
     time_step = env.step(action)
     command = plain.task.joint_targets_batch(
-        expected_fraction * action[None], np.array([0]))[0]
-    np.testing.assert_allclose(env.physics.data.ctrl[:8], command,
-                               rtol=0, atol=1e-12)
-    np.testing.assert_array_equal(time_step.observation['prev_action'],
-                                  action)
+      expected_fraction * action[None], np.array([0])
+    )[0]
+    np.testing.assert_allclose(
+      env.physics.data.ctrl[:8], command, rtol=0, atol=1e-12
+    )
+    np.testing.assert_array_equal(time_step.observation['prev_action'], action)
   # A new episode starts from a zero command again.
   env.reset()
   env.step(action)
   np.testing.assert_allclose(
-      env.physics.data.ctrl[:8],
-      plain.task.joint_targets_batch(0.3 * action[None], np.array([0]))[0],
-      atol=1e-12)
+    env.physics.data.ctrl[:8],
+    plain.task.joint_targets_batch(0.3 * action[None], np.array([0]))[0],
+    atol=1e-12,
+  )
   with pytest.raises(ValueError, match=r'action_filter.*\[0, 1\)'):
     rat_suite.load('flat', action_filter=1.0)

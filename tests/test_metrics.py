@@ -18,9 +18,13 @@ def _time(steps, dt=_DT):
 def test_episode_metrics_unchanged_and_gait_optional():
   positions = np.array([[0, 0], [0.1, 0.02], [0.3, -0.05], [0.25, 0]])
   episode = metrics.episode_metrics(
-      positions, heights=[0.05, 0.06, 0.05, 0.05],
-      accelerations=np.zeros((3, 3)), goal_direction=np.array([1.0, 0.0]),
-      fell=False, control_timestep=0.5)
+    positions,
+    heights=[0.05, 0.06, 0.05, 0.05],
+    accelerations=np.zeros((3, 3)),
+    goal_direction=np.array([1.0, 0.0]),
+    fell=False,
+    control_timestep=0.5,
+  )
   assert episode.advance_distance == pytest.approx(0.25)
   assert episode.max_advance == pytest.approx(0.3)
   assert episode.max_lateral_offset == pytest.approx(0.05)
@@ -33,8 +37,9 @@ def test_peak_joint_speeds():
   velocities = np.zeros((5, 8))
   velocities[2, 0] = -7.0
   velocities[4, 3] = 2.5
-  np.testing.assert_array_equal(metrics.peak_joint_speeds(velocities),
-                                [7, 0, 0, 2.5, 0, 0, 0, 0])
+  np.testing.assert_array_equal(
+    metrics.peak_joint_speeds(velocities), [7, 0, 0, 2.5, 0, 0, 0, 0]
+  )
 
 
 def test_a_spike_moves_the_peak_not_the_99th_percentile():
@@ -42,8 +47,16 @@ def test_a_spike_moves_the_peak_not_the_99th_percentile():
   velocities[::2, 5] = -6.0  # The fastest joint: 6 rad/s half the time...
   velocities[500, 7] = 9.0  # ...and one landing spike.
   report = metrics.gait_realism(
-      np.zeros((1000, 8)), velocities, np.zeros((1000, 8)),
-      np.ones((1000, 4)), np.zeros((1000, 4, 3)), _DT, 0.3, 1.0, 6.5)
+    np.zeros((1000, 8)),
+    velocities,
+    np.zeros((1000, 8)),
+    np.ones((1000, 4)),
+    np.zeros((1000, 4, 3)),
+    _DT,
+    0.3,
+    1.0,
+    6.5,
+  )
   assert report.peak_joint_speed == 9.0
   assert report.peak_speed_ratio == pytest.approx(9.0 / 6.5)
   assert report.joint_speed_p99 == pytest.approx(6.0)
@@ -56,7 +69,8 @@ def test_dominant_frequency_of_a_sine(hz):
   angles[:, 0::2] = 0.3 + 0.4 * np.sin(2 * np.pi * hz * t)[:, None]  # Hips.
   angles[:, 1::2] = 1.0 + 0.2 * np.cos(2 * np.pi * hz * t)[:, None]  # Knees.
   assert metrics.dominant_frequency(angles, _DT) == pytest.approx(
-      hz, abs=0.1 / 16)
+    hz, abs=0.1 / 16
+  )
 
 
 def test_dominant_frequency_of_a_non_sinusoidal_cycle():
@@ -66,7 +80,8 @@ def test_dominant_frequency_of_a_non_sinusoidal_cycle():
   swing = np.where(phase < 0.5, np.sin(np.pi * 2 * phase) ** 3, 0.0)
   angles = np.tile(swing[:, None], (1, 8))
   assert metrics.dominant_frequency(angles, _DT) == pytest.approx(
-      1.25, abs=0.1 / 16)
+    1.25, abs=0.1 / 16
+  )
 
 
 def test_dominant_frequency_picks_the_strongest():
@@ -135,7 +150,8 @@ def test_shaft_torques_subtract_the_motor_damping():
   velocities = np.array([[6.5, 2.0]])
   damping = np.array([0.16 / 6.5, 0.01])
   np.testing.assert_allclose(
-      metrics.shaft_torques(forces, velocities, damping), [[0.0, -0.12]])
+    metrics.shaft_torques(forces, velocities, damping), [[0.0, -0.12]]
+  )
 
 
 def test_cost_of_transport():
@@ -150,15 +166,23 @@ def test_gait_realism_of_a_hand_built_episode():
   hz, amplitude = 2.0, 0.5
   angles = np.tile((amplitude * np.sin(2 * np.pi * hz * t))[:, None], (1, 8))
   velocities = np.tile(
-      (amplitude * 2 * np.pi * hz * np.cos(2 * np.pi * hz * t))[:, None],
-      (1, 8))
+    (amplitude * 2 * np.pi * hz * np.cos(2 * np.pi * hz * t))[:, None], (1, 8)
+  )
   torques = np.full((steps, 8), 0.05) * np.sign(velocities)
   touch = np.ones((steps, 4))
   touch[::4] = 0.0  # A quarter of the steps in the air.
   positions = np.zeros((steps, 4, 3))
   report = metrics.gait_realism(
-      angles, velocities, torques, touch, positions, _DT, mass=0.3,
-      distance=0.5, servo_max_speed=6.5)
+    angles,
+    velocities,
+    torques,
+    touch,
+    positions,
+    _DT,
+    mass=0.3,
+    distance=0.5,
+    servo_max_speed=6.5,
+  )
   peak = amplitude * 2 * np.pi * hz  # 6.28 rad/s.
   assert report.peak_joint_speed == pytest.approx(peak)
   assert report.peak_speed_ratio == pytest.approx(peak / 6.5)
@@ -168,27 +192,51 @@ def test_gait_realism_of_a_hand_built_episode():
   energy = float(np.sum(np.abs(torques * velocities)) * _DT)
   assert report.mechanical_energy_j == pytest.approx(energy)
   # Mean |0.05 * 6.28 cos| over whole cycles: 0.05 * 6.28 * 2 / pi per servo.
-  assert report.mean_power_w == pytest.approx(8 * 0.05 * peak * 2 / np.pi,
-                                              rel=1e-3)
-  assert report.cost_of_transport == pytest.approx(
-      energy / (0.3 * 9.81 * 0.5))
+  assert report.mean_power_w == pytest.approx(
+    8 * 0.05 * peak * 2 / np.pi, rel=1e-3
+  )
+  assert report.cost_of_transport == pytest.approx(energy / (0.3 * 9.81 * 0.5))
   assert len(report.peak_joint_speeds) == 8
   assert peak * 0.99 < report.joint_speed_p99 <= peak
   # No servo speed limit: no ratio. The report goes into JSON.
-  ideal = metrics.gait_realism(angles, velocities, torques, touch, positions,
-                               _DT, 0.3, 0.5, servo_max_speed=None)
+  ideal = metrics.gait_realism(
+    angles,
+    velocities,
+    torques,
+    touch,
+    positions,
+    _DT,
+    0.3,
+    0.5,
+    servo_max_speed=None,
+  )
   assert math.isnan(ideal.peak_speed_ratio)
   json.dumps(ideal.as_dict())
 
 
 def test_gait_realism_inside_episode_metrics():
   report = metrics.gait_realism(
-      np.zeros((3, 8)), np.zeros((3, 8)), np.zeros((3, 8)), np.ones((3, 4)),
-      np.zeros((3, 4, 3)), _DT, 0.3, 0.0, 6.5)
+    np.zeros((3, 8)),
+    np.zeros((3, 8)),
+    np.zeros((3, 8)),
+    np.ones((3, 4)),
+    np.zeros((3, 4, 3)),
+    _DT,
+    0.3,
+    0.0,
+    6.5,
+  )
   episode = metrics.EpisodeMetrics(
-      advance_distance=0.0, max_advance=0.0, max_lateral_offset=0.0,
-      fell=False, steps=3, duration_s=0.03, accelerometer_std=(0, 0, 0),
-      max_climb=0.0, gait=report)
+    advance_distance=0.0,
+    max_advance=0.0,
+    max_lateral_offset=0.0,
+    fell=False,
+    steps=3,
+    duration_s=0.03,
+    accelerometer_std=(0, 0, 0),
+    max_climb=0.0,
+    gait=report,
+  )
   out = episode.as_dict()
   assert out['gait']['airborne_fraction'] == 0.0
   assert out['gait']['cost_of_transport'] == math.inf

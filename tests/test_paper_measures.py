@@ -39,10 +39,14 @@ def test_episode_metrics_report_deviation():
   def episode(points):
     points = np.asarray(points, dtype=np.float64)
     return metrics.episode_metrics(
-        points, heights=np.full(len(points), 0.05),
-        accelerations=np.zeros((len(points) - 1, 3)),
-        goal_direction=np.array([1.0, 0.0]), fell=False,
-        control_timestep=0.1)
+      points,
+      heights=np.full(len(points), 0.05),
+      accelerations=np.zeros((len(points) - 1, 3)),
+      goal_direction=np.array([1.0, 0.0]),
+      fell=False,
+      control_timestep=0.1,
+    )
+
   assert not episode([[0, 0], [0.5, 0], [1.0, 0.1]]).deviated
   turned = episode([[0, 0], [0.2, 0.1], [0.2, 0.6]])
   assert turned.deviated and turned.as_dict()['deviated'] is True
@@ -52,22 +56,24 @@ def test_clearance_of_a_foot_stepping_over_a_plank():
   # One foot, 1 cm plank between x = 0.2 and 0.3; the foot's lowest point
   # (x, height) and whether it touches, step by step.
   steps = [  # x, foot height, touching
-      (0.10, 0.000, True),   # stance on the floor
-      (0.15, 0.030, False),  # swinging high over the floor: not counted
-      (0.22, 0.025, False),  # over the plank: 0.015 above it
-      (0.26, 0.018, False),  # over the plank: 0.008
-      (0.28, 0.010, True),   # standing on the plank: not counted
-      (0.35, 0.012, False),  # past the plank, over the floor
+    (0.10, 0.000, True),  # stance on the floor
+    (0.15, 0.030, False),  # swinging high over the floor: not counted
+    (0.22, 0.025, False),  # over the plank: 0.015 above it
+    (0.26, 0.018, False),  # over the plank: 0.008
+    (0.28, 0.010, True),  # standing on the plank: not counted
+    (0.35, 0.012, False),  # past the plank, over the floor
   ]
   x = np.array([s[0] for s in steps])
   feet = np.array([[s[1]] for s in steps])
   touching = np.array([[s[2]] for s in steps])
   ground = np.where((x >= 0.2) & (x <= 0.3), 0.01, 0.0)[:, None]
   clearances = metrics.obstacle_clearances(feet, ground, touching)
-  np.testing.assert_allclose(clearances[:, 0],
-                             [np.nan, np.nan, 0.015, 0.008, np.nan, np.nan])
+  np.testing.assert_allclose(
+    clearances[:, 0], [np.nan, np.nan, 0.015, 0.008, np.nan, np.nan]
+  )
   assert metrics.max_obstacle_clearance(feet, ground, touching) == (
-      pytest.approx(0.015))
+    pytest.approx(0.015)
+  )
 
 
 def test_clearance_over_a_slope_and_on_flat():
@@ -76,12 +82,17 @@ def test_clearance_over_a_slope_and_on_flat():
   ground = np.array([[0.04, 0.0], [0.02, 0.001]])  # Foot 2: floor (1 mm).
   touching = np.zeros((2, 2), dtype=bool)
   assert metrics.max_obstacle_clearance(feet, ground, touching) == (
-      pytest.approx(0.04))
+    pytest.approx(0.04)
+  )
   # No obstacle under any foot (flat): undefined, not 0.
-  assert math.isnan(metrics.max_obstacle_clearance(
-      feet, np.zeros((2, 2)), touching))
+  assert math.isnan(
+    metrics.max_obstacle_clearance(feet, np.zeros((2, 2)), touching)
+  )
   # A raised floor is no obstacle.
-  assert math.isnan(metrics.max_obstacle_clearance(
-      feet + 0.1, np.full((2, 2), 0.1), touching, floor_height=0.1))
+  assert math.isnan(
+    metrics.max_obstacle_clearance(
+      feet + 0.1, np.full((2, 2), 0.1), touching, floor_height=0.1
+    )
+  )
   with pytest.raises(ValueError, match='same shape'):
     metrics.obstacle_clearances(feet, ground, touching[:1])

@@ -60,15 +60,15 @@ def test_wrapper_steps_match_the_dm_env():
   states = venv.reset()
   time_step = twin.reset(seeds=seeds)
   np.testing.assert_array_equal(
-      states, step_rule.flat_state(time_step.observation).astype(np.float32))
+    states, step_rule.flat_state(time_step.observation).astype(np.float32)
+  )
   rng = np.random.default_rng(0)
   for t in range(10):
     actions = rng.uniform(-1, 1, (2, 8))
     states, rewards, dones, infos = venv.step(actions.astype(np.float32))
     time_step = twin.step(actions.astype(np.float32).astype(np.float64))
     expected = step_rule.flat_state(time_step.observation).astype(np.float32)
-    np.testing.assert_array_equal(rewards,
-                                  time_step.reward.astype(np.float32))
+    np.testing.assert_array_equal(rewards, time_step.reward.astype(np.float32))
     last = time_step.step_type == dm_env.StepType.LAST
     np.testing.assert_array_equal(dones, last)
     if not last.any():
@@ -76,18 +76,21 @@ def test_wrapper_steps_match_the_dm_env():
       continue
     assert last.all() and (t + 1) % 4 == 0
     for i in range(2):
-      np.testing.assert_array_equal(infos[i]['terminal_observation'],
-                                    expected[i])
+      np.testing.assert_array_equal(
+        infos[i]['terminal_observation'], expected[i]
+      )
       assert infos[i]['TimeLimit.truncated']  # The step limit, discount 1.
       assert infos[i]['episode']['l'] == 4
       assert infos[i]['episode']['advance_distance'] == pytest.approx(
-          twin.episode_metrics(i).advance_distance)
+        twin.episode_metrics(i).advance_distance
+      )
     # The dm_env restarts on its next step, ignoring the action: the
     # wrapper's new first state is that FIRST step's.
     restart = twin.step(np.zeros((2, 8)))
     assert (restart.step_type == dm_env.StepType.FIRST).all()
     np.testing.assert_array_equal(
-        states, step_rule.flat_state(restart.observation).astype(np.float32))
+      states, step_rule.flat_state(restart.observation).astype(np.float32)
+    )
   venv.close()
   twin.close()
 
@@ -106,21 +109,27 @@ class _FallingEnv(dm_env.Environment):
     return specs.BoundedArray((2, 1), np.float64, -1.0, 1.0)
 
   def _time_step(self, ids, step_type, discount):
-    return dm_env.TimeStep(np.asarray(step_type), np.ones(len(ids)),
-                           np.asarray(discount, float),
-                           {'x': self.t[ids, None].astype(float)})
+    return dm_env.TimeStep(
+      np.asarray(step_type),
+      np.ones(len(ids)),
+      np.asarray(discount, float),
+      {'x': self.t[ids, None].astype(float)},
+    )
 
   def reset(self, env_id=None, seeds=None):
     ids = np.arange(2) if env_id is None else np.asarray(env_id)
     self.t[ids] = 0
-    return self._time_step(ids, [dm_env.StepType.FIRST] * len(ids),
-                           np.ones(len(ids)))
+    return self._time_step(
+      ids, [dm_env.StepType.FIRST] * len(ids), np.ones(len(ids))
+    )
 
   def step(self, action, env_id=None):
     self.t += 1
     fell, limit = self.t[0] == 2, self.t[1] == 3
-    step_type = [dm_env.StepType.LAST if end else dm_env.StepType.MID
-                 for end in (fell, limit)]
+    step_type = [
+      dm_env.StepType.LAST if end else dm_env.StepType.MID
+      for end in (fell, limit)
+    ]
     return self._time_step(np.arange(2), step_type, [0.0 if fell else 1.0, 1.0])
 
 
@@ -149,14 +158,16 @@ def test_train_save_load_and_resume(tmp_path):
   config = _tiny_config()
   workdir = str(tmp_path / 'run')
   lines = []
-  first = rat_env.train(config, workdir, log=lines.append,
-                        max_updates_this_call=1)
+  first = rat_env.train(
+    config, workdir, log=lines.append, max_updates_this_call=1
+  )
   assert (first.updates, first.total_steps) == (1, 1000)
   path = os.path.join(workdir, checkpoint_lib.CHECKPOINT_NAME)
   saved = checkpoint_lib.load(path)
   assert saved.meta['total_steps'] == 1000 and saved.meta['obs_size'] == 23
-  np.testing.assert_array_equal(saved.normalization['obs_mean'],
-                                first.vec_normalize.obs_rms.mean)
+  np.testing.assert_array_equal(
+    saved.normalization['obs_mean'], first.vec_normalize.obs_rms.mean
+  )
   weights = {k: v.clone() for k, v in first.model.policy.state_dict().items()}
   assert [r['total_steps'] for r in _rows(workdir)] == ['1000']
   assert lines[0].startswith('update    1/2 |') and '1000 steps' in lines[0]
@@ -177,8 +188,9 @@ def test_train_save_load_and_resume(tmp_path):
   assert all(int(r['episodes']) >= 4 for r in _rows(workdir))
   # The resumed model started from the saved weights and trained on.
   after = resumed.model.policy.state_dict()
-  assert any(not np.array_equal(weights[k].numpy(), after[k].numpy())
-             for k in weights)
+  assert any(
+    not np.array_equal(weights[k].numpy(), after[k].numpy()) for k in weights
+  )
   # Done: a further call trains nothing.
   again = rat_env.train(config, workdir, log=lines.append)
   assert again.total_steps == 2000
@@ -195,13 +207,18 @@ def test_ppo_policy_evaluates_deterministically(tmp_path):
   assert 'batch_size' not in policy.task_kwargs
   # The same normalised state as training's VecNormalize.
   states = np.random.default_rng(1).normal(size=(3, 23)).astype(np.float32)
-  np.testing.assert_allclose(policy.batch_policy.normalize(states),
-                             result.vec_normalize.normalize_obs(states))
+  np.testing.assert_allclose(
+    policy.batch_policy.normalize(states),
+    result.vec_normalize.normalize_obs(states),
+  )
   expected, _ = result.model.predict(
-      result.vec_normalize.normalize_obs(states), deterministic=True)
+    result.vec_normalize.normalize_obs(states), deterministic=True
+  )
   np.testing.assert_allclose(policy.batch_policy(states), expected)
-  runs = [evaluation.evaluate(policy, task, episodes=2, episode_steps=60)
-          for task in ('random', 'random')]
+  runs = [
+    evaluation.evaluate(policy, task, episodes=2, episode_steps=60)
+    for task in ('random', 'random')
+  ]
   assert [e.as_dict() for e in runs[0]] == [e.as_dict() for e in runs[1]]
   assert [e.steps for e in runs[0]] == [60, 60]
 
@@ -210,24 +227,46 @@ def test_train_ppo_evaluate_and_plot_from_the_command_line(tmp_path):
   pytest.importorskip('matplotlib')  # In the 'test' extra.
   workdir = tmp_path / 'run'
   env = dict(os.environ, MUJOCO_GL='egl')
+
   def run(*args):
-    return subprocess.run([sys.executable, '-m', *args], cwd=ROOT, env=env,
-                          capture_output=True, text=True, timeout=300,
-                          check=False)
-  result = run('rat_suite.scripts.train_ppo', '--config=configs/ppo_joint.py:flat',
-               f'--workdir={workdir}', '--config.env.episode_steps=100',
-               '--config.env.batch_size=2', '--config.ppo.n_steps=250',
-               '--config.ppo.batch_size=500', '--config.ppo.n_epochs=2',
-               '--config.ppo.total_steps=1000')
+    return subprocess.run(
+      [sys.executable, '-m', *args],
+      cwd=ROOT,
+      env=env,
+      capture_output=True,
+      text=True,
+      timeout=300,
+      check=False,
+    )
+
+  result = run(
+    'rat_suite.scripts.train_ppo',
+    '--config=configs/ppo_joint.py:flat',
+    f'--workdir={workdir}',
+    '--config.env.episode_steps=100',
+    '--config.env.batch_size=2',
+    '--config.ppo.n_steps=250',
+    '--config.ppo.batch_size=500',
+    '--config.ppo.n_epochs=2',
+    '--config.ppo.total_steps=1000',
+  )
   assert result.returncode == 0, result.stderr
-  assert 'update    2/2 |' in result.stdout and 'ppo_checkpoint.zip' in result.stdout
-  result = run('rat_suite.scripts.evaluate',
-               f'--checkpoint={workdir}/ppo_checkpoint.zip', '--task=flat',
-               '--episode_steps=20')
+  assert (
+    'update    2/2 |' in result.stdout and 'ppo_checkpoint.zip' in result.stdout
+  )
+  result = run(
+    'rat_suite.scripts.evaluate',
+    f'--checkpoint={workdir}/ppo_checkpoint.zip',
+    '--task=flat',
+    '--episode_steps=20',
+  )
   assert result.returncode == 0, result.stderr
   assert '(PPO, last)' in result.stdout
   output = tmp_path / 'curve.png'
-  result = run('rat_suite.scripts.plot_training', f'--workdirs={workdir}',
-               f'--output={output}')
+  result = run(
+    'rat_suite.scripts.plot_training',
+    f'--workdirs={workdir}',
+    f'--output={output}',
+  )
   assert result.returncode == 0, result.stderr
   assert output.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'

@@ -12,15 +12,29 @@ from rat_suite.tasks import randomisation as rnd
 from rat_suite.walkers import rat
 from rat_suite.walkers import rat_constants as consts
 
-_MODEL_FIELDS = ('body_mass_scale', 'foot_friction_scale',
-                 'servo_torque_scale', 'servo_speed_scale', 'servo_gain_scale')
+_MODEL_FIELDS = (
+  'body_mass_scale',
+  'foot_friction_scale',
+  'servo_torque_scale',
+  'servo_speed_scale',
+  'servo_gain_scale',
+)
 
 
 def _model_arrays(physics):
   model = physics.model
-  return {name: np.array(getattr(model, name)) for name in (
-      'body_mass', 'body_inertia', 'geom_friction', 'actuator_forcerange',
-      'actuator_gainprm', 'actuator_biasprm', 'dof_damping')}
+  return {
+    name: np.array(getattr(model, name))
+    for name in (
+      'body_mass',
+      'body_inertia',
+      'geom_friction',
+      'actuator_forcerange',
+      'actuator_gainprm',
+      'actuator_biasprm',
+      'dof_damping',
+    )
+  }
 
 
 def _free_rat(servo='nermo'):
@@ -44,28 +58,32 @@ def _changed(before, after):
 
 
 _WHAT_CHANGES = {
-    'body_mass_scale': ['body_inertia', 'body_mass'],
-    'foot_friction_scale': ['geom_friction'],
-    'servo_torque_scale': ['actuator_forcerange', 'dof_damping'],
-    'servo_speed_scale': ['dof_damping'],
-    'servo_gain_scale': ['actuator_biasprm', 'actuator_gainprm'],
+  'body_mass_scale': ['body_inertia', 'body_mass'],
+  'foot_friction_scale': ['geom_friction'],
+  'servo_torque_scale': ['actuator_forcerange', 'dof_damping'],
+  'servo_speed_scale': ['dof_damping'],
+  'servo_gain_scale': ['actuator_biasprm', 'actuator_gainprm'],
 }
 
 
 @pytest.mark.parametrize('field', _MODEL_FIELDS)
 def test_each_setting_changes_its_part_of_the_model_per_episode(
-    rat_physics, field):
+  rat_physics, field
+):
   physics, walker, nominal = rat_physics
   before = _model_arrays(physics)
-  settings = dataclasses.replace(rnd.OFF,
-                                 **{field: distributions.Uniform(0.5, 1.5)})
+  settings = dataclasses.replace(
+    rnd.OFF, **{field: distributions.Uniform(0.5, 1.5)}
+  )
   random_state = np.random.RandomState(0)
-  first = rnd.apply_model_randomisation(physics, walker, settings, nominal,
-                                        random_state)
+  first = rnd.apply_model_randomisation(
+    physics, walker, settings, nominal, random_state
+  )
   episode_1 = _model_arrays(physics)
   assert _changed(before, episode_1) == _WHAT_CHANGES[field]
-  second = rnd.apply_model_randomisation(physics, walker, settings, nominal,
-                                         random_state)
+  second = rnd.apply_model_randomisation(
+    physics, walker, settings, nominal, random_state
+  )
   episode_2 = _model_arrays(physics)
   assert _changed(before, episode_2) == _WHAT_CHANGES[field]
   assert _changed(episode_1, episode_2) == _WHAT_CHANGES[field]
@@ -80,57 +98,69 @@ def test_each_setting_changes_its_part_of_the_model_per_episode(
 
 def test_scales_land_where_they_should(rat_physics):
   physics, walker, nominal = rat_physics
-  settings = rnd.Randomisation(body_mass_scale=2.0, foot_friction_scale=0.5,
-                               servo_torque_scale=1.5, servo_speed_scale=0.5,
-                               servo_gain_scale=3.0)
+  settings = rnd.Randomisation(
+    body_mass_scale=2.0,
+    foot_friction_scale=0.5,
+    servo_torque_scale=1.5,
+    servo_speed_scale=0.5,
+    servo_gain_scale=3.0,
+  )
   for _ in range(2):  # Twice: the second must not compound the first.
-    rnd.apply_model_randomisation(physics, walker, settings, nominal,
-                                  np.random.RandomState(0))
+    rnd.apply_model_randomisation(
+      physics, walker, settings, nominal, np.random.RandomState(0)
+    )
   torso = physics.bind(walker.root_body)
   torso_index = list(nominal.body_ids).index(torso.element_id)
   np.testing.assert_allclose(torso.mass, 2 * nominal.body_mass[torso_index])
-  np.testing.assert_allclose(torso.inertia,
-                             2 * nominal.body_inertia[torso_index])
   np.testing.assert_allclose(
-      physics.bind(walker.ground_contact_geoms).friction[:, 0], 0.6)
+    torso.inertia, 2 * nominal.body_inertia[torso_index]
+  )
+  np.testing.assert_allclose(
+    physics.bind(walker.ground_contact_geoms).friction[:, 0], 0.6
+  )
   actuators = physics.bind(walker.actuators)
   np.testing.assert_allclose(actuators.forcerange[:, 1], 0.24)
   np.testing.assert_allclose(actuators.gainprm[:, 0], 6.0)
   np.testing.assert_allclose(actuators.biasprm[:, 1], -6.0)
   # Torque 1.5 x 0.16 at speed 0.5 x 6.5: damping 0.24 / 3.25.
   np.testing.assert_allclose(
-      physics.bind(walker.observable_joints).damping, 0.24 / 3.25)
+    physics.bind(walker.observable_joints).damping, 0.24 / 3.25
+  )
   assert sum(physics.bind(walker.mjcf_model.find_all('body')).mass) == (
-      pytest.approx(2 * sum(nominal.body_mass)))
+    pytest.approx(2 * sum(nominal.body_mass))
+  )
 
 
 def test_same_seed_same_model(rat_physics):
   physics, walker, nominal = rat_physics
   results = []
   for seed in (7, 8, 7):
-    rnd.apply_model_randomisation(physics, walker, rnd.SIM2REAL, nominal,
-                                  np.random.RandomState(seed))
+    rnd.apply_model_randomisation(
+      physics, walker, rnd.SIM2REAL, nominal, np.random.RandomState(seed)
+    )
     results.append(_model_arrays(physics))
   assert _changed(results[0], results[2]) == []
   assert _changed(results[0], results[1]) == sorted(
-      {k for ks in _WHAT_CHANGES.values() for k in ks})
+    {k for ks in _WHAT_CHANGES.values() for k in ks}
+  )
 
 
 def test_off_changes_nothing_and_draws_nothing(rat_physics):
   physics, walker, nominal = rat_physics
   before = _model_arrays(physics)
   random_state = np.random.RandomState(0)
-  rnd.apply_model_randomisation(physics, walker, rnd.OFF, nominal,
-                                random_state)
+  rnd.apply_model_randomisation(physics, walker, rnd.OFF, nominal, random_state)
   assert _changed(before, _model_arrays(physics)) == []
   sensors = rnd.draw_sensor_noise(rnd.OFF, random_state)
   np.testing.assert_array_equal(sensors.bias, 0.0)
   np.testing.assert_array_equal(sensors.std, 0.0)
   clean = np.random.default_rng(0).normal(size=(3, 14))
   np.testing.assert_array_equal(
-      rnd.noisy_sensors(clean, sensors.bias, sensors.std, random_state), clean)
+    rnd.noisy_sensors(clean, sensors.bias, sensors.std, random_state), clean
+  )
   assert random_state.randint(1 << 30) == np.random.RandomState(0).randint(
-      1 << 30)
+    1 << 30
+  )
   assert rnd.OFF.is_off and not rnd.SIM2REAL.is_off
   assert rnd.preset('off') is rnd.OFF
 
@@ -138,19 +168,23 @@ def test_off_changes_nothing_and_draws_nothing(rat_physics):
 def test_off_after_sim2real_restores_the_nominal_model(rat_physics):
   physics, walker, nominal = rat_physics
   before = _model_arrays(physics)
-  rnd.apply_model_randomisation(physics, walker, rnd.SIM2REAL, nominal,
-                                np.random.RandomState(1))
-  rnd.apply_model_randomisation(physics, walker, rnd.OFF, nominal,
-                                np.random.RandomState(1))
+  rnd.apply_model_randomisation(
+    physics, walker, rnd.SIM2REAL, nominal, np.random.RandomState(1)
+  )
+  rnd.apply_model_randomisation(
+    physics, walker, rnd.OFF, nominal, np.random.RandomState(1)
+  )
   assert _changed(before, _model_arrays(physics)) == []
 
 
 def test_a_single_sample_is_shared(rat_physics):
   physics, walker, nominal = rat_physics
   shared = rnd.Randomisation(
-      servo_gain_scale=distributions.Uniform(0.5, 1.5, single_sample=True))
-  scales = rnd.apply_model_randomisation(physics, walker, shared, nominal,
-                                         np.random.RandomState(0))
+    servo_gain_scale=distributions.Uniform(0.5, 1.5, single_sample=True)
+  )
+  scales = rnd.apply_model_randomisation(
+    physics, walker, shared, nominal, np.random.RandomState(0)
+  )
   assert len(np.unique(scales.servo_gain_scale)) == 1
 
 
@@ -160,8 +194,12 @@ def test_a_slower_servo_is_slower():
   physics = mjcf.Physics.from_mjcf_model(walker.mjcf_model)  # Torso fixed.
   nominal = rnd.Nominal.capture(physics, walker)
   rnd.apply_model_randomisation(
-      physics, walker, rnd.Randomisation(servo_speed_scale=0.5), nominal,
-      np.random.RandomState(0))
+    physics,
+    walker,
+    rnd.Randomisation(servo_speed_scale=0.5),
+    nominal,
+    np.random.RandomState(0),
+  )
   physics.bind(walker.actuators[0]).ctrl = 1.5
   speeds = []
   for _ in range(150):
@@ -177,11 +215,16 @@ def test_the_ideal_servo_randomises_too():
   np.testing.assert_allclose(nominal.damping, 0.02)
   np.testing.assert_allclose(nominal.forcerange[:, 1], 0.3)
   rnd.apply_model_randomisation(
-      physics, walker, rnd.Randomisation(servo_torque_scale=0.5), nominal,
-      np.random.RandomState(0))
+    physics,
+    walker,
+    rnd.Randomisation(servo_torque_scale=0.5),
+    nominal,
+    np.random.RandomState(0),
+  )
   # Half the torque at the same speed: half the damping.
   np.testing.assert_allclose(
-      physics.bind(walker.observable_joints).damping, 0.01)
+    physics.bind(walker.observable_joints).damping, 0.01
+  )
 
 
 def test_sim2real_ranges():
@@ -195,11 +238,13 @@ def test_sim2real_ranges():
     for k in _MODEL_FIELDS:
       lows[k] = min(lows[k], getattr(scales, k).min())
       highs[k] = max(highs[k], getattr(scales, k).max())
-  documented = {'body_mass_scale': (0.9, 1.1),
-                'foot_friction_scale': (0.7, 1.2),
-                'servo_torque_scale': (0.8, 1.1),
-                'servo_speed_scale': (0.8, 1.1),
-                'servo_gain_scale': (0.75, 1.25)}
+  documented = {
+    'body_mass_scale': (0.9, 1.1),
+    'foot_friction_scale': (0.7, 1.2),
+    'servo_torque_scale': (0.8, 1.1),
+    'servo_speed_scale': (0.8, 1.1),
+    'servo_gain_scale': (0.75, 1.25),
+  }
   for k, (low, high) in documented.items():
     assert low <= lows[k] < low + 0.02 and high - 0.02 < highs[k] <= high, k
   with pytest.raises(ValueError, match='sim2real'):
@@ -207,9 +252,12 @@ def test_sim2real_ranges():
 
 
 def test_sensor_draw_layout_and_repeat():
-  settings = rnd.Randomisation(linvel_bias=distributions.Uniform(-1, 1),
-                               gyro_noise_std=0.5, foot_touch_noise_std=0.2,
-                               quat_noise_std=0.01)
+  settings = rnd.Randomisation(
+    linvel_bias=distributions.Uniform(-1, 1),
+    gyro_noise_std=0.5,
+    foot_touch_noise_std=0.2,
+    quat_noise_std=0.01,
+  )
   one = rnd.draw_sensor_noise(settings, np.random.RandomState(3))
   again = rnd.draw_sensor_noise(settings, np.random.RandomState(3))
   other = rnd.draw_sensor_noise(settings, np.random.RandomState(4))
@@ -219,10 +267,13 @@ def test_sensor_draw_layout_and_repeat():
   assert not np.array_equal(one.bias[:3], other.bias[:3])
   np.testing.assert_array_equal(one.bias[3:], 0.0)  # Only linvel has bias.
   np.testing.assert_array_equal(
-      one.std, [0] * 3 + [0.5] * 3 + [0.01] * 4 + [0.2] * 4)
+    one.std, [0] * 3 + [0.5] * 3 + [0.01] * 4 + [0.2] * 4
+  )
   everything = rnd.draw_sensor_noise(
-      settings, np.random.RandomState(3),
-      ('velocimeter', 'accelerometer', 'world_linvel'))
+    settings,
+    np.random.RandomState(3),
+    ('velocimeter', 'accelerometer', 'world_linvel'),
+  )
   assert everything.bias.shape == (9,)
   with pytest.raises(ValueError, match='Unknown sensor'):
     rnd.draw_sensor_noise(settings, np.random.RandomState(3), ('lidar',))
@@ -241,8 +292,9 @@ def test_sensor_noise_statistics():
   np.testing.assert_array_equal(noisy, repeat)
   # Without noise: exactly clean + bias.
   np.testing.assert_array_equal(
-      rnd.sensor_noise(clean, bias, np.zeros(3), np.random.RandomState(0)),
-      clean + bias)
+    rnd.sensor_noise(clean, bias, np.zeros(3), np.random.RandomState(0)),
+    clean + bias,
+  )
 
 
 def test_noisy_sensors_stay_physical():
@@ -251,36 +303,48 @@ def test_noisy_sensors_stay_physical():
   clean[:, 6] = 1.0  # Identity quaternion (w first).
   clean[:, 10:] = 0.01  # Feet barely loaded.
   draw = rnd.draw_sensor_noise(rnd.SIM2REAL, np.random.RandomState(0))
-  noisy = rnd.noisy_sensors(clean, draw.bias, draw.std,
-                            np.random.RandomState(1))
+  noisy = rnd.noisy_sensors(
+    clean, draw.bias, draw.std, np.random.RandomState(1)
+  )
   np.testing.assert_allclose(np.linalg.norm(noisy[:, 6:10], axis=1), 1.0)
   assert noisy[:, 6].min() > 0.99  # About a degree off at most.
   assert noisy[:, 10:].min() >= 0.0 and noisy[:, 10:].max() > 0.1
   assert np.all(noisy[:, :6] != 0.0)
   # Each rat its own draw: (B, n) bias and std.
-  draws = [rnd.draw_sensor_noise(rnd.SIM2REAL, np.random.RandomState(seed))
-           for seed in range(3)]
+  draws = [
+    rnd.draw_sensor_noise(rnd.SIM2REAL, np.random.RandomState(seed))
+    for seed in range(3)
+  ]
   clean3 = clean[:3]
-  rows = rnd.noisy_sensors(clean3, np.stack([d.bias for d in draws]),
-                           np.stack([d.std for d in draws]),
-                           np.random.RandomState(0))
+  rows = rnd.noisy_sensors(
+    clean3,
+    np.stack([d.bias for d in draws]),
+    np.stack([d.std for d in draws]),
+    np.random.RandomState(0),
+  )
   np.testing.assert_allclose(np.linalg.norm(rows[:, 6:10], axis=1), 1.0)
   assert draw.part('framequat') == slice(6, 10)
   assert draw.part('foot_touch') == slice(10, 14)
   with pytest.raises(ValueError, match='14 values'):
-    rnd.noisy_sensors(np.zeros((2, 15)), 0.0, np.ones(15),
-                      np.random.RandomState(0))
+    rnd.noisy_sensors(
+      np.zeros((2, 15)), 0.0, np.ones(15), np.random.RandomState(0)
+    )
 
 
 def test_corruptor_follows_the_current_episode():
-  draws = {'now': rnd.draw_sensor_noise(
+  draws = {
+    'now': rnd.draw_sensor_noise(
       rnd.Randomisation(gyro_bias=distributions.Uniform(-1, 1)),
-      np.random.RandomState(0))}
+      np.random.RandomState(0),
+    )
+  }
   corrupt = rnd.corruptor('gyro', lambda: draws['now'])
   clean = np.array([0.1, 0.2, 0.3])
   np.testing.assert_allclose(
-      corrupt(clean, random_state=np.random.RandomState(0)),
-      clean + draws['now'].bias[3:6])
+    corrupt(clean, random_state=np.random.RandomState(0)),
+    clean + draws['now'].bias[3:6],
+  )
   draws['now'] = rnd.draw_sensor_noise(rnd.OFF, np.random.RandomState(0))
   np.testing.assert_array_equal(
-      corrupt(clean, random_state=np.random.RandomState(0)), clean)
+    corrupt(clean, random_state=np.random.RandomState(0)), clean
+  )

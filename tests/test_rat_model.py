@@ -39,7 +39,7 @@ def test_compiles_with_expected_counts(physics):
   assert model.opt.timestep == pytest.approx(0.002)
 
 
-def test_total_mass_in_nerMo_range(physics):
+def test_total_mass_in_nermo_range(physics):
   mass = float(np.sum(physics.model.body_mass))
   assert 0.28 <= mass <= 0.40
 
@@ -65,16 +65,20 @@ def test_body_length_width(physics):
 def test_leg_geometry_matches_constants(walker, physics):
   for leg, hip in zip(consts.LEG_NAMES, consts.HIP_POSITIONS):
     np.testing.assert_allclose(
-        walker.mjcf_model.find('body', f'{leg}_thigh').pos, hip)
+      walker.mjcf_model.find('body', f'{leg}_thigh').pos, hip
+    )
     np.testing.assert_allclose(
-        walker.mjcf_model.find('body', f'{leg}_shank').pos,
-        (0, 0, -consts.THIGH_LENGTH))
+      walker.mjcf_model.find('body', f'{leg}_shank').pos,
+      (0, 0, -consts.THIGH_LENGTH),
+    )
     np.testing.assert_allclose(
-        walker.mjcf_model.find('body', f'{leg}_foot').pos,
-        (0, 0, -consts.SHANK_LENGTH))
+      walker.mjcf_model.find('body', f'{leg}_foot').pos,
+      (0, 0, -consts.SHANK_LENGTH),
+    )
     np.testing.assert_allclose(
-        physics.bind(walker.mjcf_model.find('geom', f'{leg}_foot')).size[0],
-        consts.FOOT_RADIUS)
+      physics.bind(walker.mjcf_model.find('geom', f'{leg}_foot')).size[0],
+      consts.FOOT_RADIUS,
+    )
 
 
 def test_actuators_named_and_ranged(walker, physics):
@@ -83,7 +87,8 @@ def test_actuators_named_and_ranged(walker, physics):
   bound = physics.bind(walker.actuators)
   np.testing.assert_allclose(bound.ctrlrange, consts.JOINT_RANGES)
   np.testing.assert_allclose(
-      physics.bind(walker.observable_joints).range, consts.JOINT_RANGES)
+    physics.bind(walker.observable_joints).range, consts.JOINT_RANGES
+  )
   gains = bound.gainprm[:, 0]
   assert np.all(gains > 0)
   force_limits = np.abs(bound.forcerange).max(axis=1)
@@ -93,8 +98,9 @@ def test_actuators_named_and_ranged(walker, physics):
 
 def test_sensors_present(walker, physics):
   model = physics.model.ptr
-  kinds = {model.sensor(i).name: model.sensor_type[i]
-           for i in range(model.nsensor)}
+  kinds = {
+    model.sensor(i).name: model.sensor_type[i] for i in range(model.nsensor)
+  }
   t = mujoco.mjtSensor
   assert kinds['imu_velocimeter'] == t.mjSENS_VELOCIMETER
   assert kinds['imu_gyro'] == t.mjSENS_GYRO
@@ -109,7 +115,8 @@ def test_accessors(walker):
   assert walker.root_body.name == consts.TORSO_BODY
   assert len(walker.observable_joints) == 8
   assert [b.name for b in walker.end_effectors] == [
-      f'{leg}_foot' for leg in consts.LEG_NAMES]
+    f'{leg}_foot' for leg in consts.LEG_NAMES
+  ]
   assert len(walker.ground_contact_geoms) == 4
   assert walker.imu_site.name == consts.IMU_SITE
 
@@ -125,6 +132,7 @@ def test_build_options_validate():
 def test_simulated_feet_follow_forward_kinematics(walker, physics):
   """The MJCF's joint axes agree with the IK's sign conventions."""
   from rat_suite.control import kinematics
+
   rng = np.random.default_rng(0)
   joints = physics.bind(walker.observable_joints)
   ranges = np.asarray(consts.JOINT_RANGES)
@@ -132,14 +140,15 @@ def test_simulated_feet_follow_forward_kinematics(walker, physics):
     angles = rng.uniform(ranges[:, 0], ranges[:, 1])
     joints.qpos = angles
     physics.forward()
-    for leg_index, leg in enumerate(consts.LEG_NAMES):
-      hip, knee = angles[2 * leg_index:2 * leg_index + 2]
+    for leg_index, _leg in enumerate(consts.LEG_NAMES):
+      hip, knee = angles[2 * leg_index : 2 * leg_index + 2]
       expected = kinematics.forward_kinematics(np.array([[hip, knee]]))[0]
       foot = physics.bind(walker.end_effectors[leg_index]).xpos
       hip_pos = np.asarray(consts.HIP_POSITIONS[leg_index])
       # Leg plane: x forward, y up (world z), torso at the origin, unrotated.
       np.testing.assert_allclose(
-          [foot[0] - hip_pos[0], foot[2] - hip_pos[2]], expected, atol=1e-9)
+        [foot[0] - hip_pos[0], foot[2] - hip_pos[2]], expected, atol=1e-9
+      )
       np.testing.assert_allclose(foot[1], hip_pos[1], atol=1e-9)
 
 
@@ -156,7 +165,9 @@ def _fastest_hip_speed(walker):
 
 
 def test_servo_speed_limit_option():
-  assert _fastest_hip_speed(rat.Rat(servo='ideal')) > 8.0  # No limit of its own.
+  assert (
+    _fastest_hip_speed(rat.Rat(servo='ideal')) > 8.0
+  )  # No limit of its own.
   assert _fastest_hip_speed(rat.Rat()) < 6.5  # The default: NeRmo's servo.
   limited = rat.Rat(servo='ideal', servo_max_speed=6.5)
   np.testing.assert_allclose(limited.observable_joints[0].damping, 0.3 / 6.5)

@@ -28,17 +28,30 @@ from rat_suite.experiments import video
 _REPO = pathlib.Path(__file__).resolve().parents[1]
 
 TINY = protocol_lib.Protocol(
-    name='tiny', num_epochs=2, seeds=(0, 1), validation_episodes=2,
-    test_episodes=2, trace_episodes=1, episode_steps=30, settle_steps=10,
-    num_directions=2, top_directions=1)
+  name='tiny',
+  num_epochs=2,
+  seeds=(0, 1),
+  validation_episodes=2,
+  test_episodes=2,
+  trace_episodes=1,
+  episode_steps=30,
+  settle_steps=10,
+  num_directions=2,
+  top_directions=1,
+)
 SERIAL = methods.Execution(backend='serial')
 
 
 def _context(root, log=None):
   return paper.Context(
-      TINY, str(root / 'work'), str(root / 'results'), SERIAL,
-      log=(log.append if log is not None else (lambda _: None)),
-      camera=measure.Camera(width=64, height=48), montage_frames=2)
+    TINY,
+    str(root / 'work'),
+    str(root / 'results'),
+    SERIAL,
+    log=(log.append if log is not None else (lambda _: None)),
+    camera=measure.Camera(width=64, height=48),
+    montage_frames=2,
+  )
 
 
 def test_protocols_have_three_seeds_or_more_and_the_paper_500_epochs():
@@ -49,15 +62,23 @@ def test_protocols_have_three_seeds_or_more_and_the_paper_500_epochs():
     protocol_lib.get('long')
   with pytest.raises(ValueError, match='trace_episodes'):
     protocol_lib.Protocol('x', 1, (0,), test_episodes=1, trace_episodes=2)
-  # All experiments of 'short' fit the 3 h budget by the module's estimate.
+  # The paper's experiments of 'short' fit the 3 h budget by the module's
+  # estimate; the PPO comparison and the ablation come on top.
   short = protocol_lib.get('short')
   distinct = set()
-  for name in paper.EXPERIMENTS:
+  for name in ('fig5', 'table4', 'table5', 'table6', 'fig6', 'fig7'):
     distinct.update(paper.required_runs(name, short.seeds))
   seconds = protocol_lib.estimate_seconds(
-      short, [(s.task, short.num_epochs) for s in distinct])
+    short, [(s.task, short.num_epochs) for s in distinct]
+  )
   assert len(distinct) == 18 * 3
   assert 0.5 * 3600 < seconds < 3 * 3600
+  extra = set()
+  for name in ('ppo', 'ablation'):
+    extra.update(paper.required_runs(name, short.seeds))
+  # PPO-end and PPO-pos on 2 tasks; 12 ablation variants (their baselines,
+  # ours and Rahme et al. on 'random', are Table V's runs).
+  assert len(extra - distinct) == (4 + 12) * 3
 
 
 def test_runs_resume_unfinished_and_skip_finished(tmp_path, monkeypatch):
@@ -66,25 +87,29 @@ def test_runs_resume_unfinished_and_skip_finished(tmp_path, monkeypatch):
   method = methods.get('ours')
   config = method.trainer.config(method, 'flat', 0, TINY, SERIAL)
   # A run killed after its first epoch.
-  training.train(config, runs.run_dir(root, spec), log=lambda _: None,
-                 max_epochs_this_call=1)
+  training.train(
+    config, runs.run_dir(root, spec), log=lambda _: None, max_epochs_this_call=1
+  )
   assert runs.status(root, spec, TINY).epochs_done == 1
   lines = []
   statuses = runs.ensure_runs(root, [spec, spec], TINY, SERIAL, lines.append)
   assert [s.finished for s in statuses] == [True]  # Listed twice, run once.
   assert any('resuming after epoch 1' in line for line in lines)
   assert any('Resuming' in line and 'after epoch 1' in line for line in lines)
+
   # A rerun trains nothing: it never calls the trainer.
   def refuse(*args, **kwargs):
     raise AssertionError('a finished run was trained again')
+
   monkeypatch.setattr(training, 'train', refuse)
   lines = []
   runs.ensure_runs(root, [spec], TINY, SERIAL, lines.append)
   assert lines == ['[1/1 ours/flat/seed_0] finished (2 epochs): skipped.']
   # A run of another protocol in the same folder is refused, not reused.
   other = protocol_lib.Protocol(**{**TINY.__dict__, 'start_noise': 0.1})
-  with pytest.raises(checkpoint.CheckpointMismatchError,
-                     match='initial_joint_noise'):
+  with pytest.raises(
+    checkpoint.CheckpointMismatchError, match='initial_joint_noise'
+  ):
     runs.ensure_runs(root, [spec], other, SERIAL, lines.append)
 
 
@@ -107,20 +132,22 @@ def test_run_configs_are_the_config_files_plus_the_protocol():
   with pytest.raises(ValueError, match='Unknown method'):
     methods.get('ppo_end_to_end')
   with pytest.raises(ValueError, match='exists already'):
-    methods.register(methods.Method('ours', 'again', 'bezier',
-                                    fixed_policy='pure_bezier'))
+    methods.register(
+      methods.Method('ours', 'again', 'bezier', fixed_policy='pure_bezier')
+    )
 
 
 def test_the_trace_replays_the_batched_test_episode():
-  policy = measure.protocol_policy(evaluation.fixed_policy('pure_bezier'),
-                                   TINY)
+  policy = measure.protocol_policy(evaluation.fixed_policy('pure_bezier'), TINY)
   batched = evaluation.evaluate(policy, 'planks', 2, TINY.evaluation_seed)
   for i in range(2):
-    trace = measure.trace_episode(policy, 'planks',
-                                  seeding.test_seed(TINY.evaluation_seed, i))
+    trace = measure.trace_episode(
+      policy, 'planks', seeding.test_seed(TINY.evaluation_seed, i)
+    )
     assert trace.steps == 30
     assert trace.advance_distance == pytest.approx(
-        batched[i].advance_distance, abs=1e-12)
+      batched[i].advance_distance, abs=1e-12
+    )
     assert trace.feet.shape == (31, 4, 3) and trace.touching.shape == (31, 4)
   # The start noise makes the test episodes on a fixed scene differ.
   assert batched[0].advance_distance != batched[1].advance_distance
@@ -145,10 +172,12 @@ def test_experiments_write_results_figures_and_policies(tiny_results):
       assert (results / name / f'{name}.{suffix}').stat().st_size > 0
     data = json.loads((results / name / f'{name}.json').read_text())
     assert data['command'] == (
-        f'python -m rat_suite.scripts.reproduce --experiment={name} '
-        '--protocol=tiny')
+      f'python -m rat_suite.scripts.reproduce --experiment={name} '
+      '--protocol=tiny'
+    )
     assert data['protocol']['streams']['test'] == (
-        'seeding.test_seed(0, i), i < 2')
+      'seeding.test_seed(0, i), i < 2'
+    )
     assert data['training_wall_time_s'] > 0
   for name in ('table6', 'table5', 'fig7'):
     assert (results / name / f'{name}.csv').read_text().count('\n') > 1
@@ -159,19 +188,26 @@ def test_experiments_write_results_figures_and_policies(tiny_results):
   clearance = [r['max_obstacle_clearance'] for r in table5['rows']]
   assert [c is None for c in clearance] == [True] * 4 + [False] * 6
   assert table5['rows'][0]['paper_max_advance'] == 1.344
-  policies = sorted(p.relative_to(results / 'policies').as_posix()
-                    for p in (results / 'policies').rglob('*.npz'))
-  assert policies == sorted(f'{m}/{t}/seed_{s}/checkpoint.npz'
-                            for m in ('ours', 'rahme')
-                            for t in ('flat', 'random') for s in (0, 1))
+  policies = sorted(
+    p.relative_to(results / 'policies').as_posix()
+    for p in (results / 'policies').rglob('*.npz')
+  )
+  assert policies == sorted(
+    f'{m}/{t}/seed_{s}/checkpoint.npz'
+    for m in ('ours', 'rahme')
+    for t in ('flat', 'random')
+    for s in (0, 1)
+  )
   # Experiments share runs: Table V's were trained by Table VI.
   assert sum('training:' in line for line in log) == 8
 
 
 def test_a_rerun_recomputes_nothing(tiny_results, monkeypatch):
   root, _ = tiny_results
+
   def refuse(*args, **kwargs):
     raise AssertionError('recomputed')
+
   monkeypatch.setattr(training, 'train', refuse)
   monkeypatch.setattr(evaluation, 'evaluate', refuse)
   monkeypatch.setattr(measure, 'trace_episode', refuse)
@@ -188,32 +224,46 @@ def test_readme_blocks_are_generated_from_the_results(tiny_results, tmp_path):
     os.symlink(root / 'results' / name, results_root / 'tiny' / name)
   readme = tmp_path / 'README.md'
   readme.write_text(
-      'Intro text.\n'
-      '<!-- results:tiny/table6 -->\nstale\n<!-- /results:tiny/table6 -->\n'
-      'Between.\n'
-      '<!-- results:tiny/table4 -->\n<!-- /results:tiny/table4 -->\n'
-      '<!-- results:tiny/paper_vs_ours -->\n'
-      '<!-- /results:tiny/paper_vs_ours -->\nEnd.\n')
-  script = [sys.executable, '-m', 'rat_suite.scripts.results_tables',
-            f'--target={readme}', f'--results_dir={results_root}']
-  check = subprocess.run(script + ['--check'], cwd=_REPO, capture_output=True,
-                         text=True)
+    'Intro text.\n'
+    '<!-- results:tiny/table6 -->\nstale\n<!-- /results:tiny/table6 -->\n'
+    'Between.\n'
+    '<!-- results:tiny/table4 -->\n<!-- /results:tiny/table4 -->\n'
+    '<!-- results:tiny/paper_vs_ours -->\n'
+    '<!-- /results:tiny/paper_vs_ours -->\nEnd.\n'
+  )
+  script = [
+    sys.executable,
+    '-m',
+    'rat_suite.scripts.results_tables',
+    f'--target={readme}',
+    f'--results_dir={results_root}',
+  ]
+  check = subprocess.run(
+    script + ['--check'], cwd=_REPO, capture_output=True, text=True, check=False
+  )
   assert check.returncode == 1 and 'out of date' in check.stdout
-  done = subprocess.run(script, cwd=_REPO, capture_output=True, text=True)
+  done = subprocess.run(
+    script, cwd=_REPO, capture_output=True, text=True, check=False
+  )
   assert done.returncode == 0, done.stderr
   text = readme.read_text()
   assert text.startswith('Intro text.\n') and text.endswith('End.\n')
   assert 'stale' not in text and '\nBetween.\n' in text
   assert 'Table VI: stability on flat' in text
   assert '| max lateral offset |' in text and '[0.181]' in text
-  assert ('--experiment=table6 --protocol=tiny`: protocol \'tiny\': 2 '
-          'epochs, run seeds 0, 1') in text
-  assert ('_Not run yet: `python -m rat_suite.scripts.reproduce '
-          '--experiment=table4 --protocol=tiny`._') in text
+  assert (
+    "--experiment=table6 --protocol=tiny`: protocol 'tiny': 2 "
+    'epochs, run seeds 0, 1'
+  ) in text
+  assert (
+    '_Not run yet: `python -m rat_suite.scripts.reproduce '
+    '--experiment=table4 --protocol=tiny`._'
+  ) in text
   assert '| VI: ours, trained flat | max lateral offset | 0.181 |' in text
   # Regenerating is idempotent.
-  again = subprocess.run(script + ['--check'], cwd=_REPO, capture_output=True,
-                         text=True)
+  again = subprocess.run(
+    script + ['--check'], cwd=_REPO, capture_output=True, text=True, check=False
+  )
   assert again.returncode == 0, again.stdout
   with pytest.raises(ValueError, match='Unknown results block'):
     tables.render(str(results_root), 'tiny/table9')
@@ -222,44 +272,77 @@ def test_readme_blocks_are_generated_from_the_results(tiny_results, tmp_path):
 def test_a_table_cell_pools_seeds_and_names_falls_and_deviations():
   def episode(advance, fell=False, deviated=False):
     return {'advance_distance': advance, 'fell': fell, 'deviated': deviated}
-  cell = paper.outcome([[episode(1.0), episode(2.0)],
-                        [episode(3.0), episode(3.0, fell=True)]],
-                       'advance_distance')
+
+  cell = paper.outcome(
+    [[episode(1.0), episode(2.0)], [episode(3.0), episode(3.0, fell=True)]],
+    'advance_distance',
+  )
   assert cell['mean'] == pytest.approx((1.5 + 3.0) / 2)
   assert cell['std_over_seeds'] == pytest.approx(0.75)
   assert cell['falls'] == 1 and cell['episodes'] == 4
   assert cell['label'] == pytest.approx(2.25)
-  fell = paper.outcome([[episode(0.1, fell=True), episode(0.2, fell=True)],
-                        [episode(0.3)]], 'advance_distance')
+  fell = paper.outcome(
+    [[episode(0.1, fell=True), episode(0.2, fell=True)], [episode(0.3)]],
+    'advance_distance',
+  )
   assert fell['label'] == paper.FALL
-  strayed = paper.outcome([[episode(0.1, deviated=True)],
-                           [episode(0.2, deviated=True)]], 'advance_distance')
+  strayed = paper.outcome(
+    [[episode(0.1, deviated=True)], [episode(0.2, deviated=True)]],
+    'advance_distance',
+  )
   assert strayed['label'] == paper.DEVIATION
   # A measure some episodes lack (no obstacle under a swinging foot).
-  traced = paper.outcome([[{'max_obstacle_clearance': None, 'fell': False}]],
-                         'max_obstacle_clearance')
+  traced = paper.outcome(
+    [[{'max_obstacle_clearance': None, 'fell': False}]],
+    'max_obstacle_clearance',
+  )
   assert traced['mean'] is None and traced['label'] is None
 
 
 def test_a_table_cell_as_text():
-  cell = {'label': 1.23456, 'mean': 1.23456, 'std_over_seeds': 0.1,
-          'seeds': 3, 'falls': 1, 'deviations': 0, 'episodes': 30}
+  cell = {
+    'label': 1.23456,
+    'mean': 1.23456,
+    'std_over_seeds': 0.1,
+    'seeds': 3,
+    'falls': 1,
+    'deviations': 0,
+    'episodes': 30,
+  }
   assert tables.cell(cell) == '1.235 ± 0.100 (1/30 fell)'
   assert tables.cell(dict(cell, label=paper.FALL, falls=20)) == (
-      'fall down (20/30)')
+    'fall down (20/30)'
+  )
   assert tables.cell(None) == '-'
 
 
 def test_figures_from_plain_data(tmp_path):
   pytest.importorskip('matplotlib')
-  curves = [{'method': m, 'task': t, 'epochs': [1, 2, 3],
-             'mean': [0.1, 0.2, 0.3], 'std': [0.0, 0.05, 0.1]}
-            for m in ('ours', 'rahme') for t in ('flat', 'planks')]
-  figures.training_curves(curves, {'flat': 0.9, 'planks': None},
-                          str(tmp_path / 'f5.png'), {}, {})
-  rows = [{'trained_on': a, 'tested_on': b, 'mean': 1.0,
-           'label': 1.0 if a == b else paper.FALL, 'paper': 2.0}
-          for a in ('flat', 'planks') for b in ('flat', 'planks')]
+  curves = [
+    {
+      'method': m,
+      'task': t,
+      'epochs': [1, 2, 3],
+      'mean': [0.1, 0.2, 0.3],
+      'std': [0.0, 0.05, 0.1],
+    }
+    for m in ('ours', 'rahme')
+    for t in ('flat', 'planks')
+  ]
+  figures.training_curves(
+    curves, {'flat': 0.9, 'planks': None}, str(tmp_path / 'f5.png'), {}, {}
+  )
+  rows = [
+    {
+      'trained_on': a,
+      'tested_on': b,
+      'mean': 1.0,
+      'label': 1.0 if a == b else paper.FALL,
+      'paper': 2.0,
+    }
+    for a in ('flat', 'planks')
+    for b in ('flat', 'planks')
+  ]
   figures.transfer_grid(rows, ('flat', 'planks'), str(tmp_path / 't4.png'))
   assert (tmp_path / 'f5.png').stat().st_size > 0
   assert (tmp_path / 't4.png').stat().st_size > 0
@@ -277,13 +360,25 @@ def test_video_frames_and_gif(tmp_path):
 
 def test_reproduce_dry_run_lists_runs_and_time(tmp_path):
   result = subprocess.run(
-      [sys.executable, '-m', 'rat_suite.scripts.reproduce',
-       '--experiment=all', f'--workdir={tmp_path}', '--dry_run'],
-      cwd=_REPO, capture_output=True, text=True)
+    [
+      sys.executable,
+      '-m',
+      'rat_suite.scripts.reproduce',
+      '--experiment=all',
+      f'--workdir={tmp_path}',
+      '--dry_run',
+    ],
+    cwd=_REPO,
+    capture_output=True,
+    text=True,
+    check=False,
+  )
   assert result.returncode == 0, result.stderr
   assert "protocol 'short': 15 epochs, run seeds 0, 1, 2" in result.stdout
   assert 'fig5: 0/48 runs finished; about 43 min' in result.stdout
-  assert 'all listed: about 49 min of training' in result.stdout
+  assert 'ppo: 0/18 runs finished; about 2.8 h' in result.stdout
+  assert 'ablation: 0/42 runs finished; about 34 min' in result.stdout
+  assert 'all listed: about 4.2 h of training' in result.stdout
   assert not os.listdir(tmp_path)  # A dry run writes nothing.
 
 
@@ -298,8 +393,13 @@ def test_ppo_experiment_trains_at_the_ars_budget_and_resumes(tmp_path):
   assert config.ppo.total_steps == budget
   assert config.controller == 'joint' and config.seed == 0
   assert config.env.initial_joint_noise == tiny.start_noise
-  ctx = paper.Context(tiny, str(tmp_path / 'work'), str(tmp_path / 'results'),
-                      SERIAL, log=lambda _: None)
+  ctx = paper.Context(
+    tiny,
+    str(tmp_path / 'work'),
+    str(tmp_path / 'results'),
+    SERIAL,
+    log=lambda _: None,
+  )
   spec = runs.RunSpec('ppo_end', 'flat', 0)
   assert runs.status(ctx.root, spec, tiny).epochs_done == 0
   result = paper.run_experiment('ppo', ctx)
@@ -312,22 +412,33 @@ def test_ppo_experiment_trains_at_the_ars_budget_and_resumes(tmp_path):
   folder = tmp_path / 'results' / 'ppo'
   assert (folder / 'ppo.png').stat().st_size > 0
   assert (folder / 'ppo.csv').exists() and (folder / 'ppo.json').exists()
-  assert (tmp_path / 'results' / 'policies' / 'ppo_end' / 'flat' / 'seed_0' /
-          'ppo_checkpoint.zip').exists()
+  assert (
+    tmp_path
+    / 'results'
+    / 'policies'
+    / 'ppo_end'
+    / 'flat'
+    / 'seed_0'
+    / 'ppo_checkpoint.zip'
+  ).exists()
   # The PPO policy is tested deterministically: the same numbers again.
   again = paper.measured(ctx, 'ppo_end', spec, 'flat')
   first = paper.measured(ctx, 'ppo_end', spec, 'flat')
   assert [e['advance_distance'] for e in again] == [
-      e['advance_distance'] for e in first]
+    e['advance_distance'] for e in first
+  ]
 
 
 def test_a_run_locked_by_a_live_runner_is_left_to_it_then_taken_when_it_dies(
-    tmp_path):
+  tmp_path,
+):
   """Two runners on one workdir never train the same run; a dead runner's
   lock does not make the other wait forever."""
   root = str(tmp_path)
   busy, free = runs.RunSpec('ours', 'flat', 0), runs.RunSpec('ours', 'flat', 1)
-  other = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)'])
+  other = subprocess.Popen(
+    [sys.executable, '-c', 'import time; time.sleep(60)']
+  )
   try:
     os.makedirs(runs.run_dir(root, busy))
     with open(os.path.join(runs.run_dir(root, busy), runs.LOCK_NAME), 'w') as f:
@@ -342,29 +453,36 @@ def test_a_run_locked_by_a_live_runner_is_left_to_it_then_taken_when_it_dies(
       if line.startswith('[2/2 ours/flat/seed_1] done'):
         other.kill()
         other.wait()
-    statuses = runs.ensure_runs(root, [busy, free], TINY, SERIAL, log,
-                                poll_seconds=0.05)
+
+    statuses = runs.ensure_runs(
+      root, [busy, free], TINY, SERIAL, log, poll_seconds=0.05
+    )
   finally:
     other.kill()
     other.wait()
   assert [s.finished for s in statuses] == [True, True]
-  assert lines[0] == (f'[1/2 ours/flat/seed_0] being trained by process '
-                      f'{other.pid}: left to it.')
+  assert lines[0] == (
+    f'[1/2 ours/flat/seed_0] being trained by process {other.pid}: left to it.'
+  )
   assert lines[1].startswith('[2/2 ours/flat/seed_1] training')
-  assert any(line.startswith('[1/2 ours/flat/seed_0] training')
-             for line in lines[2:])
+  assert any(
+    line.startswith('[1/2 ours/flat/seed_0] training') for line in lines[2:]
+  )
   # Every lock is released.
-  assert not any(os.path.exists(os.path.join(runs.run_dir(root, s),
-                                             runs.LOCK_NAME))
-                 for s in (busy, free))
+  assert not any(
+    os.path.exists(os.path.join(runs.run_dir(root, s), runs.LOCK_NAME))
+    for s in (busy, free)
+  )
 
 
-def test_ablation_tables_each_factor_beside_the_baselines(tmp_path,
-                                                         monkeypatch):
+def test_ablation_tables_each_factor_beside_the_baselines(
+  tmp_path, monkeypatch
+):
   """The ablation on the tiny protocol with two of its variants: every
   factor's table holds the baselines and its readings, and each variant's
   run is its base's config with the one change."""
   from rat_suite.experiments import ablation  # pylint: disable=g-import-not-at-top
+
   for variant in ablation.VARIANTS:
     method = methods.get(variant.method)
     base = methods.get(variant.base)
@@ -379,12 +497,20 @@ def test_ablation_tables_each_factor_beside_the_baselines(tmp_path,
       parent[leaf] = value
     assert config == expected  # ...and the only one.
     training.validate_config(config)
-  chosen = tuple(v for v in ablation.VARIANTS
-                 if v.method in ('ours_at_lift_off', 'rahme_filter_0.7'))
+  chosen = tuple(
+    v
+    for v in ablation.VARIANTS
+    if v.method in ('ours_at_lift_off', 'rahme_filter_0.7')
+  )
   monkeypatch.setattr(ablation, 'VARIANTS', chosen)
   tiny = protocol_lib.Protocol(**{**TINY.__dict__, 'seeds': (0,)})
-  ctx = paper.Context(tiny, str(tmp_path / 'work'), str(tmp_path / 'results'),
-                      SERIAL, log=lambda _: None)
+  ctx = paper.Context(
+    tiny,
+    str(tmp_path / 'work'),
+    str(tmp_path / 'results'),
+    SERIAL,
+    log=lambda _: None,
+  )
   result = paper.run_experiment('ablation', ctx)
   by_factor = {}
   for row in result['rows']:

@@ -17,39 +17,66 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 def _run(*args, timeout=300):
   env = dict(os.environ, MUJOCO_GL='egl')
-  return subprocess.run([sys.executable, '-m', *args], cwd=ROOT, env=env,
-                        capture_output=True, text=True, timeout=timeout,
-                        check=False)
+  return subprocess.run(
+    [sys.executable, '-m', *args],
+    cwd=ROOT,
+    env=env,
+    capture_output=True,
+    text=True,
+    timeout=timeout,
+    check=False,
+  )
 
 
 def test_train_then_evaluate_from_the_command_line(tmp_path):
   workdir = tmp_path / 'run'
-  result = _run('rat_suite.scripts.train', '--config=configs/quick.py',
-                f'--workdir={workdir}', '--config.ars.num_epochs=1',
-                '--config.env.episode_steps=30', '--config.backend=serial')
+  result = _run(
+    'rat_suite.scripts.train',
+    '--config=configs/quick.py',
+    f'--workdir={workdir}',
+    '--config.ars.num_epochs=1',
+    '--config.env.episode_steps=30',
+    '--config.backend=serial',
+  )
   assert result.returncode == 0, result.stderr
   assert 'epoch    1/1' in result.stdout
   json_path = tmp_path / 'eval.json'
-  result = _run('rat_suite.scripts.evaluate',
-                f'--checkpoint={workdir}/checkpoint.npz', '--task=flat,logs',
-                '--episodes=1', f'--json_output={json_path}')
+  result = _run(
+    'rat_suite.scripts.evaluate',
+    f'--checkpoint={workdir}/checkpoint.npz',
+    '--task=flat,logs',
+    '--episodes=1',
+    f'--json_output={json_path}',
+  )
   assert result.returncode == 0, result.stderr
   assert 'advance m' in result.stdout and 'acc std z' in result.stdout
   report = json.loads(json_path.read_text())
   assert set(report['tasks']) == {'flat', 'logs'}
   episode = report['tasks']['flat']['episodes'][0]
   assert episode['steps'] == 30  # The training episode length.
-  assert {'advance_distance', 'max_lateral_offset', 'fell',
-          'accelerometer_std'} <= set(episode)
+  assert {
+    'advance_distance',
+    'max_lateral_offset',
+    'fell',
+    'accelerometer_std',
+  } <= set(episode)
 
 
 def test_evaluate_pure_bezier_and_usage_errors(tmp_path):
-  result = _run('rat_suite.scripts.evaluate', '--policy=pure_bezier',
-                '--task=flat', '--episode_steps=50',
-                '--walker_json={"servo_max_speed": 6.5}')
+  result = _run(
+    'rat_suite.scripts.evaluate',
+    '--policy=pure_bezier',
+    '--task=flat',
+    '--episode_steps=50',
+    '--walker_json={"servo_max_speed": 6.5}',
+  )
   assert result.returncode == 0, result.stderr
-  result = _run('rat_suite.scripts.evaluate', '--policy=zero', '--task=flat',
-                '--walker_json={"legs": 6}')
+  result = _run(
+    'rat_suite.scripts.evaluate',
+    '--policy=zero',
+    '--task=flat',
+    '--walker_json={"legs": 6}',
+  )
   assert result.returncode != 0 and 'servo_max_speed' in result.stderr
   result = _run('rat_suite.scripts.evaluate', '--policy=zero', '--task=moon')
   assert result.returncode != 0 and 'Unknown task' in result.stderr
@@ -62,36 +89,53 @@ def test_evaluate_pure_bezier_and_usage_errors(tmp_path):
 
 
 def test_train_rejects_a_broken_config(tmp_path):
-  result = _run('rat_suite.scripts.train', '--config=configs/quick.py',
-                f'--workdir={tmp_path}', '--config.ars.top_directions=99')
+  result = _run(
+    'rat_suite.scripts.train',
+    '--config=configs/quick.py',
+    f'--workdir={tmp_path}',
+    '--config.ars.top_directions=99',
+  )
   assert result.returncode != 0
   assert 'top_directions' in result.stderr
 
 
 def test_benchmark_prints_its_figures():
-  result = _run('rat_suite.scripts.benchmark', '--steps=200', '--repeats=1',
-                '--noepoch')
+  result = _run(
+    'rat_suite.scripts.benchmark', '--steps=200', '--repeats=1', '--noepoch'
+  )
   assert result.returncode == 0, result.stderr
-  for text in ('raw mujoco.mj_step', 'composer env.step', 'batched ARS rollouts'):
+  for text in (
+    'raw mujoco.mj_step',
+    'composer env.step',
+    'batched ARS rollouts',
+  ):
     assert text in result.stdout
 
 
-@pytest.mark.parametrize('config_file', sorted(
-    p.name for p in (ROOT / 'configs').glob('*.py')))
+@pytest.mark.parametrize(
+  'config_file', sorted(p.name for p in (ROOT / 'configs').glob('*.py'))
+)
 def test_every_config_file_is_valid(config_file):
   from ml_collections import config_flags  # pylint: disable=g-import-not-at-top
+
   from rat_suite import training  # pylint: disable=g-import-not-at-top
+
   config = config_flags.config_flags._LoadConfigModule(  # pylint: disable=protected-access
-      config_file, str(ROOT / 'configs' / config_file)).get_config()
+    config_file, str(ROOT / 'configs' / config_file)
+  ).get_config()
   if config.get('algorithm') == 'ppo':  # configs/ppo_*.py
     from rat_suite.ppo import rat_env  # pylint: disable=g-import-not-at-top
+
     rat_env.validate_config(config)
   else:
     training.validate_config(config)
   env = training.make_hooks(config, batch_size=1).make_env()
-  assert env.action_spec().shape[-1] == {
-      'bezier': 12, 'rahme': 10, 'foot_position': 8, 'joint': 8}[
-          config.controller]
+  assert (
+    env.action_spec().shape[-1]
+    == {'bezier': 12, 'rahme': 10, 'foot_position': 8, 'joint': 8}[
+      config.controller
+    ]
+  )
 
 
 def test_viewer_loader_and_policy(tmp_path):
@@ -100,6 +144,7 @@ def test_viewer_loader_and_policy(tmp_path):
   result = _run('rat_suite.scripts.view', '--helpfull')
   assert '--checkpoint' in result.stdout + result.stderr
   from rat_suite import evaluation  # pylint: disable=g-import-not-at-top
+
   loader, agent = evaluation.viewer_inputs('hills', 'bezier', 'zero', None, 0)
   env = loader()
   time_step = env.reset()
@@ -112,8 +157,10 @@ def test_setup_cfg_lists_every_package():
   parser = configparser.ConfigParser()
   parser.read(ROOT / 'setup.cfg')
   listed = set(parser['options']['packages'].split())
-  folders = {'.'.join(p.relative_to(ROOT).parent.parts)
-             for p in (ROOT / 'rat_suite').rglob('*.py')}
+  folders = {
+    '.'.join(p.relative_to(ROOT).parent.parts)
+    for p in (ROOT / 'rat_suite').rglob('*.py')
+  }
   assert folders <= listed
   for package in folders:  # Regular packages, not namespace ones.
     assert (ROOT / package.replace('.', '/') / '__init__.py').exists(), package
@@ -122,6 +169,7 @@ def test_setup_cfg_lists_every_package():
 
 def test_model_found_through_the_assets_package():
   from rat_suite import assets  # pylint: disable=g-import-not-at-top
+
   assert assets.rat_xml_path().is_file()
   assert set(rat_suite.ALL) == {'flat', 'planks', 'hills', 'logs', 'random'}
 
@@ -129,24 +177,36 @@ def test_model_found_through_the_assets_package():
 def test_plot_training_writes_a_png(tmp_path):
   pytest.importorskip('matplotlib')  # In the 'test' extra.
   workdir = tmp_path / 'run'
-  result = _run('rat_suite.scripts.train', '--config=configs/quick.py',
-                f'--workdir={workdir}', '--config.ars.num_epochs=2',
-                '--config.env.episode_steps=20', '--config.backend=serial')
+  result = _run(
+    'rat_suite.scripts.train',
+    '--config=configs/quick.py',
+    f'--workdir={workdir}',
+    '--config.ars.num_epochs=2',
+    '--config.env.episode_steps=20',
+    '--config.backend=serial',
+  )
   assert result.returncode == 0, result.stderr
   output = tmp_path / 'curve.png'
-  result = _run('rat_suite.scripts.plot_training', f'--workdirs={workdir}',
-                '--baseline=1.2', f'--output={output}')
+  result = _run(
+    'rat_suite.scripts.plot_training',
+    f'--workdirs={workdir}',
+    '--baseline=1.2',
+    f'--output={output}',
+  )
   assert result.returncode == 0, result.stderr
   assert output.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
-  result = _run('rat_suite.scripts.plot_training',
-                f'--workdirs={tmp_path / "nothing"}')
+  result = _run(
+    'rat_suite.scripts.plot_training', f'--workdirs={tmp_path / "nothing"}'
+  )
   assert result.returncode != 0 and 'progress.csv' in result.stderr
 
 
-@pytest.mark.parametrize('checkpoint, fixed', [(None, None), ('', None),
-                                               ('x.npz', 'pure_bezier')])
+@pytest.mark.parametrize(
+  'checkpoint, fixed', [(None, None), ('', None), ('x.npz', 'pure_bezier')]
+)
 def test_a_script_needs_exactly_one_policy(checkpoint, fixed):
   from rat_suite import evaluation  # pylint: disable=g-import-not-at-top
+
   with pytest.raises(ValueError, match='exactly one of --checkpoint'):
     evaluation.chosen_policy(checkpoint, fixed)
   with pytest.raises(ValueError, match=r"Unknown task\(s\) \['moon'\]"):

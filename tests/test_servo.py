@@ -23,8 +23,9 @@ def _target_sign(servo_index: int) -> float:
   return 1.0 if consts.JOINT_RANGES[servo_index][1] > _STEP else -1.0
 
 
-def _step_response(walker, servo_index, target, steps, gravity=True,
-                   load_torque=0.0):
+def _step_response(
+  walker, servo_index, target, steps, gravity=True, load_torque=0.0
+):
   """Angles and speeds of one servo told to go from 0 to `target`."""
   physics = mjcf.Physics.from_mjcf_model(walker.mjcf_model)
   if not gravity:
@@ -47,8 +48,7 @@ def _time_to_reach(angles, target, dt):
   return (int(np.argmax(reached)) + 1) * dt
 
 
-@pytest.mark.parametrize('servo_index', range(8),
-                         ids=consts.ACTUATOR_NAMES)
+@pytest.mark.parametrize('servo_index', range(8), ids=consts.ACTUATOR_NAMES)
 def test_nermo_servo_turns_60_degrees_in_spec_time(servo_index):
   spec = consts.NERMO_SERVO
   target = _target_sign(servo_index) * _STEP
@@ -74,8 +74,9 @@ def test_ideal_servo_is_faster_than_any_real_one():
 def test_torque_speed_line():
   """Under half the stall torque as load, a servo runs at half its speed."""
   spec = consts.NERMO_SERVO
-  angles, speeds, dt = _step_response(
-      rat.Rat(), 0, 1.5, 150, gravity=False, load_torque=spec.force_limit / 2)
+  angles, speeds, _dt = _step_response(
+    rat.Rat(), 0, 1.5, 150, gravity=False, load_torque=spec.force_limit / 2
+  )
   cruise = speeds[50:100].mean()  # 0.1 to 0.2 s: at speed, far from 1.5 rad.
   assert angles[100] < 1.4
   np.testing.assert_allclose(cruise, spec.max_speed / 2, rtol=0.03)
@@ -96,7 +97,8 @@ def test_stall_torque_is_the_limit(servo, limit):
   bound = physics.bind(joint)
   assert abs(bound.qpos[0]) < np.deg2rad(1.0)  # It did not move.
   np.testing.assert_allclose(
-      physics.bind(walker.actuators[0]).force, limit, rtol=1e-6)
+    physics.bind(walker.actuators[0]).force, limit, rtol=1e-6
+  )
   # The torque the block takes: the servo's, less the leg's own weight and
   # the joint's friction (1 mN m), both small at the hanging pose.
   np.testing.assert_allclose(-bound.qfrc_constraint[0], limit, rtol=0.02)
@@ -108,8 +110,9 @@ def test_overrides_on_a_named_servo():
   assert walker.servo.max_speed == consts.NERMO_SERVO.max_speed
   np.testing.assert_allclose(walker.observable_joints[0].damping, 0.2 / 6.5)
   ideal_capped = rat.Rat(servo='ideal', servo_max_speed=6.5)
-  np.testing.assert_allclose(ideal_capped.observable_joints[0].damping,
-                             0.3 / 6.5)
+  np.testing.assert_allclose(
+    ideal_capped.observable_joints[0].damping, 0.3 / 6.5
+  )
   assert rat.Rat(servo_gain=3.0).actuators[0].kp == 3.0
   with pytest.raises(ValueError, match='servo must be one of'):
     rat.Rat(servo='digital')
@@ -121,7 +124,10 @@ def test_mjcf_holds_the_default_servo():
   physics = mjcf.Physics.from_mjcf_model(root)
   spec = consts.NERMO_SERVO
   np.testing.assert_allclose(physics.model.actuator_gainprm[:, 0], spec.gain)
-  np.testing.assert_allclose(physics.model.actuator_forcerange,
-                             [[-spec.force_limit, spec.force_limit]] * 8)
-  np.testing.assert_allclose(physics.model.dof_damping, spec.joint_damping,
-                             rtol=1e-5)
+  np.testing.assert_allclose(
+    physics.model.actuator_forcerange,
+    [[-spec.force_limit, spec.force_limit]] * 8,
+  )
+  np.testing.assert_allclose(
+    physics.model.dof_damping, spec.joint_damping, rtol=1e-5
+  )

@@ -15,9 +15,14 @@ def _servo_sequence(hold, latency, steps=8):
   standing = np.array([-1.0])
   out = []
   for t in range(steps):
-    applied = step_rule.servo_commands(np.array([[t + 1.0]]), history,
-                                       np.array([t]), hold, np.array([latency]),
-                                       standing)
+    applied = step_rule.servo_commands(
+      np.array([[t + 1.0]]),
+      history,
+      np.array([t]),
+      hold,
+      np.array([latency]),
+      standing,
+    )
     out.append(float(applied[0, 0]))
   return out
 
@@ -49,19 +54,30 @@ def _reading(linvel=(0.0, 0.0, 0.0), up=(0.0, 0.0, 1.0), z=0.05):
   return reading
 
 
-@pytest.mark.parametrize('velocity, expected', [
-    (0.1, 0.4),     # W_vel * v = 4 * 0.1.
+@pytest.mark.parametrize(
+  'velocity, expected',
+  [
+    (0.1, 0.4),  # W_vel * v = 4 * 0.1.
     (-0.05, -0.2),  # Walking backwards costs the same rate.
-    (0.35, -0.1),   # At T_vel: the overspeed penalty.
+    (0.35, -0.1),  # At T_vel: the overspeed penalty.
     (1.0, -0.1),
-])
+  ],
+)
 def test_step_outcome_reward_is_eq7_of_the_goal_velocity(velocity, expected):
   # Goal along +y: the x velocity does not count.
   reading = _reading(linvel=(5.0, velocity, 0.0))
   outcome = step_rule.step_outcome(
-      reading, np.arange(step_rule.READING_SIZE), np.zeros(1, np.int64), None,
-      np.array([0.0, 1.0]), rewards.RewardConfig(), falls.DEFAULT_RULE, 0.002,
-      0.0, lambda x, y: 0.0)
+    reading,
+    np.arange(step_rule.READING_SIZE),
+    np.zeros(1, np.int64),
+    None,
+    np.array([0.0, 1.0]),
+    rewards.RewardConfig(),
+    falls.DEFAULT_RULE,
+    0.002,
+    0.0,
+    lambda x, y: 0.0,
+  )
   assert outcome.reward[0] == pytest.approx(expected, abs=1e-12)
   assert outcome.forward_velocity[0] == velocity
 
@@ -70,9 +86,17 @@ def test_step_outcome_falls_when_tipped_past_the_limit():
   tilt = np.radians(61.0)
   reading = _reading(up=(np.sin(tilt), 0.0, np.cos(tilt)))
   outcome = step_rule.step_outcome(
-      reading, np.arange(step_rule.READING_SIZE), np.zeros(1, np.int64), None,
-      np.array([1.0, 0.0]), rewards.RewardConfig(), falls.DEFAULT_RULE, 0.002,
-      0.0, lambda x, y: 0.0)
+    reading,
+    np.arange(step_rule.READING_SIZE),
+    np.zeros(1, np.int64),
+    None,
+    np.array([1.0, 0.0]),
+    rewards.RewardConfig(),
+    falls.DEFAULT_RULE,
+    0.002,
+    0.0,
+    lambda x, y: 0.0,
+  )
   assert outcome.fallen[0]
 
 
@@ -80,8 +104,15 @@ def test_step_outcome_measures_height_above_the_ground_under_the_torso():
   # 4 cm above z = 0 is not low, but it is 2 cm above a 2 cm plank: low.
   reading = _reading(z=0.04)
   rule = falls.FallRule(min_height_m=0.03, stuck_time_s=0.002)
-  args = (np.arange(step_rule.READING_SIZE), np.zeros(1, np.int64), None,
-          np.array([1.0, 0.0]), rewards.RewardConfig(), rule, 0.002)
+  args = (
+    np.arange(step_rule.READING_SIZE),
+    np.zeros(1, np.int64),
+    None,
+    np.array([1.0, 0.0]),
+    rewards.RewardConfig(),
+    rule,
+    0.002,
+  )
   on_floor = step_rule.step_outcome(reading, *args, 0.0, lambda x, y: 0.0)
   on_plank = step_rule.step_outcome(reading, *args, 0.02, lambda x, y: 0.02)
   assert not on_floor.fallen[0] and on_floor.low_steps[0] == 0
@@ -111,13 +142,16 @@ def test_sensor_noise_reaches_the_observation_and_repeats_by_seed():
   np.testing.assert_array_equal(gyros[1], gyros[2])
   # The clean observation is the sensor itself.
   np.testing.assert_array_equal(
-      gyros[0], clean.physics.named.data.sensordata['rat/imu_gyro'])
+    gyros[0], clean.physics.named.data.sensordata['rat/imu_gyro']
+  )
 
 
 def test_a_latency_variation_is_drawn_per_episode_and_repeats_by_seed():
   from dm_control.composer.variation import distributions  # pylint: disable=g-import-not-at-top
-  env = rat_suite.load('flat', latency_steps=distributions.Uniform(0, 8),
-                       max_latency_steps=8)
+
+  env = rat_suite.load(
+    'flat', latency_steps=distributions.Uniform(0, 8), max_latency_steps=8
+  )
   drawn = []
   for seed in (1, 2, 3, 4, 5, 6, 7, 8, 1):
     env.random_state.seed(seed)

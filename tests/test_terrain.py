@@ -38,20 +38,35 @@ def _ray_height(physics, x: float, y: float, top: float = 0.5) -> float:
   group 2)."""
   geom_id = np.zeros(1, dtype=np.int32)
   groups = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)
-  distance = mujoco.mj_ray(physics.model.ptr, physics.data.ptr,
-                           np.array([x, y, top]), np.array([0.0, 0.0, -1.0]),
-                           groups, 1, -1, geom_id)
+  distance = mujoco.mj_ray(
+    physics.model.ptr,
+    physics.data.ptr,
+    np.array([x, y, top]),
+    np.array([0.0, 0.0, -1.0]),
+    groups,
+    1,
+    -1,
+    geom_id,
+  )
   assert distance >= 0, f'The ray at ({x}, {y}) met nothing.'
   return top - distance
 
 
 class PrismLayoutTest(parameterized.TestCase):
-
   @parameterized.parameters(
-      dict(config=random_prisms.PrismConfig()),
-      dict(config=random_prisms.PrismConfig(
-          tile_length=0.07, tile_width=0.12, tiles_along=6, tiles_across=4,
-          gap=0.02, start_distance=0.3, max_height=0.03)))
+    dict(config=random_prisms.PrismConfig()),
+    dict(
+      config=random_prisms.PrismConfig(
+        tile_length=0.07,
+        tile_width=0.12,
+        tiles_along=6,
+        tiles_across=4,
+        gap=0.02,
+        start_distance=0.3,
+        max_height=0.03,
+      )
+    ),
+  )
   def test_tiles_never_overlap_and_keep_the_gap(self, config):
     layout = random_prisms.prism_layout(0, config)
     lo = layout.centres - layout.half_sizes
@@ -59,8 +74,9 @@ class PrismLayoutTest(parameterized.TestCase):
     for i, j in itertools.combinations(range(layout.num_tiles), 2):
       # Separation along each axis (negative: the intervals overlap).
       separation = np.maximum(lo[i] - hi[j], lo[j] - hi[i])
-      self.assertGreaterEqual(separation.max(), config.gap - 1e-12,
-                              msg=f'tiles {i} and {j} overlap')
+      self.assertGreaterEqual(
+        separation.max(), config.gap - 1e-12, msg=f'tiles {i} and {j} overlap'
+      )
 
   def test_count_extent_and_heights(self):
     config = random_prisms.PrismConfig()
@@ -80,8 +96,7 @@ class PrismLayoutTest(parameterized.TestCase):
     self.assertGreater(layout.heights.max(), 0.009)
 
   def test_extent_with_gap(self):
-    config = random_prisms.PrismConfig(tiles_along=3, tiles_across=2,
-                                       gap=0.01)
+    config = random_prisms.PrismConfig(tiles_along=3, tiles_across=2, gap=0.01)
     self.assertAlmostEqual(config.extent_along, 0.32)
     self.assertAlmostEqual(config.extent_across, 0.21)
     layout = random_prisms.prism_layout(0, config)
@@ -90,17 +105,23 @@ class PrismLayoutTest(parameterized.TestCase):
 
   def test_same_seed_same_layout_different_seeds_differ(self):
     config = random_prisms.PrismConfig()
-    self.assertEqual(random_prisms.prism_layout(3, config),
-                     random_prisms.prism_layout(3, config))
-    self.assertEqual(random_prisms.prism_layout(3, config),
-                     random_prisms.prism_layout(np.random.RandomState(3),
-                                                config))
-    self.assertNotEqual(random_prisms.prism_layout(3, config),
-                        random_prisms.prism_layout(4, config))
+    self.assertEqual(
+      random_prisms.prism_layout(3, config),
+      random_prisms.prism_layout(3, config),
+    )
+    self.assertEqual(
+      random_prisms.prism_layout(3, config),
+      random_prisms.prism_layout(np.random.RandomState(3), config),
+    )
+    self.assertNotEqual(
+      random_prisms.prism_layout(3, config),
+      random_prisms.prism_layout(4, config),
+    )
 
   def test_zero_max_height_is_flat(self):
     layout = random_prisms.prism_layout(
-        0, random_prisms.PrismConfig(max_height=0.0))
+      0, random_prisms.PrismConfig(max_height=0.0)
+    )
     np.testing.assert_array_equal(layout.heights, 0.0)
 
   def test_height_at(self):
@@ -114,9 +135,15 @@ class PrismLayoutTest(parameterized.TestCase):
     self.assertEqual(layout.height_at(0.25, 0.0), layout.heights.max())
 
   @parameterized.parameters(
-      ('tile_length', 0.0), ('tile_width', -0.1), ('max_height', -0.01),
-      ('gap', -0.01), ('tiles_along', 0), ('tiles_across', 2.5),
-      ('start_distance', -1.0), ('max_height', float('nan')))
+    ('tile_length', 0.0),
+    ('tile_width', -0.1),
+    ('max_height', -0.01),
+    ('gap', -0.01),
+    ('tiles_along', 0),
+    ('tiles_across', 2.5),
+    ('start_distance', -1.0),
+    ('max_height', float('nan')),
+  )
   def test_config_validation_names_the_field(self, field, value):
     with self.assertRaisesRegex(ValueError, field):
       random_prisms.PrismConfig(**{field: value})
@@ -132,24 +159,27 @@ class PrismLayoutTest(parameterized.TestCase):
 
 
 class ArenaSettingsTest(parameterized.TestCase):
-
   @parameterized.parameters(
-      (random_prisms.RandomPrisms, dict(gap=-0.1), 'gap'),
-      (random_prisms.RandomPrisms, dict(max_height=-0.01), 'max_height'),
-      (random_prisms.RandomPrisms, dict(tile_width=0), 'tile_width'),
-      (random_prisms.RandomPrisms,
-       dict(max_height=distributions.Uniform(0.0, 0.02)), 'max_height_limit'),
-      (random_prisms.RandomPrisms, dict(tiles_along=200), 'length_ahead'),
-      (scenes.Planks, dict(depth=0.0), 'depth'),
-      (scenes.Planks, dict(height=-0.01), 'height'),
-      (scenes.Planks, dict(spacing=-0.2), 'spacing'),
-      (scenes.Planks, dict(width=5.0), 'half_width'),
-      (scenes.Hills, dict(slope_deg=50.0), 'slope_deg'),
-      (scenes.Hills, dict(crest_spacing=0.5), 'crest_spacing'),
-      (scenes.Hills, dict(crest_height=0.0), 'crest_height'),
-      (scenes.Logs, dict(radius=-0.1), 'radius'),
-      (scenes.Logs, dict(proud_heights=(0.01, 0.2)), 'proud_heights'),
-      (scenes.Logs, dict(spacing=0.0), 'spacing'))
+    (random_prisms.RandomPrisms, dict(gap=-0.1), 'gap'),
+    (random_prisms.RandomPrisms, dict(max_height=-0.01), 'max_height'),
+    (random_prisms.RandomPrisms, dict(tile_width=0), 'tile_width'),
+    (
+      random_prisms.RandomPrisms,
+      dict(max_height=distributions.Uniform(0.0, 0.02)),
+      'max_height_limit',
+    ),
+    (random_prisms.RandomPrisms, dict(tiles_along=200), 'length_ahead'),
+    (scenes.Planks, dict(depth=0.0), 'depth'),
+    (scenes.Planks, dict(height=-0.01), 'height'),
+    (scenes.Planks, dict(spacing=-0.2), 'spacing'),
+    (scenes.Planks, dict(width=5.0), 'half_width'),
+    (scenes.Hills, dict(slope_deg=50.0), 'slope_deg'),
+    (scenes.Hills, dict(crest_spacing=0.5), 'crest_spacing'),
+    (scenes.Hills, dict(crest_height=0.0), 'crest_height'),
+    (scenes.Logs, dict(radius=-0.1), 'radius'),
+    (scenes.Logs, dict(proud_heights=(0.01, 0.2)), 'proud_heights'),
+    (scenes.Logs, dict(spacing=0.0), 'spacing'),
+  )
   def test_bad_setting_names_the_field(self, arena_class, kwargs, field):
     with self.assertRaisesRegex(ValueError, field):
       arena_class(**kwargs)
@@ -157,21 +187,23 @@ class ArenaSettingsTest(parameterized.TestCase):
   def test_load_passes_arena_kwargs(self):
     with self.assertRaisesRegex(ValueError, 'gap'):
       rat_suite.load('random', arena_kwargs={'gap': -1.0})
-    env = rat_suite.load('planks', arena_kwargs={'num_planks': 2,
-                                                 'height': 0.02})
+    env = rat_suite.load(
+      'planks', arena_kwargs={'num_planks': 2, 'height': 0.02}
+    )
     self.assertLen(env.task.arena.obstacle_geoms, 2)
     self.assertEqual(env.task.arena.ground_height(0.3, 0.0), 0.02)
 
   def test_tags(self):
-    self.assertCountEqual(rat_suite.names_by_tag('paper_scene'),
-                          ('flat', 'planks', 'hills', 'logs'))
-    self.assertCountEqual(rat_suite.names_by_tag('obstacles'),
-                          ('planks', 'hills', 'logs', 'random'))
+    self.assertCountEqual(
+      rat_suite.names_by_tag('paper_scene'), ('flat', 'planks', 'hills', 'logs')
+    )
+    self.assertCountEqual(
+      rat_suite.names_by_tag('obstacles'), ('planks', 'hills', 'logs', 'random')
+    )
     self.assertCountEqual(rat_suite.names_by_tag('randomised'), ('random',))
 
 
 class SceneEnvironmentTest(parameterized.TestCase):
-
   @parameterized.parameters(*_SCENES)
   def test_compiles_and_steps(self, name):
     env = rat_suite.load(name, episode_steps=20, seed=0)
@@ -197,17 +229,23 @@ class SceneEnvironmentTest(parameterized.TestCase):
       data = env.physics.data
       start_x, start_y = arena.start_position
       torso_z = data.sensordata[index.reading][
-          step_rule.READING['torso_position']][2]
+        step_rule.READING['torso_position']
+      ][2]
       self.assertAlmostEqual(
-          torso_z - arena.ground_height(start_x, start_y),
-          locomotion.standing_height(), delta=3e-3)
-      self.assertTrue(np.all(data.sensordata[index.reading][
-          step_rule.READING['foot_touch']] > 0))
+        torso_z - arena.ground_height(start_x, start_y),
+        locomotion.standing_height(),
+        delta=3e-3,
+      )
+      self.assertTrue(
+        np.all(
+          data.sensordata[index.reading][step_rule.READING['foot_touch']] > 0
+        )
+      )
       self.assertGreater(data.ncon, 0)
-      self.assertGreater(data.contact.dist[:data.ncon].min(), -2e-3)
+      self.assertGreater(data.contact.dist[: data.ncon].min(), -2e-3)
       # Every contact is a foot on the ground: the trunk and legs are clear
       # of every obstacle.
-      pairs = data.contact.geom[:data.ncon]
+      pairs = data.contact.geom[: data.ncon]
       self.assertTrue(np.all(np.isin(pairs, feet).any(axis=1)))
       self.assertTrue(np.all(np.isin(pairs, ground).any(axis=1)))
 
@@ -221,8 +259,12 @@ class SceneEnvironmentTest(parameterized.TestCase):
     checked_obstacle = 0
     for x, y in points:
       expected = arena.ground_height(x, y)
-      self.assertAlmostEqual(_ray_height(env.physics, x, y), expected,
-                             delta=1e-6, msg=f'at ({x:.4f}, {y:.4f})')
+      self.assertAlmostEqual(
+        _ray_height(env.physics, x, y),
+        expected,
+        delta=1e-6,
+        msg=f'at ({x:.4f}, {y:.4f})',
+      )
       checked_obstacle += expected > 1e-4
     self.assertGreater(checked_obstacle, 10)
 
@@ -237,8 +279,10 @@ class SceneEnvironmentTest(parameterized.TestCase):
     crests = hills.crest_positions
     self.assertAlmostEqual(crests[1] - crests[0], 0.8)
     self.assertAlmostEqual(hills.ground_height(crests[0], 0.0), 0.07)
-    self.assertAlmostEqual(hills.ground_height(crests[1] - 0.1, 0.3),
-                           0.07 - 0.1 * np.tan(np.radians(10)))
+    self.assertAlmostEqual(
+      hills.ground_height(crests[1] - 0.1, 0.3),
+      0.07 - 0.1 * np.tan(np.radians(10)),
+    )
     self.assertEqual(hills.ground_height(0.2, 0.0), 0.0)
     logs = rat_suite.load('logs').task.arena
     tops = [logs.ground_height(x, 0.0) for x in logs.log_positions]
@@ -247,7 +291,6 @@ class SceneEnvironmentTest(parameterized.TestCase):
 
 
 class RandomTerrainTest(absltest.TestCase):
-
   def test_two_episodes_differ(self):
     env = rat_suite.load('random', seed=0)
     env.reset()
@@ -301,15 +344,26 @@ class RandomTerrainTest(absltest.TestCase):
     arena.set_terrain(env.physics, flat)
     np.testing.assert_allclose(_tile_tops(env), 0.0, atol=1e-12)
     with self.assertRaisesRegex(ValueError, 'tiles'):
-      arena.set_terrain(env.physics, random_prisms.prism_layout(
-          0, random_prisms.PrismConfig(tiles_along=3)))
+      arena.set_terrain(
+        env.physics,
+        random_prisms.prism_layout(0, random_prisms.PrismConfig(tiles_along=3)),
+      )
     with self.assertRaisesRegex(ValueError, 'max_height_limit'):
-      arena.set_terrain(env.physics, random_prisms.prism_layout(
-          0, random_prisms.PrismConfig(max_height=0.05)))
+      arena.set_terrain(
+        env.physics,
+        random_prisms.prism_layout(
+          0, random_prisms.PrismConfig(max_height=0.05)
+        ),
+      )
 
   def test_max_height_variation(self):
-    env = rat_suite.load('random', seed=0, arena_kwargs=dict(
-        max_height=distributions.Uniform(0.002, 0.02), max_height_limit=0.02))
+    env = rat_suite.load(
+      'random',
+      seed=0,
+      arena_kwargs=dict(
+        max_height=distributions.Uniform(0.002, 0.02), max_height_limit=0.02
+      ),
+    )
     maxima = []
     for _ in range(4):
       env.reset()
@@ -323,14 +377,23 @@ class RandomTerrainTest(absltest.TestCase):
     # walks onto them with the template gait; no foot may sink into a tile
     # (a missed collision would let it). The tiles start 1.2 cm ahead of
     # the front feet, so a few hundred steps take them onto the tiles.
-    env = rat_suite.load('random', seed=0, terminate_on_fall=False,
-                         arena_kwargs={'start_distance': 0.08})
+    env = rat_suite.load(
+      'random',
+      seed=0,
+      terminate_on_fall=False,
+      arena_kwargs={'start_distance': 0.08},
+    )
     env.reset()
     arena = env.task.arena
     config = arena.config
-    arena.set_terrain(env.physics, random_prisms.PrismLayout(
-        centres=config.tile_centres(), half_sizes=arena.layout.half_sizes,
-        heights=np.full(config.num_tiles, config.max_height)))
+    arena.set_terrain(
+      env.physics,
+      random_prisms.PrismLayout(
+        centres=config.tile_centres(),
+        half_sizes=arena.layout.half_sizes,
+        heights=np.full(config.num_tiles, config.max_height),
+      ),
+    )
     feet = env.task.walker.end_effectors
     radius = rat_constants.FOOT_RADIUS
     action = np.zeros(env.action_spec().shape)
@@ -345,7 +408,6 @@ class RandomTerrainTest(absltest.TestCase):
 
 
 class RenderScenesTest(absltest.TestCase):
-
   def test_every_task_has_a_view(self):
     self.assertCountEqual(render_scenes.VIEWS, rat_suite.ALL)
 
@@ -361,9 +423,10 @@ class RenderScenesTest(absltest.TestCase):
     width, height = struct.unpack('>II', data[16:24])
     self.assertEqual((width, height), (3, 2))
     start = data.index(b'IDAT') + 4
-    length = struct.unpack('>I', data[start - 8:start - 4])[0]
-    rows = np.frombuffer(zlib.decompress(data[start:start + length]),
-                         np.uint8).reshape(2, 1 + 3 * 3)
+    length = struct.unpack('>I', data[start - 8 : start - 4])[0]
+    rows = np.frombuffer(
+      zlib.decompress(data[start : start + length]), np.uint8
+    ).reshape(2, 1 + 3 * 3)
     np.testing.assert_array_equal(rows[:, 0], 0)
     np.testing.assert_array_equal(rows[:, 1:].reshape(2, 3, 3), image)
 
@@ -371,11 +434,15 @@ class RenderScenesTest(absltest.TestCase):
     folder = tempfile.mkdtemp()
     self.addCleanup(shutil.rmtree, folder)
     try:
-      paths = render_scenes.render_all(['planks'], folder, width=64,
-                                       height=48, seed=0, walk_steps=0)
+      paths = render_scenes.render_all(
+        ['planks'], folder, width=64, height=48, seed=0, walk_steps=0
+      )
     except Exception as error:  # pylint: disable=broad-except
-      if 'OpenGL' in str(error) or 'EGL' in str(error) or 'GL' in type(
-          error).__name__:
+      if (
+        'OpenGL' in str(error)
+        or 'EGL' in str(error)
+        or 'GL' in type(error).__name__
+      ):
         self.skipTest(f'No headless OpenGL here: {error}')
       raise
     self.assertLen(paths, 2)

@@ -9,7 +9,6 @@ import pytest
 
 from rat_suite import evaluation
 from rat_suite import training
-from rat_suite.ars import backends
 from rat_suite.ars import checkpoint
 from rat_suite.ars import seeding
 from rat_suite.ars import trainer
@@ -47,7 +46,8 @@ def test_writes_checkpoint_progress_and_config(tmp_path):
   assert state.best_epoch in (0, 1)
   # No temporary files are left behind.
   assert sorted(os.listdir(tmp_path)) == sorted(
-      [trainer.CHECKPOINT_NAME, trainer.CONFIG_NAME, trainer.PROGRESS_NAME])
+    [trainer.CHECKPOINT_NAME, trainer.CONFIG_NAME, trainer.PROGRESS_NAME]
+  )
 
 
 def test_same_seed_same_theta(tmp_path):
@@ -61,11 +61,13 @@ def test_same_seed_same_theta(tmp_path):
 
 
 def test_resume_continues_bit_for_bit(tmp_path):
-  straight = training.train(tiny_config(epochs=3), str(tmp_path / 'straight'),
-                           log=_quiet)
+  straight = training.train(
+    tiny_config(epochs=3), str(tmp_path / 'straight'), log=_quiet
+  )
   workdir = str(tmp_path / 'stopped')
-  stopped = training.train(tiny_config(epochs=3), workdir, log=_quiet,
-                          max_epochs_this_call=2)
+  stopped = training.train(
+    tiny_config(epochs=3), workdir, log=_quiet, max_epochs_this_call=2
+  )
   assert stopped.epoch == 2
   lines = []
   resumed = training.train(tiny_config(epochs=3), workdir, log=lines.append)
@@ -86,18 +88,23 @@ def test_more_epochs_may_be_added_on_resume(tmp_path):
 
 def test_one_and_two_workers_give_the_same_theta(tmp_path):
   serial = training.train(tiny_config(), str(tmp_path / 's'), log=_quiet)
-  pooled = training.train(tiny_config(backend='process', workers=2),
-                         str(tmp_path / 'p'), log=_quiet)
+  pooled = training.train(
+    tiny_config(backend='process', workers=2), str(tmp_path / 'p'), log=_quiet
+  )
   np.testing.assert_array_equal(serial.theta, pooled.theta)
   np.testing.assert_array_equal(serial.stats.m2, pooled.stats.m2)
 
 
 def test_ray_backend_runs_and_matches(tmp_path):
   pytest.importorskip('ray')  # Installed by the README's test command.
-  serial = training.train(tiny_config(epochs=1), str(tmp_path / 's'),
-                         log=_quiet)
-  on_ray = training.train(tiny_config(epochs=1, backend='ray', workers=2),
-                         str(tmp_path / 'r'), log=_quiet)
+  serial = training.train(
+    tiny_config(epochs=1), str(tmp_path / 's'), log=_quiet
+  )
+  on_ray = training.train(
+    tiny_config(epochs=1, backend='ray', workers=2),
+    str(tmp_path / 'r'),
+    log=_quiet,
+  )
   np.testing.assert_array_equal(serial.theta, on_ray.theta)
 
 
@@ -132,8 +139,9 @@ def test_trains_on_random_terrain(tmp_path):
 
 def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
   (tmp_path / trainer.CHECKPOINT_NAME).write_bytes(b'not a checkpoint')
-  with pytest.raises(checkpoint.CheckpointError,
-                     match=str(tmp_path / trainer.CHECKPOINT_NAME)):
+  with pytest.raises(
+    checkpoint.CheckpointError, match=str(tmp_path / trainer.CHECKPOINT_NAME)
+  ):
     training.train(tiny_config(), str(tmp_path), log=_quiet)
 
 
@@ -149,7 +157,9 @@ def test_checkpoint_of_another_run_is_refused(tmp_path):
     training.train(joint, str(tmp_path), log=_quiet)
 
 
-@pytest.mark.parametrize('field, value, match', [
+@pytest.mark.parametrize(
+  'field, value, match',
+  [
     ('ars.top_directions', 5, 'top_directions'),
     ('ars.num_epochs', 0, 'num_epochs'),
     ('ars.noise', -0.1, 'noise'),
@@ -160,7 +170,8 @@ def test_checkpoint_of_another_run_is_refused(tmp_path):
     ('num_workers', -1, 'num_workers'),
     ('arena.length_ahead', -1.0, 'length_ahead'),
     ('env.batch_size', -1, 'batch_size'),
-])
+  ],
+)
 def test_broken_config_is_a_clear_error(tmp_path, field, value, match):
   config = tiny_config()
   target = config
@@ -192,7 +203,8 @@ def test_evaluation_of_a_checkpoint(tmp_path):
   config.walker.servo_max_speed = 6.5
   training.train(config, str(tmp_path), log=_quiet)
   policy = evaluation.from_checkpoint(
-      str(tmp_path / trainer.CHECKPOINT_NAME), 'last')
+    str(tmp_path / trainer.CHECKPOINT_NAME), 'last'
+  )
   # Evaluation uses the rat the policy was trained with.
   assert policy.task_kwargs['walker_kwargs']['servo_max_speed'] == 6.5
   episodes = evaluation.evaluate(policy, 'planks', episodes=2)
@@ -201,9 +213,9 @@ def test_evaluation_of_a_checkpoint(tmp_path):
   assert summary['episodes'] == 2
   assert len(summary['accelerometer_std']) == 3
   # The engine and a plain dm_env loop agree on the policy's actions.
-  env = training.RatEnvFactory('flat', policy.controller,
-                               policy.controller_config, policy.task_kwargs,
-                               1).make_single()
+  env = training.RatEnvFactory(
+    'flat', policy.controller, policy.controller_config, policy.task_kwargs, 1
+  ).make_single()
   act = evaluation.dm_env_policy(policy, env.action_spec())
   time_step = env.reset()
   assert act(time_step).shape == (12,)
@@ -215,7 +227,8 @@ def test_validation_rollouts_choose_the_best_on_validation_seeds(tmp_path):
   jobs = trainer.epoch_jobs(config, epoch=1)
   validation = [j for j in jobs if j.sign == 0]
   assert [j.seed for j in validation] == [
-      seeding.validation_seed(config.seed, k) for k in range(3)]
+    seeding.validation_seed(config.seed, k) for k in range(3)
+  ]
   assert not any(j.collect_stats for j in validation)
   training_seeds = {j.seed for j in jobs if j.sign != 0}
   assert not training_seeds & {j.seed for j in validation}

@@ -6,7 +6,7 @@ and add their geoms in `_build` (and move them in `regenerate_terrain` when
 the terrain varies, so that no episode needs an MJCF recompile).
 """
 
-from typing import Sequence
+from collections.abc import Sequence
 
 from dm_control import composer
 from dm_control import mjcf
@@ -26,13 +26,15 @@ class RatArena(composer.Arena):
   `length_behind` metres behind it and `length_ahead` ahead.
   """
 
-  def _build(self,
-             name: str = 'flat',
-             length_ahead: float = 10.0,
-             length_behind: float = 2.0,
-             half_width: float = 2.0,
-             noslip_iterations: int = 0,
-             distance_marks: bool = True) -> None:
+  def _build(
+    self,
+    name: str = 'flat',
+    length_ahead: float = 10.0,
+    length_behind: float = 2.0,
+    half_width: float = 2.0,
+    noslip_iterations: int = 0,
+    distance_marks: bool = True,
+  ) -> None:
     """Builds the arena.
 
     Args:
@@ -62,8 +64,10 @@ class RatArena(composer.Arena):
     root.option.impratio = 3
     root.option.integrator = 'implicitfast'
     root.visual.headlight.set_attributes(
-        ambient=(0.35, 0.35, 0.35), diffuse=(0.6, 0.6, 0.6),
-        specular=(0.1, 0.1, 0.1))
+      ambient=(0.35, 0.35, 0.35),
+      diffuse=(0.6, 0.6, 0.6),
+      specular=(0.1, 0.1, 0.1),
+    )
     root.visual.quality.shadowsize = 4096
     root.visual.map.zfar = 50
     # The free camera of dm_control's viewer frames the model statistic: aim
@@ -71,42 +75,86 @@ class RatArena(composer.Arena):
     root.statistic.center = (0.4, 0.0, 0.05)
     root.statistic.extent = 0.8
 
-    root.asset.add('texture', name='sky', type='skybox', builtin='gradient',
-                   rgb1=(0.45, 0.62, 0.82), rgb2=(0.9, 0.93, 0.97),
-                   width=512, height=512)
+    root.asset.add(
+      'texture',
+      name='sky',
+      type='skybox',
+      builtin='gradient',
+      rgb1=(0.45, 0.62, 0.82),
+      rgb2=(0.9, 0.93, 0.97),
+      width=512,
+      height=512,
+    )
     ground_texture = root.asset.add(
-        'texture', name='ground', type='2d', builtin='checker',
-        rgb1=(0.78, 0.74, 0.66), rgb2=(0.7, 0.66, 0.58), width=300,
-        height=300, mark='edge', markrgb=(0.62, 0.58, 0.5))
+      'texture',
+      name='ground',
+      type='2d',
+      builtin='checker',
+      rgb1=(0.78, 0.74, 0.66),
+      rgb2=(0.7, 0.66, 0.58),
+      width=300,
+      height=300,
+      mark='edge',
+      markrgb=(0.62, 0.58, 0.5),
+    )
     ground_material = root.asset.add(
-        'material', name='ground', texture=ground_texture, texuniform=True,
-        texrepeat=(1 / (2 * _CHECKER_SQUARE), 1 / (2 * _CHECKER_SQUARE)),
-        reflectance=0.05)
+      'material',
+      name='ground',
+      texture=ground_texture,
+      texuniform=True,
+      texrepeat=(1 / (2 * _CHECKER_SQUARE), 1 / (2 * _CHECKER_SQUARE)),
+      reflectance=0.05,
+    )
     self._obstacle_material = root.asset.add(
-        'material', name='obstacle', rgba=(0.58, 0.42, 0.28, 1),
-        specular=0.2, shininess=0.2)
+      'material',
+      name='obstacle',
+      rgba=(0.58, 0.42, 0.28, 1),
+      specular=0.2,
+      shininess=0.2,
+    )
     self._mark_material = root.asset.add(
-        'material', name='distance_mark', rgba=(0.95, 0.95, 0.95, 1))
+      'material', name='distance_mark', rgba=(0.95, 0.95, 0.95, 1)
+    )
 
-    root.worldbody.add('light', name='sun', directional=True,
-                       pos=(0, 0, 5), dir=(0.3, 0.4, -1), castshadow=True,
-                       diffuse=(0.6, 0.6, 0.6))
+    root.worldbody.add(
+      'light',
+      name='sun',
+      directional=True,
+      pos=(0, 0, 5),
+      dir=(0.3, 0.4, -1),
+      castshadow=True,
+      diffuse=(0.6, 0.6, 0.6),
+    )
     center_x = (self._length_ahead - self._length_behind) / 2
     half_length = (self._length_ahead + self._length_behind) / 2
     self._ground_geom = root.worldbody.add(
-        'geom', name='ground', type='plane', material=ground_material,
-        pos=(center_x, 0, 0), size=(half_length, self._half_width, 0.25),
-        friction=(1.0, 0.02, 0.01))
+      'geom',
+      name='ground',
+      type='plane',
+      material=ground_material,
+      pos=(center_x, 0, 0),
+      size=(half_length, self._half_width, 0.25),
+      friction=(1.0, 0.02, 0.01),
+    )
     if distance_marks:
       for i in range(1, int(self._length_ahead / _DISTANCE_MARK_SPACING) + 1):
         root.worldbody.add(
-            'geom', name=f'mark_{i}', type='box', contype=0, conaffinity=0,
-            group=2, material=self._mark_material,
-            pos=(i * _DISTANCE_MARK_SPACING, 0, 0.0002),
-            size=(0.004, 0.3, 0.0002))
+          'geom',
+          name=f'mark_{i}',
+          type='box',
+          contype=0,
+          conaffinity=0,
+          group=2,
+          material=self._mark_material,
+          pos=(i * _DISTANCE_MARK_SPACING, 0, 0.0002),
+          size=(0.004, 0.3, 0.0002),
+        )
     self._top_camera = root.worldbody.add(
-        'camera', name='overview', pos=(1.2, -2.0, 1.3),
-        xyaxes=(0.85, 0.53, 0, -0.25, 0.4, 0.88))
+      'camera',
+      name='overview',
+      pos=(1.2, -2.0, 1.3),
+      xyaxes=(0.85, 0.53, 0, -0.25, 0.4, 0.88),
+    )
 
   @property
   def ground_geoms(self) -> Sequence[mjcf.Element]:
@@ -136,8 +184,9 @@ class RatArena(composer.Arena):
     """Changes the MJCF before an episode; the flat arena never changes."""
     del random_state
 
-  def regenerate_terrain(self, physics,
-                         random_state: np.random.RandomState) -> None:
+  def regenerate_terrain(
+    self, physics, random_state: np.random.RandomState
+  ) -> None:
     """Changes the compiled terrain for a new episode (no recompile).
 
     The locomotion task calls this at the start of its `initialize_episode`,

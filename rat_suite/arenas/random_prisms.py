@@ -28,8 +28,8 @@ volume, so every contact above the floor is still found. (One body per tile
 would avoid the issue but made `mj_step` 4x slower than world geoms.)
 """
 
+from collections.abc import Sequence
 import dataclasses
-from typing import Sequence
 
 from dm_control import mjcf
 from dm_control.composer import variation
@@ -37,8 +37,8 @@ from dm_control.composer.variation import base as variation_base
 import mujoco
 import numpy as np
 
-from rat_suite.arenas import floors
 from rat_suite import validation
+from rat_suite.arenas import floors
 
 DEFAULT_TILE_LENGTH = 0.1
 DEFAULT_TILE_WIDTH = 0.1
@@ -56,9 +56,6 @@ _MIN_BOX_HEIGHT = 0.001
 # drawn heights read in an image.
 _LOW_RGBA = np.array([0.42, 0.29, 0.18, 1.0])
 _HIGH_RGBA = np.array([0.86, 0.70, 0.46, 1.0])
-
-
-
 
 
 def _update_static_poses(physics) -> None:
@@ -83,6 +80,7 @@ class PrismConfig:
   rat settles and starts its gait on the floor, and its first steps onto
   the tiles are already part of the walk.
   """
+
   tile_length: float = DEFAULT_TILE_LENGTH
   """Footprint of a tile along the path (x)."""
   tile_width: float = DEFAULT_TILE_WIDTH
@@ -107,8 +105,9 @@ class PrismConfig:
     validation.non_negative(self.gap, 'gap')
     validation.non_negative(self.start_distance, 'start_distance')
     if isinstance(self.centre_y, bool) or not np.isfinite(self.centre_y):
-      raise ValueError(f'centre_y must be a finite number, got '
-                       f'{self.centre_y!r}.')
+      raise ValueError(
+        f'centre_y must be a finite number, got {self.centre_y!r}.'
+      )
 
   @property
   def num_tiles(self) -> int:
@@ -117,21 +116,30 @@ class PrismConfig:
   @property
   def extent_along(self) -> float:
     """Length of the tiled area along x, gaps included."""
-    return (self.tiles_along * self.tile_length +
-            (self.tiles_along - 1) * self.gap)
+    return (
+      self.tiles_along * self.tile_length + (self.tiles_along - 1) * self.gap
+    )
 
   @property
   def extent_across(self) -> float:
     """Width of the tiled area across the path, gaps included."""
-    return (self.tiles_across * self.tile_width +
-            (self.tiles_across - 1) * self.gap)
+    return (
+      self.tiles_across * self.tile_width + (self.tiles_across - 1) * self.gap
+    )
 
   def tile_centres(self) -> np.ndarray:
     """(n, 2) tile centres, row by row along x, across y within a row."""
-    along = (self.start_distance + self.tile_length / 2 +
-             np.arange(self.tiles_along) * (self.tile_length + self.gap))
-    across = (self.centre_y - self.extent_across / 2 + self.tile_width / 2 +
-              np.arange(self.tiles_across) * (self.tile_width + self.gap))
+    along = (
+      self.start_distance
+      + self.tile_length / 2
+      + np.arange(self.tiles_along) * (self.tile_length + self.gap)
+    )
+    across = (
+      self.centre_y
+      - self.extent_across / 2
+      + self.tile_width / 2
+      + np.arange(self.tiles_across) * (self.tile_width + self.gap)
+    )
     xx, yy = np.meshgrid(along, across, indexing='ij')
     return np.stack([xx.ravel(), yy.ravel()], axis=1)
 
@@ -145,6 +153,7 @@ class PrismLayout:
     half_sizes: (n, 2) half the footprint (along x, across y) of each tile.
     heights: (n,) height of each tile's top above the floor, in metres.
   """
+
   centres: np.ndarray
   half_sizes: np.ndarray
   heights: np.ndarray
@@ -155,12 +164,16 @@ class PrismLayout:
       array.setflags(write=False)
       object.__setattr__(self, field, array)
     n = len(self.heights)
-    if (self.heights.shape != (n,) or self.centres.shape != (n, 2) or
-        self.half_sizes.shape != (n, 2)):
+    if (
+      self.heights.shape != (n,)
+      or self.centres.shape != (n, 2)
+      or self.half_sizes.shape != (n, 2)
+    ):
       raise ValueError(
-          'A layout needs centres (n, 2), half_sizes (n, 2) and heights (n,); '
-          f'got {self.centres.shape}, {self.half_sizes.shape}, '
-          f'{self.heights.shape}.')
+        'A layout needs centres (n, 2), half_sizes (n, 2) and heights (n,); '
+        f'got {self.centres.shape}, {self.half_sizes.shape}, '
+        f'{self.heights.shape}.'
+      )
     if not np.all(self.half_sizes > 0):
       raise ValueError('half_sizes must be positive.')
     if not np.all(self.heights >= 0):
@@ -176,8 +189,9 @@ class PrismLayout:
     A point on the shared edge of two tiles gets the taller one (what a
     ray cast down from above meets), within 1 nm.
     """
-    inside = np.all(np.abs(self.centres - (x, y)) <= self.half_sizes + 1e-9,
-                    axis=1)
+    inside = np.all(
+      np.abs(self.centres - (x, y)) <= self.half_sizes + 1e-9, axis=1
+    )
     if not np.any(inside):
       return 0.0
     return float(np.max(self.heights[inside]))
@@ -185,26 +199,33 @@ class PrismLayout:
   def __eq__(self, other) -> bool:
     if not isinstance(other, PrismLayout):
       return NotImplemented
-    return (np.array_equal(self.centres, other.centres) and
-            np.array_equal(self.half_sizes, other.half_sizes) and
-            np.array_equal(self.heights, other.heights))
+    return (
+      np.array_equal(self.centres, other.centres)
+      and np.array_equal(self.half_sizes, other.half_sizes)
+      and np.array_equal(self.heights, other.heights)
+    )
 
   __hash__ = None
 
 
 def _as_random_state(random_state_or_seed):
-  if isinstance(random_state_or_seed, (np.random.RandomState,
-                                       np.random.Generator)):
+  if isinstance(
+    random_state_or_seed, (np.random.RandomState, np.random.Generator)
+  ):
     return random_state_or_seed
-  if (isinstance(random_state_or_seed, bool) or
-      not isinstance(random_state_or_seed, (int, np.integer))):
-    raise TypeError('Expected an integer seed or a numpy RandomState or '
-                    f'Generator, got {type(random_state_or_seed).__name__}.')
+  if isinstance(random_state_or_seed, bool) or not isinstance(
+    random_state_or_seed, (int, np.integer)
+  ):
+    raise TypeError(
+      'Expected an integer seed or a numpy RandomState or '
+      f'Generator, got {type(random_state_or_seed).__name__}.'
+    )
   return np.random.RandomState(int(random_state_or_seed))
 
 
-def prism_layout(random_state_or_seed,
-                 config: PrismConfig = PrismConfig()) -> PrismLayout:
+def prism_layout(
+  random_state_or_seed, config: PrismConfig = PrismConfig()
+) -> PrismLayout:
   """Draws one terrain: the grid of `config` with heights U(0, max_height).
 
   Pure: no simulator. The same seed (or a RandomState in the same state)
@@ -220,19 +241,23 @@ def prism_layout(random_state_or_seed,
   """
   random_state = _as_random_state(random_state_or_seed)
   heights = random_state.uniform(0.0, config.max_height, size=config.num_tiles)
-  half_sizes = np.tile([config.tile_length / 2, config.tile_width / 2],
-                       (config.num_tiles, 1))
-  return PrismLayout(centres=config.tile_centres(), half_sizes=half_sizes,
-                     heights=heights)
+  half_sizes = np.tile(
+    [config.tile_length / 2, config.tile_width / 2], (config.num_tiles, 1)
+  )
+  return PrismLayout(
+    centres=config.tile_centres(), half_sizes=half_sizes, heights=heights
+  )
 
 
 def flat_layout(config: PrismConfig = PrismConfig()) -> PrismLayout:
   """The grid of `config` with every tile flush with the floor."""
   return PrismLayout(
-      centres=config.tile_centres(),
-      half_sizes=np.tile([config.tile_length / 2, config.tile_width / 2],
-                         (config.num_tiles, 1)),
-      heights=np.zeros(config.num_tiles))
+    centres=config.tile_centres(),
+    half_sizes=np.tile(
+      [config.tile_length / 2, config.tile_width / 2], (config.num_tiles, 1)
+    ),
+    heights=np.zeros(config.num_tiles),
+  )
 
 
 class RandomPrisms(floors.RatArena):
@@ -246,17 +271,19 @@ class RandomPrisms(floors.RatArena):
   the rat is placed, or the rat stands on a terrain that changed under it.
   """
 
-  def _build(self,
-             name: str = 'random',
-             tile_length: float = DEFAULT_TILE_LENGTH,
-             tile_width: float = DEFAULT_TILE_WIDTH,
-             max_height=DEFAULT_MAX_HEIGHT,
-             tiles_along: int = DEFAULT_TILES_ALONG,
-             tiles_across: int = DEFAULT_TILES_ACROSS,
-             gap: float = DEFAULT_GAP,
-             start_distance: float = DEFAULT_START_DISTANCE,
-             max_height_limit: float | None = None,
-             **floor_kwargs) -> None:
+  def _build(
+    self,
+    name: str = 'random',
+    tile_length: float = DEFAULT_TILE_LENGTH,
+    tile_width: float = DEFAULT_TILE_WIDTH,
+    max_height=DEFAULT_MAX_HEIGHT,
+    tiles_along: int = DEFAULT_TILES_ALONG,
+    tiles_across: int = DEFAULT_TILES_ACROSS,
+    gap: float = DEFAULT_GAP,
+    start_distance: float = DEFAULT_START_DISTANCE,
+    max_height_limit: float | None = None,
+    **floor_kwargs,
+  ) -> None:
     """Builds the arena.
 
     Args:
@@ -280,33 +307,46 @@ class RandomPrisms(floors.RatArena):
     super()._build(name=name, **floor_kwargs)
     if isinstance(max_height, variation_base.Variation):
       if max_height_limit is None:
-        raise ValueError('max_height_limit must be given when max_height is '
-                         'a variation: the boxes are built that tall.')
+        raise ValueError(
+          'max_height_limit must be given when max_height is '
+          'a variation: the boxes are built that tall.'
+        )
       limit = validation.non_negative(max_height_limit, 'max_height_limit')
       nominal = limit
     else:
       nominal = validation.non_negative(max_height, 'max_height')
-      limit = (nominal if max_height_limit is None else
-               validation.non_negative(max_height_limit, 'max_height_limit'))
+      limit = (
+        nominal
+        if max_height_limit is None
+        else validation.non_negative(max_height_limit, 'max_height_limit')
+      )
       if nominal > limit:
-        raise ValueError(f'max_height ({nominal}) must not exceed '
-                         f'max_height_limit ({limit}).')
+        raise ValueError(
+          f'max_height ({nominal}) must not exceed max_height_limit ({limit}).'
+        )
     self._max_height = max_height
     self._height_limit = limit
     # Validates every size (ValueError naming the field).
     self._config = PrismConfig(
-        tile_length=tile_length, tile_width=tile_width, max_height=nominal,
-        tiles_along=tiles_along, tiles_across=tiles_across, gap=gap,
-        start_distance=start_distance)
+      tile_length=tile_length,
+      tile_width=tile_width,
+      max_height=nominal,
+      tiles_along=tiles_along,
+      tiles_across=tiles_across,
+      gap=gap,
+      start_distance=start_distance,
+    )
     far_x = self._config.start_distance + self._config.extent_along
     if far_x > self.length_ahead:
       raise ValueError(
-          f'The tiles reach x = {far_x:g} m, past the floor '
-          f'(length_ahead = {self.length_ahead:g} m).')
+        f'The tiles reach x = {far_x:g} m, past the floor '
+        f'(length_ahead = {self.length_ahead:g} m).'
+      )
     if self._config.extent_across / 2 > self._half_width:
       raise ValueError(
-          f'The tiles are {self._config.extent_across:g} m across, wider than '
-          f'the floor (half_width = {self._half_width:g} m).')
+        f'The tiles are {self._config.extent_across:g} m across, wider than '
+        f'the floor (half_width = {self._half_width:g} m).'
+      )
 
     self._box_height = max(limit, _MIN_BOX_HEIGHT)
     half_length = self._config.tile_length / 2
@@ -314,17 +354,25 @@ class RandomPrisms(floors.RatArena):
     self._tiles = []
     for i, (x, y) in enumerate(self._config.tile_centres()):
       # Built with the top at the limit: see the module docstring.
-      self._tiles.append(self._mjcf_root.worldbody.add(
-          'geom', name=f'tile_{i}', type='box',
+      self._tiles.append(
+        self._mjcf_root.worldbody.add(
+          'geom',
+          name=f'tile_{i}',
+          type='box',
           size=(half_length, half_width, self._box_height / 2),
           pos=(x, y, limit - self._box_height / 2),
-          material=self._obstacle_material, rgba=_HIGH_RGBA,
-          friction=(1.0, 0.02, 0.01)))
+          material=self._obstacle_material,
+          rgba=_HIGH_RGBA,
+          friction=(1.0, 0.02, 0.01),
+        )
+      )
     self._layout = PrismLayout(
-        centres=self._config.tile_centres(),
-        half_sizes=np.tile([half_length, half_width],
-                           (self._config.num_tiles, 1)),
-        heights=np.full(self._config.num_tiles, limit))
+      centres=self._config.tile_centres(),
+      half_sizes=np.tile(
+        [half_length, half_width], (self._config.num_tiles, 1)
+      ),
+      heights=np.full(self._config.num_tiles, limit),
+    )
 
   @property
   def ground_geoms(self) -> Sequence[mjcf.Element]:
@@ -359,11 +407,14 @@ class RandomPrisms(floors.RatArena):
     random_state = _as_random_state(random_state)
     config = self._config
     if isinstance(self._max_height, variation_base.Variation):
-      h_max = float(variation.evaluate(self._max_height,
-                                       random_state=random_state))
+      h_max = float(
+        variation.evaluate(self._max_height, random_state=random_state)
+      )
       if not (np.isfinite(h_max) and 0 <= h_max <= self._height_limit):
-        raise ValueError(f'max_height drew {h_max!r}, outside '
-                         f'[0, max_height_limit = {self._height_limit}].')
+        raise ValueError(
+          f'max_height drew {h_max!r}, outside '
+          f'[0, max_height_limit = {self._height_limit}].'
+        )
       config = dataclasses.replace(config, max_height=h_max)
     return prism_layout(random_state, config)
 
@@ -373,23 +424,31 @@ class RandomPrisms(floors.RatArena):
     The layout must have this arena's tiles (same centres and sizes) and
     heights within [0, max_height_limit]. Also used by `ground_height`.
     """
-    if (layout.num_tiles != self._config.num_tiles or
-        not np.allclose(layout.centres, self._layout.centres, atol=1e-9) or
-        not np.allclose(layout.half_sizes, self._layout.half_sizes,
-                        atol=1e-9)):
-      raise ValueError('The layout does not match this arena\'s tiles: make it '
-                       'with prism_layout(seed, arena.config) or '
-                       'arena.draw_layout(seed).')
+    if (
+      layout.num_tiles != self._config.num_tiles
+      or not np.allclose(layout.centres, self._layout.centres, atol=1e-9)
+      or not np.allclose(layout.half_sizes, self._layout.half_sizes, atol=1e-9)
+    ):
+      raise ValueError(
+        "The layout does not match this arena's tiles: make it "
+        'with prism_layout(seed, arena.config) or '
+        'arena.draw_layout(seed).'
+      )
     if np.any(layout.heights > self._height_limit + 1e-12):
-      raise ValueError(f'Tile heights reach {layout.heights.max():g} m, above '
-                       f'max_height_limit = {self._height_limit:g} m.')
+      raise ValueError(
+        f'Tile heights reach {layout.heights.max():g} m, above '
+        f'max_height_limit = {self._height_limit:g} m.'
+      )
     binding = physics.bind(self._tiles)
     pos = binding.pos
     pos[:, 2] = layout.heights - self._box_height / 2
     binding.pos = pos
-    fraction = (layout.heights / self._height_limit if self._height_limit > 0
-                else np.zeros_like(layout.heights))
-    binding.rgba = (_LOW_RGBA + fraction[:, None] * (_HIGH_RGBA - _LOW_RGBA))
+    fraction = (
+      layout.heights / self._height_limit
+      if self._height_limit > 0
+      else np.zeros_like(layout.heights)
+    )
+    binding.rgba = _LOW_RGBA + fraction[:, None] * (_HIGH_RGBA - _LOW_RGBA)
     self._layout = layout
     # With MuJoCo's sleeping on (the task's default), the world body is at
     # rest and its geoms' world poses are never recomputed: the moved boxes

@@ -14,20 +14,17 @@ facing +x on flat floor; `ground_height(x, y)` is exact for every scene (it
 is what a ray cast straight down meets).
 """
 
+from collections.abc import Sequence
 import math
-from typing import Sequence
 
 from dm_control import mjcf
 import numpy as np
 
-from rat_suite.arenas import floors
 from rat_suite import validation
+from rat_suite.arenas import floors
 
 # Same friction as the floor: obstacles differ in shape only.
 _FRICTION = (1.0, 0.02, 0.01)
-
-
-
 
 
 class _ObstacleArena(floors.RatArena):
@@ -38,18 +35,22 @@ class _ObstacleArena(floors.RatArena):
 
   def _add_obstacle(self, **attributes) -> mjcf.Element:
     geom = self._mjcf_root.worldbody.add(
-        'geom', material=self._obstacle_material, friction=_FRICTION,
-        **attributes)
+      'geom', material=self._obstacle_material, friction=_FRICTION, **attributes
+    )
     self._obstacles.append(geom)
     return geom
 
   def _check_fits(self, far_x: float, half_width: float) -> None:
     if far_x > self.length_ahead:
-      raise ValueError(f'The obstacles reach x = {far_x:g} m, past the floor '
-                       f'(length_ahead = {self.length_ahead:g} m).')
+      raise ValueError(
+        f'The obstacles reach x = {far_x:g} m, past the floor '
+        f'(length_ahead = {self.length_ahead:g} m).'
+      )
     if half_width > self._half_width:
-      raise ValueError(f'The obstacles are {2 * half_width:g} m across, wider '
-                       f'than the floor (half_width = {self._half_width:g} m).')
+      raise ValueError(
+        f'The obstacles are {2 * half_width:g} m across, wider '
+        f'than the floor (half_width = {self._half_width:g} m).'
+      )
 
   @property
   def ground_geoms(self) -> Sequence[mjcf.Element]:
@@ -83,15 +84,17 @@ class Planks(_ObstacleArena):
   them. Across 1.0 m it cannot in 10 s. `width=0.4` gives the paper's scene.
   """
 
-  def _build(self,
-             name: str = 'planks',
-             num_planks: int = 3,
-             depth: float = 0.1,
-             width: float = 1.0,
-             height: float = 0.01,
-             spacing: float = 0.2,
-             first_distance: float = 0.25,
-             **floor_kwargs) -> None:
+  def _build(
+    self,
+    name: str = 'planks',
+    num_planks: int = 3,
+    depth: float = 0.1,
+    width: float = 1.0,
+    height: float = 0.01,
+    spacing: float = 0.2,
+    first_distance: float = 0.25,
+    **floor_kwargs,
+  ) -> None:
     """Builds the arena.
 
     Args:
@@ -112,17 +115,22 @@ class Planks(_ObstacleArena):
     self._width = validation.positive(width, 'width')
     self._height = validation.positive(height, 'height')
     self._spacing = validation.non_negative(spacing, 'spacing')
-    self._first_distance = validation.non_negative(first_distance, 'first_distance')
-    self._near_edges = (self._first_distance + np.arange(self._num_planks) *
-                        (self._depth + self._spacing))
-    far = (self._near_edges[-1] + self._depth if self._num_planks else 0.0)
+    self._first_distance = validation.non_negative(
+      first_distance, 'first_distance'
+    )
+    self._near_edges = self._first_distance + np.arange(self._num_planks) * (
+      self._depth + self._spacing
+    )
+    far = self._near_edges[-1] + self._depth if self._num_planks else 0.0
     self._check_fits(far, self._width / 2)
     self._start_obstacles()
     for i, near in enumerate(self._near_edges):
       self._add_obstacle(
-          name=f'plank_{i}', type='box',
-          size=(self._depth / 2, self._width / 2, self._height / 2),
-          pos=(near + self._depth / 2, 0.0, self._height / 2))
+        name=f'plank_{i}',
+        type='box',
+        size=(self._depth / 2, self._width / 2, self._height / 2),
+        pos=(near + self._depth / 2, 0.0, self._height / 2),
+      )
 
   @property
   def plank_near_edges(self) -> np.ndarray:
@@ -160,15 +168,17 @@ class Hills(_ObstacleArena):
   and contacts with it are exact box contacts.
   """
 
-  def _build(self,
-             name: str = 'hills',
-             num_hills: int = 2,
-             slope_deg: float = 10.0,
-             crest_height: float = 0.07,
-             crest_spacing: float = 0.8,
-             width: float = 1.0,
-             first_distance: float = 0.25,
-             **floor_kwargs) -> None:
+  def _build(
+    self,
+    name: str = 'hills',
+    num_hills: int = 2,
+    slope_deg: float = 10.0,
+    crest_height: float = 0.07,
+    crest_spacing: float = 0.8,
+    width: float = 1.0,
+    first_distance: float = 0.25,
+    **floor_kwargs,
+  ) -> None:
     """Builds the arena.
 
     Args:
@@ -187,20 +197,27 @@ class Hills(_ObstacleArena):
     slope_deg = validation.positive(slope_deg, 'slope_deg')
     if slope_deg >= 45:
       raise ValueError(
-          f'slope_deg must be below 45 degrees, got {slope_deg!r}.')
+        f'slope_deg must be below 45 degrees, got {slope_deg!r}.'
+      )
     self._slope = math.radians(slope_deg)
     self._crest_height = validation.positive(crest_height, 'crest_height')
     self._half_base = self._crest_height / math.tan(self._slope)
     self._crest_spacing = validation.positive(crest_spacing, 'crest_spacing')
     if self._num_hills > 1 and self._crest_spacing < 2 * self._half_base - 1e-9:
       raise ValueError(
-          f'crest_spacing ({self._crest_spacing:g} m) must be at least a '
-          f'ridge\'s length (2 crest_height / tan(slope) = '
-          f'{2 * self._half_base:g} m), or the ridges overlap.')
+        f'crest_spacing ({self._crest_spacing:g} m) must be at least a '
+        f"ridge's length (2 crest_height / tan(slope) = "
+        f'{2 * self._half_base:g} m), or the ridges overlap.'
+      )
     self._width = validation.positive(width, 'width')
-    self._first_distance = validation.non_negative(first_distance, 'first_distance')
-    self._crests = (self._first_distance + self._half_base +
-                    np.arange(self._num_hills) * self._crest_spacing)
+    self._first_distance = validation.non_negative(
+      first_distance, 'first_distance'
+    )
+    self._crests = (
+      self._first_distance
+      + self._half_base
+      + np.arange(self._num_hills) * self._crest_spacing
+    )
     far = self._crests[-1] + self._half_base if self._num_hills else 0.0
     self._check_fits(far, self._width / 2)
 
@@ -218,9 +235,12 @@ class Hills(_ObstacleArena):
         centre = np.array([mid_x, 0.0, mid_z]) - thickness / 2 * normal
         # A rotation of -sign * slope about y turns +x up (sign 1) or down.
         self._add_obstacle(
-            name=f'hill_{i}_{side}', type='box',
-            size=(slope_length / 2, self._width / 2, thickness / 2),
-            pos=centre, euler=(0.0, -sign * self._slope, 0.0))
+          name=f'hill_{i}_{side}',
+          type='box',
+          size=(slope_length / 2, self._width / 2, thickness / 2),
+          pos=centre,
+          euler=(0.0, -sign * self._slope, 0.0),
+        )
 
   @property
   def crest_positions(self) -> np.ndarray:
@@ -234,8 +254,7 @@ class Hills(_ObstacleArena):
   def ground_height(self, x: float, y: float) -> float:
     if abs(y) > self._width / 2 or not self._num_hills:
       return 0.0
-    rise = self._crest_height - np.abs(x - self._crests) * math.tan(
-        self._slope)
+    rise = self._crest_height - np.abs(x - self._crests) * math.tan(self._slope)
     return float(max(0.0, np.max(rise)))
 
 
@@ -256,14 +275,16 @@ class Logs(_ObstacleArena):
   logs are 1 m long, so the rat cannot walk round them.
   """
 
-  def _build(self,
-             name: str = 'logs',
-             radius: float = 0.1,
-             proud_heights: Sequence[float] = (0.01,) * 3 + (0.03,) * 4,
-             spacing: float = 0.15,
-             length: float = 1.0,
-             first_distance: float = 0.3,
-             **floor_kwargs) -> None:
+  def _build(
+    self,
+    name: str = 'logs',
+    radius: float = 0.1,
+    proud_heights: Sequence[float] = (0.01,) * 3 + (0.03,) * 4,
+    spacing: float = 0.15,
+    length: float = 1.0,
+    first_distance: float = 0.3,
+    **floor_kwargs,
+  ) -> None:
     """Builds the arena.
 
     Args:
@@ -281,12 +302,16 @@ class Logs(_ObstacleArena):
     self._radius = validation.positive(radius, 'radius')
     proud = np.asarray(proud_heights, dtype=np.float64).reshape(-1)
     if not np.all(np.isfinite(proud) & (proud > 0) & (proud <= self._radius)):
-      raise ValueError('proud_heights must each be in (0, radius = '
-                       f'{self._radius:g}], got {list(proud_heights)!r}.')
+      raise ValueError(
+        'proud_heights must each be in (0, radius = '
+        f'{self._radius:g}], got {list(proud_heights)!r}.'
+      )
     self._proud = proud
     self._spacing = validation.positive(spacing, 'spacing')
     self._length = validation.positive(length, 'length')
-    self._first_distance = validation.non_negative(first_distance, 'first_distance')
+    self._first_distance = validation.non_negative(
+      first_distance, 'first_distance'
+    )
     self._axes_x = self._first_distance + np.arange(len(proud)) * self._spacing
     self._axes_z = proud - self._radius
     far = (self._axes_x[-1] + self._radius) if len(proud) else 0.0
@@ -294,9 +319,12 @@ class Logs(_ObstacleArena):
     self._start_obstacles()
     for i, (x, z) in enumerate(zip(self._axes_x, self._axes_z)):
       self._add_obstacle(
-          name=f'log_{i}', type='cylinder',
-          size=(self._radius, self._length / 2), pos=(x, 0.0, z),
-          quat=(math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0))
+        name=f'log_{i}',
+        type='cylinder',
+        size=(self._radius, self._length / 2),
+        pos=(x, 0.0, z),
+        quat=(math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0),
+      )
 
   @property
   def log_positions(self) -> np.ndarray:
@@ -318,5 +346,5 @@ class Logs(_ObstacleArena):
     inside = dx <= self._radius
     if not np.any(inside):
       return 0.0
-    tops = self._axes_z[inside] + np.sqrt(self._radius**2 - dx[inside]**2)
+    tops = self._axes_z[inside] + np.sqrt(self._radius**2 - dx[inside] ** 2)
     return float(max(0.0, np.max(tops)))

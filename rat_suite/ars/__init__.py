@@ -7,72 +7,66 @@ seeding     seeds derived from (run_seed, epoch, direction): worker-count free
 checkpoint  atomic .npz checkpoints (the last and the best policy)
 """
 
-from rat_suite.ars.checkpoint import (
-    CheckpointError,
-    CheckpointMismatchError,
-    TrainerState,
-    load_checkpoint,
-    save_checkpoint,
-)
-from rat_suite.ars.normalizer import (
-    DEFAULT_STD_FLOOR,
-    ObservationStats,
-    empty_stats,
-    inverse_std,
-    merge_all,
-    merge_stats,
-    normalization_arrays,
-    normalize,
-    stats_from_batch,
-)
-from rat_suite.ars.policy import LinearPolicy, init_theta, policy_action
-from rat_suite.ars.seeding import (
-    TERRAIN_SCHEDULES,
-    direction_seed,
-    evaluation_terrain_seed,
-    terrain_seed,
-)
-from rat_suite.ars.update import (
-    STEP_ALONG_CHOICES,
-    UpdateResult,
-    ars_update,
-    direction,
-    epoch_directions,
-    perturbation,
-    perturbed_theta,
-    sample_directions,
-    select_top_directions,
-)
+from rat_suite.ars.checkpoint import CheckpointError
+from rat_suite.ars.checkpoint import CheckpointMismatchError
+from rat_suite.ars.checkpoint import TrainerState
+from rat_suite.ars.checkpoint import load_checkpoint
+from rat_suite.ars.checkpoint import save_checkpoint
+from rat_suite.ars.normalizer import DEFAULT_STD_FLOOR
+from rat_suite.ars.normalizer import ObservationStats
+from rat_suite.ars.normalizer import empty_stats
+from rat_suite.ars.normalizer import inverse_std
+from rat_suite.ars.normalizer import merge_all
+from rat_suite.ars.normalizer import merge_stats
+from rat_suite.ars.normalizer import normalization_arrays
+from rat_suite.ars.normalizer import normalize
+from rat_suite.ars.normalizer import stats_from_batch
+from rat_suite.ars.policy import LinearPolicy
+from rat_suite.ars.policy import init_theta
+from rat_suite.ars.policy import policy_action
+from rat_suite.ars.seeding import TERRAIN_SCHEDULES
+from rat_suite.ars.seeding import direction_seed
+from rat_suite.ars.seeding import evaluation_terrain_seed
+from rat_suite.ars.seeding import terrain_seed
+from rat_suite.ars.update import STEP_ALONG_CHOICES
+from rat_suite.ars.update import UpdateResult
+from rat_suite.ars.update import ars_update
+from rat_suite.ars.update import direction
+from rat_suite.ars.update import epoch_directions
+from rat_suite.ars.update import perturbation
+from rat_suite.ars.update import perturbed_theta
+from rat_suite.ars.update import sample_directions
+from rat_suite.ars.update import select_top_directions
 
 __all__ = [
-    'CheckpointError',
-    'CheckpointMismatchError',
-    'DEFAULT_STD_FLOOR',
-    'LinearPolicy',
-    'ObservationStats',
-    'STEP_ALONG_CHOICES',
-    'TERRAIN_SCHEDULES',
-    'TrainerState',
-    'UpdateResult',
-    'ars_update',
-    'direction',
-    'direction_seed',
-    'empty_stats',
-    'epoch_directions',
-    'evaluation_terrain_seed',
-    'init_theta',
-    'inverse_std',
-    'load_checkpoint',
-    'merge_all',
-    'merge_stats',
-    'normalization_arrays',
-    'normalize',
-    'perturbation',
-    'perturbed_theta',
-    'policy_action',
-    'sample_directions',
-    'save_checkpoint',
-    'select_top_directions',
-    'stats_from_batch',
-    'terrain_seed',
+  'DEFAULT_STD_FLOOR',
+  'STEP_ALONG_CHOICES',
+  'TERRAIN_SCHEDULES',
+  'CheckpointError',
+  'CheckpointMismatchError',
+  'LinearPolicy',
+  'ObservationStats',
+  'TrainerState',
+  'UpdateResult',
+  'ars_update',
+  'direction',
+  'direction_seed',
+  'empty_stats',
+  'epoch_directions',
+  'evaluation_terrain_seed',
+  'init_theta',
+  'inverse_std',
+  'load_checkpoint',
+  'merge_all',
+  'merge_stats',
+  'normalization_arrays',
+  'normalize',
+  'perturbation',
+  'perturbed_theta',
+  'policy_action',
+  'sample_directions',
+  'save_checkpoint',
+  'select_top_directions',
+  'stats_from_batch',
+  'terrain_seed',
 ]

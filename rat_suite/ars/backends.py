@@ -20,12 +20,15 @@ error naming the worker.
 """
 
 import abc
+from collections.abc import Callable
+from collections.abc import Iterator
+from collections.abc import Sequence
 import concurrent.futures
 import contextlib
 import dataclasses
+import itertools
 import multiprocessing
 import os
-from typing import Callable, Iterator, Sequence
 
 import numpy as np
 
@@ -44,6 +47,7 @@ class WorkerDiedError(RuntimeError):
 @dataclasses.dataclass(frozen=True)
 class EpochPayload:
   """What every rollout of an epoch shares: sent to each worker once."""
+
   theta: np.ndarray
   stats: normalizer.ObservationStats
   directions: np.ndarray
@@ -57,6 +61,7 @@ class RolloutJob:
 
   sign 0 runs theta itself (the epoch's evaluation rollout).
   """
+
   direction_index: int
   sign: int
   seed: int
@@ -66,36 +71,51 @@ class RolloutJob:
 def job_theta(payload: EpochPayload, job: RolloutJob) -> np.ndarray:
   if job.sign == 0:
     return np.asarray(payload.theta)
-  return update.perturbed_theta(payload.theta,
-                                payload.directions[job.direction_index],
-                                payload.noise, job.sign)
+  return update.perturbed_theta(
+    payload.theta,
+    payload.directions[job.direction_index],
+    payload.noise,
+    job.sign,
+  )
 
 
-def run_jobs(env, hooks: rollouts.EnvironmentHooks, payload: EpochPayload,
-             jobs: Sequence[RolloutJob]) -> list[rollouts.RolloutResult]:
+def run_jobs(
+  env,
+  hooks: rollouts.EnvironmentHooks,
+  payload: EpochPayload,
+  jobs: Sequence[RolloutJob],
+) -> list[rollouts.RolloutResult]:
   """Runs jobs on one environment: the single code path of every backend."""
   if not jobs:
     return []
   thetas = np.stack([job_theta(payload, job) for job in jobs])
   return rollouts.run_rollouts(
-      env, hooks, thetas, payload.stats, payload.std_floor,
-      [job.seed for job in jobs], [job.collect_stats for job in jobs])
+    env,
+    hooks,
+    thetas,
+    payload.stats,
+    payload.std_floor,
+    [job.seed for job in jobs],
+    [job.collect_stats for job in jobs],
+  )
 
 
-def split_jobs(jobs: Sequence[RolloutJob],
-               parts: int) -> list[list[RolloutJob]]:
+def split_jobs(
+  jobs: Sequence[RolloutJob], parts: int
+) -> list[list[RolloutJob]]:
   """Contiguous shares of `jobs`, as equal as can be, none empty."""
   parts = max(1, min(parts, len(jobs)))
   bounds = np.linspace(0, len(jobs), parts + 1).round().astype(int)
-  return [list(jobs[a:b]) for a, b in zip(bounds[:-1], bounds[1:])]
+  return [list(jobs[a:b]) for a, b in itertools.pairwise(bounds)]
 
 
 class Backend(abc.ABC):
   """Runs the rollouts of an epoch; a context manager that frees workers."""
 
   @abc.abstractmethod
-  def run(self, payload: EpochPayload,
-          jobs: Sequence[RolloutJob]) -> list[rollouts.RolloutResult]:
+  def run(
+    self, payload: EpochPayload, jobs: Sequence[RolloutJob]
+  ) -> list[rollouts.RolloutResult]:
     """Results of `jobs`, in the same order."""
 
   @property
@@ -103,7 +123,7 @@ class Backend(abc.ABC):
   def num_workers(self) -> int:
     """How many batches run at once."""
 
-  def close(self) -> None:
+  def close(self) -> None:  # noqa: B027 (a backend without workers keeps it)
     """Frees the workers."""
 
   def __enter__(self) -> 'Backend':
@@ -134,7 +154,8 @@ _WORKER_HOOKS: rollouts.EnvironmentHooks | None = None
 
 
 def _init_pool_worker(hooks: rollouts.EnvironmentHooks) -> None:
-  global _WORKER_ENV, _WORKER_HOOKS
+  # One environment per worker process, built once (the pool's initializer).
+  global _WORKER_ENV, _WORKER_HOOKS  # noqa: PLW0603
   _WORKER_HOOKS = hooks
   _WORKER_ENV = hooks.make_env()
 
@@ -168,10 +189,15 @@ def default_num_workers() -> int:
 
 
 def _check_workers(num_workers: int) -> int:
-  if isinstance(num_workers, bool) or not isinstance(num_workers, int) or (
-      num_workers < 0):
-    raise ValueError(f'num_workers must be an integer >= 0 (0: every core), '
-                     f'got {num_workers!r}.')
+  if (
+    isinstance(num_workers, bool)
+    or not isinstance(num_workers, int)
+    or (num_workers < 0)
+  ):
+    raise ValueError(
+      f'num_workers must be an integer >= 0 (0: every core), '
+      f'got {num_workers!r}.'
+    )
   return num_workers or default_num_workers()
 
 
@@ -188,9 +214,13 @@ def _dead_workers(processes) -> str:
 class ProcessPoolBackend(Backend):
   """Local worker processes ('spawn': safe with MuJoCo and EGL)."""
 
-  def __init__(self, hooks: rollouts.EnvironmentHooks, num_workers: int = 0,
-               max_restarts: int = DEFAULT_MAX_RESTARTS,
-               log: Callable[[str], None] = print) -> None:
+  def __init__(
+    self,
+    hooks: rollouts.EnvironmentHooks,
+    num_workers: int = 0,
+    max_restarts: int = DEFAULT_MAX_RESTARTS,
+    log: Callable[[str], None] = print,
+  ) -> None:
     self._hooks = hooks
     self._num_workers = _check_workers(num_workers)
     self._max_restarts = int(max_restarts)
@@ -200,8 +230,11 @@ class ProcessPoolBackend(Backend):
   def _start(self) -> concurrent.futures.ProcessPoolExecutor:
     with _single_threaded_math():
       executor = concurrent.futures.ProcessPoolExecutor(
-          self._num_workers, mp_context=multiprocessing.get_context('spawn'),
-          initializer=_init_pool_worker, initargs=(self._hooks,))
+        self._num_workers,
+        mp_context=multiprocessing.get_context('spawn'),
+        initializer=_init_pool_worker,
+        initargs=(self._hooks,),
+      )
     return executor
 
   @property
@@ -217,8 +250,10 @@ class ProcessPoolBackend(Backend):
     shares = split_jobs(jobs, self._num_workers)
     for attempt in range(self._max_restarts + 1):
       try:
-        futures = [self._executor.submit(_run_in_pool_worker, payload, share)
-                   for share in shares]
+        futures = [
+          self._executor.submit(_run_in_pool_worker, payload, share)
+          for share in shares
+        ]
         # The executor forgets its processes once broken: keep them to name
         # the dead one.
         processes = dict(getattr(self._executor, '_processes', None) or {})
@@ -231,13 +266,15 @@ class ProcessPoolBackend(Backend):
         self._executor.shutdown(wait=False, cancel_futures=True)
         if attempt == self._max_restarts:
           raise WorkerDiedError(
-              f'Rollout worker(s) {dead} died {attempt + 1} times in one '
-              'epoch (killed, out of memory, or crashed); stopping. The last '
-              'checkpoint is intact: rerun the same command to resume.'
+            f'Rollout worker(s) {dead} died {attempt + 1} times in one '
+            'epoch (killed, out of memory, or crashed); stopping. The last '
+            'checkpoint is intact: rerun the same command to resume.'
           ) from None
-        self._log(f'Rollout worker(s) {dead} died; restarting the pool and '
-                  're-running the epoch\'s rollouts (exact: every rollout is '
-                  'seeded).')
+        self._log(
+          f'Rollout worker(s) {dead} died; restarting the pool and '
+          "re-running the epoch's rollouts (exact: every rollout is "
+          'seeded).'
+        )
         self._executor = self._start()
     raise AssertionError('unreachable')
 
@@ -248,15 +285,20 @@ class ProcessPoolBackend(Backend):
 class RayBackend(Backend):
   """Ray core actors, one environment each; weights go out once per epoch."""
 
-  def __init__(self, hooks: rollouts.EnvironmentHooks, num_workers: int = 0,
-               address: str | None = None,
-               max_restarts: int = DEFAULT_MAX_RESTARTS,
-               log: Callable[[str], None] = print) -> None:
+  def __init__(
+    self,
+    hooks: rollouts.EnvironmentHooks,
+    num_workers: int = 0,
+    address: str | None = None,
+    max_restarts: int = DEFAULT_MAX_RESTARTS,
+    log: Callable[[str], None] = print,
+  ) -> None:
     try:
       import ray  # pylint: disable=g-import-not-at-top
     except ImportError as error:
-      raise ImportError("The 'ray' backend needs Ray: pip install -e '.[ray]'"
-                        ) from error
+      raise ImportError(
+        "The 'ray' backend needs Ray: pip install -e '.[ray]'"
+      ) from error
     self._ray = ray
     self._hooks = hooks
     self._max_restarts = int(max_restarts)
@@ -269,14 +311,20 @@ class RayBackend(Backend):
           # A running cluster sets its own resources: Ray refuses num_cpus.
           ray.init(address=address, log_to_driver=False)
         else:
-          ray.init(address='local', num_cpus=requested,
-                   include_dashboard=False, log_to_driver=False)
+          ray.init(
+            address='local',
+            num_cpus=requested,
+            include_dashboard=False,
+            log_to_driver=False,
+          )
       self._started_ray = True
     self._num_workers = num_workers or max(
-        1, int(ray.available_resources().get('CPU', 1)))
+      1, int(ray.available_resources().get('CPU', 1))
+    )
     self._actor_class = ray.remote(num_cpus=1, max_restarts=0)(_RayActor)
-    self._actors = [self._actor_class.remote(hooks)
-                    for _ in range(self._num_workers)]
+    self._actors = [
+      self._actor_class.remote(hooks) for _ in range(self._num_workers)
+    ]
 
   @property
   def num_workers(self) -> int:
@@ -293,8 +341,9 @@ class RayBackend(Backend):
     results: list = [None] * len(shares)
     pending = list(range(len(shares)))
     for attempt in range(self._max_restarts + 1):
-      refs = {k: self._actors[k].run.remote(payload_ref, shares[k])
-              for k in pending}
+      refs = {
+        k: self._actors[k].run.remote(payload_ref, shares[k]) for k in pending
+      }
       failed = []
       for k, ref in refs.items():
         try:
@@ -305,11 +354,14 @@ class RayBackend(Backend):
         return [r for share in results for r in share]
       if attempt == self._max_restarts:
         raise WorkerDiedError(
-            f'Ray rollout actor(s) {failed} died {attempt + 1} times in one '
-            'epoch; stopping. The last checkpoint is intact: rerun the same '
-            'command to resume.')
-      self._log(f'Ray rollout actor(s) {failed} died; replacing them and '
-                're-running their rollouts (exact: every rollout is seeded).')
+          f'Ray rollout actor(s) {failed} died {attempt + 1} times in one '
+          'epoch; stopping. The last checkpoint is intact: rerun the same '
+          'command to resume.'
+        )
+      self._log(
+        f'Ray rollout actor(s) {failed} died; replacing them and '
+        're-running their rollouts (exact: every rollout is seeded).'
+      )
       for k in failed:
         self._actors[k] = self._actor_class.remote(self._hooks)
       pending = failed
@@ -338,9 +390,13 @@ class _RayActor:
     return run_jobs(self._env, self._hooks, payload, jobs)
 
 
-def make_backend(name: str, hooks: rollouts.EnvironmentHooks,
-                 num_workers: int = 0, ray_address: str = '',
-                 log: Callable[[str], None] = print) -> Backend:
+def make_backend(
+  name: str,
+  hooks: rollouts.EnvironmentHooks,
+  num_workers: int = 0,
+  ray_address: str = '',
+  log: Callable[[str], None] = print,
+) -> Backend:
   """The backend `name` ('serial', 'process' or 'ray').
 
   `ray_address` ('' for a local instance) applies to 'ray' only.

@@ -49,7 +49,8 @@ def _canonical_json_object(text: str, what: str) -> str:
     raise ValueError(f'{what} must be a JSON object string: {error}.') from None
   if not isinstance(value, dict):
     raise ValueError(
-        f'{what} must encode a JSON object, got a {type(value).__name__}.')
+      f'{what} must encode a JSON object, got a {type(value).__name__}.'
+    )
   # Canonical strict JSON, so that save -> load returns the identical string.
   return json.dumps(value, separators=(',', ':'), allow_nan=False)
 
@@ -57,8 +58,9 @@ def _canonical_json_object(text: str, what: str) -> str:
 def _frozen_matrix(values, name: str) -> np.ndarray:
   matrix = np.array(values, dtype=np.float64, copy=True)
   if matrix.ndim != 2:
-    raise ValueError(f'{name} must be 2-D (obs_size, action_size), got shape '
-                     f'{matrix.shape}.')
+    raise ValueError(
+      f'{name} must be 2-D (obs_size, action_size), got shape {matrix.shape}.'
+    )
   if not np.all(np.isfinite(matrix)):
     raise ValueError(f'{name} must be finite.')
   matrix.setflags(write=False)
@@ -67,11 +69,13 @@ def _frozen_matrix(values, name: str) -> np.ndarray:
 
 def _check_stats(stats, name: str, obs_size: int) -> None:
   if not isinstance(stats, normalizer.ObservationStats):
-    raise ValueError(f'{name} must be an ObservationStats, got '
-                     f'{type(stats).__name__}.')
+    raise ValueError(
+      f'{name} must be an ObservationStats, got {type(stats).__name__}.'
+    )
   if stats.size != obs_size:
-    raise ValueError(f'{name} have {stats.size} components, theta expects '
-                     f'obs_size {obs_size}.')
+    raise ValueError(
+      f'{name} have {stats.size} components, theta expects obs_size {obs_size}.'
+    )
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -112,29 +116,40 @@ class TrainerState:
   wall_time_s: float = 0.0
 
   def __post_init__(self):
-    if (isinstance(self.epoch, bool) or int(self.epoch) != self.epoch or
-        self.epoch < 0):
+    if (
+      isinstance(self.epoch, bool)
+      or int(self.epoch) != self.epoch
+      or self.epoch < 0
+    ):
       raise ValueError(
-          f'epoch must be a non-negative integer, got {self.epoch!r}.')
+        f'epoch must be a non-negative integer, got {self.epoch!r}.'
+      )
     theta = _frozen_matrix(self.theta, 'theta')
     best_theta = _frozen_matrix(self.best_theta, 'best_theta')
     if best_theta.shape != theta.shape:
-      raise ValueError(f'best_theta has shape {best_theta.shape}, theta '
-                       f'{theta.shape}.')
+      raise ValueError(
+        f'best_theta has shape {best_theta.shape}, theta {theta.shape}.'
+      )
     _check_stats(self.stats, 'stats', theta.shape[0])
     _check_stats(self.best_stats, 'best_stats', theta.shape[0])
     best_distance = float(self.best_distance)
     if math.isnan(best_distance) or best_distance == math.inf:
-      raise ValueError(f'best_distance must be finite or -inf, got '
-                       f'{self.best_distance!r}.')
-    if (isinstance(self.best_epoch, bool) or
-        int(self.best_epoch) != self.best_epoch or self.best_epoch < -1):
       raise ValueError(
-          f'best_epoch must be an integer >= -1, got {self.best_epoch!r}.')
+        f'best_distance must be finite or -inf, got {self.best_distance!r}.'
+      )
+    if (
+      isinstance(self.best_epoch, bool)
+      or int(self.best_epoch) != self.best_epoch
+      or self.best_epoch < -1
+    ):
+      raise ValueError(
+        f'best_epoch must be an integer >= -1, got {self.best_epoch!r}.'
+      )
     wall_time_s = float(self.wall_time_s)
     if not (math.isfinite(wall_time_s) and wall_time_s >= 0):
       raise ValueError(
-          f'wall_time_s must be finite and >= 0, got {self.wall_time_s!r}.')
+        f'wall_time_s must be finite and >= 0, got {self.wall_time_s!r}.'
+      )
     config_json = _canonical_json_object(self.config_json, 'config_json')
     object.__setattr__(self, 'epoch', int(self.epoch))
     object.__setattr__(self, 'theta', theta)
@@ -182,7 +197,8 @@ def _atomic_savez(path: PathLike, arrays: dict[str, np.ndarray]) -> None:
   target = os.path.abspath(os.fspath(path))
   directory = os.path.dirname(target)
   fd, temp_path = tempfile.mkstemp(
-      prefix=f'.{os.path.basename(target)}.', suffix='.tmp', dir=directory)
+    prefix=f'.{os.path.basename(target)}.', suffix='.tmp', dir=directory
+  )
   try:
     with os.fdopen(fd, 'wb') as handle:
       # mkstemp makes the file owner-only; give checkpoints the usual mode.
@@ -202,12 +218,13 @@ def _atomic_savez(path: PathLike, arrays: dict[str, np.ndarray]) -> None:
   _fsync_directory(directory)
 
 
-def _stats_arrays(prefix: str,
-                  stats: normalizer.ObservationStats) -> dict[str, np.ndarray]:
+def _stats_arrays(
+  prefix: str, stats: normalizer.ObservationStats
+) -> dict[str, np.ndarray]:
   return {
-      f'{prefix}count': np.array(stats.count, dtype=np.float64),
-      f'{prefix}mean': stats.mean,
-      f'{prefix}m2': stats.m2,
+    f'{prefix}count': np.array(stats.count, dtype=np.float64),
+    f'{prefix}mean': stats.mean,
+    f'{prefix}m2': stats.m2,
   }
 
 
@@ -219,26 +236,29 @@ def save_checkpoint(path: PathLike, state: TrainerState) -> None:
   """Writes `state` to `path` atomically (see the module doc)."""
   best_distance = state.best_distance
   metadata = {
-      'format': CHECKPOINT_FORMAT,
-      'format_version': FORMAT_VERSION,
-      'epoch': state.epoch,
-      'obs_size': state.obs_size,
-      'action_size': state.action_size,
-      # JSON has no -inf; null means "no evaluation yet".
-      'best_distance': best_distance if math.isfinite(best_distance) else None,
-      'best_epoch': state.best_epoch,
-      'controller_name': state.controller_name,
-      'task_name': state.task_name,
-      'wall_time_s': state.wall_time_s,
-      'config': json.loads(state.config_json),
+    'format': CHECKPOINT_FORMAT,
+    'format_version': FORMAT_VERSION,
+    'epoch': state.epoch,
+    'obs_size': state.obs_size,
+    'action_size': state.action_size,
+    # JSON has no -inf; null means "no evaluation yet".
+    'best_distance': best_distance if math.isfinite(best_distance) else None,
+    'best_epoch': state.best_epoch,
+    'controller_name': state.controller_name,
+    'task_name': state.task_name,
+    'wall_time_s': state.wall_time_s,
+    'config': json.loads(state.config_json),
   }
-  _atomic_savez(path, {
+  _atomic_savez(
+    path,
+    {
       'theta': state.theta,
       **_stats_arrays('stats_', state.stats),
       'best_theta': state.best_theta,
       **_stats_arrays('best_stats_', state.best_stats),
       'metadata': _metadata_array(metadata),
-  })
+    },
+  )
 
 
 # Reading.
@@ -248,13 +268,13 @@ def _read_archive(path: PathLike) -> tuple[str, dict[str, np.ndarray]]:
   """Every array of the archive, read eagerly; a decoding failure raises."""
   shown = os.fspath(path)
   if not os.path.isfile(shown):
-    raise FileNotFoundError(2, f'No checkpoint at {shown!r}',
-                            shown)
+    raise FileNotFoundError(2, f'No checkpoint at {shown!r}', shown)
   try:
     loaded = np.load(shown, allow_pickle=False)
     if not isinstance(loaded, np.lib.npyio.NpzFile):
-      raise CheckpointError(f'{shown!r} is corrupt or not a checkpoint: it is '
-                            f'not an .npz archive.')
+      raise CheckpointError(
+        f'{shown!r} is corrupt or not a checkpoint: it is not an .npz archive.'
+      )
     with loaded as archive:
       arrays = {name: archive[name] for name in archive.files}
   except CheckpointError:
@@ -263,103 +283,129 @@ def _read_archive(path: PathLike) -> tuple[str, dict[str, np.ndarray]]:
     # np.load fails on random or truncated bytes in many ways: BadZipFile,
     # zlib and CRC errors, EOFError, ValueError("pickled data"), OSError...
     raise CheckpointError(
-        f'{shown!r} is corrupt or truncated: it cannot be read as an .npz '
-        f'archive ({type(error).__name__}: {error}).') from error
+      f'{shown!r} is corrupt or truncated: it cannot be read as an .npz '
+      f'archive ({type(error).__name__}: {error}).'
+    ) from error
   # NpzFile returns the raw bytes of a member that is not an .npy array.
-  not_arrays = sorted(name for name, value in arrays.items()
-                      if not isinstance(value, np.ndarray))
+  not_arrays = sorted(
+    name for name, value in arrays.items() if not isinstance(value, np.ndarray)
+  )
   if not_arrays:
-    raise CheckpointError(f'{shown!r} is corrupt: entries that are not arrays: '
-                          f'{", ".join(not_arrays)}.')
+    raise CheckpointError(
+      f'{shown!r} is corrupt: entries that are not arrays: '
+      f'{", ".join(not_arrays)}.'
+    )
   return shown, arrays
 
 
-def _metadata(shown: str, arrays: dict[str, np.ndarray],
-              expected_format: str) -> dict[str, Any]:
+def _metadata(
+  shown: str, arrays: dict[str, np.ndarray], expected_format: str
+) -> dict[str, Any]:
   raw = arrays.get('metadata')
   if raw is None:
     raise CheckpointError(
-        f"{shown!r} is corrupt or not a checkpoint: no 'metadata' entry.")
+      f"{shown!r} is corrupt or not a checkpoint: no 'metadata' entry."
+    )
   if raw.shape != () or raw.dtype.kind != 'U':
     raise CheckpointError(
-        f"{shown!r} is corrupt: 'metadata' is not a JSON string.")
+      f"{shown!r} is corrupt: 'metadata' is not a JSON string."
+    )
   try:
     metadata = json.loads(str(raw))
   except json.JSONDecodeError as error:
     raise CheckpointError(
-        f'{shown!r} is corrupt: its metadata is not valid JSON ({error}).'
+      f'{shown!r} is corrupt: its metadata is not valid JSON ({error}).'
     ) from None
   if not isinstance(metadata, dict):
     raise CheckpointError(
-        f'{shown!r} is corrupt: its metadata is not a JSON object.')
+      f'{shown!r} is corrupt: its metadata is not a JSON object.'
+    )
   found_format = metadata.get('format')
   if found_format != expected_format:
-    raise CheckpointError(f'{shown!r} has format {found_format!r}, expected '
-                          f'{expected_format!r}.')
+    raise CheckpointError(
+      f'{shown!r} has format {found_format!r}, expected {expected_format!r}.'
+    )
   version = metadata.get('format_version')
   if version != FORMAT_VERSION:
     raise CheckpointError(
-        f'{shown!r} has format version {version!r}; this code reads version '
-        f'{FORMAT_VERSION} only.')
+      f'{shown!r} has format version {version!r}; this code reads version '
+      f'{FORMAT_VERSION} only.'
+    )
   return metadata
 
 
-def _require(shown: str, mapping: dict[str, Any], names: tuple[str, ...],
-             what: str) -> None:
+def _require(
+  shown: str, mapping: dict[str, Any], names: tuple[str, ...], what: str
+) -> None:
   missing = [name for name in names if name not in mapping]
   if missing:
-    raise CheckpointError(f'{shown!r} is corrupt or incomplete: missing '
-                          f'{what} {", ".join(missing)}.')
+    raise CheckpointError(
+      f'{shown!r} is corrupt or incomplete: missing '
+      f'{what} {", ".join(missing)}.'
+    )
 
 
-def _theta(shown: str, arrays: dict[str, np.ndarray], name: str,
-           metadata: dict[str, Any]) -> np.ndarray:
+def _theta(
+  shown: str, arrays: dict[str, np.ndarray], name: str, metadata: dict[str, Any]
+) -> np.ndarray:
   theta = arrays[name]
   expected = (metadata['obs_size'], metadata['action_size'])
   if theta.dtype.kind != 'f' or theta.shape != expected:
     raise CheckpointError(
-        f'{shown!r} is corrupt: {name!r} has shape {theta.shape} and dtype '
-        f'{theta.dtype}, its metadata says a float array of shape {expected}.')
+      f'{shown!r} is corrupt: {name!r} has shape {theta.shape} and dtype '
+      f'{theta.dtype}, its metadata says a float array of shape {expected}.'
+    )
   if not np.all(np.isfinite(theta)):
     raise CheckpointError(f'{shown!r} is corrupt: {name!r} holds NaN or inf.')
   return theta
 
 
-def _stats(shown: str, arrays: dict[str, np.ndarray],
-           prefix: str) -> normalizer.ObservationStats:
+def _stats(
+  shown: str, arrays: dict[str, np.ndarray], prefix: str
+) -> normalizer.ObservationStats:
   try:
     return normalizer.ObservationStats(
-        float(arrays[f'{prefix}count']), arrays[f'{prefix}mean'],
-        arrays[f'{prefix}m2'])
+      float(arrays[f'{prefix}count']),
+      arrays[f'{prefix}mean'],
+      arrays[f'{prefix}m2'],
+    )
   except (TypeError, ValueError) as error:
-    raise CheckpointError(f'{shown!r} is corrupt: bad {prefix}* statistics '
-                          f'({error})') from None
+    raise CheckpointError(
+      f'{shown!r} is corrupt: bad {prefix}* statistics ({error})'
+    ) from None
 
 
-def _check_expected_shape(shown: str, metadata: dict[str, Any],
-                          expected_obs_size: int | None,
-                          expected_action_size: int | None) -> None:
+def _check_expected_shape(
+  shown: str,
+  metadata: dict[str, Any],
+  expected_obs_size: int | None,
+  expected_action_size: int | None,
+) -> None:
   obs_size, action_size = metadata['obs_size'], metadata['action_size']
-  if ((expected_obs_size is None or expected_obs_size == obs_size) and
-      (expected_action_size is None or expected_action_size == action_size)):
+  if (expected_obs_size is None or expected_obs_size == obs_size) and (
+    expected_action_size is None or expected_action_size == action_size
+  ):
     return
   want_obs = 'any' if expected_obs_size is None else expected_obs_size
   want_action = 'any' if expected_action_size is None else expected_action_size
   raise CheckpointMismatchError(
-      f'{shown!r} holds a policy for task {metadata["task_name"]!r} with '
-      f'controller {metadata["controller_name"]!r}: theta of shape '
-      f'({obs_size}, {action_size}) (obs {obs_size}, action {action_size}), '
-      f'but the current task and controller expect theta of shape '
-      f'({want_obs}, {want_action}) (obs {want_obs}, action {want_action}). '
-      f'Use the observables and controller the policy was trained with.')
+    f'{shown!r} holds a policy for task {metadata["task_name"]!r} with '
+    f'controller {metadata["controller_name"]!r}: theta of shape '
+    f'({obs_size}, {action_size}) (obs {obs_size}, action {action_size}), '
+    f'but the current task and controller expect theta of shape '
+    f'({want_obs}, {want_action}) (obs {want_obs}, action {want_action}). '
+    f'Use the observables and controller the policy was trained with.'
+  )
 
 
 _COMMON_FIELDS = ('obs_size', 'action_size', 'controller_name', 'task_name')
 
 
-def load_checkpoint(path: PathLike,
-                    expected_obs_size: int | None = None,
-                    expected_action_size: int | None = None) -> TrainerState:
+def load_checkpoint(
+  path: PathLike,
+  expected_obs_size: int | None = None,
+  expected_action_size: int | None = None,
+) -> TrainerState:
   """Reads a checkpoint written by `save_checkpoint`.
 
   Args:
@@ -379,33 +425,51 @@ def load_checkpoint(path: PathLike,
   """
   shown, arrays = _read_archive(path)
   metadata = _metadata(shown, arrays, CHECKPOINT_FORMAT)
-  _require(shown, metadata,
-           _COMMON_FIELDS +
-           ('epoch', 'best_distance', 'best_epoch', 'wall_time_s', 'config'),
-           'metadata fields')
-  _require(shown, arrays,
-           ('theta', 'stats_count', 'stats_mean', 'stats_m2', 'best_theta',
-            'best_stats_count', 'best_stats_mean', 'best_stats_m2'), 'arrays')
+  _require(
+    shown,
+    metadata,
+    _COMMON_FIELDS
+    + ('epoch', 'best_distance', 'best_epoch', 'wall_time_s', 'config'),
+    'metadata fields',
+  )
+  _require(
+    shown,
+    arrays,
+    (
+      'theta',
+      'stats_count',
+      'stats_mean',
+      'stats_m2',
+      'best_theta',
+      'best_stats_count',
+      'best_stats_mean',
+      'best_stats_m2',
+    ),
+    'arrays',
+  )
   theta = _theta(shown, arrays, 'theta', metadata)
   best_theta = _theta(shown, arrays, 'best_theta', metadata)
-  _check_expected_shape(shown, metadata, expected_obs_size,
-                        expected_action_size)
+  _check_expected_shape(
+    shown, metadata, expected_obs_size, expected_action_size
+  )
   stats = _stats(shown, arrays, 'stats_')
   best_stats = _stats(shown, arrays, 'best_stats_')
   best_distance = metadata['best_distance']
   try:
     return TrainerState(
-        epoch=metadata['epoch'],
-        theta=theta,
-        stats=stats,
-        best_theta=best_theta,
-        best_stats=best_stats,
-        best_distance=-math.inf if best_distance is None else best_distance,
-        best_epoch=metadata['best_epoch'],
-        config_json=json.dumps(metadata['config']),
-        controller_name=metadata['controller_name'],
-        task_name=metadata['task_name'],
-        wall_time_s=metadata['wall_time_s'])
+      epoch=metadata['epoch'],
+      theta=theta,
+      stats=stats,
+      best_theta=best_theta,
+      best_stats=best_stats,
+      best_distance=-math.inf if best_distance is None else best_distance,
+      best_epoch=metadata['best_epoch'],
+      config_json=json.dumps(metadata['config']),
+      controller_name=metadata['controller_name'],
+      task_name=metadata['task_name'],
+      wall_time_s=metadata['wall_time_s'],
+    )
   except (TypeError, ValueError) as error:
     raise CheckpointError(
-        f'{shown!r} is corrupt: an invalid field ({error})') from None
+      f'{shown!r} is corrupt: an invalid field ({error})'
+    ) from None

@@ -34,8 +34,8 @@ in ARS's `RunningStat`. `m2 / count` (`population_variance`) is what `np.var`
 returns.
 """
 
+from collections.abc import Iterable
 import dataclasses
-from typing import Iterable
 
 import numpy as np
 
@@ -76,8 +76,10 @@ class ObservationStats:
     mean = _frozen_vector(self.mean, 'mean')
     m2 = _frozen_vector(self.m2, 'm2')
     if mean.shape != m2.shape:
-      raise ValueError(f'mean and m2 must have the same shape, got '
-                       f'{mean.shape} and {m2.shape}.')
+      raise ValueError(
+        f'mean and m2 must have the same shape, got '
+        f'{mean.shape} and {m2.shape}.'
+      )
     if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(m2))):
       raise ValueError('mean and m2 must be finite.')
     if np.any(m2 < 0):
@@ -131,11 +133,12 @@ def stats_from_batch(observations) -> ObservationStats:
   """
   batch = np.ascontiguousarray(observations, dtype=np.float64)
   if batch.ndim != 2:
-    raise ValueError(
-        f'observations must have shape (T, n), got {batch.shape}.')
+    raise ValueError(f'observations must have shape (T, n), got {batch.shape}.')
   if not np.all(np.isfinite(batch)):
-    raise ValueError('observations must be finite: a NaN or inf would poison '
-                     'the statistics of the whole run.')
+    raise ValueError(
+      'observations must be finite: a NaN or inf would poison '
+      'the statistics of the whole run.'
+    )
   count = batch.shape[0]
   if count == 0:
     return empty_stats(batch.shape[1])
@@ -168,8 +171,7 @@ def merge_stats(a: ObservationStats, b: ObservationStats) -> ObservationStats:
     The statistics of both sets together.
   """
   if a.size != b.size:
-    raise ValueError(f'Cannot merge statistics of sizes {a.size} and '
-                     f'{b.size}.')
+    raise ValueError(f'Cannot merge statistics of sizes {a.size} and {b.size}.')
   # Empty operands are returned as they are, so that merging into the empty
   # start value is exactly the identity.
   if b.count == 0:
@@ -183,8 +185,9 @@ def merge_stats(a: ObservationStats, b: ObservationStats) -> ObservationStats:
   return ObservationStats(count, mean, m2)
 
 
-def merge_all(start: ObservationStats,
-              batches: Iterable[ObservationStats]) -> ObservationStats:
+def merge_all(
+  start: ObservationStats, batches: Iterable[ObservationStats]
+) -> ObservationStats:
   """Left fold of `merge_stats` over `batches`, in the order given."""
   merged = start
   for stats in batches:
@@ -192,8 +195,9 @@ def merge_all(start: ObservationStats,
   return merged
 
 
-def inverse_std(stats: ObservationStats,
-                std_floor: float = DEFAULT_STD_FLOOR) -> np.ndarray:
+def inverse_std(
+  stats: ObservationStats, std_floor: float = DEFAULT_STD_FLOOR
+) -> np.ndarray:
   """1 / std per component; 1 where the std is untrustworthy (module doc)."""
   if not std_floor >= 0:
     raise ValueError(f'std_floor must be >= 0, got {std_floor!r}.')
@@ -204,8 +208,8 @@ def inverse_std(stats: ObservationStats,
 
 
 def normalization_arrays(
-    stats: ObservationStats,
-    std_floor: float = DEFAULT_STD_FLOOR) -> tuple[np.ndarray, np.ndarray]:
+  stats: ObservationStats, std_floor: float = DEFAULT_STD_FLOOR
+) -> tuple[np.ndarray, np.ndarray]:
   """(mean, inverse_std) for the per-step `(obs - mean) * inverse_std`.
 
   Compute once per rollout (not per step); both arrays are read-only.
@@ -222,9 +226,9 @@ def normalization_arrays(
   return stats.mean, inverse
 
 
-def normalize(stats: ObservationStats,
-              observation,
-              std_floor: float = DEFAULT_STD_FLOOR) -> np.ndarray:
+def normalize(
+  stats: ObservationStats, observation, std_floor: float = DEFAULT_STD_FLOOR
+) -> np.ndarray:
   """(observation - mean) / std of one (n,) vector or a (T, n) batch.
 
   A convenience for evaluation and tests: the rollout loop should precompute
@@ -233,6 +237,8 @@ def normalize(stats: ObservationStats,
   mean, inverse = normalization_arrays(stats, std_floor)
   observation = np.asarray(observation, dtype=np.float64)
   if observation.shape[-1:] != mean.shape:
-    raise ValueError(f'observation has shape {observation.shape}, the '
-                     f'statistics have {stats.size} components.')
+    raise ValueError(
+      f'observation has shape {observation.shape}, the '
+      f'statistics have {stats.size} components.'
+    )
   return (observation - mean) * inverse

@@ -20,23 +20,26 @@ from rat_suite.ars import normalizer
 def init_theta(obs_size: int, action_size: int) -> np.ndarray:
   """Zero weights of shape (obs_size, action_size), as the paper and ARS."""
   if obs_size < 1 or action_size < 1:
-    raise ValueError(f'obs_size and action_size must be >= 1, got '
-                     f'{obs_size} and {action_size}.')
+    raise ValueError(
+      f'obs_size and action_size must be >= 1, got '
+      f'{obs_size} and {action_size}.'
+    )
   return np.zeros((int(obs_size), int(action_size)), dtype=np.float64)
 
 
-def policy_action(theta: np.ndarray,
-                  mean: np.ndarray,
-                  inv_std: np.ndarray,
-                  obs: np.ndarray) -> np.ndarray:
+def policy_action(
+  theta: np.ndarray, mean: np.ndarray, inv_std: np.ndarray, obs: np.ndarray
+) -> np.ndarray:
   """tanh(theta^T ((obs - mean) * inv_std)) of one observation (obs_size,)."""
   return policy_actions(theta[None], mean[None], inv_std[None], obs[None])[0]
 
 
-def policy_actions(thetas: np.ndarray,
-                   means: np.ndarray,
-                   inv_stds: np.ndarray,
-                   observations: np.ndarray) -> np.ndarray:
+def policy_actions(
+  thetas: np.ndarray,
+  means: np.ndarray,
+  inv_stds: np.ndarray,
+  observations: np.ndarray,
+) -> np.ndarray:
   """Eq. 8 for a batch of policies, each on its own observation.
 
   The one policy rule of training and evaluation. Shapes are not validated
@@ -80,14 +83,16 @@ class LinearPolicy:
   def __post_init__(self):
     theta = np.array(self.theta, dtype=np.float64, copy=True)
     if theta.ndim != 2:
-      raise ValueError(f'theta must be 2-D (obs_size, action_size), got '
-                       f'shape {theta.shape}.')
+      raise ValueError(
+        f'theta must be 2-D (obs_size, action_size), got shape {theta.shape}.'
+      )
     if not np.all(np.isfinite(theta)):
       raise ValueError('theta must be finite.')
     if self.stats.size != theta.shape[0]:
       raise ValueError(
-          f'The statistics have {self.stats.size} components but theta of '
-          f'shape {theta.shape} expects obs_size {theta.shape[0]}.')
+        f'The statistics have {self.stats.size} components but theta of '
+        f'shape {theta.shape} expects obs_size {theta.shape[0]}.'
+      )
     theta.setflags(write=False)
     mean, inv_std = normalizer.normalization_arrays(self.stats, self.std_floor)
     object.__setattr__(self, 'theta', theta)
@@ -105,6 +110,7 @@ class LinearPolicy:
   def __call__(self, obs) -> np.ndarray:
     obs = np.asarray(obs, dtype=np.float64)
     if obs.shape != (self.obs_size,):
-      raise ValueError(f'observation must have shape ({self.obs_size},), got '
-                       f'{obs.shape}.')
+      raise ValueError(
+        f'observation must have shape ({self.obs_size},), got {obs.shape}.'
+      )
     return policy_action(self.theta, self._mean, self._inv_std, obs)

@@ -18,8 +18,11 @@ by row, so a rollout's result never depends on which rollouts share its
 batch, nor on the batch size.
 """
 
+from collections.abc import Callable
+from collections.abc import Mapping
+from collections.abc import Sequence
 import dataclasses
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 import dm_env
 from dm_env import specs
@@ -42,6 +45,7 @@ class EnvironmentHooks:
       rat's episode (e.g. the distance walked), or None: then the return
       ranks the best policy.
   """
+
   make_env: Callable[[], Any]
   flatten: Callable[[Any], np.ndarray]
   reset_with_seeds: Callable[[Any, np.ndarray, Sequence[int]], dm_env.TimeStep]
@@ -51,6 +55,7 @@ class EnvironmentHooks:
 @dataclasses.dataclass(frozen=True)
 class RolloutResult:
   """One episode: return, length, metric and the states' statistics."""
+
   total_reward: float
   steps: int
   metric: float
@@ -67,10 +72,15 @@ def sizes(env, hooks: EnvironmentHooks) -> tuple[int, int]:
   return obs_size, action_size
 
 
-def run_rollouts(env, hooks: EnvironmentHooks, thetas: np.ndarray,
-                 stats: normalizer.ObservationStats, std_floor: float,
-                 seeds: Sequence[int],
-                 collect_stats: Sequence[bool]) -> list[RolloutResult]:
+def run_rollouts(
+  env,
+  hooks: EnvironmentHooks,
+  thetas: np.ndarray,
+  stats: normalizer.ObservationStats,
+  std_floor: float,
+  seeds: Sequence[int],
+  collect_stats: Sequence[bool],
+) -> list[RolloutResult]:
   """Runs one episode per theta, `env.batch_size` at a time.
 
   Args:
@@ -113,8 +123,9 @@ def run_rollouts(env, hooks: EnvironmentHooks, thetas: np.ndarray,
           trace.append(row)
         else:
           trace.append(states)
-      actions = policy_lib.policy_actions(chunk_thetas[rows], mean, inv_std,
-                                          states)
+      actions = policy_lib.policy_actions(
+        chunk_thetas[rows], mean, inv_std, states
+      )
       # Every rat of the environment: no ids (its cheaper whole-batch path).
       time_step = env.step(actions, None if len(active) == batch else active)
       returns[rows] += np.asarray(time_step.reward, dtype=np.float64)
@@ -125,33 +136,44 @@ def run_rollouts(env, hooks: EnvironmentHooks, thetas: np.ndarray,
       terminal = np.asarray(time_step.discount) == 0.0
       for k in np.flatnonzero(done):
         i = active[k]
-        metric = (float(hooks.episode_metric(env, int(i)))
-                  if hooks.episode_metric else float(returns[i]))
+        metric = (
+          float(hooks.episode_metric(env, int(i)))
+          if hooks.episode_metric
+          else float(returns[i])
+        )
         results[chunk[i]] = RolloutResult(
-            total_reward=float(returns[i]), steps=int(steps[i]),
-            metric=metric, terminated=bool(terminal[k]),
-            observation_stats=None)
+          total_reward=float(returns[i]),
+          steps=int(steps[i]),
+          metric=metric,
+          terminated=bool(terminal[k]),
+          observation_stats=None,
+        )
       keep = ~done
       active = active[keep]
       time_step = dm_env.TimeStep(
-          step_type=np.asarray(time_step.step_type)[keep],
-          reward=np.asarray(time_step.reward)[keep],
-          discount=np.asarray(time_step.discount)[keep],
-          observation=_select(time_step.observation, keep))
+        step_type=np.asarray(time_step.step_type)[keep],
+        reward=np.asarray(time_step.reward)[keep],
+        discount=np.asarray(time_step.discount)[keep],
+        observation=_select(time_step.observation, keep),
+      )
     if collect:
       trace_array = np.stack(trace, axis=1)  # (rats, steps, obs_size)
       for i in ids:
         if collect_stats[chunk[i]]:
           results[chunk[i]] = dataclasses.replace(
-              results[chunk[i]], observation_stats=normalizer.stats_from_batch(
-                  trace_array[i, :steps[i]]))
+            results[chunk[i]],
+            observation_stats=normalizer.stats_from_batch(
+              trace_array[i, : steps[i]]
+            ),
+          )
   return results  # pytype: disable=bad-return-type
 
 
 def _select(observation, keep: np.ndarray):
   if isinstance(observation, Mapping):
-    return {name: np.asarray(value)[keep] for name, value in
-            observation.items()}
+    return {
+      name: np.asarray(value)[keep] for name, value in observation.items()
+    }
   return np.asarray(observation)[keep]
 
 
@@ -163,9 +185,12 @@ class SerialBatch:
   stacked per key (dicts) or as arrays.
   """
 
-  def __init__(self, make_single: Callable[[], dm_env.Environment],
-               batch_size: int,
-               seed_env: Callable[[dm_env.Environment, int], None]) -> None:
+  def __init__(
+    self,
+    make_single: Callable[[], dm_env.Environment],
+    batch_size: int,
+    seed_env: Callable[[dm_env.Environment, int], None],
+  ) -> None:
     if batch_size < 1:
       raise ValueError(f'batch_size must be >= 1, got {batch_size!r}.')
     self._envs = [make_single() for _ in range(batch_size)]
@@ -180,8 +205,9 @@ class SerialBatch:
     spec = self._envs[0].action_spec()
     return specs.Array((self.batch_size,) + tuple(spec.shape), spec.dtype)
 
-  def reset(self, env_id=None, seeds: Sequence[int] | None = None
-            ) -> dm_env.TimeStep:
+  def reset(
+    self, env_id=None, seeds: Sequence[int] | None = None
+  ) -> dm_env.TimeStep:
     ids = np.arange(self.batch_size) if env_id is None else np.asarray(env_id)
     steps = []
     for k, i in enumerate(ids):
@@ -212,13 +238,17 @@ class SerialBatch:
 def _stack(steps: Sequence[dm_env.TimeStep]) -> dm_env.TimeStep:
   first = steps[0].observation
   if isinstance(first, Mapping):
-    observation = {name: np.stack([np.asarray(s.observation[name])
-                                   for s in steps]) for name in first}
+    observation = {
+      name: np.stack([np.asarray(s.observation[name]) for s in steps])
+      for name in first
+    }
   else:
     observation = np.stack([np.asarray(s.observation) for s in steps])
   return dm_env.TimeStep(
-      step_type=np.array([int(s.step_type) for s in steps], dtype=np.int32),
-      reward=np.array([0.0 if s.reward is None else s.reward for s in steps]),
-      discount=np.array([1.0 if s.discount is None else s.discount
-                         for s in steps]),
-      observation=observation)
+    step_type=np.array([int(s.step_type) for s in steps], dtype=np.int32),
+    reward=np.array([0.0 if s.reward is None else s.reward for s in steps]),
+    discount=np.array(
+      [1.0 if s.discount is None else s.discount for s in steps]
+    ),
+    observation=observation,
+  )

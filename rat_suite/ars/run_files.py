@@ -6,10 +6,13 @@ atomically so that a killed run leaves the old file or the new one. The ARS
 trainer and the PPO trainer (`rat_suite.ppo`) both keep their runs this way.
 """
 
+from collections.abc import Callable
+from collections.abc import Mapping
+from collections.abc import Sequence
 import csv
 import json
 import os
-from typing import IO, Any, Callable, Mapping, Sequence
+from typing import IO, Any
 
 import ml_collections
 
@@ -43,9 +46,13 @@ def register_added_setting(name: str, value_before: Any) -> None:
   SETTINGS_ADDED_LATER[name] = value_before
 
 
-def check_same_run(saved: Mapping[str, Any], config: ml_collections.ConfigDict,
-                   path: str, resumable: Sequence[str],
-                   error: type[Exception]) -> None:
+def check_same_run(
+  saved: Mapping[str, Any],
+  config: ml_collections.ConfigDict,
+  path: str,
+  resumable: Sequence[str],
+  error: type[Exception],
+) -> None:
   """Raises `error` unless `config` is the saved run's, up to `resumable`.
 
   Args:
@@ -60,16 +67,21 @@ def check_same_run(saved: Mapping[str, Any], config: ml_collections.ConfigDict,
   for name, value in SETTINGS_ADDED_LATER.items():
     if name not in saved and name in current:
       saved[name] = value
-  differing = sorted(name for name in set(saved) | set(current)
-                     if name not in resumable and
-                     saved.get(name) != current.get(name))
+  differing = sorted(
+    name
+    for name in set(saved) | set(current)
+    if name not in resumable and saved.get(name) != current.get(name)
+  )
   if differing:
-    details = '; '.join(f'{name}: checkpoint {saved.get(name)!r}, config '
-                        f'{current.get(name)!r}' for name in differing[:5])
+    details = '; '.join(
+      f'{name}: checkpoint {saved.get(name)!r}, config {current.get(name)!r}'
+      for name in differing[:5]
+    )
     raise error(
-        f'{path} belongs to a run with another config ({details}). Use a new '
-        f'--workdir, or the checkpoint\'s config. A resumed run may change '
-        f'only {", ".join(resumable)}.')
+      f'{path} belongs to a run with another config ({details}). Use a new '
+      f"--workdir, or the checkpoint's config. A resumed run may change "
+      f'only {", ".join(resumable)}.'
+    )
 
 
 def read_progress(path: str, index_field: str, keep: int) -> list[dict]:
@@ -78,9 +90,11 @@ def read_progress(path: str, index_field: str, keep: int) -> list[dict]:
   if not os.path.exists(path):
     return []
   with open(path, newline='') as f:
-    return [row for row in csv.DictReader(f)
-            if row.get(index_field, '').isdigit() and
-            int(row[index_field]) < keep]
+    return [
+      row
+      for row in csv.DictReader(f)
+      if row.get(index_field, '').isdigit() and int(row[index_field]) < keep
+    ]
 
 
 def write_atomically(path: str, write: Callable[[IO[str]], Any]) -> None:
@@ -93,17 +107,22 @@ def write_atomically(path: str, write: Callable[[IO[str]], Any]) -> None:
   os.replace(tmp, path)
 
 
-def write_progress(path: str, fields: Sequence[str],
-                   rows: Sequence[Mapping[str, Any]]) -> None:
+def write_progress(
+  path: str, fields: Sequence[str], rows: Sequence[Mapping[str, Any]]
+) -> None:
   """Writes the progress CSV atomically."""
+
   def write(f):
     writer = csv.DictWriter(f, fieldnames=list(fields))
     writer.writeheader()
     writer.writerows(rows)
+
   write_atomically(path, write)
 
 
 def write_config(path: str, config: ml_collections.ConfigDict) -> None:
   """The run's config, readable (config.json), written atomically."""
-  write_atomically(path, lambda f: f.write(
-      config.to_json_best_effort(indent=2, sort_keys=True)))
+  write_atomically(
+    path,
+    lambda f: f.write(config.to_json_best_effort(indent=2, sort_keys=True)),
+  )

@@ -55,26 +55,35 @@ _TEST = 4
 
 def _index(value: int, name: str) -> int:
   # bool is an int subclass, and `epoch=True` is a bug, not epoch 1.
-  if (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or
-      value < 0):
+  if (
+    isinstance(value, bool)
+    or not isinstance(value, (int, np.integer))
+    or value < 0
+  ):
     raise ValueError(f'{name} must be a non-negative integer, got {value!r}.')
   return int(value)
 
 
 def _seed(run_seed: int, *spawn_key: int) -> int:
   sequence = np.random.SeedSequence(
-      entropy=_index(run_seed, 'run_seed'), spawn_key=spawn_key)
+    entropy=_index(run_seed, 'run_seed'), spawn_key=spawn_key
+  )
   return int(sequence.generate_state(1, dtype=np.uint32)[0])
 
 
 def direction_seed(run_seed: int, epoch: int, direction_index: int) -> int:
   """Seed of exploration direction `direction_index` of epoch `epoch`."""
-  return _seed(run_seed, _DIRECTION, _index(epoch, 'epoch'),
-               _index(direction_index, 'direction_index'))
+  return _seed(
+    run_seed,
+    _DIRECTION,
+    _index(epoch, 'epoch'),
+    _index(direction_index, 'direction_index'),
+  )
 
 
-def terrain_seed(run_seed: int, epoch: int, direction_index: int,
-                 schedule: str) -> int:
+def terrain_seed(
+  run_seed: int, epoch: int, direction_index: int, schedule: str
+) -> int:
   """Seed of the training terrain of both rollouts of one direction.
 
   There is deliberately no sign argument: the + and - rollouts of a direction
@@ -98,8 +107,10 @@ def terrain_seed(run_seed: int, epoch: int, direction_index: int,
     return _seed(run_seed, _TERRAIN_PER_EPOCH, epoch)
   if schedule == 'per_direction':
     return _seed(run_seed, _TERRAIN_PER_DIRECTION, epoch, direction_index)
-  raise ValueError(f'Unknown terrain schedule {schedule!r}; allowed: '
-                   f'{", ".join(TERRAIN_SCHEDULES)}.')
+  raise ValueError(
+    f'Unknown terrain schedule {schedule!r}; allowed: '
+    f'{", ".join(TERRAIN_SCHEDULES)}.'
+  )
 
 
 def validation_seed(run_seed: int, index: int = 0) -> int:

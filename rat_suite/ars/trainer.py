@@ -15,12 +15,12 @@ continues bit for bit. Each epoch ends with an atomic checkpoint
 (`checkpoint.npz`) and a row of `progress.csv` in the work directory.
 """
 
+from collections.abc import Callable
 import dataclasses
 import json
 import math
 import os
 import time
-from typing import Callable
 
 import ml_collections
 import numpy as np
@@ -30,23 +30,35 @@ from rat_suite.ars import checkpoint as checkpoint_lib
 from rat_suite.ars import config as config_lib
 from rat_suite.ars import normalizer
 from rat_suite.ars import policy
-from rat_suite.ars import seeding
 from rat_suite.ars import rollouts
 from rat_suite.ars import run_files
+from rat_suite.ars import seeding
 from rat_suite.ars import update
 
 CHECKPOINT_NAME = 'checkpoint.npz'
 PROGRESS_NAME = 'progress.csv'
 CONFIG_NAME = 'config.json'
 
-PROGRESS_FIELDS = ('epoch', 'mean_return', 'max_return', 'max_advance',
-                   'eval_return', 'eval_advance', 'eval_fell', 'sigma_r',
-                   'steps', 'total_steps', 'epoch_time_s', 'wall_time_s')
+PROGRESS_FIELDS = (
+  'epoch',
+  'mean_return',
+  'max_return',
+  'max_advance',
+  'eval_return',
+  'eval_advance',
+  'eval_fell',
+  'sigma_r',
+  'steps',
+  'total_steps',
+  'epoch_time_s',
+  'wall_time_s',
+)
 
 
 @dataclasses.dataclass(frozen=True)
 class EpochLog:
   """One row of progress.csv."""
+
   epoch: int
   mean_return: float
   max_return: float
@@ -69,8 +81,9 @@ def validation_episodes(config: ml_collections.ConfigDict) -> int:
   return int(config.ars.get('validation_episodes', 1))
 
 
-def epoch_jobs(config: ml_collections.ConfigDict,
-               epoch: int) -> list[backends.RolloutJob]:
+def epoch_jobs(
+  config: ml_collections.ConfigDict, epoch: int
+) -> list[backends.RolloutJob]:
   """The rollouts of an epoch: (+, -) per direction, then the validation ones.
 
   The validation rollouts run theta itself on the same validation episodes
@@ -84,85 +97,124 @@ def epoch_jobs(config: ml_collections.ConfigDict,
     jobs.append(backends.RolloutJob(i, +1, seed))
     jobs.append(backends.RolloutJob(i, -1, seed))
   for k in range(validation_episodes(config)):
-    jobs.append(backends.RolloutJob(
-        -1, 0, seeding.validation_seed(config.seed, k), collect_stats=False))
+    jobs.append(
+      backends.RolloutJob(
+        -1, 0, seeding.validation_seed(config.seed, k), collect_stats=False
+      )
+    )
   return jobs
 
 
-def check_same_run(saved_json: str, config: ml_collections.ConfigDict,
-                   path: str) -> None:
+def check_same_run(
+  saved_json: str, config: ml_collections.ConfigDict, path: str
+) -> None:
   """A checkpoint resumes only the run it came from."""
-  run_files.check_same_run(json.loads(saved_json), config, path,
-                           config_lib.RESUMABLE_CHANGES,
-                           checkpoint_lib.CheckpointMismatchError)
+  run_files.check_same_run(
+    json.loads(saved_json),
+    config,
+    path,
+    config_lib.RESUMABLE_CHANGES,
+    checkpoint_lib.CheckpointMismatchError,
+  )
 
 
-def initial_state(config: ml_collections.ConfigDict, obs_size: int,
-                  action_size: int) -> checkpoint_lib.TrainerState:
+def initial_state(
+  config: ml_collections.ConfigDict, obs_size: int, action_size: int
+) -> checkpoint_lib.TrainerState:
   theta = policy.init_theta(obs_size, action_size)
   stats = normalizer.empty_stats(obs_size)
   return checkpoint_lib.TrainerState(
-      epoch=0, theta=theta, stats=stats, best_theta=theta, best_stats=stats,
-      best_distance=-math.inf, best_epoch=-1,
-      config_json=run_files.config_json(config),
-      controller_name=str(config.get('controller', '')),
-      task_name=str(config.get('task', '')))
+    epoch=0,
+    theta=theta,
+    stats=stats,
+    best_theta=theta,
+    best_stats=stats,
+    best_distance=-math.inf,
+    best_epoch=-1,
+    config_json=run_files.config_json(config),
+    controller_name=str(config.get('controller', '')),
+    task_name=str(config.get('task', '')),
+  )
 
 
-def run_epoch(state: checkpoint_lib.TrainerState,
-              config: ml_collections.ConfigDict,
-              backend: backends.Backend,
-              ) -> tuple[checkpoint_lib.TrainerState, EpochLog]:
+def run_epoch(
+  state: checkpoint_lib.TrainerState,
+  config: ml_collections.ConfigDict,
+  backend: backends.Backend,
+) -> tuple[checkpoint_lib.TrainerState, EpochLog]:
   """One epoch of Algorithm 1: rollouts, update, normaliser merge."""
   started = time.perf_counter()
   epoch = state.epoch
   ars = config.ars
-  directions = update.epoch_directions(config.seed, epoch, ars.num_directions,
-                                       state.theta.shape)
+  directions = update.epoch_directions(
+    config.seed, epoch, ars.num_directions, state.theta.shape
+  )
   payload = backends.EpochPayload(
-      theta=np.asarray(state.theta), stats=state.stats, directions=directions,
-      noise=ars.noise, std_floor=ars.std_floor)
+    theta=np.asarray(state.theta),
+    stats=state.stats,
+    directions=directions,
+    noise=ars.noise,
+    std_floor=ars.std_floor,
+  )
   jobs = epoch_jobs(config, epoch)
   results = backend.run(payload, jobs)
   num_training = 2 * ars.num_directions
   training, validation = results[:num_training], results[num_training:]
   rewards_plus = np.array([r.total_reward for r in training[0::2]])
   rewards_minus = np.array([r.total_reward for r in training[1::2]])
-  step = update.ars_update(state.theta, directions, rewards_plus,
-                           rewards_minus, ars.step_size, ars.top_directions,
-                           step_along=ars.step_along, noise=ars.noise,
-                           reward_std=ars.reward_std)
+  step = update.ars_update(
+    state.theta,
+    directions,
+    rewards_plus,
+    rewards_minus,
+    ars.step_size,
+    ars.top_directions,
+    step_along=ars.step_along,
+    noise=ars.noise,
+    reward_std=ars.reward_std,
+  )
   stats = normalizer.merge_all(
-      state.stats, [r.observation_stats for r in training])
+    state.stats, [r.observation_stats for r in training]
+  )
 
   # The mean over the same validation episodes every epoch: epochs compare
   # like with like, and no test episode has a say.
   eval_advance = float(np.mean([r.metric for r in validation]))
   if eval_advance > state.best_distance:
     # The evaluation ran theta as it was at the start of this epoch.
-    best = dict(best_theta=state.theta, best_stats=state.stats,
-                best_distance=eval_advance, best_epoch=epoch)
+    best = dict(
+      best_theta=state.theta,
+      best_stats=state.stats,
+      best_distance=eval_advance,
+      best_epoch=epoch,
+    )
   else:
     best = {}
   elapsed = time.perf_counter() - started
   steps = int(sum(r.steps for r in results))
   new_state = dataclasses.replace(
-      state, epoch=epoch + 1, theta=step.theta, stats=stats,
-      wall_time_s=state.wall_time_s + elapsed, **best)
+    state,
+    epoch=epoch + 1,
+    theta=step.theta,
+    stats=stats,
+    wall_time_s=state.wall_time_s + elapsed,
+    **best,
+  )
   returns = np.concatenate([rewards_plus, rewards_minus])
   log = EpochLog(
-      epoch=epoch,
-      mean_return=float(returns.mean()),
-      max_return=float(returns.max()),
-      max_advance=float(max(r.metric for r in results)),
-      eval_return=float(np.mean([r.total_reward for r in validation])),
-      eval_advance=eval_advance,
-      eval_fell=any(r.terminated for r in validation),
-      sigma_r=step.sigma_r,
-      steps=steps,
-      total_steps=steps,  # Made cumulative by `train`.
-      epoch_time_s=elapsed,
-      wall_time_s=new_state.wall_time_s)
+    epoch=epoch,
+    mean_return=float(returns.mean()),
+    max_return=float(returns.max()),
+    max_advance=float(max(r.metric for r in results)),
+    eval_return=float(np.mean([r.total_reward for r in validation])),
+    eval_advance=eval_advance,
+    eval_fell=any(r.terminated for r in validation),
+    sigma_r=step.sigma_r,
+    steps=steps,
+    total_steps=steps,  # Made cumulative by `train`.
+    epoch_time_s=elapsed,
+    wall_time_s=new_state.wall_time_s,
+  )
   return new_state, log
 
 
@@ -170,24 +222,32 @@ def format_log(log: EpochLog, num_epochs: int) -> str:
   """The console line of an epoch, with an estimate of the time left."""
   remaining = num_epochs - log.epoch - 1
   eta_s = remaining * log.epoch_time_s
-  eta = (f'{eta_s / 3600:.1f} h' if eta_s >= 3600 else
-         f'{eta_s / 60:.1f} min' if eta_s >= 60 else f'{eta_s:.0f} s')
+  eta = (
+    f'{eta_s / 3600:.1f} h'
+    if eta_s >= 3600
+    else f'{eta_s / 60:.1f} min'
+    if eta_s >= 60
+    else f'{eta_s:.0f} s'
+  )
   fell = ' (fell)' if log.eval_fell else ''
-  return (f'epoch {log.epoch + 1:4d}/{num_epochs} | return mean '
-          f'{log.mean_return:8.1f} max {log.max_return:8.1f} | max advance '
-          f'{log.max_advance:5.2f} m | eval {log.eval_advance:5.2f} m{fell} | '
-          f'{log.steps / 1e3:6.0f}k steps in {log.epoch_time_s:5.1f} s | '
-          f'left {eta}')
+  return (
+    f'epoch {log.epoch + 1:4d}/{num_epochs} | return mean '
+    f'{log.mean_return:8.1f} max {log.max_return:8.1f} | max advance '
+    f'{log.max_advance:5.2f} m | eval {log.eval_advance:5.2f} m{fell} | '
+    f'{log.steps / 1e3:6.0f}k steps in {log.epoch_time_s:5.1f} s | '
+    f'left {eta}'
+  )
 
 
-def train(config: ml_collections.ConfigDict,
-          workdir: str,
-          hooks: rollouts.EnvironmentHooks,
-          *,
-          backend: backends.Backend | None = None,
-          log: Callable[[str], None] = print,
-          max_epochs_this_call: int | None = None
-          ) -> checkpoint_lib.TrainerState:
+def train(
+  config: ml_collections.ConfigDict,
+  workdir: str,
+  hooks: rollouts.EnvironmentHooks,
+  *,
+  backend: backends.Backend | None = None,
+  log: Callable[[str], None] = print,
+  max_epochs_this_call: int | None = None,
+) -> checkpoint_lib.TrainerState:
   """Trains, resuming from `workdir/checkpoint.npz` when it exists.
 
   Args:
@@ -214,11 +274,15 @@ def train(config: ml_collections.ConfigDict,
 
   if os.path.exists(checkpoint_path):
     state = checkpoint_lib.load_checkpoint(
-        checkpoint_path, expected_obs_size=obs_size,
-        expected_action_size=action_size)
+      checkpoint_path,
+      expected_obs_size=obs_size,
+      expected_action_size=action_size,
+    )
     check_same_run(state.config_json, config, checkpoint_path)
     # Keep the (resumable) changes of this call, for example more epochs.
-    state = dataclasses.replace(state, config_json=run_files.config_json(config))
+    state = dataclasses.replace(
+      state, config_json=run_files.config_json(config)
+    )
     log(f'Resuming {checkpoint_path} after epoch {state.epoch}.')
   else:
     state = initial_state(config, obs_size, action_size)
@@ -228,13 +292,15 @@ def train(config: ml_collections.ConfigDict,
 
   own_backend = backend is None
   if own_backend:
-    backend = backends.make_backend(config.backend, hooks,
-                                    config.num_workers, config.ray_address,
-                                    log=log)
+    backend = backends.make_backend(
+      config.backend, hooks, config.num_workers, config.ray_address, log=log
+    )
   try:
     epochs_run = 0
     while state.epoch < config.ars.num_epochs:
-      if max_epochs_this_call is not None and epochs_run >= max_epochs_this_call:
+      if (
+        max_epochs_this_call is not None and epochs_run >= max_epochs_this_call
+      ):
         break
       state, epoch_log = run_epoch(state, config, backend)
       total_steps += epoch_log.steps

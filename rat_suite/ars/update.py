@@ -60,8 +60,9 @@ class UpdateResult:
   kept_indices: np.ndarray
 
 
-def sample_directions(seed_sequence_or_rng: SeedLike, n: int,
-                      shape: tuple[int, ...]) -> np.ndarray:
+def sample_directions(
+  seed_sequence_or_rng: SeedLike, n: int, shape: tuple[int, ...]
+) -> np.ndarray:
   """n unit-variance Gaussian directions, shape (n, *shape).
 
   Args:
@@ -82,15 +83,17 @@ def sample_directions(seed_sequence_or_rng: SeedLike, n: int,
   return rng.standard_normal((int(n), *shape))
 
 
-def direction(run_seed: int, epoch: int, direction_index: int,
-              shape: tuple[int, ...]) -> np.ndarray:
+def direction(
+  run_seed: int, epoch: int, direction_index: int, shape: tuple[int, ...]
+) -> np.ndarray:
   """Direction `direction_index` of `epoch`: what a rollout worker rebuilds."""
   seed = seeding.direction_seed(run_seed, epoch, direction_index)
   return sample_directions(seed, 1, shape)[0]
 
 
-def epoch_directions(run_seed: int, epoch: int, num_directions: int,
-                     shape: tuple[int, ...]) -> np.ndarray:
+def epoch_directions(
+  run_seed: int, epoch: int, num_directions: int, shape: tuple[int, ...]
+) -> np.ndarray:
   """All directions of an epoch, shape (num_directions, *shape).
 
   Direction k depends only on (run_seed, epoch, k), never on how many
@@ -108,16 +111,18 @@ def perturbation(delta: np.ndarray, noise: float) -> np.ndarray:
   return noise * np.asarray(delta, dtype=np.float64)
 
 
-def perturbed_theta(theta: np.ndarray, delta: np.ndarray, noise: float,
-                    sign: int) -> np.ndarray:
+def perturbed_theta(
+  theta: np.ndarray, delta: np.ndarray, noise: float, sign: int
+) -> np.ndarray:
   """theta + sign * noise * delta, for sign +1 (the "+" rollout) or -1."""
   if sign not in (1, -1):
     raise ValueError(f'sign must be +1 or -1, got {sign!r}.')
   return theta + sign * perturbation(delta, noise)
 
 
-def select_top_directions(rewards_plus: np.ndarray, rewards_minus: np.ndarray,
-                          top_directions: int) -> np.ndarray:
+def select_top_directions(
+  rewards_plus: np.ndarray, rewards_minus: np.ndarray, top_directions: int
+) -> np.ndarray:
   """Indices of the best `top_directions` by max(r+, r-), best first.
 
   A stable sort of the negated scores keeps equal scores in index order, so
@@ -132,59 +137,84 @@ def _require_finite(values: np.ndarray, name: str) -> None:
     raise ValueError(f'{name} must be finite (found NaN or inf).')
 
 
-def _validate(theta: np.ndarray, directions: np.ndarray,
-              rewards_plus: np.ndarray, rewards_minus: np.ndarray,
-              step_size: float, top_directions: int, step_along: str,
-              noise: float | None, reward_std: str) -> None:
+def _validate(
+  theta: np.ndarray,
+  directions: np.ndarray,
+  rewards_plus: np.ndarray,
+  rewards_minus: np.ndarray,
+  step_size: float,
+  top_directions: int,
+  step_along: str,
+  noise: float | None,
+  reward_std: str,
+) -> None:
   """Raises ValueError, naming the argument, for any inconsistent input."""
   if theta.ndim < 1:
     raise ValueError('theta must have at least one dimension.')
   _require_finite(theta, 'theta')
   if directions.ndim != theta.ndim + 1 or directions.shape[1:] != theta.shape:
     raise ValueError(
-        f'directions must have shape (N, *theta.shape) = '
-        f'(N, {", ".join(map(str, theta.shape))}), got {directions.shape}.')
+      f'directions must have shape (N, *theta.shape) = '
+      f'(N, {", ".join(map(str, theta.shape))}), got {directions.shape}.'
+    )
   num_directions = directions.shape[0]
   if num_directions < 1:
     raise ValueError('ars_update needs at least one direction.')
   _require_finite(directions, 'directions')
-  for name, rewards in (('rewards_plus', rewards_plus),
-                        ('rewards_minus', rewards_minus)):
+  for name, rewards in (
+    ('rewards_plus', rewards_plus),
+    ('rewards_minus', rewards_minus),
+  ):
     if rewards.shape != (num_directions,):
-      raise ValueError(f'{name} must have shape ({num_directions},), one '
-                       f'reward per direction, got {rewards.shape}.')
+      raise ValueError(
+        f'{name} must have shape ({num_directions},), one '
+        f'reward per direction, got {rewards.shape}.'
+      )
     _require_finite(rewards, name)
-  if (isinstance(top_directions, bool) or
-      not isinstance(top_directions, (int, np.integer))):
+  if isinstance(top_directions, bool) or not isinstance(
+    top_directions, (int, np.integer)
+  ):
     raise ValueError(
-        f'top_directions must be an integer, got {top_directions!r}.')
+      f'top_directions must be an integer, got {top_directions!r}.'
+    )
   if not 1 <= top_directions <= num_directions:
-    raise ValueError(f'top_directions must be in [1, {num_directions}] (the '
-                     f'number of directions), got {top_directions}.')
+    raise ValueError(
+      f'top_directions must be in [1, {num_directions}] (the '
+      f'number of directions), got {top_directions}.'
+    )
   if not (np.isfinite(step_size) and step_size > 0):
     raise ValueError(f'step_size must be finite and > 0, got {step_size!r}.')
   if step_along not in STEP_ALONG_CHOICES:
-    raise ValueError(f'Unknown step_along {step_along!r}; allowed: '
-                     f'{", ".join(STEP_ALONG_CHOICES)}.')
+    raise ValueError(
+      f'Unknown step_along {step_along!r}; allowed: '
+      f'{", ".join(STEP_ALONG_CHOICES)}.'
+    )
   if reward_std not in REWARD_STD_CHOICES:
-    raise ValueError(f'Unknown reward_std {reward_std!r}; allowed: '
-                     f'{", ".join(REWARD_STD_CHOICES)}.')
+    raise ValueError(
+      f'Unknown reward_std {reward_std!r}; allowed: '
+      f'{", ".join(REWARD_STD_CHOICES)}.'
+    )
   if step_along == 'perturbation' and not (
-      noise is not None and np.isfinite(noise) and noise > 0):
-    raise ValueError(f"step_along='perturbation' needs the exploration noise "
-                     f'(finite, > 0), got noise={noise!r}.')
+    noise is not None and np.isfinite(noise) and noise > 0
+  ):
+    raise ValueError(
+      f"step_along='perturbation' needs the exploration noise "
+      f'(finite, > 0), got noise={noise!r}.'
+    )
 
 
-def ars_update(theta: np.ndarray,
-               directions: np.ndarray,
-               rewards_plus: np.ndarray,
-               rewards_minus: np.ndarray,
-               step_size: float,
-               top_directions: int,
-               *,
-               step_along: str = 'unit',
-               noise: float | None = None,
-               reward_std: str = 'kept_rewards') -> UpdateResult:
+def ars_update(
+  theta: np.ndarray,
+  directions: np.ndarray,
+  rewards_plus: np.ndarray,
+  rewards_minus: np.ndarray,
+  step_size: float,
+  top_directions: int,
+  *,
+  step_along: str = 'unit',
+  noise: float | None = None,
+  reward_std: str = 'kept_rewards',
+) -> UpdateResult:
   """One ARS V2-t step; see the module doc for the rule and its choices.
 
   The inputs are not modified.
@@ -214,17 +244,31 @@ def ars_update(theta: np.ndarray,
   directions = np.asarray(directions, dtype=np.float64)
   rewards_plus = np.asarray(rewards_plus, dtype=np.float64)
   rewards_minus = np.asarray(rewards_minus, dtype=np.float64)
-  _validate(theta, directions, rewards_plus, rewards_minus, step_size,
-            top_directions, step_along, noise, reward_std)
+  _validate(
+    theta,
+    directions,
+    rewards_plus,
+    rewards_minus,
+    step_size,
+    top_directions,
+    step_along,
+    noise,
+    reward_std,
+  )
   b = int(top_directions)
   kept = select_top_directions(rewards_plus, rewards_minus, b)
   differences = rewards_plus - rewards_minus
-  sigma_r = float(np.std({
-      'kept_rewards': np.concatenate([rewards_plus[kept],
-                                      rewards_minus[kept]]),
-      'differences': differences[kept],
-      'sums': rewards_plus[kept] + rewards_minus[kept],
-  }[reward_std]))
+  sigma_r = float(
+    np.std(
+      {
+        'kept_rewards': np.concatenate(
+          [rewards_plus[kept], rewards_minus[kept]]
+        ),
+        'differences': differences[kept],
+        'sums': rewards_plus[kept] + rewards_minus[kept],
+      }[reward_std]
+    )
+  )
   if sigma_r == 0.0 or not np.any(differences[kept]):
     return UpdateResult(theta=theta.copy(), sigma_r=sigma_r, kept_indices=kept)
 
@@ -237,4 +281,5 @@ def ars_update(theta: np.ndarray,
   if step_along == 'perturbation':
     scale *= noise
   return UpdateResult(
-      theta=theta + scale * weighted_sum, sigma_r=sigma_r, kept_indices=kept)
+    theta=theta + scale * weighted_sum, sigma_r=sigma_r, kept_indices=kept
+  )

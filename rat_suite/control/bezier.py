@@ -29,8 +29,9 @@ SWING_DEGREE = 11
 def _binomials(degree: int) -> np.ndarray:
   if degree < 0:
     raise ValueError(f'degree must be a non-negative integer, got {degree!r}.')
-  return np.array([math.comb(degree, i) for i in range(degree + 1)],
-                  dtype=np.float64)
+  return np.array(
+    [math.comb(degree, i) for i in range(degree + 1)], dtype=np.float64
+  )
 
 
 def bernstein_basis(s, degree: int = SWING_DEGREE) -> np.ndarray:
@@ -46,7 +47,7 @@ def bernstein_basis(s, degree: int = SWING_DEGREE) -> np.ndarray:
   """
   s = np.asarray(s, dtype=np.float64)[..., np.newaxis]
   exponents = np.arange(degree + 1, dtype=np.float64)
-  return _binomials(degree) * s**exponents * (1.0 - s)**(degree - exponents)
+  return _binomials(degree) * s**exponents * (1.0 - s) ** (degree - exponents)
 
 
 def bezier_curve(control_points, s) -> np.ndarray:
@@ -62,8 +63,9 @@ def bezier_curve(control_points, s) -> np.ndarray:
   control_points = np.asarray(control_points, dtype=np.float64)
   if control_points.ndim != 2 or control_points.shape[0] < 1:
     raise ValueError(
-        f'control_points must have shape (n + 1, dim), got '
-        f'{control_points.shape}.')
+      f'control_points must have shape (n + 1, dim), got '
+      f'{control_points.shape}.'
+    )
   degree = control_points.shape[0] - 1
   return bernstein_basis(s, degree) @ control_points
 
@@ -91,7 +93,8 @@ def stance_curve(phase, half_stride: float, depth: float) -> np.ndarray:
   """
   along = 1.0 - 2.0 * np.asarray(phase, dtype=np.float64)
   return np.stack(
-      [half_stride * along, depth * np.cos(0.5 * np.pi * along)], axis=-1)
+    [half_stride * along, depth * np.cos(0.5 * np.pi * along)], axis=-1
+  )
 
 
 def power_basis_matrix(degree: int = SWING_DEGREE) -> np.ndarray:
@@ -106,5 +109,5 @@ def power_basis_matrix(degree: int = SWING_DEGREE) -> np.ndarray:
   matrix = np.zeros((degree + 1, degree + 1))
   for j in range(degree + 1):
     for i in range(j + 1):
-      matrix[j, i] = binomials[j] * (-1)**(j - i) * math.comb(j, i)
+      matrix[j, i] = binomials[j] * (-1) ** (j - i) * math.comb(j, i)
   return matrix

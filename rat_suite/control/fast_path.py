@@ -25,7 +25,8 @@ per rat, Horner's rule for the legs in swing, the cosine for those in stance,
 and the IK: one compiled call for the whole batch (`kernels`).
 """
 
-from typing import Callable, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 
@@ -49,8 +50,7 @@ _POWER_BASIS_HIGH_FIRST = bezier.power_basis_matrix(_DEGREE)[::-1]
 _NEUTRAL = np.asarray(rat_constants.NEUTRAL_FOOT_POSITION, dtype=np.float64)
 
 
-def curve_vector(curve: generators.FootCurve,
-                 leg_offsets=None) -> np.ndarray:
+def curve_vector(curve: generators.FootCurve, leg_offsets=None) -> np.ndarray:
   """The curve vector (see the module doc) of a foot curve.
 
   Args:
@@ -59,19 +59,26 @@ def curve_vector(curve: generators.FootCurve,
   """
   bases = _NEUTRAL if leg_offsets is None else _NEUTRAL + leg_offsets
   power = _POWER_BASIS_HIGH_FIRST @ curve.swing_points
-  return np.concatenate([power[:, 0], power[:, 1],
-                         [curve.half_stride, curve.stance_depth],
-                         np.ravel(bases)])
+  return np.concatenate(
+    [
+      power[:, 0],
+      power[:, 1],
+      [curve.half_stride, curve.stance_depth],
+      np.ravel(bases),
+    ]
+  )
 
 
 class AffineMap(NamedTuple):
   """output = matrix @ action + offset."""
+
   matrix: np.ndarray
   offset: np.ndarray
 
   @classmethod
-  def from_function(cls, function: Callable[[np.ndarray], np.ndarray],
-                    input_size: int) -> 'AffineMap':
+  def from_function(
+    cls, function: Callable[[np.ndarray], np.ndarray], input_size: int
+  ) -> 'AffineMap':
     """The affine map equal to `function`, which must be affine.
 
     Raises:
@@ -96,8 +103,9 @@ class AffineMap(NamedTuple):
     i is the same bits whatever B is.
     """
     out = np.empty((len(actions), len(self.offset)))
-    kernels.curve_vectors_kernel(np.ascontiguousarray(actions, np.float64),
-                                 self.matrix, self.offset, out)
+    kernels.curve_vectors_kernel(
+      np.ascontiguousarray(actions, np.float64), self.matrix, self.offset, out
+    )
     return out
 
 
@@ -109,8 +117,11 @@ def foot_targets_batch(vectors: np.ndarray, phases: np.ndarray) -> np.ndarray:
     phases: (B, legs) leg phases in [0, 2): [0, 1) stance, [1, 2) swing.
   """
   out = np.empty(phases.shape + (2,))
-  kernels.foot_targets_kernel(np.ascontiguousarray(vectors, np.float64),
-                              np.ascontiguousarray(phases, np.float64), out)
+  kernels.foot_targets_kernel(
+    np.ascontiguousarray(vectors, np.float64),
+    np.ascontiguousarray(phases, np.float64),
+    out,
+  )
   return out
 
 
@@ -125,45 +136,74 @@ def joint_targets_batch(feet: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
   """
   joints = np.empty((len(feet), 2 * feet.shape[1]))
   clamped = np.empty((len(feet), feet.shape[1]), dtype=np.bool_)
-  kernels.joint_targets_kernel(np.ascontiguousarray(feet, np.float64),
-                               _KNEE_SIGNS, rat_constants.THIGH_LENGTH,
-                               rat_constants.SHANK_LENGTH, joints, clamped)
+  kernels.joint_targets_kernel(
+    np.ascontiguousarray(feet, np.float64),
+    _KNEE_SIGNS,
+    rat_constants.THIGH_LENGTH,
+    rat_constants.SHANK_LENGTH,
+    joints,
+    clamped,
+  )
   return joints, clamped
 
 
 def curve_joint_targets_batch(
-    actions: np.ndarray, times_s: np.ndarray, curve_map: AffineMap,
-    clock) -> tuple[np.ndarray, np.ndarray]:
+  actions: np.ndarray, times_s: np.ndarray, curve_map: AffineMap, clock
+) -> tuple[np.ndarray, np.ndarray]:
   """The whole step of a curve interface in one compiled call: servo
   targets (B, 8) and clamped (B, 4) of actions (B, n) at times (B,)."""
   joints = np.empty((len(actions), 2 * NUM_LEGS))
   clamped = np.empty((len(actions), NUM_LEGS), dtype=np.bool_)
   kernels.curve_joint_targets_kernel(
-      np.ascontiguousarray(actions, np.float64),
-      np.ascontiguousarray(times_s, np.float64), curve_map.matrix,
-      curve_map.offset, clock.period_s, clock.duty_factor, clock.cycle_shifts,
-      _KNEE_SIGNS, rat_constants.THIGH_LENGTH, rat_constants.SHANK_LENGTH,
-      joints, clamped)
+    np.ascontiguousarray(actions, np.float64),
+    np.ascontiguousarray(times_s, np.float64),
+    curve_map.matrix,
+    curve_map.offset,
+    clock.period_s,
+    clock.duty_factor,
+    clock.cycle_shifts,
+    _KNEE_SIGNS,
+    rat_constants.THIGH_LENGTH,
+    rat_constants.SHANK_LENGTH,
+    joints,
+    clamped,
+  )
   return joints, clamped
 
 
 def curve_joint_targets_latched_batch(
-    actions: np.ndarray, times_s: np.ndarray, curve_map: AffineMap, clock,
-    swing_actions: np.ndarray, in_swing: np.ndarray
+  actions: np.ndarray,
+  times_s: np.ndarray,
+  curve_map: AffineMap,
+  clock,
+  swing_actions: np.ndarray,
+  in_swing: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
   """`curve_joint_targets_batch` with swing curves held from lift-off
   (`kernels.curve_joint_targets_latched_kernel`); updates the memory
   swing_actions (B, legs, n) and in_swing (B, legs) in place, so both must
   be C-contiguous float64 / bool arrays."""
   if not (swing_actions.flags.c_contiguous and in_swing.flags.c_contiguous):
-    raise ValueError('swing_actions and in_swing must be C-contiguous (they '
-                     'are updated in place).')
+    raise ValueError(
+      'swing_actions and in_swing must be C-contiguous (they '
+      'are updated in place).'
+    )
   joints = np.empty((len(actions), 2 * NUM_LEGS))
   clamped = np.empty((len(actions), NUM_LEGS), dtype=np.bool_)
   kernels.curve_joint_targets_latched_kernel(
-      np.ascontiguousarray(actions, np.float64),
-      np.ascontiguousarray(times_s, np.float64), curve_map.matrix,
-      curve_map.offset, clock.period_s, clock.duty_factor, clock.cycle_shifts,
-      _KNEE_SIGNS, rat_constants.THIGH_LENGTH, rat_constants.SHANK_LENGTH,
-      swing_actions, in_swing, joints, clamped)
+    np.ascontiguousarray(actions, np.float64),
+    np.ascontiguousarray(times_s, np.float64),
+    curve_map.matrix,
+    curve_map.offset,
+    clock.period_s,
+    clock.duty_factor,
+    clock.cycle_shifts,
+    _KNEE_SIGNS,
+    rat_constants.THIGH_LENGTH,
+    rat_constants.SHANK_LENGTH,
+    swing_actions,
+    in_swing,
+    joints,
+    clamped,
+  )
   return joints, clamped

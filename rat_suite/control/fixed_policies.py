@@ -29,14 +29,20 @@ class ConstantActionPolicy:
   def __init__(self, action_spec: specs.BoundedArray, action):
     action = np.asarray(action, dtype=np.float64)
     if action.shape != tuple(action_spec.shape):
-      raise ValueError(f'Action has shape {action.shape}, the spec expects '
-                       f'{tuple(action_spec.shape)}.')
-    if not (np.all(np.isfinite(action)) and
-            np.all(action >= action_spec.minimum) and
-            np.all(action <= action_spec.maximum)):
-      raise ValueError(f'Action {action.tolist()} is not finite and within '
-                       f'the spec bounds [{action_spec.minimum}, '
-                       f'{action_spec.maximum}].')
+      raise ValueError(
+        f'Action has shape {action.shape}, the spec expects '
+        f'{tuple(action_spec.shape)}.'
+      )
+    if not (
+      np.all(np.isfinite(action))
+      and np.all(action >= action_spec.minimum)
+      and np.all(action <= action_spec.maximum)
+    ):
+      raise ValueError(
+        f'Action {action.tolist()} is not finite and within '
+        f'the spec bounds [{action_spec.minimum}, '
+        f'{action_spec.maximum}].'
+      )
     self._action = action
     self.action_spec = action_spec
 
@@ -60,16 +66,19 @@ def pure_bezier_action(convention: str = 'authors') -> np.ndarray:
   (-1, -1, -1, 0, 1, 1, 1, 1, 1, 1, 1, -1). Independent of k.
   """
   mapping = generators.parameter_map(convention, k=1.0)
-  action = generators.parameters_to_action(generators.template_parameters(1.0),
-                                           mapping)
+  action = generators.parameters_to_action(
+    generators.template_parameters(1.0), mapping
+  )
   return np.round(action, 12) + 0.0  # Exact integers; + 0.0 turns -0 into 0.
 
 
-def pure_bezier_policy(action_spec: specs.BoundedArray,
-                       convention: str = 'authors') -> ConstantActionPolicy:
+def pure_bezier_policy(
+  action_spec: specs.BoundedArray, convention: str = 'authors'
+) -> ConstantActionPolicy:
   """The pure Bezier benchmark policy for a 'bezier' environment."""
   if tuple(action_spec.shape) != (generators.ACTION_SIZE,):
     raise ValueError(
-        f'The pure Bezier gait needs the 12-D \'bezier\' interface; this '
-        f'environment\'s action spec has shape {tuple(action_spec.shape)}.')
+      f"The pure Bezier gait needs the 12-D 'bezier' interface; this "
+      f"environment's action spec has shape {tuple(action_spec.shape)}."
+    )
   return ConstantActionPolicy(action_spec, pure_bezier_action(convention))

@@ -64,28 +64,32 @@ RAHME_ACTION_SIZE = 10
 DEFAULT_K = 0.03
 """The paper's k in metres (the authors' code): half stride of the template."""
 
-TABLE_II_RANGES_IN_K = np.array([
-    [-1.0, 0.0],   # a0:  P0.x
-    [-1.4, 0.0],   # a1:  P1.x
-    [-1.5, 0.0],   # a2:  P2..P4.x
-    [-0.5, 0.5],   # a3:  P5..P7.x
-    [0.0, 1.5],    # a4:  P8, P9.x
-    [0.0, 1.4],    # a5:  P10.x
-    [0.0, 1.0],    # a6:  P11.x
-    [0.0, 0.3],    # a7:  P2..P4.y
-    [0.0, 0.3],    # a8:  P5, P6.y
-    [0.0, 0.4],    # a9:  P7..P9.y
-    [0.0, 1.0],    # a10: stance half stride
-    [-0.2, 0.0],   # a11: stance depth
-])
+TABLE_II_RANGES_IN_K = np.array(
+  [
+    [-1.0, 0.0],  # a0:  P0.x
+    [-1.4, 0.0],  # a1:  P1.x
+    [-1.5, 0.0],  # a2:  P2..P4.x
+    [-0.5, 0.5],  # a3:  P5..P7.x
+    [0.0, 1.5],  # a4:  P8, P9.x
+    [0.0, 1.4],  # a5:  P10.x
+    [0.0, 1.0],  # a6:  P11.x
+    [0.0, 0.3],  # a7:  P2..P4.y
+    [0.0, 0.3],  # a8:  P5, P6.y
+    [0.0, 0.4],  # a9:  P7..P9.y
+    [0.0, 1.0],  # a10: stance half stride
+    [-0.2, 0.0],  # a11: stance depth
+  ]
+)
 """Table II: (min, max) of each gait parameter, in units of k."""
 
 AUTHORS_TEMPLATE_IN_K = np.array(
-    [-1.0, -1.4, -1.5, 0.0, 1.5, 1.4, 1.0, 0.3, 0.3, 0.4, 1.0, -0.2])
+  [-1.0, -1.4, -1.5, 0.0, 1.5, 1.4, 1.0, 0.3, 0.3, 0.4, 1.0, -0.2]
+)
 """The authors' parameters at a = 0, in units of k: their template curve."""
 
 AUTHORS_SLOPE_IN_K = np.array(
-    [1.0, 1.4, 1.5, 0.5, 1.5, 1.4, 1.0, 0.3, 0.3, 0.4, 1.0, 0.2])
+  [1.0, 1.4, 1.5, 0.5, 1.5, 1.4, 1.0, 0.3, 0.3, 0.4, 1.0, 0.2]
+)
 """dp/da of the authors' map in units of k: p0 = k(a - 1), ..., p3 = 0.5 k a,
 ..., p11 = 0.2 k (a - 1)."""
 
@@ -97,13 +101,16 @@ _CONTROL_POINT_X = np.array([0, 1, 2, 2, 2, 3, 3, 3, 4, 4, 5, 6])
 _CONTROL_POINT_Y = np.array([-1, -1, 7, 7, 7, 8, 8, 9, 9, 9, -1, -1])
 
 HYUN_X_IN_L = np.array(
-    [-1.0, -1.4, -1.5, -1.5, -1.5, 0.0, 0.0, 0.0, 1.5, 1.5, 1.4, 1.0])
+  [-1.0, -1.4, -1.5, -1.5, -1.5, 0.0, 0.0, 0.0, 1.5, 1.5, 1.4, 1.0]
+)
 HYUN_Y_IN_H = np.array(
-    [0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 1.1, 1.1, 1.1, 0.0, 0.0])
+  [0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 1.1, 1.1, 1.1, 0.0, 0.0]
+)
 
 
 class ParameterMap(NamedTuple):
   """p = offset + slope * a, element-wise, in metres."""
+
   offset: np.ndarray
   slope: np.ndarray
 
@@ -114,6 +121,7 @@ class FootCurve(NamedTuple):
   Stance (S in [0, 1)) is Eq. 5's half cosine; swing (S in [1, 2)) is the
   Bezier curve over `swing_points` at s = S - 1.
   """
+
   swing_points: np.ndarray
   """Shape (12, 2): swing control points (x, y) in metres."""
   half_stride: float
@@ -128,20 +136,23 @@ def _check_k(k: float) -> float:
   except (TypeError, ValueError):
     value = math.nan
   if isinstance(k, bool) or not (math.isfinite(value) and value > 0):
-    raise ValueError(f'k must be a positive finite length in metres, got '
-                     f'{k!r}.')
+    raise ValueError(
+      f'k must be a positive finite length in metres, got {k!r}.'
+    )
   return value
 
 
 def _check_choice(value: str, name: str, allowed: tuple[str, ...]) -> str:
   if value not in allowed:
     raise ValueError(
-        f'Unknown {name} {value!r}; allowed: {", ".join(allowed)}.')
+      f'Unknown {name} {value!r}; allowed: {", ".join(allowed)}.'
+    )
   return value
 
 
-def parameter_map(convention: str = 'authors',
-                  k: float = DEFAULT_K) -> ParameterMap:
+def parameter_map(
+  convention: str = 'authors', k: float = DEFAULT_K
+) -> ParameterMap:
   """The affine map action -> parameters of a range convention (see top)."""
   _check_choice(convention, 'convention', CONVENTIONS)
   k = _check_k(k)
@@ -158,14 +169,16 @@ def action_bounds(convention: str = 'authors') -> np.ndarray:
   _check_choice(convention, 'convention', CONVENTIONS)
   bounds = np.tile([-1.0, 1.0], (ACTION_SIZE, 1))
   if convention == 'authors_clipped':
-    table = (TABLE_II_RANGES_IN_K - AUTHORS_TEMPLATE_IN_K[:, None]
-             ) / AUTHORS_SLOPE_IN_K[:, None]
+    table = (
+      TABLE_II_RANGES_IN_K - AUTHORS_TEMPLATE_IN_K[:, None]
+    ) / AUTHORS_SLOPE_IN_K[:, None]
     bounds = np.clip(table, -1.0, 1.0)
   return bounds
 
 
-def parameter_ranges(convention: str = 'authors',
-                     k: float = DEFAULT_K) -> np.ndarray:
+def parameter_ranges(
+  convention: str = 'authors', k: float = DEFAULT_K
+) -> np.ndarray:
   """(12, 2) (min, max) of each parameter over actions in [-1, 1], metres."""
   offset, slope = parameter_map(convention, k)
   low, high = action_bounds(convention).T
@@ -179,8 +192,9 @@ def action_to_parameters(action, mapping: ParameterMap) -> np.ndarray:
 
 def parameters_to_action(parameters, mapping: ParameterMap) -> np.ndarray:
   """The action that gives `parameters` (the inverse of the affine map)."""
-  return (np.asarray(parameters, dtype=np.float64) -
-          mapping.offset) / mapping.slope
+  return (
+    np.asarray(parameters, dtype=np.float64) - mapping.offset
+  ) / mapping.slope
 
 
 def template_parameters(k: float = DEFAULT_K) -> np.ndarray:
@@ -193,13 +207,15 @@ def paper_control_points(parameters, continuity: str = 'none') -> np.ndarray:
   _check_choice(continuity, 'continuity', CONTINUITY_OPTIONS)
   parameters = np.asarray(parameters, dtype=np.float64)
   if parameters.shape != (ACTION_SIZE,):
-    raise ValueError(f'Expected {ACTION_SIZE} gait parameters, got shape '
-                     f'{parameters.shape}.')
+    raise ValueError(
+      f'Expected {ACTION_SIZE} gait parameters, got shape {parameters.shape}.'
+    )
   # 'at_lift_off' holds a whole curve through a swing (the task does that):
   # any one curve is the 'none' curve.
   padded = np.append(parameters, 0.0)  # Index -1 reads the 0 of Table I.
   points = np.stack(
-      [padded[_CONTROL_POINT_X], padded[_CONTROL_POINT_Y]], axis=-1)
+    [padded[_CONTROL_POINT_X], padded[_CONTROL_POINT_Y]], axis=-1
+  )
   if continuity == 'tie_swing_ends':
     points[0, 0] = -parameters[10]
     points[-1, 0] = parameters[10]
@@ -209,21 +225,27 @@ def paper_control_points(parameters, continuity: str = 'none') -> np.ndarray:
 def paper_curve(parameters, continuity: str = 'none') -> FootCurve:
   """The paper's foot curve from its 12 gait parameters (metres)."""
   parameters = np.asarray(parameters, dtype=np.float64)
-  return FootCurve(paper_control_points(parameters, continuity),
-                   float(parameters[10]), float(parameters[11]))
+  return FootCurve(
+    paper_control_points(parameters, continuity),
+    float(parameters[10]),
+    float(parameters[11]),
+  )
 
 
 def hyun_control_points(half_stride: float, clearance: float) -> np.ndarray:
   """Hyun et al.'s swing control points (12, 2) for half stride L, height h."""
-  return np.stack(
-      [half_stride * HYUN_X_IN_L, clearance * HYUN_Y_IN_H], axis=-1)
+  return np.stack([half_stride * HYUN_X_IN_L, clearance * HYUN_Y_IN_H], axis=-1)
 
 
-def hyun_curve(half_stride: float, clearance: float,
-               stance_depth: float) -> FootCurve:
+def hyun_curve(
+  half_stride: float, clearance: float, stance_depth: float
+) -> FootCurve:
   """Hyun's swing curve with a matching stance of the same half stride."""
-  return FootCurve(hyun_control_points(half_stride, clearance),
-                   float(half_stride), float(stance_depth))
+  return FootCurve(
+    hyun_control_points(half_stride, clearance),
+    float(half_stride),
+    float(stance_depth),
+  )
 
 
 def swing_apex_height(swing_points, samples: int = 2001) -> float:
@@ -243,11 +265,13 @@ def rahme_base_clearance_in_k() -> float:
   """
   template = paper_control_points(AUTHORS_TEMPLATE_IN_K)
   return swing_apex_height(template) / swing_apex_height(
-      hyun_control_points(1.0, 1.0))
+    hyun_control_points(1.0, 1.0)
+  )
 
 
-def rahme_curve(action, k: float, base_clearance: float,
-                stance_depth: float) -> FootCurve:
+def rahme_curve(
+  action, k: float, base_clearance: float, stance_depth: float
+) -> FootCurve:
   """Rahme et al.'s curve from action[0:2]: L = k (1 + a0), h = h0 (1 + a1)."""
   half_stride = _check_k(k) * (1.0 + float(action[0]))
   clearance = base_clearance * (1.0 + float(action[1]))
@@ -269,8 +293,10 @@ def foot_offsets(phases, curve: FootCurve) -> np.ndarray:
   """
   phases = np.asarray(phases, dtype=np.float64)
   in_stance = phases < 1.0
-  stance = bezier.stance_curve(np.where(in_stance, phases, 0.0),
-                               curve.half_stride, curve.stance_depth)
-  swing = bezier.bezier_curve(curve.swing_points,
-                              np.clip(phases - 1.0, 0.0, 1.0))
+  stance = bezier.stance_curve(
+    np.where(in_stance, phases, 0.0), curve.half_stride, curve.stance_depth
+  )
+  swing = bezier.bezier_curve(
+    curve.swing_points, np.clip(phases - 1.0, 0.0, 1.0)
+  )
   return np.where(in_stance[..., np.newaxis], stance, swing)

@@ -20,17 +20,17 @@ builds one from its settings; `default_config(name)` lists them all.
 """
 
 import abc
+from collections.abc import Sequence
 import dataclasses
-from typing import Sequence
 
 from dm_env import specs
 import ml_collections
 import numpy as np
 
+from rat_suite import validation
 from rat_suite.control import fast_path
 from rat_suite.control import generators
 from rat_suite.control import kinematics
-from rat_suite import validation
 from rat_suite.control import phase
 from rat_suite.walkers import rat_constants
 
@@ -54,8 +54,9 @@ _NEUTRAL = np.asarray(rat_constants.NEUTRAL_FOOT_POSITION, dtype=np.float64)
 
 def make_action_spec(size: int) -> specs.BoundedArray:
   """The spec every interface uses: shape (size,), float64, [-1, 1]."""
-  return specs.BoundedArray(shape=(size,), dtype=np.float64, minimum=-1.0,
-                            maximum=1.0, name='action')
+  return specs.BoundedArray(
+    shape=(size,), dtype=np.float64, minimum=-1.0, maximum=1.0, name='action'
+  )
 
 
 def validate_action(action, spec: specs.BoundedArray) -> np.ndarray:
@@ -73,11 +74,12 @@ def validate_action(action, spec: specs.BoundedArray) -> np.ndarray:
   try:
     array = np.asarray(action, dtype=np.float64)
   except (TypeError, ValueError):
-    raise ValueError(
-        f'Action must be numeric, got {action!r}.') from None
+    raise ValueError(f'Action must be numeric, got {action!r}.') from None
   if array.shape != tuple(spec.shape):
-    raise ValueError(f'Action has shape {array.shape}, but {spec.name!r} '
-                     f'expects shape {tuple(spec.shape)}.')
+    raise ValueError(
+      f'Action has shape {array.shape}, but {spec.name!r} '
+      f'expects shape {tuple(spec.shape)}.'
+    )
   minimum, maximum = spec.minimum, spec.maximum
   if minimum.ndim == 0 and maximum.ndim == 0:
     # The common case, in plain floats (about 1 us against 3 us for numpy):
@@ -88,8 +90,10 @@ def validate_action(action, spec: specs.BoundedArray) -> np.ndarray:
   finite = np.isfinite(array)
   if not finite.all():
     bad = np.flatnonzero(~finite).tolist()
-    raise ValueError(f'Action has non-finite values (NaN or inf) at indices '
-                     f'{bad}: {array.tolist()}.')
+    raise ValueError(
+      f'Action has non-finite values (NaN or inf) at indices '
+      f'{bad}: {array.tolist()}.'
+    )
   return np.clip(array, minimum, maximum)
 
 
@@ -122,20 +126,22 @@ class ActionInterface(abc.ABC):
     """Servo targets (8,) in radians, ACTUATOR_NAMES order (not clipped to
     JOINT_RANGES: the servos' ctrlrange does that)."""
     return self.joint_targets_batch(
-        np.asarray(action, dtype=np.float64)[None],
-        np.array([float(time_s)]))[0]
+      np.asarray(action, dtype=np.float64)[None], np.array([float(time_s)])
+    )[0]
 
   def joint_targets_and_clamped(
-      self, action: np.ndarray, time_s: float) -> tuple[np.ndarray, np.ndarray]:
+    self, action: np.ndarray, time_s: float
+  ) -> tuple[np.ndarray, np.ndarray]:
     """Servo targets (8,) and, per leg (4,), whether the IK clamped its foot
     target into the workspace (always False for 'joint')."""
     joints, clamped = self.joint_targets_and_clamped_batch(
-        np.asarray(action, dtype=np.float64)[None],
-        np.array([float(time_s)]))
+      np.asarray(action, dtype=np.float64)[None], np.array([float(time_s)])
+    )
     return joints[0], clamped[0]
 
-  def joint_targets_batch(self, actions: np.ndarray,
-                          times_s: np.ndarray) -> np.ndarray:
+  def joint_targets_batch(
+    self, actions: np.ndarray, times_s: np.ndarray
+  ) -> np.ndarray:
     """Servo targets (B, 8) of valid actions (B, n) at episode times (B,).
 
     The one per-step rule of every path: a single rat is a batch of one, and
@@ -146,29 +152,32 @@ class ActionInterface(abc.ABC):
   def foot_targets(self, action: np.ndarray, time_s: float) -> np.ndarray:
     """Foot targets (4, 2) relative to the hips, metres, before clamping."""
     return self.foot_targets_batch(
-        np.asarray(action, dtype=np.float64)[None],
-        np.array([float(time_s)]))[0]
+      np.asarray(action, dtype=np.float64)[None], np.array([float(time_s)])
+    )[0]
 
   @abc.abstractmethod
-  def foot_targets_batch(self, actions: np.ndarray,
-                         times_s: np.ndarray) -> np.ndarray:
+  def foot_targets_batch(
+    self, actions: np.ndarray, times_s: np.ndarray
+  ) -> np.ndarray:
     """Foot targets (B, 4, 2) relative to the hips, before clamping."""
 
   @abc.abstractmethod
   def joint_targets_and_clamped_batch(
-      self, actions: np.ndarray,
-      times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    self, actions: np.ndarray, times_s: np.ndarray
+  ) -> tuple[np.ndarray, np.ndarray]:
     """(servo targets (B, 8), clamped (B, 4)) of actions (B, n)."""
 
 
 class _CurveInterface(ActionInterface):
   """An interface whose action affinely sets a foot curve (and residuals)."""
 
-  def __init__(self, action_size: int, clock: phase.GaitClock,
-               curve_vector_of_action):
+  def __init__(
+    self, action_size: int, clock: phase.GaitClock, curve_vector_of_action
+  ):
     super().__init__(action_size, clock)
     self._curve_map = fast_path.AffineMap.from_function(
-        curve_vector_of_action, action_size)
+      curve_vector_of_action, action_size
+    )
 
   @property
   def curve_map(self) -> fast_path.AffineMap:
@@ -176,25 +185,31 @@ class _CurveInterface(ActionInterface):
     return self._curve_map
 
   def foot_targets_batch(self, actions, times_s):
-    return fast_path.foot_targets_batch(self._curve_map.batch(actions),
-                                        self._clock.phases_batch(times_s))
+    return fast_path.foot_targets_batch(
+      self._curve_map.batch(actions), self._clock.phases_batch(times_s)
+    )
 
   def joint_targets_and_clamped_batch(self, actions, times_s):
-    return fast_path.curve_joint_targets_batch(actions, times_s,
-                                               self._curve_map, self._clock)
+    return fast_path.curve_joint_targets_batch(
+      actions, times_s, self._curve_map, self._clock
+    )
 
   latches_swing = False
   """Whether a leg's swing curve is held from its lift-off (needs the
   per-rat memory of `joint_targets_latched_batch`; the task keeps it)."""
 
   def joint_targets_latched_batch(
-      self, actions: np.ndarray, times_s: np.ndarray,
-      swing_actions: np.ndarray, in_swing: np.ndarray) -> np.ndarray:
+    self,
+    actions: np.ndarray,
+    times_s: np.ndarray,
+    swing_actions: np.ndarray,
+    in_swing: np.ndarray,
+  ) -> np.ndarray:
     """Servo targets (B, 8) with each swing curve held from lift-off; the
     memory swing_actions (B, 4, n) and in_swing (B, 4) is updated."""
     return fast_path.curve_joint_targets_latched_batch(
-        actions, times_s, self._curve_map, self._clock, swing_actions,
-        in_swing)[0]
+      actions, times_s, self._curve_map, self._clock, swing_actions, in_swing
+    )[0]
 
 
 class BezierInterface(_CurveInterface):
@@ -202,21 +217,29 @@ class BezierInterface(_CurveInterface):
 
   name = 'bezier'
 
-  def __init__(self, k: float = generators.DEFAULT_K,
-               convention: str = 'authors', continuity: str = 'none',
-               clock: phase.GaitClock = phase.GaitClock()):
+  def __init__(
+    self,
+    k: float = generators.DEFAULT_K,
+    convention: str = 'authors',
+    continuity: str = 'none',
+    clock: phase.GaitClock = phase.GaitClock(),
+  ):
     self.parameter_map = generators.parameter_map(convention, k)
     self.convention = convention
     self.continuity = continuity  # Checked by the first `curve` below.
     self.latches_swing = continuity == 'at_lift_off'
     low, high = generators.action_bounds(convention).T
     # Only 'authors_clipped' clips; the others take [-1, 1] as it is.
-    self._clip = (None if convention != 'authors_clipped' else
-                  (np.ascontiguousarray(low), np.ascontiguousarray(high)))
+    self._clip = (
+      None
+      if convention != 'authors_clipped'
+      else (np.ascontiguousarray(low), np.ascontiguousarray(high))
+    )
     # The affine map is of the action after the clip (the batch paths below
     # clip first).
-    super().__init__(generators.ACTION_SIZE, clock,
-                     self._curve_vector_of_clipped)
+    super().__init__(
+      generators.ACTION_SIZE, clock, self._curve_vector_of_clipped
+    )
 
   def clip_actions(self, actions: np.ndarray) -> np.ndarray:
     """The actions the convention uses ('authors_clipped' clips them)."""
@@ -227,7 +250,8 @@ class BezierInterface(_CurveInterface):
   def curve(self, action) -> generators.FootCurve:
     """The foot curve an action sets (direct evaluation)."""
     return self._curve_of_clipped(
-        self.clip_actions(np.asarray(action, dtype=np.float64)))
+      self.clip_actions(np.asarray(action, dtype=np.float64))
+    )
 
   def _curve_of_clipped(self, action) -> generators.FootCurve:
     parameters = generators.action_to_parameters(action, self.parameter_map)
@@ -240,13 +264,16 @@ class BezierInterface(_CurveInterface):
     return super().foot_targets_batch(self.clip_actions(actions), times_s)
 
   def joint_targets_and_clamped_batch(self, actions, times_s):
-    return super().joint_targets_and_clamped_batch(self.clip_actions(actions),
-                                                   times_s)
+    return super().joint_targets_and_clamped_batch(
+      self.clip_actions(actions), times_s
+    )
 
-  def joint_targets_latched_batch(self, actions, times_s, swing_actions,
-                                  in_swing):
+  def joint_targets_latched_batch(
+    self, actions, times_s, swing_actions, in_swing
+  ):
     return super().joint_targets_latched_batch(
-        self.clip_actions(actions), times_s, swing_actions, in_swing)
+      self.clip_actions(actions), times_s, swing_actions, in_swing
+    )
 
 
 class RahmeInterface(_CurveInterface):
@@ -254,23 +281,33 @@ class RahmeInterface(_CurveInterface):
 
   name = 'rahme'
 
-  def __init__(self, k: float = generators.DEFAULT_K,
-               base_clearance: float | None = None,
-               stance_depth: float | None = None,
-               residual_scale: float = DEFAULT_RESIDUAL_SCALE,
-               clock: phase.GaitClock = phase.GaitClock()):
+  def __init__(
+    self,
+    k: float = generators.DEFAULT_K,
+    base_clearance: float | None = None,
+    stance_depth: float | None = None,
+    residual_scale: float = DEFAULT_RESIDUAL_SCALE,
+    clock: phase.GaitClock = phase.GaitClock(),
+  ):
     self.k = k
-    self.base_clearance = (generators.rahme_base_clearance_in_k() * k
-                           if base_clearance is None else base_clearance)
-    self.stance_depth = (k * generators.AUTHORS_TEMPLATE_IN_K[11]
-                         if stance_depth is None else stance_depth)
+    self.base_clearance = (
+      generators.rahme_base_clearance_in_k() * k
+      if base_clearance is None
+      else base_clearance
+    )
+    self.stance_depth = (
+      k * generators.AUTHORS_TEMPLATE_IN_K[11]
+      if stance_depth is None
+      else stance_depth
+    )
     self.residual_scale = residual_scale
     super().__init__(generators.RAHME_ACTION_SIZE, clock, self._curve_vector)
 
   def curve(self, action) -> generators.FootCurve:
     """The shared foot curve an action sets (without residuals)."""
-    return generators.rahme_curve(action, self.k, self.base_clearance,
-                                  self.stance_depth)
+    return generators.rahme_curve(
+      action, self.k, self.base_clearance, self.stance_depth
+    )
 
   def residuals(self, action) -> np.ndarray:
     """Per-leg offsets (4, 2) added to every foot target."""
@@ -285,9 +322,11 @@ class FootPositionInterface(ActionInterface):
 
   name = 'foot_position'
 
-  def __init__(self,
-               box_half_extents: Sequence[float] = DEFAULT_BOX_HALF_EXTENTS,
-               clock: phase.GaitClock = phase.GaitClock()):
+  def __init__(
+    self,
+    box_half_extents: Sequence[float] = DEFAULT_BOX_HALF_EXTENTS,
+    clock: phase.GaitClock = phase.GaitClock(),
+  ):
     super().__init__(2 * fast_path.NUM_LEGS, clock)
     self.box_half_extents = tuple(float(e) for e in box_half_extents)
     self._offset = _NEUTRAL.ravel()
@@ -299,7 +338,8 @@ class FootPositionInterface(ActionInterface):
 
   def joint_targets_and_clamped_batch(self, actions, times_s):
     return fast_path.joint_targets_batch(
-        self.foot_targets_batch(actions, times_s))
+      self.foot_targets_batch(actions, times_s)
+    )
 
 
 class JointInterface(ActionInterface):
@@ -320,8 +360,10 @@ class JointInterface(ActionInterface):
 
   def joint_targets_and_clamped_batch(self, actions, times_s):
     del times_s
-    return (self._offset + self._slope * actions,
-            np.zeros((len(actions), fast_path.NUM_LEGS), dtype=bool))
+    return (
+      self._offset + self._slope * actions,
+      np.zeros((len(actions), fast_path.NUM_LEGS), dtype=bool),
+    )
 
 
 # ----------------------------------------------------------------- settings --
@@ -337,14 +379,17 @@ class JointInterface(ActionInterface):
 @dataclasses.dataclass(frozen=True)
 class ClockSettings:
   """The gait clock (`phase.GaitClock`): every interface has one."""
+
   period_s: float = phase.DEFAULT_PERIOD_S
   duty_factor: float = phase.DEFAULT_DUTY_FACTOR
   phase_offsets: tuple[float, ...] = phase.TROT_OFFSETS
 
   def __post_init__(self):
-    offsets = validation.numbers(self.phase_offsets,
-                                 'config.phase_offsets (FL, FR, RL, RR)',
-                                 fast_path.NUM_LEGS)
+    offsets = validation.numbers(
+      self.phase_offsets,
+      'config.phase_offsets (FL, FR, RL, RR)',
+      fast_path.NUM_LEGS,
+    )
     object.__setattr__(self, 'phase_offsets', offsets)
     try:
       self.clock()
@@ -352,8 +397,7 @@ class ClockSettings:
       raise ValueError(f'Bad gait clock in config: {error}') from None
 
   def clock(self) -> phase.GaitClock:
-    return phase.GaitClock(self.period_s, self.duty_factor,
-                           self.phase_offsets)
+    return phase.GaitClock(self.period_s, self.duty_factor, self.phase_offsets)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -361,6 +405,7 @@ class BezierSettings(ClockSettings):
   """`BezierInterface`'s arguments: k in metres, the range convention
   ('authors' | 'table_ii' | 'authors_clipped') and the continuity ('none' |
   'tie_swing_ends' | 'at_lift_off')."""
+
   k: float = generators.DEFAULT_K
   convention: str = 'authors'
   continuity: str = 'none'
@@ -368,14 +413,20 @@ class BezierSettings(ClockSettings):
   def __post_init__(self):
     super().__post_init__()
     validation.positive(self.k, 'config.k')
-    validation.choice(self.convention, 'config.convention',
-                      generators.CONVENTIONS)
-    validation.choice(self.continuity, 'config.continuity',
-                      generators.CONTINUITY_OPTIONS)
+    validation.choice(
+      self.convention, 'config.convention', generators.CONVENTIONS
+    )
+    validation.choice(
+      self.continuity, 'config.continuity', generators.CONTINUITY_OPTIONS
+    )
 
   def build(self) -> 'BezierInterface':
-    return BezierInterface(k=float(self.k), convention=self.convention,
-                           continuity=self.continuity, clock=self.clock())
+    return BezierInterface(
+      k=float(self.k),
+      convention=self.convention,
+      continuity=self.continuity,
+      clock=self.clock(),
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -383,6 +434,7 @@ class RahmeSettings(ClockSettings):
   """`RahmeInterface`'s arguments, heights in units of k: k (the base half
   stride L0), base_clearance_in_k (h0 / k, the authors' template apex),
   stance_depth_in_k (<= 0) and residual_scale_m."""
+
   k: float = generators.DEFAULT_K
   base_clearance_in_k: float = generators.rahme_base_clearance_in_k()
   stance_depth_in_k: float = float(generators.AUTHORS_TEMPLATE_IN_K[11])
@@ -393,29 +445,34 @@ class RahmeSettings(ClockSettings):
     validation.positive(self.k, 'config.k')
     validation.positive(self.base_clearance_in_k, 'config.base_clearance_in_k')
     validation.at_most(
-        self.stance_depth_in_k,
-        'config.stance_depth_in_k (negative presses the foot below neutral)',
-        0.0)
+      self.stance_depth_in_k,
+      'config.stance_depth_in_k (negative presses the foot below neutral)',
+      0.0,
+    )
     validation.non_negative(self.residual_scale_m, 'config.residual_scale_m')
 
   def build(self) -> 'RahmeInterface':
     k = float(self.k)
     return RahmeInterface(
-        k=k, base_clearance=k * float(self.base_clearance_in_k),
-        stance_depth=k * float(self.stance_depth_in_k),
-        residual_scale=float(self.residual_scale_m), clock=self.clock())
+      k=k,
+      base_clearance=k * float(self.base_clearance_in_k),
+      stance_depth=k * float(self.stance_depth_in_k),
+      residual_scale=float(self.residual_scale_m),
+      clock=self.clock(),
+    )
 
 
 @dataclasses.dataclass(frozen=True)
 class FootPositionSettings(ClockSettings):
   """`FootPositionInterface`'s arguments: the box half-extents (x, y), m."""
+
   box_half_extents_m: tuple[float, float] = DEFAULT_BOX_HALF_EXTENTS
 
   def __post_init__(self):
     super().__post_init__()
     extents = validation.numbers(
-        self.box_half_extents_m,
-        'config.box_half_extents_m (x, y in metres)', 2)
+      self.box_half_extents_m, 'config.box_half_extents_m (x, y in metres)', 2
+    )
     for extent in extents:
       validation.positive(extent, 'config.box_half_extents_m')
     object.__setattr__(self, 'box_half_extents_m', extents)
@@ -433,18 +490,20 @@ class JointSettings(ClockSettings):
 
 
 SETTINGS: dict[str, type[ClockSettings]] = {
-    'bezier': BezierSettings,
-    'rahme': RahmeSettings,
-    'foot_position': FootPositionSettings,
-    'joint': JointSettings,
+  'bezier': BezierSettings,
+  'rahme': RahmeSettings,
+  'foot_position': FootPositionSettings,
+  'joint': JointSettings,
 }
 """Each interface name's settings dataclass."""
 
 
 def _check_name(name: str) -> str:
   if name not in INTERFACE_NAMES:
-    raise ValueError(f'Unknown action interface {name!r}; valid names: '
-                     f'{", ".join(INTERFACE_NAMES)}.')
+    raise ValueError(
+      f'Unknown action interface {name!r}; valid names: '
+      f'{", ".join(INTERFACE_NAMES)}.'
+    )
   return name
 
 
@@ -455,7 +514,8 @@ def default_config(name: str) -> ml_collections.ConfigDict:
   """
   defaults = dataclasses.asdict(SETTINGS[_check_name(name)]())
   return ml_collections.ConfigDict(
-      {k: list(v) if isinstance(v, tuple) else v for k, v in defaults.items()})
+    {k: list(v) if isinstance(v, tuple) else v for k, v in defaults.items()}
+  )
 
 
 def settings_from_config(name: str, config=None) -> ClockSettings:
@@ -471,17 +531,18 @@ def settings_from_config(name: str, config=None) -> ClockSettings:
   unknown = sorted(set(given) - set(allowed))
   if unknown:
     raise ValueError(
-        f'Unknown setting(s) {unknown} for action interface {name!r}; '
-        f'allowed: {", ".join(sorted(allowed))}.')
+      f'Unknown setting(s) {unknown} for action interface {name!r}; '
+      f'allowed: {", ".join(sorted(allowed))}.'
+    )
   for key, value in given.items():
     if isinstance(value, list):
       given[key] = tuple(value)
   return cls(**given)
 
 
-def make_interface(name: str,
-                   config: ml_collections.ConfigDict | None = None
-                   ) -> ActionInterface:
+def make_interface(
+  name: str, config: ml_collections.ConfigDict | None = None
+) -> ActionInterface:
   """The action interface `name`, with `config` overriding its defaults.
 
   Args:

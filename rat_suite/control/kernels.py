@@ -32,8 +32,9 @@ def jit(function):
 _jit = jit
 
 
-def leg_phase(time_s: float, period_s: float, duty_factor: float,
-              cycle_shift: float) -> float:
+def leg_phase(
+  time_s: float, period_s: float, duty_factor: float, cycle_shift: float
+) -> float:
   """Phase S in [0, 2) of one leg (see `phase` for the reading of Eq. 2)."""
   cycle = (time_s / period_s + cycle_shift) % 1.0
   if cycle >= 1.0:  # `x % 1.0` returns 1.0 for tiny negative x.
@@ -75,8 +76,9 @@ def phases_kernel(times_s, period_s, duty_factor, cycle_shifts, out):
   """out[b, leg] = phase of `leg` at times_s[b]."""
   for b in range(times_s.shape[0]):
     for leg in range(cycle_shifts.shape[0]):
-      out[b, leg] = _leg_phase(times_s[b], period_s, duty_factor,
-                               cycle_shifts[leg])
+      out[b, leg] = _leg_phase(
+        times_s[b], period_s, duty_factor, cycle_shifts[leg]
+      )
 
 
 @_jit
@@ -107,24 +109,39 @@ def foot_targets_kernel(vectors, phases, out):
 
 
 @_jit
-def joint_targets_kernel(feet, knee_signs, thigh_length, shank_length,
-                         joints_out, clamped_out):
+def joint_targets_kernel(
+  feet, knee_signs, thigh_length, shank_length, joints_out, clamped_out
+):
   """IK of feet (B, legs, 2): joints_out (B, 2 legs), clamped_out (B, legs)."""
   for b in range(feet.shape[0]):
     for leg in range(feet.shape[1]):
-      hip, knee, clamped = _leg_ik(feet[b, leg, 0], feet[b, leg, 1],
-                                   knee_signs[leg], thigh_length,
-                                   shank_length)
+      hip, knee, clamped = _leg_ik(
+        feet[b, leg, 0],
+        feet[b, leg, 1],
+        knee_signs[leg],
+        thigh_length,
+        shank_length,
+      )
       joints_out[b, 2 * leg] = hip
       joints_out[b, 2 * leg + 1] = knee
       clamped_out[b, leg] = clamped
 
 
 @_jit
-def curve_joint_targets_kernel(actions, times_s, matrix, offset, period_s,
-                               duty_factor, cycle_shifts, knee_signs,
-                               thigh_length, shank_length, joints_out,
-                               clamped_out):
+def curve_joint_targets_kernel(
+  actions,
+  times_s,
+  matrix,
+  offset,
+  period_s,
+  duty_factor,
+  cycle_shifts,
+  knee_signs,
+  thigh_length,
+  shank_length,
+  joints_out,
+  clamped_out,
+):
   """The whole curve-interface step for a batch, in one call:
 
   action -> curve vector -> phases -> foot targets -> IK -> servo targets.
@@ -135,19 +152,31 @@ def curve_joint_targets_kernel(actions, times_s, matrix, offset, period_s,
     for leg in range(cycle_shifts.shape[0]):
       phase = _leg_phase(times_s[b], period_s, duty_factor, cycle_shifts[leg])
       x, y = _foot_target(vector, phase, leg)
-      hip, knee, clamped = _leg_ik(x, y, knee_signs[leg], thigh_length,
-                                   shank_length)
+      hip, knee, clamped = _leg_ik(
+        x, y, knee_signs[leg], thigh_length, shank_length
+      )
       joints_out[b, 2 * leg] = hip
       joints_out[b, 2 * leg + 1] = knee
       clamped_out[b, leg] = clamped
 
 
 @_jit
-def curve_joint_targets_latched_kernel(actions, times_s, matrix, offset,
-                                       period_s, duty_factor, cycle_shifts,
-                                       knee_signs, thigh_length, shank_length,
-                                       swing_actions, in_swing, joints_out,
-                                       clamped_out):
+def curve_joint_targets_latched_kernel(
+  actions,
+  times_s,
+  matrix,
+  offset,
+  period_s,
+  duty_factor,
+  cycle_shifts,
+  knee_signs,
+  thigh_length,
+  shank_length,
+  swing_actions,
+  in_swing,
+  joints_out,
+  clamped_out,
+):
   """`curve_joint_targets_kernel` with each leg's swing curve held from its
   lift-off ('at_lift_off'): a leg entering swing stores the action in
   swing_actions[b, leg] and follows that action's curve until touch-down;
@@ -169,8 +198,9 @@ def curve_joint_targets_latched_kernel(actions, times_s, matrix, offset,
       else:
         in_swing[b, leg] = False
         x, y = _foot_target(vector, phase, leg)
-      hip, knee, clamped = _leg_ik(x, y, knee_signs[leg], thigh_length,
-                                   shank_length)
+      hip, knee, clamped = _leg_ik(
+        x, y, knee_signs[leg], thigh_length, shank_length
+      )
       joints_out[b, 2 * leg] = hip
       joints_out[b, 2 * leg + 1] = knee
       clamped_out[b, leg] = clamped

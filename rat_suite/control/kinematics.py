@@ -27,8 +27,9 @@ the cost of numpy is per call, not per element); `inverse_kinematics_batch`
 is the numpy version for many targets at once (plots, tests, analysis).
 """
 
+from collections.abc import Sequence
 import math
-from typing import NamedTuple, Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -37,6 +38,7 @@ from rat_suite.walkers import rat_constants
 
 class IKSolution(NamedTuple):
   """Joint angles and which targets had to be moved into the workspace."""
+
   angles: np.ndarray
   """Shape (..., 2): (hip, knee) in radians for each target."""
   clamped: np.ndarray
@@ -44,33 +46,37 @@ class IKSolution(NamedTuple):
 
 
 def workspace_radii(
-    thigh_length: float = rat_constants.THIGH_LENGTH,
-    shank_length: float = rat_constants.SHANK_LENGTH) -> tuple[float, float]:
+  thigh_length: float = rat_constants.THIGH_LENGTH,
+  shank_length: float = rat_constants.SHANK_LENGTH,
+) -> tuple[float, float]:
   """(inner, outer) radius of the annulus the foot can reach around the hip."""
   if not (thigh_length > 0 and shank_length > 0):
     raise ValueError(
-        f'Link lengths must be positive, got thigh {thigh_length!r}, '
-        f'shank {shank_length!r}.')
+      f'Link lengths must be positive, got thigh {thigh_length!r}, '
+      f'shank {shank_length!r}.'
+    )
   return abs(thigh_length - shank_length), thigh_length + shank_length
 
 
 def knee_positions(
-    angles,
-    thigh_length: float = rat_constants.THIGH_LENGTH) -> np.ndarray:
+  angles, thigh_length: float = rat_constants.THIGH_LENGTH
+) -> np.ndarray:
   """Knee position (x, y) relative to the hip for joint angles (..., 2)."""
   hip = np.asarray(angles, dtype=np.float64)[..., 0]
   return thigh_length * np.stack([np.sin(hip), -np.cos(hip)], axis=-1)
 
 
 def forward_kinematics(
-    angles,
-    thigh_length: float = rat_constants.THIGH_LENGTH,
-    shank_length: float = rat_constants.SHANK_LENGTH) -> np.ndarray:
+  angles,
+  thigh_length: float = rat_constants.THIGH_LENGTH,
+  shank_length: float = rat_constants.SHANK_LENGTH,
+) -> np.ndarray:
   """Foot position (x, y) relative to the hip for joint angles (..., 2)."""
   angles = np.asarray(angles, dtype=np.float64)
   shank_angle = angles[..., 0] + angles[..., 1]
   shank = shank_length * np.stack(
-      [np.sin(shank_angle), -np.cos(shank_angle)], axis=-1)
+    [np.sin(shank_angle), -np.cos(shank_angle)], axis=-1
+  )
   return knee_positions(angles, thigh_length) + shank
 
 
@@ -82,19 +88,22 @@ def _clamp_with_radius(targets, thigh_length: float, shank_length: float):
   at_hip = radius == 0.0
   # A target at the hip has no direction: use straight down.
   direction = np.where(
-      at_hip[..., np.newaxis], np.array([0.0, -1.0]),
-      targets / np.where(at_hip, 1.0, radius)[..., np.newaxis])
+    at_hip[..., np.newaxis],
+    np.array([0.0, -1.0]),
+    targets / np.where(at_hip, 1.0, radius)[..., np.newaxis],
+  )
   clamped_radius = np.clip(radius, inner, outer)
   moved = (radius < inner) | (radius > outer)
-  clamped = np.where(moved[..., np.newaxis],
-                     direction * clamped_radius[..., np.newaxis], targets)
+  clamped = np.where(
+    moved[..., np.newaxis], direction * clamped_radius[..., np.newaxis], targets
+  )
   return clamped, clamped_radius, moved
 
 
 def clamp_to_workspace(
-    targets,
-    thigh_length: float = rat_constants.THIGH_LENGTH,
-    shank_length: float = rat_constants.SHANK_LENGTH
+  targets,
+  thigh_length: float = rat_constants.THIGH_LENGTH,
+  shank_length: float = rat_constants.SHANK_LENGTH,
 ) -> tuple[np.ndarray, np.ndarray]:
   """Moves targets (..., 2) radially into the reachable annulus.
 
@@ -106,11 +115,11 @@ def clamp_to_workspace(
 
 
 def leg_inverse_kinematics(
-    x: float,
-    y: float,
-    knee_sign: float,
-    thigh_length: float = rat_constants.THIGH_LENGTH,
-    shank_length: float = rat_constants.SHANK_LENGTH
+  x: float,
+  y: float,
+  knee_sign: float,
+  thigh_length: float = rat_constants.THIGH_LENGTH,
+  shank_length: float = rat_constants.SHANK_LENGTH,
 ) -> tuple[float, float, bool]:
   """IK of one leg in plain floats: (hip, knee, clamped). The per-step core.
 
@@ -134,76 +143,85 @@ def leg_inverse_kinematics(
       scale = inner / radius
       x, y = x * scale, y * scale
     radius, clamped = inner, inner > 0.0
-  cos_knee = ((radius * radius - thigh_length * thigh_length -
-               shank_length * shank_length) /
-              (2.0 * thigh_length * shank_length))
+  cos_knee = (
+    radius * radius - thigh_length * thigh_length - shank_length * shank_length
+  ) / (2.0 * thigh_length * shank_length)
   # Rounding can push the cosine a hair past +-1 on the boundary circles.
   cos_knee = min(1.0, max(-1.0, cos_knee))
   knee = math.copysign(math.acos(cos_knee), knee_sign)
   # atan2(x, -y) is the hip-to-foot direction measured from straight down;
   # the second term is the angle between that line and the thigh.
-  hip = math.atan2(x, -y) - math.atan2(shank_length * math.sin(knee),
-                                       thigh_length + shank_length *
-                                       math.cos(knee))
+  hip = math.atan2(x, -y) - math.atan2(
+    shank_length * math.sin(knee), thigh_length + shank_length * math.cos(knee)
+  )
   return hip, knee, clamped
 
 
 def inverse_kinematics(
-    targets,
-    knee_signs: Sequence[float] = rat_constants.KNEE_SIGN,
-    thigh_length: float = rat_constants.THIGH_LENGTH,
-    shank_length: float = rat_constants.SHANK_LENGTH) -> IKSolution:
+  targets,
+  knee_signs: Sequence[float] = rat_constants.KNEE_SIGN,
+  thigh_length: float = rat_constants.THIGH_LENGTH,
+  shank_length: float = rat_constants.SHANK_LENGTH,
+) -> IKSolution:
   """IK of a few legs: targets (legs, 2) -> IKSolution((legs, 2), (legs,)).
 
   A loop of `leg_inverse_kinematics`: the faster choice for the rat's 4 legs.
   """
   targets = np.asarray(targets, dtype=np.float64)
   if targets.ndim != 2 or targets.shape[1] != 2:
-    raise ValueError(
-        f'targets must have shape (legs, 2), got {targets.shape}.')
+    raise ValueError(f'targets must have shape (legs, 2), got {targets.shape}.')
   if len(knee_signs) != targets.shape[0]:
     raise ValueError(
-        f'Need one knee sign per leg: {targets.shape[0]} targets, '
-        f'{len(knee_signs)} knee signs.')
+      f'Need one knee sign per leg: {targets.shape[0]} targets, '
+      f'{len(knee_signs)} knee signs.'
+    )
   workspace_radii(thigh_length, shank_length)  # Checks the lengths.
   angles = []
   clamped = []
   for (x, y), knee_sign in zip(targets.tolist(), knee_signs):
     hip, knee, was_clamped = leg_inverse_kinematics(
-        x, y, knee_sign, thigh_length, shank_length)
+      x, y, knee_sign, thigh_length, shank_length
+    )
     angles.append((hip, knee))
     clamped.append(was_clamped)
   return IKSolution(np.array(angles), np.array(clamped, dtype=bool))
 
 
 def inverse_kinematics_batch(
-    targets,
-    knee_signs=rat_constants.KNEE_SIGN,
-    thigh_length: float = rat_constants.THIGH_LENGTH,
-    shank_length: float = rat_constants.SHANK_LENGTH) -> IKSolution:
+  targets,
+  knee_signs=rat_constants.KNEE_SIGN,
+  thigh_length: float = rat_constants.THIGH_LENGTH,
+  shank_length: float = rat_constants.SHANK_LENGTH,
+) -> IKSolution:
   """Numpy IK of many targets (..., 2); knee_signs broadcasts against (...).
 
   Same results as `inverse_kinematics`; use it for many targets at once.
   """
   clamped_targets, radius, moved = _clamp_with_radius(
-      targets, thigh_length, shank_length)
+    targets, thigh_length, shank_length
+  )
   x, y = clamped_targets[..., 0], clamped_targets[..., 1]
   # The clamped radius, not |(x, y)|: on a boundary circle it is exact, as in
   # the scalar solver, so both give a knee angle of exactly 0 (or pi).
-  cos_knee = ((radius * radius - thigh_length**2 - shank_length**2) /
-              (2.0 * thigh_length * shank_length))
-  knee = np.copysign(np.arccos(np.clip(cos_knee, -1.0, 1.0)),
-                     np.asarray(knee_signs, dtype=np.float64))
+  cos_knee = (radius * radius - thigh_length**2 - shank_length**2) / (
+    2.0 * thigh_length * shank_length
+  )
+  knee = np.copysign(
+    np.arccos(np.clip(cos_knee, -1.0, 1.0)),
+    np.asarray(knee_signs, dtype=np.float64),
+  )
   hip = np.arctan2(x, -y) - np.arctan2(
-      shank_length * np.sin(knee), thigh_length + shank_length * np.cos(knee))
+    shank_length * np.sin(knee), thigh_length + shank_length * np.cos(knee)
+  )
   return IKSolution(np.stack([hip, knee], axis=-1), moved)
 
 
 def clip_to_joint_ranges(
-    joint_targets,
-    joint_ranges: Sequence[tuple[float, float]] = rat_constants.JOINT_RANGES
+  joint_targets,
+  joint_ranges: Sequence[tuple[float, float]] = rat_constants.JOINT_RANGES,
 ) -> np.ndarray:
   """Clips servo targets (..., 8) to `JOINT_RANGES` (what ctrlrange does)."""
   ranges = np.asarray(joint_ranges, dtype=np.float64)
-  return np.clip(np.asarray(joint_targets, dtype=np.float64), ranges[:, 0],
-                 ranges[:, 1])
+  return np.clip(
+    np.asarray(joint_targets, dtype=np.float64), ranges[:, 0], ranges[:, 1]
+  )

@@ -28,9 +28,9 @@ is their trot: diagonal pairs (FL, RR) and (FR, RL) move together, half a cycle
 apart.
 """
 
+from collections.abc import Sequence
 import dataclasses
 import math
-from typing import Sequence
 
 import numpy as np
 
@@ -58,7 +58,7 @@ def _as_float(value, name: str) -> float:
 
 
 def validate_gait_timing(
-    period_s: float, duty_factor: float, offsets: Sequence[float]
+  period_s: float, duty_factor: float, offsets: Sequence[float]
 ) -> tuple[float, float, tuple[float, ...]]:
   """Checks the clock's settings; returns them as floats.
 
@@ -71,17 +71,19 @@ def validate_gait_timing(
   duty_factor = _as_float(duty_factor, 'duty_factor')
   if not (math.isfinite(period_s) and period_s > 0):
     raise ValueError(
-        f'period_s must be a positive finite number of seconds, got '
-        f'{period_s!r}.')
+      f'period_s must be a positive finite number of seconds, got {period_s!r}.'
+    )
   if not (math.isfinite(duty_factor) and 0.0 < duty_factor < 1.0):
     raise ValueError(
-        f'duty_factor must lie strictly between 0 and 1 (the stance fraction '
-        f'of the cycle), got {duty_factor!r}.')
+      f'duty_factor must lie strictly between 0 and 1 (the stance fraction '
+      f'of the cycle), got {duty_factor!r}.'
+    )
   try:
     offsets = tuple(_as_float(offset, 'offsets') for offset in offsets)
   except TypeError:
     raise ValueError(
-        f'offsets must be a sequence of numbers, got {offsets!r}.') from None
+      f'offsets must be a sequence of numbers, got {offsets!r}.'
+    ) from None
   if not offsets:
     raise ValueError('offsets must name at least one leg, got none.')
   if not all(math.isfinite(offset) for offset in offsets):
@@ -99,28 +101,33 @@ class GaitClock:
     offsets: Per-leg phase difference dS in S units on [0, 2), leg order
       [FL, FR, RL, RR] for the rat.
   """
+
   period_s: float = DEFAULT_PERIOD_S
   duty_factor: float = DEFAULT_DUTY_FACTOR
   offsets: tuple[float, ...] = TROT_OFFSETS
 
   def __post_init__(self):
     period_s, duty_factor, offsets = validate_gait_timing(
-        self.period_s, self.duty_factor, self.offsets)
+      self.period_s, self.duty_factor, self.offsets
+    )
     object.__setattr__(self, 'period_s', period_s)
     object.__setattr__(self, 'duty_factor', duty_factor)
     object.__setattr__(self, 'offsets', offsets)
     # Precomputed once: the per-step path only adds them.
-    object.__setattr__(self, '_cycle_shifts',
-                       tuple(offset / 2.0 for offset in offsets))
+    object.__setattr__(
+      self, '_cycle_shifts', tuple(offset / 2.0 for offset in offsets)
+    )
 
   def phases_batch(self, times_s: np.ndarray) -> np.ndarray:
     """Leg phases (B, legs) at elapsed times (B,): the one phase rule
     (`kernels.leg_phase`), row by row. No checks (the per-step path)."""
     from rat_suite.control import kernels  # pylint: disable=g-import-not-at-top
+
     times_s = np.ascontiguousarray(times_s, dtype=np.float64)
     out = np.empty((len(times_s), len(self.offsets)))
-    kernels.phases_kernel(times_s, self.period_s, self.duty_factor,
-                          self.cycle_shifts, out)
+    kernels.phases_kernel(
+      times_s, self.period_s, self.duty_factor, self.cycle_shifts, out
+    )
     return out
 
   @property
@@ -137,10 +144,12 @@ class GaitClock:
     return self.phases_batch(np.array([float(time_s)]))[0]
 
 
-def leg_phases(time_s: float,
-               period_s: float = DEFAULT_PERIOD_S,
-               duty_factor: float = DEFAULT_DUTY_FACTOR,
-               offsets: Sequence[float] = TROT_OFFSETS) -> np.ndarray:
+def leg_phases(
+  time_s: float,
+  period_s: float = DEFAULT_PERIOD_S,
+  duty_factor: float = DEFAULT_DUTY_FACTOR,
+  offsets: Sequence[float] = TROT_OFFSETS,
+) -> np.ndarray:
   """Phase S in [0, 2) of every leg at elapsed time `time_s` (Eq. 2).
 
   Args:
@@ -156,8 +165,9 @@ def leg_phases(time_s: float,
     ValueError: for a non-finite time or invalid clock settings.
   """
   if not math.isfinite(time_s):
-    raise ValueError(f'time_s must be a finite number of seconds, got '
-                     f'{time_s!r}.')
+    raise ValueError(
+      f'time_s must be a finite number of seconds, got {time_s!r}.'
+    )
   return GaitClock(period_s, duty_factor, offsets).phases(float(time_s))
 
 

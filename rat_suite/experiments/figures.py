@@ -4,7 +4,9 @@ Every function takes what `paper` measured and a PNG path, so that each is
 drawn again from the results without running anything.
 """
 
-from typing import Any, Mapping, Sequence
+from collections.abc import Mapping
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -13,10 +15,12 @@ def _pyplot():
   try:
     import matplotlib  # pylint: disable=g-import-not-at-top
   except ImportError as error:
-    raise SystemExit("The figures need matplotlib: pip install -e '.[plot]'"
-                     ) from error
+    raise SystemExit(
+      "The figures need matplotlib: pip install -e '.[plot]'"
+    ) from error
   matplotlib.use('Agg')
   from matplotlib import pyplot  # pylint: disable=g-import-not-at-top
+
   return pyplot
 
 
@@ -26,10 +30,14 @@ def _save(figure, path: str) -> None:
   _pyplot().close(figure)
 
 
-def training_curves(curves: Sequence[Mapping[str, Any]],
-                    baselines: Mapping[str, float | None], path: str,
-                    labels: Mapping[str, str], colors: Mapping[str, str],
-                    x_key: str = 'epochs') -> None:
+def training_curves(
+  curves: Sequence[Mapping[str, Any]],
+  baselines: Mapping[str, float | None],
+  path: str,
+  labels: Mapping[str, str],
+  colors: Mapping[str, str],
+  x_key: str = 'epochs',
+) -> None:
   """Fig. 5: per scene, each method's mean over seeds of the maximum advance
   per epoch, shaded +-1 std; the pure Bezier gait's test advance dashed.
 
@@ -46,20 +54,32 @@ def training_curves(curves: Sequence[Mapping[str, Any]],
   tasks = list(dict.fromkeys(c['task'] for c in curves))
   columns = min(2, len(tasks))
   rows = int(np.ceil(len(tasks) / columns))
-  figure, axes = plt.subplots(rows, columns, squeeze=False,
-                              figsize=(5.2 * columns, 3.6 * rows))
+  figure, axes = plt.subplots(
+    rows, columns, squeeze=False, figsize=(5.2 * columns, 3.6 * rows)
+  )
   for ax, task in zip(axes.flat, tasks):
     for c in (c for c in curves if c['task'] == task):
       epochs = np.asarray(c[x_key])
       mean, std = np.asarray(c['mean']), np.asarray(c['std'])
       color = colors.get(c['method'])
-      ax.plot(epochs, mean, color=color, lw=1.6,
-              label=labels.get(c['method'], c['method']))
-      ax.fill_between(epochs, mean - std, mean + std, color=color, alpha=0.2,
-                      lw=0)
+      ax.plot(
+        epochs,
+        mean,
+        color=color,
+        lw=1.6,
+        label=labels.get(c['method'], c['method']),
+      )
+      ax.fill_between(
+        epochs, mean - std, mean + std, color=color, alpha=0.2, lw=0
+      )
     if baselines.get(task) is not None:
-      ax.axhline(baselines[task], color='k', ls='--', lw=1.2,
-                 label=labels.get('pure_bezier', 'pure Bezier'))
+      ax.axhline(
+        baselines[task],
+        color='k',
+        ls='--',
+        lw=1.2,
+        label=labels.get('pure_bezier', 'pure Bezier'),
+      )
     ax.set_title(task)
     if x_key == 'epochs':
       ax.xaxis.get_major_locator().set_params(integer=True)
@@ -69,19 +89,23 @@ def training_curves(curves: Sequence[Mapping[str, Any]],
       ax.set_xlabel('environment steps')
       ax.set_ylabel('best max advance so far (m)')
     ax.grid(alpha=0.3)
-  for ax in list(axes.flat)[len(tasks):]:
+  for ax in list(axes.flat)[len(tasks) :]:
     ax.axis('off')
   axes.flat[0].legend(fontsize=8)
   _save(figure, path)
 
 
 def _label_text(label) -> str:
-  return label if isinstance(label, str) else ('-' if label is None else
-                                               f'{label:.2f}')
+  return (
+    label
+    if isinstance(label, str)
+    else ('-' if label is None else f'{label:.2f}')
+  )
 
 
-def transfer_grid(rows: Sequence[Mapping[str, Any]], scenes: Sequence[str],
-                  path: str) -> None:
+def transfer_grid(
+  rows: Sequence[Mapping[str, Any]], scenes: Sequence[str], path: str
+) -> None:
   """Table IV as a grid: trained on (rows) x tested on (columns), coloured
   by the mean final advance, with the cell's label written in it."""
   plt = _pyplot()
@@ -91,9 +115,11 @@ def transfer_grid(rows: Sequence[Mapping[str, Any]], scenes: Sequence[str],
     i, j = scenes.index(row['trained_on']), scenes.index(row['tested_on'])
     grid[i, j] = np.nan if row['mean'] is None else row['mean']
     paper = row.get('paper')
-    text[i, j] = (f'{_label_text(row["label"])}\n'
-                  f'({_label_text(paper)})' if paper is not None else
-                  _label_text(row['label']))
+    text[i, j] = (
+      f'{_label_text(row["label"])}\n({_label_text(paper)})'
+      if paper is not None
+      else _label_text(row['label'])
+    )
   figure, ax = plt.subplots(figsize=(6, 4.6))
   image = ax.imshow(grid, cmap='viridis')
   for (i, j), t in text.items():
@@ -102,7 +128,7 @@ def transfer_grid(rows: Sequence[Mapping[str, Any]], scenes: Sequence[str],
   ax.set_yticks(range(len(scenes)), scenes)
   ax.set_xlabel('tested on')
   ax.set_ylabel('trained on')
-  ax.set_title('Final advance (m); the paper\'s in brackets')
+  ax.set_title("Final advance (m); the paper's in brackets")
   figure.colorbar(image, ax=ax, label='mean final advance (m)')
   _save(figure, path)
 
@@ -113,40 +139,69 @@ def _bars(ax, groups, series, values, errors, labels, colors, ylabel):
   for k, name in enumerate(series):
     v = np.array([np.nan if a is None else a for a in values[name]], float)
     e = np.array([0 if a is None else a for a in errors[name]], float)
-    ax.bar(x + (k - (len(series) - 1) / 2) * width, v, width, yerr=e,
-           label=labels.get(name, name), color=colors.get(name), alpha=0.85,
-           capsize=2)
+    ax.bar(
+      x + (k - (len(series) - 1) / 2) * width,
+      v,
+      width,
+      yerr=e,
+      label=labels.get(name, name),
+      color=colors.get(name),
+      alpha=0.85,
+      capsize=2,
+    )
   ax.set_xticks(x, groups)
   ax.set_ylabel(ylabel)
   ax.grid(alpha=0.3, axis='y')
 
 
-def obstacle_bars(rows: Sequence[Mapping[str, Any]], scenes: Sequence[str],
-                  methods: Sequence[str], path: str,
-                  labels: Mapping[str, str], colors: Mapping[str, str]
-                  ) -> None:
+def obstacle_bars(
+  rows: Sequence[Mapping[str, Any]],
+  scenes: Sequence[str],
+  methods: Sequence[str],
+  path: str,
+  labels: Mapping[str, str],
+  colors: Mapping[str, str],
+) -> None:
   """Table V: maximum advance and obstacle clearance per scene and method,
   bars of the mean over seeds with +-1 std."""
   plt = _pyplot()
   figure, axes = plt.subplots(1, 2, figsize=(11, 3.8))
-  clearance_scenes = [s for s in scenes if any(
+  clearance_scenes = [
+    s
+    for s in scenes
+    if any(
       r['tested_on'] == s and r['max_obstacle_clearance'] is not None
-      for r in rows)]
+      for r in rows
+    )
+  ]
   for ax, key, scale, ylabel, groups in (
-      (axes[0], 'max_advance', 1.0, 'maximum advance (m)', scenes),
-      (axes[1], 'max_obstacle_clearance', 100.0,
-       'maximum obstacle clearance (cm)', clearance_scenes)):
+    (axes[0], 'max_advance', 1.0, 'maximum advance (m)', scenes),
+    (
+      axes[1],
+      'max_obstacle_clearance',
+      100.0,
+      'maximum obstacle clearance (cm)',
+      clearance_scenes,
+    ),
+  ):
     values = {m: [] for m in methods}
     errors = {m: [] for m in methods}
     for scene in groups:
       for m in methods:
-        row = next(r for r in rows if r['tested_on'] == scene and
-                   r['method'] == m)
+        row = next(
+          r for r in rows if r['tested_on'] == scene and r['method'] == m
+        )
         cell = row[key]
-        mean = None if cell is None or cell['mean'] is None else (
-            cell['mean'] * scale)
-        std = None if cell is None or cell['std_over_seeds'] is None else (
-            cell['std_over_seeds'] * scale)
+        mean = (
+          None
+          if cell is None or cell['mean'] is None
+          else (cell['mean'] * scale)
+        )
+        std = (
+          None
+          if cell is None or cell['std_over_seeds'] is None
+          else (cell['std_over_seeds'] * scale)
+        )
         values[m].append(mean)
         errors[m].append(std)
     _bars(ax, groups, methods, values, errors, labels, colors, ylabel)
@@ -156,34 +211,49 @@ def obstacle_bars(rows: Sequence[Mapping[str, Any]], scenes: Sequence[str],
   _save(figure, path)
 
 
-def stability_bars(rows: Sequence[Mapping[str, Any]],
-                   measures: Sequence[str], path: str,
-                   labels: Mapping[str, str], colors: Mapping[str, str]
-                   ) -> None:
+def stability_bars(
+  rows: Sequence[Mapping[str, Any]],
+  measures: Sequence[str],
+  path: str,
+  labels: Mapping[str, str],
+  colors: Mapping[str, str],
+) -> None:
   """Table VI: each measure on flat, grouped by training scene and method."""
   plt = _pyplot()
   trained = list(dict.fromkeys(r['trained_on'] for r in rows))
   methods = list(dict.fromkeys(r['method'] for r in rows))
-  figure, axes = plt.subplots(1, len(measures), figsize=(3.4 * len(measures),
-                                                         3.4))
+  figure, axes = plt.subplots(
+    1, len(measures), figsize=(3.4 * len(measures), 3.4)
+  )
   for ax, measure in zip(np.atleast_1d(axes), measures):
     values = {m: [] for m in methods}
     errors = {m: [] for m in methods}
     for t in trained:
       for m in methods:
-        cell = next(r for r in rows if r['trained_on'] == t and
-                    r['method'] == m)[measure]
+        cell = next(
+          r for r in rows if r['trained_on'] == t and r['method'] == m
+        )[measure]
         values[m].append(cell['mean'])
         errors[m].append(cell['std_over_seeds'])
-    _bars(ax, [f'trained {t}' for t in trained], methods, values, errors,
-          labels, colors, 'm' if measure == 'max_lateral_offset' else 'm/s^2')
+    _bars(
+      ax,
+      [f'trained {t}' for t in trained],
+      methods,
+      values,
+      errors,
+      labels,
+      colors,
+      'm' if measure == 'max_lateral_offset' else 'm/s^2',
+    )
     ax.set_title(measure.replace('_', ' '), fontsize=9)
   np.atleast_1d(axes)[0].legend(fontsize=8)
   _save(figure, path)
 
 
-def montage(strips: Sequence[tuple[str, Sequence[tuple[int, np.ndarray]],
-                                   float]], path: str) -> None:
+def montage(
+  strips: Sequence[tuple[str, Sequence[tuple[int, np.ndarray]], float]],
+  path: str,
+) -> None:
   """Fig. 6: one row of pictures per method, the time under each.
 
   Args:
@@ -192,11 +262,13 @@ def montage(strips: Sequence[tuple[str, Sequence[tuple[int, np.ndarray]],
   """
   from PIL import Image  # pylint: disable=g-import-not-at-top
   from PIL import ImageDraw  # pylint: disable=g-import-not-at-top
+
   margin, caption = 130, 18
   height, width = strips[0][1][0][1].shape[:2]
   columns = max(len(frames) for _, frames, _ in strips)
-  sheet = Image.new('RGB', (margin + columns * width,
-                            len(strips) * (height + caption)), 'white')
+  sheet = Image.new(
+    'RGB', (margin + columns * width, len(strips) * (height + caption)), 'white'
+  )
   draw = ImageDraw.Draw(sheet)
   for r, (label, frames, dt) in enumerate(strips):
     top = r * (height + caption)
@@ -204,14 +276,18 @@ def montage(strips: Sequence[tuple[str, Sequence[tuple[int, np.ndarray]],
     for c, (step, image) in enumerate(frames):
       left = margin + c * width
       sheet.paste(Image.fromarray(np.asarray(image, np.uint8)), (left, top))
-      draw.text((left + 4, top + height + 3), f't = {step * dt:.1f} s',
-                fill='black')
+      draw.text(
+        (left + 4, top + height + 3), f't = {step * dt:.1f} s', fill='black'
+      )
   # A palette keeps the rendered pictures a few hundred KB (results/ < 10 MB).
   sheet.quantize(colors=255).save(path, optimize=True)
 
 
-def foot_paths(paths: Sequence[tuple[str, str, np.ndarray, np.ndarray]],
-               profile: tuple[np.ndarray, np.ndarray], path: str) -> None:
+def foot_paths(
+  paths: Sequence[tuple[str, str, np.ndarray, np.ndarray]],
+  profile: tuple[np.ndarray, np.ndarray],
+  path: str,
+) -> None:
   """Fig. 7: each method's front-left foot path (x, height) over the terrain.
 
   Args:
@@ -220,12 +296,12 @@ def foot_paths(paths: Sequence[tuple[str, str, np.ndarray, np.ndarray]],
     path: The PNG to write.
   """
   plt = _pyplot()
-  figure, axes = plt.subplots(len(paths), 1, figsize=(10, 2.2 * len(paths)),
-                              sharex=True, squeeze=False)
+  figure, axes = plt.subplots(
+    len(paths), 1, figsize=(10, 2.2 * len(paths)), sharex=True, squeeze=False
+  )
   xs, heights = profile
   for ax, (label, color, x, z) in zip(axes[:, 0], paths):
-    ax.fill_between(xs, 0.0, heights * 100, color='0.75', lw=0,
-                    label='terrain')
+    ax.fill_between(xs, 0.0, heights * 100, color='0.75', lw=0, label='terrain')
     ax.plot(x, z * 100, color=color, lw=0.8, label=label)
     ax.set_ylabel('height (cm)')
     ax.legend(fontsize=8, loc='upper right')
@@ -240,16 +316,22 @@ def ablation_bars(rows: Sequence[Mapping[str, Any]], path: str) -> None:
   'random' (+-1 std over seeds), the baselines first in every group."""
   plt = _pyplot()
   factors = list(dict.fromkeys(r['factor'] for r in rows))
-  figure, axes = plt.subplots(len(factors), 1, squeeze=False,
-                              figsize=(7.5, 1.1 + 0.9 * len(rows) / 2))
+  figure, axes = plt.subplots(
+    len(factors), 1, squeeze=False, figsize=(7.5, 1.1 + 0.9 * len(rows) / 2)
+  )
   for ax, factor in zip(axes[:, 0], factors):
     group = [r for r in rows if r['factor'] == factor]
     cells = [r['advance_random'] for r in group]
     means = [c['mean'] if c['mean'] is not None else 0.0 for c in cells]
     stds = [c['std_over_seeds'] or 0.0 for c in cells]
-    colors = ['tab:red' if r['method'] == 'ours' else
-              'tab:blue' if r['method'] == 'rahme' else 'tab:gray'
-              for r in group]
+    colors = [
+      'tab:red'
+      if r['method'] == 'ours'
+      else 'tab:blue'
+      if r['method'] == 'rahme'
+      else 'tab:gray'
+      for r in group
+    ]
     y = np.arange(len(group))
     ax.barh(y, means, xerr=stds, color=colors, alpha=0.8)
     ax.set_yticks(y)

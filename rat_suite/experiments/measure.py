@@ -18,10 +18,11 @@ Results are cached as JSON beside the run, keyed by everything that decides
 them, so a rerun recomputes nothing that is still valid.
 """
 
+from collections.abc import Sequence
 import dataclasses
 import json
 import os
-from typing import Any, Sequence
+from typing import Any
 
 from dm_control.mujoco import engine
 import numpy as np
@@ -36,9 +37,9 @@ FRONT_LEFT = 0
 """Index of the front-left foot in the walker's [FL, FR, RL, RR] order."""
 
 
-def protocol_policy(policy: evaluation.PolicyToEvaluate,
-                    protocol: protocol_lib.Protocol
-                    ) -> evaluation.PolicyToEvaluate:
+def protocol_policy(
+  policy: evaluation.PolicyToEvaluate, protocol: protocol_lib.Protocol
+) -> evaluation.PolicyToEvaluate:
   """`policy` under the protocol's test conditions (start noise, steps).
 
   Trained runs carry them in their config already; a fixed policy gets them
@@ -53,13 +54,18 @@ def protocol_policy(policy: evaluation.PolicyToEvaluate,
   return dataclasses.replace(policy, task_kwargs=kwargs)
 
 
-def _key(protocol: protocol_lib.Protocol, policy_id: str, task: str,
-         episodes: int) -> dict[str, Any]:
-  return {'policy': policy_id, 'task': task, 'episodes': episodes,
-          'evaluation_seed': protocol.evaluation_seed,
-          'start_noise': protocol.start_noise,
-          'episode_steps': protocol.episode_steps,
-          'settle_steps': protocol.settle_steps}
+def _key(
+  protocol: protocol_lib.Protocol, policy_id: str, task: str, episodes: int
+) -> dict[str, Any]:
+  return {
+    'policy': policy_id,
+    'task': task,
+    'episodes': episodes,
+    'evaluation_seed': protocol.evaluation_seed,
+    'start_noise': protocol.start_noise,
+    'episode_steps': protocol.episode_steps,
+    'settle_steps': protocol.settle_steps,
+  }
 
 
 def _cached(path: str, key: dict[str, Any]):
@@ -77,9 +83,13 @@ def _store(path: str, key: dict[str, Any], value) -> None:
   os.replace(path + '.tmp', path)
 
 
-def measure_test_episodes(policy: evaluation.PolicyToEvaluate, policy_id: str,
-                  task: str, protocol: protocol_lib.Protocol,
-                  cache_dir: str) -> list[dict[str, Any]]:
+def measure_test_episodes(
+  policy: evaluation.PolicyToEvaluate,
+  policy_id: str,
+  task: str,
+  protocol: protocol_lib.Protocol,
+  cache_dir: str,
+) -> list[dict[str, Any]]:
   """The metrics (`EpisodeMetrics.as_dict`) of the protocol's test episodes.
 
   Args:
@@ -94,9 +104,12 @@ def measure_test_episodes(policy: evaluation.PolicyToEvaluate, policy_id: str,
   path = os.path.join(cache_dir, f'{task}.json')
   value = _cached(path, key)
   if value is None:
-    episodes = evaluation.evaluate(protocol_policy(policy, protocol), task,
-                                   protocol.test_episodes,
-                                   protocol.evaluation_seed)
+    episodes = evaluation.evaluate(
+      protocol_policy(policy, protocol),
+      task,
+      protocol.test_episodes,
+      protocol.evaluation_seed,
+    )
     value = [e.as_dict() for e in episodes]
     _store(path, key, value)
   return value
@@ -105,6 +118,7 @@ def measure_test_episodes(policy: evaluation.PolicyToEvaluate, policy_id: str,
 @dataclasses.dataclass(frozen=True)
 class Camera:
   """A side view that follows the rat along x (Fig. 6's montage)."""
+
   width: int = 320
   height: int = 240
   distance: float = 0.7
@@ -127,6 +141,7 @@ class EpisodeTrace:
     fell: Whether the episode ended in a fall.
     frames: (step, (height, width, 3) uint8 image) pairs, if asked for.
   """
+
   seed: int
   dt: float
   torso: np.ndarray
@@ -146,20 +161,27 @@ class EpisodeTrace:
 
   def clearances(self) -> np.ndarray:
     """(T + 1, 4) `metrics.obstacle_clearances` of the feet."""
-    return metrics.obstacle_clearances(self.feet[..., 2], self.ground,
-                                       self.touching)
+    return metrics.obstacle_clearances(
+      self.feet[..., 2], self.ground, self.touching
+    )
 
   def summary(self) -> dict[str, Any]:
     per_foot = self.clearances()
-    foot_max = [float(np.nanmax(c)) if np.any(np.isfinite(c)) else None
-                for c in per_foot.T]
-    clearance = metrics.max_obstacle_clearance(self.feet[..., 2], self.ground,
-                                               self.touching)
-    return {'seed': self.seed, 'steps': self.steps, 'fell': self.fell,
-            'advance_distance': self.advance_distance,
-            'max_obstacle_clearance': (None if np.isnan(clearance)
-                                       else clearance),
-            'max_obstacle_clearance_per_foot': foot_max}
+    foot_max = [
+      float(np.nanmax(c)) if np.any(np.isfinite(c)) else None
+      for c in per_foot.T
+    ]
+    clearance = metrics.max_obstacle_clearance(
+      self.feet[..., 2], self.ground, self.touching
+    )
+    return {
+      'seed': self.seed,
+      'steps': self.steps,
+      'fell': self.fell,
+      'advance_distance': self.advance_distance,
+      'max_obstacle_clearance': (None if np.isnan(clearance) else clearance),
+      'max_obstacle_clearance_per_foot': foot_max,
+    }
 
 
 def _camera(physics, camera: Camera) -> engine.MovableCamera:
@@ -167,13 +189,16 @@ def _camera(physics, camera: Camera) -> engine.MovableCamera:
   visual = physics.model.vis.global_
   visual.offwidth = max(visual.offwidth, camera.width)
   visual.offheight = max(visual.offheight, camera.height)
-  return engine.MovableCamera(physics, height=camera.height,
-                              width=camera.width)
+  return engine.MovableCamera(physics, height=camera.height, width=camera.width)
 
 
-def trace_episode(policy: evaluation.PolicyToEvaluate, task: str, seed: int,
-                  frame_steps: Sequence[int] = (),
-                  camera: Camera = Camera()) -> EpisodeTrace:
+def trace_episode(
+  policy: evaluation.PolicyToEvaluate,
+  task: str,
+  seed: int,
+  frame_steps: Sequence[int] = (),
+  camera: Camera = Camera(),
+) -> EpisodeTrace:
   """Runs one episode of `policy` in the composer environment, recording.
 
   Args:
@@ -187,9 +212,12 @@ def trace_episode(policy: evaluation.PolicyToEvaluate, task: str, seed: int,
   Returns:
     The episode's `EpisodeTrace`.
   """
-  env = rat_suite.load(task, controller=policy.controller,
-                       controller_config=policy.controller_config or None,
-                       **policy.task_kwargs)
+  env = rat_suite.load(
+    task,
+    controller=policy.controller,
+    controller_config=policy.controller_config or None,
+    **policy.task_kwargs,
+  )
   env.reset()  # Compiles, as BatchedLocomotion does before any seeded reset.
   env.random_state.seed(seed)
   time_step = env.reset()
@@ -216,9 +244,12 @@ def trace_episode(policy: evaluation.PolicyToEvaluate, task: str, seed: int,
 
   def picture(step: int):
     x = float(root.xpos[0])
-    viewer.set_pose(lookat=np.array([x + camera.lead, 0.0, 0.03]),
-                    distance=camera.distance, azimuth=camera.azimuth,
-                    elevation=camera.elevation)
+    viewer.set_pose(
+      lookat=np.array([x + camera.lead, 0.0, 0.03]),
+      distance=camera.distance,
+      azimuth=camera.azimuth,
+      elevation=camera.elevation,
+    )
     frames.append((step, viewer.render().copy()))
 
   step = 0
@@ -236,15 +267,25 @@ def trace_episode(policy: evaluation.PolicyToEvaluate, task: str, seed: int,
   fell = bool(env.task.fallen)
   dt = float(env.control_timestep())
   env.close()
-  return EpisodeTrace(seed=int(seed), dt=dt, torso=np.array(torso),
-                      feet=np.array(feet), ground=np.array(ground),
-                      touching=np.array(touching), fell=fell,
-                      frames=tuple(frames))
+  return EpisodeTrace(
+    seed=int(seed),
+    dt=dt,
+    torso=np.array(torso),
+    feet=np.array(feet),
+    ground=np.array(ground),
+    touching=np.array(touching),
+    fell=fell,
+    frames=tuple(frames),
+  )
 
 
-def trace_test_episodes(policy: evaluation.PolicyToEvaluate, policy_id: str,
-                         task: str, protocol: protocol_lib.Protocol,
-                         cache_dir: str) -> list[dict[str, Any]]:
+def trace_test_episodes(
+  policy: evaluation.PolicyToEvaluate,
+  policy_id: str,
+  task: str,
+  protocol: protocol_lib.Protocol,
+  cache_dir: str,
+) -> list[dict[str, Any]]:
   """`EpisodeTrace.summary` of the first `protocol.trace_episodes` test
   episodes (the clearance of Table V), cached in `<cache_dir>/<task>.json`."""
   key = _key(protocol, policy_id, task, protocol.trace_episodes)
@@ -252,9 +293,11 @@ def trace_test_episodes(policy: evaluation.PolicyToEvaluate, policy_id: str,
   value = _cached(path, key)
   if value is None:
     policy = protocol_policy(policy, protocol)
-    value = [trace_episode(policy, task,
-                           seeding.test_seed(protocol.evaluation_seed, i)
-                           ).summary()
-             for i in range(protocol.trace_episodes)]
+    value = [
+      trace_episode(
+        policy, task, seeding.test_seed(protocol.evaluation_seed, i)
+      ).summary()
+      for i in range(protocol.trace_episodes)
+    ]
     _store(path, key, value)
   return value

@@ -18,10 +18,11 @@ and listing its name in the experiments that should show it
 """
 
 import abc
+from collections.abc import Callable
 import dataclasses
 import math
 import os
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -36,6 +37,7 @@ from rat_suite.experiments import protocol as protocol_lib
 @dataclasses.dataclass(frozen=True)
 class Execution:
   """Where rollouts run: settings of the run, not of what it computes."""
+
   backend: str = 'process'
   num_workers: int = 0
   ray_address: str = ''
@@ -53,14 +55,27 @@ class Trainer(abc.ABC):
   runner's time estimates only)."""
 
   @abc.abstractmethod
-  def epochs_done(self, method: 'Method', task: str, seed: int,
-                  protocol: protocol_lib.Protocol, run_dir: str) -> int:
+  def epochs_done(
+    self,
+    method: 'Method',
+    task: str,
+    seed: int,
+    protocol: protocol_lib.Protocol,
+    run_dir: str,
+  ) -> int:
     """Epochs already in `run_dir`; raises if they belong to another run."""
 
   @abc.abstractmethod
-  def train(self, method: 'Method', task: str, seed: int,
-            protocol: protocol_lib.Protocol, execution: Execution,
-            run_dir: str, log: Callable[[str], None]) -> None:
+  def train(
+    self,
+    method: 'Method',
+    task: str,
+    seed: int,
+    protocol: protocol_lib.Protocol,
+    execution: Execution,
+    run_dir: str,
+    log: Callable[[str], None],
+  ) -> None:
     """Trains (or resumes) the run to `protocol.num_epochs` epochs."""
 
   @abc.abstractmethod
@@ -83,9 +98,14 @@ class Trainer(abc.ABC):
 class ArsTrainer(Trainer):
   """ARS through `rat_suite.training`, one work directory per run."""
 
-  def config(self, method: 'Method', task: str, seed: int,
-             protocol: protocol_lib.Protocol,
-             execution: Execution = Execution()):
+  def config(
+    self,
+    method: 'Method',
+    task: str,
+    seed: int,
+    protocol: protocol_lib.Protocol,
+    execution: Execution = Execution(),
+  ):
     """The run's training config: the method's config file plus the
     protocol's settings."""
     config = training.default_config(method.controller, task)
@@ -106,8 +126,11 @@ class ArsTrainer(Trainer):
     config.ray_address = execution.ray_address
     # All of an epoch's rollouts in one batch per worker: the validation
     # rollouts would otherwise spill into a second, nearly empty batch.
-    workers = (1 if execution.backend == 'serial' else
-               execution.num_workers or backends.default_num_workers())
+    workers = (
+      1
+      if execution.backend == 'serial'
+      else execution.num_workers or backends.default_num_workers()
+    )
     rollouts = 2 * config.ars.num_directions + protocol.validation_episodes
     config.env.batch_size = math.ceil(rollouts / workers)
     apply_overrides(config, method.overrides)
@@ -124,12 +147,14 @@ class ArsTrainer(Trainer):
     # A finished run is skipped without `train`'s own check: make it here,
     # so that a changed protocol never passes off an old run as its own.
     ars_trainer.check_same_run(
-        state.config_json, self.config(method, task, seed, protocol), path)
+      state.config_json, self.config(method, task, seed, protocol), path
+    )
     return state.epoch
 
   def train(self, method, task, seed, protocol, execution, run_dir, log):
-    training.train(self.config(method, task, seed, protocol, execution),
-                   run_dir, log=log)
+    training.train(
+      self.config(method, task, seed, protocol, execution), run_dir, log=log
+    )
 
   def policy(self, run_dir):
     return evaluation.from_checkpoint(self._checkpoint(run_dir), 'best')
@@ -140,9 +165,12 @@ class ArsTrainer(Trainer):
 
   def summary(self, run_dir):
     state = checkpoint_lib.load_checkpoint(self._checkpoint(run_dir))
-    return {'epochs': state.epoch, 'wall_time_s': state.wall_time_s,
-            'best_epoch': state.best_epoch,
-            'best_validation_advance': state.best_distance}
+    return {
+      'epochs': state.epoch,
+      'wall_time_s': state.wall_time_s,
+      'best_epoch': state.best_epoch,
+      'best_validation_advance': state.best_distance,
+    }
 
   def policy_files(self, run_dir):
     return [self._checkpoint(run_dir)]
@@ -169,15 +197,23 @@ class PpoTrainer(Trainer):
   batched environment), whatever the `Execution`.
   """
 
-  relative_cost = 4.7  # Measured: 3,860 against 17,990 steps/s (README).
+  # A PPO run steps 3,860 steps/s in one process (README); the estimates'
+  # unit is an ARS epoch on both cores (175k steps in 2.7 s): 17x.
+  relative_cost = 17.0
 
-  def config(self, method: 'Method', task: str, seed: int,
-             protocol: protocol_lib.Protocol,
-             execution: Execution = Execution()):
+  def config(
+    self,
+    method: 'Method',
+    task: str,
+    seed: int,
+    protocol: protocol_lib.Protocol,
+    execution: Execution = Execution(),
+  ):
     """The run's PPO config: the method's config file plus the protocol's
     settings and the ARS run's step budget."""
     del execution  # One process; see the class docstring.
     from rat_suite.ppo import rat_env  # pylint: disable=g-import-not-at-top
+
     config = rat_env.default_config(method.controller, task)
     config.seed = int(seed)
     config.env.initial_joint_noise = float(protocol.start_noise)
@@ -191,20 +227,26 @@ class PpoTrainer(Trainer):
 
   def _checkpoint(self, run_dir: str) -> str:
     from rat_suite.ppo import checkpoint as ppo_checkpoint  # pylint: disable=g-import-not-at-top
+
     return os.path.join(run_dir, ppo_checkpoint.CHECKPOINT_NAME)
 
   def epochs_done(self, method, task, seed, protocol, run_dir) -> int:
     from rat_suite.ars import run_files  # pylint: disable=g-import-not-at-top
     from rat_suite.ppo import checkpoint as ppo_checkpoint  # pylint: disable=g-import-not-at-top
     from rat_suite.ppo import config as ppo_config  # pylint: disable=g-import-not-at-top
+
     path = self._checkpoint(run_dir)
     if not os.path.exists(path):
       return 0
     saved = ppo_checkpoint.load(path)
     config = self.config(method, task, seed, protocol)
-    run_files.check_same_run(saved.config, config, path,
-                             ppo_config.RESUMABLE_CHANGES,
-                             ppo_checkpoint.CheckpointError)
+    run_files.check_same_run(
+      saved.config,
+      config,
+      path,
+      ppo_config.RESUMABLE_CHANGES,
+      ppo_checkpoint.CheckpointError,
+    )
     steps = int(saved.meta['total_steps'])
     if steps >= config.ppo.total_steps:
       return protocol.num_epochs
@@ -212,25 +254,31 @@ class PpoTrainer(Trainer):
 
   def train(self, method, task, seed, protocol, execution, run_dir, log):
     from rat_suite.ppo import rat_env  # pylint: disable=g-import-not-at-top
-    rat_env.train(self.config(method, task, seed, protocol, execution),
-                  run_dir, log=log)
+
+    rat_env.train(
+      self.config(method, task, seed, protocol, execution), run_dir, log=log
+    )
 
   def policy(self, run_dir):
     return evaluation.from_ppo_checkpoint(self._checkpoint(run_dir))
 
   def progress(self, run_dir):
     from rat_suite.ppo import trainer as ppo_trainer  # pylint: disable=g-import-not-at-top
+
     progress = read_progress(os.path.join(run_dir, ppo_trainer.PROGRESS_NAME))
     progress['epoch'] = progress.get('update', np.zeros(0)) + 1
     return progress
 
   def summary(self, run_dir):
     from rat_suite.ppo import checkpoint as ppo_checkpoint  # pylint: disable=g-import-not-at-top
+
     meta = ppo_checkpoint.load(self._checkpoint(run_dir)).meta
-    return {'updates': int(meta['updates']),
-            'total_steps': int(meta['total_steps']),
-            'wall_time_s': float(meta['wall_time_s']),
-            'best_validation_advance': None}
+    return {
+      'updates': int(meta['updates']),
+      'total_steps': int(meta['total_steps']),
+      'wall_time_s': float(meta['wall_time_s']),
+      'best_validation_advance': None,
+    }
 
   def policy_files(self, run_dir):
     return [self._checkpoint(run_dir)]
@@ -245,14 +293,16 @@ def apply_overrides(config, overrides) -> None:
     for part in parents:
       parent = parent[part]
     if leaf not in parent:
-      raise ValueError(f'Method override {path!r}: the config has no such '
-                       'field.')
+      raise ValueError(
+        f'Method override {path!r}: the config has no such field.'
+      )
     parent[leaf] = value
 
 
 def read_progress(path: str) -> dict[str, np.ndarray]:
   """The numeric columns of a progress.csv (True/False as 1/0)."""
   import csv  # pylint: disable=g-import-not-at-top
+
   with open(path, newline='') as f:
     rows = list(csv.DictReader(f))
   if not rows:
@@ -260,8 +310,8 @@ def read_progress(path: str) -> dict[str, np.ndarray]:
 
   def number(text: str) -> float:
     return float(text == 'True') if text in ('True', 'False') else float(text)
-  return {key: np.array([number(row[key]) for row in rows])
-          for key in rows[0]}
+
+  return {key: np.array([number(row[key]) for row in rows]) for key in rows[0]}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -280,6 +330,7 @@ class Method:
       (an ablation's one change); folder names keep runs of two variants
       apart.
   """
+
   name: str
   label: str
   controller: str
@@ -315,21 +366,76 @@ def register(method: Method) -> Method:
   return method
 
 
-register(Method('ours', 'Ours (ARS + Bezier)', 'bezier', _ARS,
-                config_file='configs/ars_bezier.py', color='tab:red'))
-register(Method('rahme', 'Rahme et al.', 'rahme', _ARS,
-                config_file='configs/ars_rahme.py', color='tab:blue'))
-register(Method('ars_end', 'ARS-end', 'joint', _ARS,
-                config_file='configs/ars_joint.py', color='tab:green'))
-register(Method('ars_pos', 'ARS-pos', 'foot_position', _ARS,
-                config_file='configs/ars_foot_position.py', color='tab:purple'))
-register(Method('pure_bezier', 'Pure Bezier', 'bezier',
-                fixed_policy='pure_bezier', color='k'))
+register(
+  Method(
+    'ours',
+    'Ours (ARS + Bezier)',
+    'bezier',
+    _ARS,
+    config_file='configs/ars_bezier.py',
+    color='tab:red',
+  )
+)
+register(
+  Method(
+    'rahme',
+    'Rahme et al.',
+    'rahme',
+    _ARS,
+    config_file='configs/ars_rahme.py',
+    color='tab:blue',
+  )
+)
+register(
+  Method(
+    'ars_end',
+    'ARS-end',
+    'joint',
+    _ARS,
+    config_file='configs/ars_joint.py',
+    color='tab:green',
+  )
+)
+register(
+  Method(
+    'ars_pos',
+    'ARS-pos',
+    'foot_position',
+    _ARS,
+    config_file='configs/ars_foot_position.py',
+    color='tab:purple',
+  )
+)
+register(
+  Method(
+    'pure_bezier',
+    'Pure Bezier',
+    'bezier',
+    fixed_policy='pure_bezier',
+    color='k',
+  )
+)
 _PPO = PpoTrainer()
-register(Method('ppo_end', 'PPO-end', 'joint', _PPO,
-                config_file='configs/ppo_joint.py', color='tab:brown'))
-register(Method('ppo_pos', 'PPO-pos', 'foot_position', _PPO,
-                config_file='configs/ppo_foot_position.py', color='tab:pink'))
+register(
+  Method(
+    'ppo_end',
+    'PPO-end',
+    'joint',
+    _PPO,
+    config_file='configs/ppo_joint.py',
+    color='tab:brown',
+  )
+)
+register(
+  Method(
+    'ppo_pos',
+    'PPO-pos',
+    'foot_position',
+    _PPO,
+    config_file='configs/ppo_foot_position.py',
+    color='tab:pink',
+  )
+)
 
 
 def get(name: str) -> Method:

@@ -24,9 +24,9 @@ finish every experiment within about 3 hours on 2 cores (docs/reproduce.md
 gives the arithmetic; `estimate_seconds` does it).
 """
 
+from collections.abc import Iterable
 import dataclasses
 import math
-from typing import Iterable
 
 SCENES = ('flat', 'planks', 'hills', 'logs')
 """The paper's four fixed scenes (Fig. 4), in its order."""
@@ -39,8 +39,13 @@ EPOCH_SECONDS_FLAT = 2.7
 steps) on flat ground with both cores of the 2-core machine: the unit of
 `estimate_seconds`. Re-measure it when the rollout engine changes."""
 
-SCENE_COST = {'flat': 1.0, 'planks': 1.1, 'hills': 1.5, 'logs': 1.4,
-              'random': 1.3}
+SCENE_COST = {
+  'flat': 1.0,
+  'planks': 1.1,
+  'hills': 1.5,
+  'logs': 1.4,
+  'random': 1.3,
+}
 """A rollout's cost on each scene relative to flat (the batched
 environment's time per rat-step, measured at the start of episodes and
 rounded up: contacts with obstacles cost more than standing before them)."""
@@ -66,6 +71,7 @@ class Protocol:
     num_directions: ARS directions N; None keeps the paper's 16.
     top_directions: ARS top directions b; None keeps the paper's 10.
   """
+
   name: str
   num_epochs: int
   seeds: tuple[int, ...]
@@ -80,59 +86,70 @@ class Protocol:
   top_directions: int | None = None
 
   def __post_init__(self):
-    for field in ('num_epochs', 'validation_episodes', 'test_episodes',
-                  'trace_episodes'):
+    for field in (
+      'num_epochs',
+      'validation_episodes',
+      'test_episodes',
+      'trace_episodes',
+    ):
       value = getattr(self, field)
       if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise ValueError(f'Protocol.{field} must be a positive integer, got '
-                         f'{value!r}.')
+        raise ValueError(
+          f'Protocol.{field} must be a positive integer, got {value!r}.'
+        )
     if self.trace_episodes > self.test_episodes:
-      raise ValueError('Protocol.trace_episodes must be at most '
-                       f'test_episodes ({self.test_episodes}), got '
-                       f'{self.trace_episodes}.')
+      raise ValueError(
+        'Protocol.trace_episodes must be at most '
+        f'test_episodes ({self.test_episodes}), got '
+        f'{self.trace_episodes}.'
+      )
     if not self.seeds or len(set(self.seeds)) != len(self.seeds):
       raise ValueError(f'Protocol.seeds must be distinct, got {self.seeds!r}.')
     if not self.start_noise >= 0:
-      raise ValueError('Protocol.start_noise must be >= 0, got '
-                       f'{self.start_noise!r}.')
+      raise ValueError(
+        f'Protocol.start_noise must be >= 0, got {self.start_noise!r}.'
+      )
 
   def describe(self) -> dict:
     """The protocol as JSON-ready data, with the seed streams spelled out."""
     out = dataclasses.asdict(self)
     out['seeds'] = list(self.seeds)
     out['streams'] = {
-        'training': 'seeding.terrain_seed(run_seed, epoch, direction, '
-                    "'per_epoch')",
-        'validation': 'seeding.validation_seed(run_seed, k), k < '
-                      f'{self.validation_episodes}',
-        'test': f'seeding.test_seed({self.evaluation_seed}, i), i < '
-                f'{self.test_episodes}',
+      'training': 'seeding.terrain_seed(run_seed, epoch, direction, '
+      "'per_epoch')",
+      'validation': 'seeding.validation_seed(run_seed, k), k < '
+      f'{self.validation_episodes}',
+      'test': f'seeding.test_seed({self.evaluation_seed}, i), i < '
+      f'{self.test_episodes}',
     }
     return out
 
   def summary_line(self) -> str:
     """One line for a table's caption."""
     seeds = ', '.join(str(s) for s in self.seeds)
-    return (f"protocol '{self.name}': {self.num_epochs} epochs, run seeds "
-            f'{seeds}, best of {self.validation_episodes} validation episodes, '
-            f'test episodes test_seed({self.evaluation_seed}, 0..'
-            f'{self.test_episodes - 1}), start noise {self.start_noise:g} rad')
+    return (
+      f"protocol '{self.name}': {self.num_epochs} epochs, run seeds "
+      f'{seeds}, best of {self.validation_episodes} validation episodes, '
+      f'test episodes test_seed({self.evaluation_seed}, 0..'
+      f'{self.test_episodes - 1}), start noise {self.start_noise:g} rad'
+    )
 
 
 PROTOCOLS = {
-    'paper': Protocol(name='paper', num_epochs=500, seeds=(0, 1, 2, 3)),
-    # 15 epochs x 3 seeds: 68 flat-run units x 15 epochs x 2.9 s = 49 min of
-    # training, plus a few minutes of tests (docs/reproduce.md): sized to run
-    # beside everything else a 3-hour session does on 2 cores.
-    'short': Protocol(name='short', num_epochs=15, seeds=(0, 1, 2)),
+  'paper': Protocol(name='paper', num_epochs=500, seeds=(0, 1, 2, 3)),
+  # 15 epochs x 3 seeds: 68 flat-run units x 15 epochs x 2.9 s = 49 min of
+  # training, plus a few minutes of tests (docs/reproduce.md): sized to run
+  # beside everything else a 3-hour session does on 2 cores.
+  'short': Protocol(name='short', num_epochs=15, seeds=(0, 1, 2)),
 }
 
 
 def get(name: str) -> Protocol:
   """The named protocol; a ValueError lists the names."""
   if name not in PROTOCOLS:
-    raise ValueError(f'Unknown protocol {name!r}; allowed: '
-                     f'{", ".join(PROTOCOLS)}.')
+    raise ValueError(
+      f'Unknown protocol {name!r}; allowed: {", ".join(PROTOCOLS)}.'
+    )
   return PROTOCOLS[name]
 
 
@@ -141,12 +158,18 @@ def epoch_seconds(protocol: Protocol, task: str) -> float:
   directions = protocol.num_directions or 16
   rollouts = 2 * directions + protocol.validation_episodes
   steps = (protocol.episode_steps or 5000) / 5000
-  return (EPOCH_SECONDS_FLAT * rollouts / 33 * steps *
-          SCENE_COST.get(task, max(SCENE_COST.values())))
+  return (
+    EPOCH_SECONDS_FLAT
+    * rollouts
+    / 33
+    * steps
+    * SCENE_COST.get(task, max(SCENE_COST.values()))
+  )
 
 
-def estimate_seconds(protocol: Protocol,
-                     runs: Iterable[tuple[str, int]]) -> float:
+def estimate_seconds(
+  protocol: Protocol, runs: Iterable[tuple[str, int]]
+) -> float:
   """Estimated training wall time of (task, epochs left) runs, 2 cores."""
   return sum(epoch_seconds(protocol, task) * epochs for task, epochs in runs)
 

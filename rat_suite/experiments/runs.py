@@ -15,11 +15,13 @@ from its checkpoint instead of waiting forever. Locks name processes of this
 machine: runners on two machines must not share a workdir.
 """
 
+from collections.abc import Callable
+from collections.abc import Iterable
+from collections.abc import Sequence
 import dataclasses
 import errno
 import os
 import time
-from typing import Callable, Iterable, Sequence
 
 from rat_suite.experiments import methods as methods_lib
 from rat_suite.experiments import protocol as protocol_lib
@@ -28,6 +30,7 @@ from rat_suite.experiments import protocol as protocol_lib
 @dataclasses.dataclass(frozen=True, order=True)
 class RunSpec:
   """One training run."""
+
   method: str
   task: str
   seed: int
@@ -49,23 +52,30 @@ class RunStatus:
 
 
 def run_dir(root: str, spec: RunSpec) -> str:
-  return os.path.join(root, 'runs', spec.method, spec.task,
-                      f'seed_{spec.seed}')
+  return os.path.join(root, 'runs', spec.method, spec.task, f'seed_{spec.seed}')
 
 
-def specs_for(method_names: Iterable[str], tasks: Iterable[str],
-              seeds: Iterable[int]) -> list[RunSpec]:
+def specs_for(
+  method_names: Iterable[str], tasks: Iterable[str], seeds: Iterable[int]
+) -> list[RunSpec]:
   """Every (method, task, seed) of trained methods, in a stable order."""
   tasks, seeds = list(tasks), list(seeds)
-  return [RunSpec(m, t, s) for m in method_names
-          if methods_lib.get(m).trained for t in tasks for s in seeds]
+  return [
+    RunSpec(m, t, s)
+    for m in method_names
+    if methods_lib.get(m).trained
+    for t in tasks
+    for s in seeds
+  ]
 
 
-def status(root: str, spec: RunSpec,
-           protocol: protocol_lib.Protocol) -> RunStatus:
+def status(
+  root: str, spec: RunSpec, protocol: protocol_lib.Protocol
+) -> RunStatus:
   method = methods_lib.get(spec.method)
-  done = method.trainer.epochs_done(method, spec.task, spec.seed, protocol,
-                                    run_dir(root, spec))
+  done = method.trainer.epochs_done(
+    method, spec.task, spec.seed, protocol, run_dir(root, spec)
+  )
   return RunStatus(spec, done, protocol.num_epochs)
 
 
@@ -122,11 +132,14 @@ def release(directory: str) -> None:
     pass
 
 
-def ensure_runs(root: str, specs: Sequence[RunSpec],
-                protocol: protocol_lib.Protocol,
-                execution: methods_lib.Execution,
-                log: Callable[[str], None] = print,
-                poll_seconds: float = 30.0) -> list[RunStatus]:
+def ensure_runs(
+  root: str,
+  specs: Sequence[RunSpec],
+  protocol: protocol_lib.Protocol,
+  execution: methods_lib.Execution,
+  log: Callable[[str], None] = print,
+  poll_seconds: float = 30.0,
+) -> list[RunStatus]:
   """Trains every run of `specs` that is not finished; their final status.
 
   A finished run (its checkpoint holds `protocol.num_epochs` epochs of this
@@ -150,23 +163,29 @@ def ensure_runs(root: str, specs: Sequence[RunSpec],
       holder = lock_holder(directory)
       if holder is None and claim(directory):
         try:
-          done[spec] = _ensure_one(root, spec, protocol, execution, log,
-                                   prefix)
+          done[spec] = _ensure_one(root, spec, protocol, execution, log, prefix)
         finally:
           release(directory)
         progressed = True
       elif spec not in waiting_logged:
-        log(f'{prefix} being trained by process {lock_holder(directory)}: '
-            'left to it.')
+        log(
+          f'{prefix} being trained by process {lock_holder(directory)}: '
+          'left to it.'
+        )
         waiting_logged.add(spec)
     if len(done) < len(unique) and not progressed:
       time.sleep(poll_seconds)
   return [done[spec] for spec in unique]
 
 
-def _ensure_one(root: str, spec: RunSpec, protocol: protocol_lib.Protocol,
-                execution: methods_lib.Execution,
-                log: Callable[[str], None], prefix: str) -> RunStatus:
+def _ensure_one(
+  root: str,
+  spec: RunSpec,
+  protocol: protocol_lib.Protocol,
+  execution: methods_lib.Execution,
+  log: Callable[[str], None],
+  prefix: str,
+) -> RunStatus:
   """Trains or resumes one run, or skips it when finished."""
   current = status(root, spec, protocol)
   if current.finished:
@@ -175,15 +194,29 @@ def _ensure_one(root: str, spec: RunSpec, protocol: protocol_lib.Protocol,
   left = protocol.num_epochs - current.epochs_done
   method = methods_lib.get(spec.method)
   estimate = method.trainer.relative_cost * protocol_lib.estimate_seconds(
-      protocol, [(spec.task, left)])
-  what = (f'resuming after epoch {current.epochs_done}'
-          if current.epochs_done else 'training')
-  log(f'{prefix} {what}: {left} epochs, about '
-      f'{protocol_lib.format_seconds(estimate)}.')
+    protocol, [(spec.task, left)]
+  )
+  what = (
+    f'resuming after epoch {current.epochs_done}'
+    if current.epochs_done
+    else 'training'
+  )
+  log(
+    f'{prefix} {what}: {left} epochs, about '
+    f'{protocol_lib.format_seconds(estimate)}.'
+  )
   started = time.perf_counter()
-  method.trainer.train(method, spec.task, spec.seed, protocol, execution,
-                       run_dir(root, spec),
-                       log=lambda line, p=prefix: log(f'{p} {line}'))
-  log(f'{prefix} done in '
-      f'{protocol_lib.format_seconds(time.perf_counter() - started)}.')
+  method.trainer.train(
+    method,
+    spec.task,
+    spec.seed,
+    protocol,
+    execution,
+    run_dir(root, spec),
+    log=lambda line, p=prefix: log(f'{p} {line}'),
+  )
+  log(
+    f'{prefix} done in '
+    f'{protocol_lib.format_seconds(time.perf_counter() - started)}.'
+  )
   return status(root, spec, protocol)

@@ -14,24 +14,28 @@ and ours (Tables IV-VI). Every block says which command and protocol made
 it.
 """
 
+from collections.abc import Callable
 import json
 import os
 import re
-from typing import Any, Callable
+from typing import Any
 
 from rat_suite.experiments import methods
 from rat_suite.experiments import paper
 from rat_suite.experiments import protocol as protocol_lib
 
 _BLOCK = re.compile(
-    r'(<!-- results:(?P<name>[\w./-]+) -->\n)(?P<body>.*?)'
-    r'(<!-- /results:(?P=name) -->)', re.DOTALL)
+  r'(<!-- results:(?P<name>[\w./-]+) -->\n)(?P<body>.*?)'
+  r'(<!-- /results:(?P=name) -->)',
+  re.DOTALL,
+)
 
 COMPARISON = 'paper_vs_ours'
 
 
-def load(results_root: str, protocol: str, experiment: str
-         ) -> dict[str, Any] | None:
+def load(
+  results_root: str, protocol: str, experiment: str
+) -> dict[str, Any] | None:
   """The JSON of one experiment's results; None when it was not run yet."""
   path = os.path.join(results_root, protocol, experiment, f'{experiment}.json')
   if not os.path.exists(path):
@@ -48,8 +52,9 @@ def _number(value, digits: int = 3, scale: float = 1.0) -> str:
   return f'{value * scale:.{digits}f}'
 
 
-def cell(outcome: dict[str, Any] | None, digits: int = 3,
-         scale: float = 1.0) -> str:
+def cell(
+  outcome: dict[str, Any] | None, digits: int = 3, scale: float = 1.0
+) -> str:
   """An outcome (`paper.outcome`) as text: its label, +- std over seeds, and
   the count of falls or deviations when there were any."""
   if outcome is None:
@@ -70,8 +75,10 @@ def cell(outcome: dict[str, Any] | None, digits: int = 3,
 
 
 def _table(header: list[str], rows: list[list[str]]) -> str:
-  lines = ['| ' + ' | '.join(header) + ' |',
-           '|' + '|'.join(' --- ' for _ in header) + '|']
+  lines = [
+    '| ' + ' | '.join(header) + ' |',
+    '|' + '|'.join(' --- ' for _ in header) + '|',
+  ]
   lines += ['| ' + ' | '.join(row) + ' |' for row in rows]
   return '\n'.join(lines)
 
@@ -86,11 +93,14 @@ def caption(data: dict[str, Any]) -> str:
   """Which command, protocol and episodes made the results."""
   protocol = _protocol_of(data)
   training_time = protocol_lib.format_seconds(
-      data.get('training_wall_time_s', 0.0))
-  return (f'_Made by `{data["command"]}`: {protocol.summary_line()}. '
-          f'Training time of its runs: {training_time}. Means over run '
-          'seeds (± std over seeds) of each seed\'s mean over its test '
-          'episodes; measures as defined in docs/reproduce.md._')
+    data.get('training_wall_time_s', 0.0)
+  )
+  return (
+    f'_Made by `{data["command"]}`: {protocol.summary_line()}. '
+    f'Training time of its runs: {training_time}. Means over run '
+    "seeds (± std over seeds) of each seed's mean over its test "
+    'episodes; measures as defined in docs/reproduce.md._'
+  )
 
 
 def _labels() -> dict[str, str]:
@@ -105,19 +115,27 @@ def fig5(data: dict[str, Any]) -> str:
   for method in names:
     row = [labels.get(method, method)]
     for scene in scenes:
-      e = next(e for e in data['end_points']
-               if e['method'] == method and e['task'] == scene)
-      row.append(f'{_number(e["final_max_advance_mean"])} ± '
-                 f'{_number(e["final_max_advance_std"])} / '
-                 f'{cell(e["test_advance"])}')
+      e = next(
+        e
+        for e in data['end_points']
+        if e['method'] == method and e['task'] == scene
+      )
+      row.append(
+        f'{_number(e["final_max_advance_mean"])} ± '
+        f'{_number(e["final_max_advance_std"])} / '
+        f'{cell(e["test_advance"])}'
+      )
     rows.append(row)
   baseline = data['baseline']
-  rows.append([labels.get(baseline['method'], baseline['method'])] +
-              ['- / ' + cell(baseline['by_task'][s]) for s in scenes])
-  return ('Fig. 5 end points: max advance in the last epoch (m, over seeds) / '
-          'final advance of the validation-best policy on test episodes of '
-          'its own scene (m).\n\n' +
-          _table(['method'] + scenes, rows))
+  rows.append(
+    [labels.get(baseline['method'], baseline['method'])]
+    + ['- / ' + cell(baseline['by_task'][s]) for s in scenes]
+  )
+  return (
+    'Fig. 5 end points: max advance in the last epoch (m, over seeds) / '
+    'final advance of the validation-best policy on test episodes of '
+    'its own scene (m).\n\n' + _table(['method'] + scenes, rows)
+  )
 
 
 def table4(data: dict[str, Any]) -> str:
@@ -126,13 +144,17 @@ def table4(data: dict[str, Any]) -> str:
   for trained in dict.fromkeys(r['trained_on'] for r in data['rows']):
     row = [f'trained on {trained}']
     for tested in scenes:
-      r = next(r for r in data['rows']
-               if r['trained_on'] == trained and r['tested_on'] == tested)
+      r = next(
+        r
+        for r in data['rows']
+        if r['trained_on'] == trained and r['tested_on'] == tested
+      )
       row.append(f'{cell(r)} [{_number(r["paper"])}]')
     rows.append(row)
-  return ('Table IV: ours, final advance (m) on each scene; the paper\'s in '
-          'brackets.\n\n' +
-          _table([''] + [f'tested on {s}' for s in scenes], rows))
+  return (
+    "Table IV: ours, final advance (m) on each scene; the paper's in "
+    'brackets.\n\n' + _table([''] + [f'tested on {s}' for s in scenes], rows)
+  )
 
 
 def table5(data: dict[str, Any]) -> str:
@@ -142,19 +164,26 @@ def table5(data: dict[str, Any]) -> str:
   for scene in dict.fromkeys(r['tested_on'] for r in data['rows']):
     row = [scene]
     for key, paper_key, digits, scale in (
-        ('max_advance', 'paper_max_advance', 3, 1.0),
-        ('max_obstacle_clearance', 'paper_max_clearance', 1, 100.0)):
+      ('max_advance', 'paper_max_advance', 3, 1.0),
+      ('max_obstacle_clearance', 'paper_max_clearance', 1, 100.0),
+    ):
       for method in names:
-        r = next(r for r in data['rows']
-                 if r['tested_on'] == scene and r['method'] == method)
-        row.append(f'{cell(r[key], digits, scale)} '
-                   f'[{_number(r[paper_key])}]')
+        r = next(
+          r
+          for r in data['rows']
+          if r['tested_on'] == scene and r['method'] == method
+        )
+        row.append(f'{cell(r[key], digits, scale)} [{_number(r[paper_key])}]')
     rows.append(row)
-  header = (['scene'] +
-            [f'max advance (m), {labels.get(m, m)}' for m in names] +
-            [f'max clearance (cm), {labels.get(m, m)}' for m in names])
-  return ('Table V: trained on random; the paper\'s in brackets (its '
-          'clearance has no stated unit).\n\n' + _table(header, rows))
+  header = (
+    ['scene']
+    + [f'max advance (m), {labels.get(m, m)}' for m in names]
+    + [f'max clearance (cm), {labels.get(m, m)}' for m in names]
+  )
+  return (
+    "Table V: trained on random; the paper's in brackets (its "
+    'clearance has no stated unit).\n\n' + _table(header, rows)
+  )
 
 
 def table6(data: dict[str, Any]) -> str:
@@ -164,35 +193,50 @@ def table6(data: dict[str, Any]) -> str:
   for measure in paper.TABLE6_MEASURES:
     row = [measure.replace('_', ' ')]
     for trained, method in columns:
-      r = next(r for r in data['rows']
-               if r['trained_on'] == trained and r['method'] == method)
+      r = next(
+        r
+        for r in data['rows']
+        if r['trained_on'] == trained and r['method'] == method
+      )
       row.append(f'{cell(r[measure])} [{_number(r["paper_" + measure])}]')
     rows.append(row)
-  header = ['on flat'] + [f'{labels.get(m, m)}, trained on {t}'
-                          for t, m in columns]
-  return ('Table VI: stability on flat (m; m/s^2); the paper\'s in '
-          'brackets.\n\n' + _table(header, rows))
+  header = ['on flat'] + [
+    f'{labels.get(m, m)}, trained on {t}' for t, m in columns
+  ]
+  return (
+    "Table VI: stability on flat (m; m/s^2); the paper's in "
+    'brackets.\n\n' + _table(header, rows)
+  )
 
 
 def _figure_summary(data: dict[str, Any], key: str, extra: str) -> str:
   labels = _labels()
-  rows = [[labels.get(r['method'], r['method']), r['run'] or '(fixed)',
-           _number(r['advance_distance']), str(r['fell'])] +
-          ([_number(r.get(extra), 1, 100.0)] if extra else [])
-          for r in data[key]]
+  rows = [
+    [
+      labels.get(r['method'], r['method']),
+      r['run'] or '(fixed)',
+      _number(r['advance_distance']),
+      str(r['fell']),
+    ]
+    + ([_number(r.get(extra), 1, 100.0)] if extra else [])
+    for r in data[key]
+  ]
   header = ['method', 'run (best validation seed)', 'advance (m)', 'fell']
-  return _table(header + (['front-left max clearance (cm)'] if extra else []),
-                rows)
+  return _table(
+    header + (['front-left max clearance (cm)'] if extra else []), rows
+  )
 
 
 def fig6(data: dict[str, Any]) -> str:
-  return ('Fig. 6: planks, test episode 0.\n\n' +
-          _figure_summary(data, 'rows', ''))
+  return 'Fig. 6: planks, test episode 0.\n\n' + _figure_summary(
+    data, 'rows', ''
+  )
 
 
 def fig7(data: dict[str, Any]) -> str:
-  return ('Fig. 7: planks, test episode 0.\n\n' +
-          _figure_summary(data, 'summary', 'front_left_max_clearance'))
+  return 'Fig. 7: planks, test episode 0.\n\n' + _figure_summary(
+    data, 'summary', 'front_left_max_clearance'
+  )
 
 
 def paper_vs_ours(results_root: str, protocol: str) -> str:
@@ -203,39 +247,66 @@ def paper_vs_ours(results_root: str, protocol: str) -> str:
   if t4:
     found.append(t4)
     for r in t4['rows']:
-      rows.append([f'IV: trained {r["trained_on"]}, tested {r["tested_on"]}',
-                   'final advance (m)', _number(r['paper']), cell(r)])
+      rows.append(
+        [
+          f'IV: trained {r["trained_on"]}, tested {r["tested_on"]}',
+          'final advance (m)',
+          _number(r['paper']),
+          cell(r),
+        ]
+      )
   t5 = load(results_root, protocol, 'table5')
   if t5:
     found.append(t5)
     for r in t5['rows']:
-      rows.append([f'V: {r["method"]}, tested {r["tested_on"]}',
-                   'max advance (m)', _number(r['paper_max_advance']),
-                   cell(r['max_advance'])])
+      rows.append(
+        [
+          f'V: {r["method"]}, tested {r["tested_on"]}',
+          'max advance (m)',
+          _number(r['paper_max_advance']),
+          cell(r['max_advance']),
+        ]
+      )
       if r['max_obstacle_clearance'] is not None:
-        rows.append([f'V: {r["method"]}, tested {r["tested_on"]}',
-                     'max clearance (ours cm, paper unit unstated)',
-                     _number(r['paper_max_clearance']),
-                     cell(r['max_obstacle_clearance'], 1, 100.0)])
+        rows.append(
+          [
+            f'V: {r["method"]}, tested {r["tested_on"]}',
+            'max clearance (ours cm, paper unit unstated)',
+            _number(r['paper_max_clearance']),
+            cell(r['max_obstacle_clearance'], 1, 100.0),
+          ]
+        )
   t6 = load(results_root, protocol, 'table6')
   if t6:
     found.append(t6)
     for r in t6['rows']:
       for measure in paper.TABLE6_MEASURES:
-        rows.append([f'VI: {r["method"]}, trained {r["trained_on"]}',
-                     measure.replace('_', ' '),
-                     _number(r['paper_' + measure]), cell(r[measure])])
+        rows.append(
+          [
+            f'VI: {r["method"]}, trained {r["trained_on"]}',
+            measure.replace('_', ' '),
+            _number(r['paper_' + measure]),
+            cell(r[measure]),
+          ]
+        )
   if not rows:
     return f'_No results of protocol {protocol!r} yet._'
   commands = ', '.join(f'`{d["command"]}`' for d in found)
-  return (f'_The paper\'s numbers beside ours, from {commands}; '
-          f'{_protocol_of(found[0]).summary_line()}._\n\n' +
-          _table(['table, case', 'measure', 'paper', 'ours'], rows))
+  return (
+    f"_The paper's numbers beside ours, from {commands}; "
+    f'{_protocol_of(found[0]).summary_line()}._\n\n'
+    + _table(['table, case', 'measure', 'paper', 'ours'], rows)
+  )
 
 
 RENDERERS: dict[str, Callable[[dict[str, Any]], str]] = {
-    'fig5': fig5, 'table4': table4, 'table5': table5, 'table6': table6,
-    'fig6': fig6, 'fig7': fig7}
+  'fig5': fig5,
+  'table4': table4,
+  'table5': table5,
+  'table6': table6,
+  'fig6': fig6,
+  'fig7': fig7,
+}
 
 
 def render(results_root: str, name: str) -> str:
@@ -244,15 +315,21 @@ def render(results_root: str, name: str) -> str:
   if experiment == COMPARISON:
     return paper_vs_ours(results_root, protocol)
   if experiment not in RENDERERS:
-    raise ValueError(f'Unknown results block {name!r}; experiments: '
-                     f'{", ".join(list(RENDERERS) + [COMPARISON])}.')
+    raise ValueError(
+      f'Unknown results block {name!r}; experiments: '
+      f'{", ".join(list(RENDERERS) + [COMPARISON])}.'
+    )
   data = load(results_root, protocol, experiment)
   if data is None:
-    return (f'_Not run yet: `python -m rat_suite.scripts.reproduce '
-            f'--experiment={experiment} --protocol={protocol}`._')
+    return (
+      f'_Not run yet: `python -m rat_suite.scripts.reproduce '
+      f'--experiment={experiment} --protocol={protocol}`._'
+    )
   figure = f'{protocol}/{experiment}/{experiment}.png'
-  return (f'{RENDERERS[experiment](data)}\n\n{caption(data)} '
-          f'Figure: `{os.path.join(results_root, figure)}`.')
+  return (
+    f'{RENDERERS[experiment](data)}\n\n{caption(data)} '
+    f'Figure: `{os.path.join(results_root, figure)}`.'
+  )
 
 
 def fill_blocks(text: str, results_root: str) -> tuple[str, list[str]]:
@@ -263,4 +340,5 @@ def fill_blocks(text: str, results_root: str) -> tuple[str, list[str]]:
     names.append(match.group('name'))
     body = render(results_root, match.group('name'))
     return f'{match.group(1)}{body}\n{match.group(4)}'
+
   return _BLOCK.sub(replace, text), names

@@ -1,6 +1,6 @@
 """A short video of a policy on a scene: mp4 with imageio, else a Pillow gif."""
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -8,8 +8,9 @@ from rat_suite import evaluation
 from rat_suite.experiments import measure
 
 
-def frame_steps(episode_steps: int, dt: float, fps: float,
-                seconds: float | None = None) -> list[int]:
+def frame_steps(
+  episode_steps: int, dt: float, fps: float, seconds: float | None = None
+) -> list[int]:
   """Steps after which to take the frames of a video at `fps`.
 
   Args:
@@ -20,9 +21,12 @@ def frame_steps(episode_steps: int, dt: float, fps: float,
   """
   if not fps > 0:
     raise ValueError(f'fps must be positive, got {fps!r}.')
-  last = episode_steps if seconds is None else min(
-      episode_steps, int(round(seconds / dt)))
-  stride = max(1, int(round(1 / (fps * dt))))
+  last = (
+    episode_steps
+    if seconds is None
+    else min(episode_steps, round(seconds / dt))
+  )
+  stride = max(1, round(1 / (fps * dt)))
   return list(range(0, last + 1, stride))
 
 
@@ -35,21 +39,37 @@ def write_video(frames: Sequence[np.ndarray], path: str, fps: float) -> str:
   if path.endswith('.mp4'):
     try:
       import imageio.v2 as imageio  # pylint: disable=g-import-not-at-top
+
       imageio.mimwrite(path, list(frames), fps=fps)
       return path
     except ImportError:
       path = path[:-4] + '.gif'
   from PIL import Image  # pylint: disable=g-import-not-at-top
-  images = [Image.fromarray(np.asarray(f, np.uint8)).quantize(colors=128)
-            for f in frames]
-  images[0].save(path, save_all=True, append_images=images[1:],
-                 duration=int(round(1000 / fps)), loop=0, optimize=True)
+
+  images = [
+    Image.fromarray(np.asarray(f, np.uint8)).quantize(colors=128)
+    for f in frames
+  ]
+  images[0].save(
+    path,
+    save_all=True,
+    append_images=images[1:],
+    duration=round(1000 / fps),
+    loop=0,
+    optimize=True,
+  )
   return path
 
 
-def record(policy: evaluation.PolicyToEvaluate, task: str, seed: int,
-           path: str, fps: float = 10.0, seconds: float | None = None,
-           camera: measure.Camera = measure.Camera()) -> str:
+def record(
+  policy: evaluation.PolicyToEvaluate,
+  task: str,
+  seed: int,
+  path: str,
+  fps: float = 10.0,
+  seconds: float | None = None,
+  camera: measure.Camera = measure.Camera(),
+) -> str:
   """Runs one episode of `policy` on `task` and writes it as a video.
 
   The camera follows the rat from its side (`measure.Camera`); time runs at
@@ -57,6 +77,7 @@ def record(policy: evaluation.PolicyToEvaluate, task: str, seed: int,
   """
   steps = int(policy.task_kwargs.get('episode_steps', 5000))
   dt = float(policy.task_kwargs.get('control_timestep', 0.002))
-  trace = measure.trace_episode(policy, task, seed,
-                                frame_steps(steps, dt, fps, seconds), camera)
+  trace = measure.trace_episode(
+    policy, task, seed, frame_steps(steps, dt, fps, seconds), camera
+  )
   return write_video([image for _, image in trace.frames], path, fps)

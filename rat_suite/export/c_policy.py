@@ -39,12 +39,15 @@ to the edge: a float rounding of 1e-9 m there moves the knee by up to 1e-3 rad
 (README, "Running a policy on the robot").
 """
 
+from collections.abc import Callable
+from collections.abc import Mapping
+from collections.abc import Sequence
 import dataclasses
 import hashlib
 import math
 import os
 import string
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -68,36 +71,48 @@ _NEUTRAL = np.asarray(rat_constants.NEUTRAL_FOOT_POSITION, dtype=np.float64)
 # What each entry of the state (rat_suite.STATE_OBSERVABLES, then the phases)
 # is, for the header: (C name, size or None for the action size, meaning).
 _STATE_ENTRIES = {
-    'prev_action': (
-        'PREV_ACTION', None,
-        'the action this policy returned at the previous step (the action '
-        'output of rat_policy_step); zeros at the first step'),
-    'prev_reward': (
-        'PREV_REWARD', 1,
-        'the reward of the previous step, rat_policy_reward() of the world '
-        'velocity below; 0 at the first step'),
-    'rat/sensors_world_linvel': (
-        'WORLD_LINVEL', 3,
-        'IMU (torso origin) linear velocity in the world frame, m/s; the '
-        'world frame is the start pose\'s: x forward, y left, z up'),
-    'rat/sensors_gyro': (
-        'GYRO', 3,
-        'angular velocity in the torso frame (x forward, y left, z up), '
-        'rad/s'),
-    'rat/sensors_framequat': (
-        'FRAMEQUAT', 4,
-        'torso orientation in the world frame, unit quaternion (w, x, y, z) '
-        'as MuJoCo\'s framequat sensor gives it; (1, 0, 0, 0) in the start '
-        'pose'),
-    'rat/sensors_foot_touch': (
-        'FOOT_TOUCH', 4,
-        'normal contact force on each foot, FL, FR, RL, RR, in N (0 in the '
-        'air)'),
+  'prev_action': (
+    'PREV_ACTION',
+    None,
+    'the action this policy returned at the previous step (the action '
+    'output of rat_policy_step); zeros at the first step',
+  ),
+  'prev_reward': (
+    'PREV_REWARD',
+    1,
+    'the reward of the previous step, rat_policy_reward() of the world '
+    'velocity below; 0 at the first step',
+  ),
+  'rat/sensors_world_linvel': (
+    'WORLD_LINVEL',
+    3,
+    'IMU (torso origin) linear velocity in the world frame, m/s; the '
+    "world frame is the start pose's: x forward, y left, z up",
+  ),
+  'rat/sensors_gyro': (
+    'GYRO',
+    3,
+    'angular velocity in the torso frame (x forward, y left, z up), rad/s',
+  ),
+  'rat/sensors_framequat': (
+    'FRAMEQUAT',
+    4,
+    'torso orientation in the world frame, unit quaternion (w, x, y, z) '
+    "as MuJoCo's framequat sensor gives it; (1, 0, 0, 0) in the start "
+    'pose',
+  ),
+  'rat/sensors_foot_touch': (
+    'FOOT_TOUCH',
+    4,
+    'normal contact force on each foot, FL, FR, RL, RR, in N (0 in the air)',
+  ),
 }
 _PHASE_ENTRY = (
-    'LEG_PHASES', NUM_LEGS,
-    'the leg phases at time_s, from rat_policy_leg_phases(); the policy was '
-    'trained with include_phases')
+  'LEG_PHASES',
+  NUM_LEGS,
+  'the leg phases at time_s, from rat_policy_leg_phases(); the policy was '
+  'trained with include_phases',
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -113,6 +128,7 @@ class ExportSettings:
     velocity_weight, velocity_threshold, overspeed_penalty: Eq. 7's reward.
     goal_direction: Unit (x, y) walking direction in the world frame.
   """
+
   controller: str
   controller_config: Mapping[str, Any]
   std_floor: float
@@ -139,38 +155,48 @@ def settings_from_config(config: Mapping[str, Any]) -> ExportSettings:
     reward = config['reward']
     direction = np.asarray(env.get('goal_direction', (1.0, 0.0)), dtype=float)
     settings = ExportSettings(
-        controller=str(config['controller']),
-        controller_config=dict(config['controller_config']),
-        std_floor=float(config['ars']['std_floor']),
-        include_phases=bool(env['include_phases']),
-        control_timestep_s=float(env['control_timestep']),
-        velocity_weight=float(reward['velocity_weight']),
-        velocity_threshold=float(reward['velocity_threshold']),
-        overspeed_penalty=float(reward['overspeed_penalty']),
-        goal_direction=tuple(float(v) for v in
-                             direction / np.linalg.norm(direction)))
+      controller=str(config['controller']),
+      controller_config=dict(config['controller_config']),
+      std_floor=float(config['ars']['std_floor']),
+      include_phases=bool(env['include_phases']),
+      control_timestep_s=float(env['control_timestep']),
+      velocity_weight=float(reward['velocity_weight']),
+      velocity_threshold=float(reward['velocity_threshold']),
+      overspeed_penalty=float(reward['overspeed_penalty']),
+      goal_direction=tuple(
+        float(v) for v in direction / np.linalg.norm(direction)
+      ),
+    )
   except (KeyError, TypeError, ValueError) as error:
     raise ValueError(
-        f'The training config is not usable for an export: {error!r}.'
+      f'The training config is not usable for an export: {error!r}.'
     ) from None
   if settings.controller not in interfaces.INTERFACE_NAMES:
-    raise ValueError(f'Unknown controller {settings.controller!r}; known: '
-                     f'{", ".join(interfaces.INTERFACE_NAMES)}.')
+    raise ValueError(
+      f'Unknown controller {settings.controller!r}; known: '
+      f'{", ".join(interfaces.INTERFACE_NAMES)}.'
+    )
   # The ablation's readings with controller memory or a clip: the C step is
   # the stateless affine one.
   unsupported = {
-      'env.action_filter': float(config['env'].get('action_filter', 0.0)) != 0,
-      'controller_config.continuity=at_lift_off':
-          settings.controller_config.get('continuity') == 'at_lift_off',
-      'controller_config.convention=authors_clipped':
-          settings.controller_config.get('convention') == 'authors_clipped',
+    'env.action_filter': float(config['env'].get('action_filter', 0.0)) != 0,
+    'controller_config.continuity=at_lift_off': settings.controller_config.get(
+      'continuity'
+    )
+    == 'at_lift_off',
+    'controller_config.convention=authors_clipped': settings.controller_config.get(
+      'convention'
+    )
+    == 'authors_clipped',
   }
   named = [name for name, used in unsupported.items() if used]
   if named:
-    raise ValueError(f'The C export has no {", ".join(named)} (ablation '
-                     'settings); it exports the default controller step '
-                     '(action filter 0, continuity none or tie_swing_ends, '
-                     'convention authors or table_ii).')
+    raise ValueError(
+      f'The C export has no {", ".join(named)} (ablation '
+      'settings); it exports the default controller step '
+      '(action filter 0, continuity none or tie_swing_ends, '
+      'convention authors or table_ii).'
+    )
   return settings
 
 
@@ -185,6 +211,7 @@ class PolicyToExport:
     inv_std: Normaliser inverse std (state_size,), std floor applied.
     source: Lines that say where the policy came from (for the header).
   """
+
   settings: ExportSettings
   theta: np.ndarray
   mean: np.ndarray
@@ -192,13 +219,22 @@ class PolicyToExport:
   source: tuple[str, ...] = ()
 
   @classmethod
-  def from_arrays(cls, settings: ExportSettings, theta,
-                  stats: normalizer.ObservationStats,
-                  source: Sequence[str] = ()) -> 'PolicyToExport':
+  def from_arrays(
+    cls,
+    settings: ExportSettings,
+    theta,
+    stats: normalizer.ObservationStats,
+    source: Sequence[str] = (),
+  ) -> 'PolicyToExport':
     """From theta and the running statistics it was trained with."""
     mean, inv_std = normalizer.normalization_arrays(stats, settings.std_floor)
-    return cls(settings, np.array(theta, dtype=np.float64),
-               np.array(mean), np.array(inv_std), tuple(source))
+    return cls(
+      settings,
+      np.array(theta, dtype=np.float64),
+      np.array(mean),
+      np.array(inv_std),
+      tuple(source),
+    )
 
 
 def policy_from_checkpoint(path: str, which: str = 'best') -> PolicyToExport:
@@ -212,19 +248,26 @@ def policy_from_checkpoint(path: str, which: str = 'best') -> PolicyToExport:
   state = checkpoint_lib.load_checkpoint(path)
   settings = settings_from_config(state.config)
   use_best = which == 'best' and state.best_epoch >= 0
-  theta, stats = ((state.best_theta, state.best_stats) if use_best else
-                  (state.theta, state.stats))
+  theta, stats = (
+    (state.best_theta, state.best_stats)
+    if use_best
+    else (state.theta, state.stats)
+  )
   with open(path, 'rb') as handle:
     digest = hashlib.sha256(handle.read()).hexdigest()
   if use_best:
-    chosen = (f'best policy: epoch {state.best_epoch}, evaluation distance '
-              f'{state.best_distance:.3f} m')
+    chosen = (
+      f'best policy: epoch {state.best_epoch}, evaluation distance '
+      f'{state.best_distance:.3f} m'
+    )
   else:
-    chosen = (f'last policy: after epoch {state.epoch}' +
-              (' (no best yet)' if which == 'best' else ''))
-  source = (f'checkpoint {os.path.basename(os.fspath(path))} '
-            f'(sha256 {digest[:16]}...)',
-            f'task {state.task_name!r}, {chosen}')
+    chosen = f'last policy: after epoch {state.epoch}' + (
+      ' (no best yet)' if which == 'best' else ''
+    )
+  source = (
+    f'checkpoint {os.path.basename(os.fspath(path))} (sha256 {digest[:16]}...)',
+    f'task {state.task_name!r}, {chosen}',
+  )
   return PolicyToExport.from_arrays(settings, theta, stats, source)
 
 
@@ -247,6 +290,7 @@ class ControllerTables:
     thigh_length, shank_length: Link lengths in metres.
     joint_ranges: (min, max) of each servo, radians (the servos' ctrlrange).
   """
+
   name: str
   uses_curve: bool
   matrix: np.ndarray
@@ -258,78 +302,118 @@ class ControllerTables:
   thigh_length: float = rat_constants.THIGH_LENGTH
   shank_length: float = rat_constants.SHANK_LENGTH
   joint_ranges: tuple[tuple[float, float], ...] = tuple(
-      rat_constants.JOINT_RANGES)
+    rat_constants.JOINT_RANGES
+  )
 
 
-def _affine(function: Callable[[np.ndarray], np.ndarray],
-            size: int) -> tuple[np.ndarray, np.ndarray]:
+def _affine(
+  function: Callable[[np.ndarray], np.ndarray], size: int
+) -> tuple[np.ndarray, np.ndarray]:
   """(matrix, offset) with function(a) = matrix @ a + offset, checked."""
   offset = np.asarray(function(np.zeros(size)), dtype=np.float64)
-  matrix = np.stack([np.asarray(function(unit), dtype=np.float64) - offset
-                     for unit in np.eye(size)], axis=-1)
+  matrix = np.stack(
+    [
+      np.asarray(function(unit), dtype=np.float64) - offset
+      for unit in np.eye(size)
+    ],
+    axis=-1,
+  )
   probe = np.linspace(-0.9, 0.8, size)
-  if not np.allclose(matrix @ probe + offset, function(probe), rtol=1e-9,
-                     atol=1e-12):
-    raise ValueError('The controller is not affine in the action: it cannot '
-                     'be exported as a table.')
+  if not np.allclose(
+    matrix @ probe + offset, function(probe), rtol=1e-9, atol=1e-12
+  ):
+    raise ValueError(
+      'The controller is not affine in the action: it cannot '
+      'be exported as a table.'
+    )
   return matrix, offset
 
 
 def _curve_vector(curve, bases) -> np.ndarray:
   points = np.asarray(curve.swing_points, dtype=np.float64)
   if points.shape != (SWING_POINTS, 2):
-    raise ValueError(f'Expected {SWING_POINTS} swing control points, got '
-                     f'shape {points.shape}.')
-  return np.concatenate([points[:, 0], points[:, 1],
-                         [curve.half_stride, curve.stance_depth],
-                         np.ravel(bases)])
+    raise ValueError(
+      f'Expected {SWING_POINTS} swing control points, got shape {points.shape}.'
+    )
+  return np.concatenate(
+    [
+      points[:, 0],
+      points[:, 1],
+      [curve.half_stride, curve.stance_depth],
+      np.ravel(bases),
+    ]
+  )
 
 
 def controller_tables(
-    interface: interfaces.ActionInterface) -> ControllerTables:
+  interface: interfaces.ActionInterface,
+) -> ControllerTables:
   """The tables of an action interface from `interfaces.make_interface`."""
   name = interface.name
-  if name == 'bezier':
-    function = lambda a: _curve_vector(interface.curve(a), _NEUTRAL)
-  elif name == 'rahme':
-    function = lambda a: _curve_vector(interface.curve(a),
-                                       _NEUTRAL + interface.residuals(a))
-  elif name == 'foot_position':
+
+  def bezier(a):
+    return _curve_vector(interface.curve(a), _NEUTRAL)
+
+  def rahme(a):
+    return _curve_vector(interface.curve(a), _NEUTRAL + interface.residuals(a))
+
+  def foot_position(a):
     # The box does not move with the clock: the targets are the base points
     # of a curve that is zero everywhere.
-    function = lambda a: np.concatenate([
+    return np.concatenate(
+      [
         np.zeros(CURVE_SIZE - 2 * NUM_LEGS),
-        np.ravel(interface.foot_targets(a, 0.0))])
-  elif name == 'joint':
-    function = lambda a: interface.joint_targets(a, 0.0)
+        np.ravel(interface.foot_targets(a, 0.0)),
+      ]
+    )
+
+  def joint(a):
+    return interface.joint_targets(a, 0.0)
+
+  functions = {
+    'bezier': bezier,
+    'rahme': rahme,
+    'foot_position': foot_position,
+    'joint': joint,
+  }
+  if name in functions:
+    function = functions[name]
   else:
     raise ValueError(f'No C export for controller {name!r}.')
   matrix, offset = _affine(function, interface.action_size)
   clock = interface.clock
   return ControllerTables(
-      name=name, uses_curve=name != 'joint', matrix=matrix, offset=offset,
-      period_s=float(clock.period_s), duty_factor=float(clock.duty_factor),
-      # As GaitClock: offset / 2.0, so the sums below round the same way.
-      cycle_shifts=tuple(float(offset) / 2.0 for offset in clock.offsets))
+    name=name,
+    uses_curve=name != 'joint',
+    matrix=matrix,
+    offset=offset,
+    period_s=float(clock.period_s),
+    duty_factor=float(clock.duty_factor),
+    # As GaitClock: offset / 2.0, so the sums below round the same way.
+    cycle_shifts=tuple(float(offset) / 2.0 for offset in clock.offsets),
+  )
 
 
 # ------------------------------------------------------------------ layout --
 
 
-def _state_layout(action_size: int, include_phases: bool
-                  ) -> list[tuple[str, int, int, str]]:
+def _state_layout(
+  action_size: int, include_phases: bool
+) -> list[tuple[str, int, int, str]]:
   """[(C name, start, size, meaning)] of the flat state, in order."""
   entries = []
   for key in rat_suite.STATE_OBSERVABLES:
     if key not in _STATE_ENTRIES:
-      raise ValueError(f'The state holds {key!r}, which the C export does not '
-                       'know: describe it in _STATE_ENTRIES.')
+      raise ValueError(
+        f'The state holds {key!r}, which the C export does not '
+        'know: describe it in _STATE_ENTRIES.'
+      )
     entries.append(_STATE_ENTRIES[key])
   if include_phases:
     entries.append(_PHASE_ENTRY)
   layout, start = [], 0
-  for c_name, size, meaning in entries:
-    size = action_size if size is None else size
+  for c_name, entry_size, meaning in entries:
+    size = action_size if entry_size is None else entry_size
     layout.append((c_name, start, size, meaning))
     start += size
   return layout
@@ -368,8 +452,9 @@ def _array(values, precision: str, indent: str = '    ') -> str:
 
 def _matrix(rows, precision: str) -> str:
   """Rows of literals, one brace pair each."""
-  return ',\n'.join('  {' + _array(row, precision, '   ')[3:] + '}'
-                     for row in rows)
+  return ',\n'.join(
+    '  {' + _array(row, precision, '   ')[3:] + '}' for row in rows
+  )
 
 
 def _double(value: float) -> str:
@@ -400,7 +485,7 @@ def _controller_settings(settings: ExportSettings) -> dict[str, Any]:
   return merged
 
 
-_HEADER = string.Template('''\
+_HEADER = string.Template("""\
 /* rat_policy.h: a trained rat_suite policy for the robot's controller.
  *
  * Generated by rat_suite.scripts.export_c; do not edit: export again.
@@ -492,9 +577,9 @@ void rat_policy_clip_to_joint_ranges(
 #endif
 
 #endif  /* RAT_POLICY_H_ */
-''')
+""")
 
-_SOURCE_COMMON = string.Template('''\
+_SOURCE_COMMON = string.Template("""\
 /* rat_policy.c: see rat_policy.h. Generated by rat_suite.scripts.export_c. */
 #include <math.h>
 
@@ -589,9 +674,9 @@ void rat_policy_clip_to_joint_ranges(float joint_targets[NUM_JOINTS]) {
     }
   }
 }
-''')
+""")
 
-_SOURCE_CURVE = string.Template('''
+_SOURCE_CURVE = string.Template("""
 /* ---- Foot curve: curve = kCurveMatrix a + kCurveOffset, metres in each leg's
  * plane relative to its hip (x forward, y up):
  *   [0, 12) swing control points x, [12, 24) their y (Table I)
@@ -707,9 +792,9 @@ static unsigned int joints_of_action(const scalar action[ACTION_SIZE],
   }
   return clamped;
 }
-''')
+""")
 
-_SOURCE_JOINT = string.Template('''
+_SOURCE_JOINT = string.Template("""
 /* ---- 'joint': servo targets = kJointMatrix a + kJointOffset, radians (each
  * action mapped linearly onto its joint range). */
 static const scalar kJointMatrix[NUM_JOINTS][ACTION_SIZE] = {
@@ -729,9 +814,9 @@ static unsigned int joints_of_action(const scalar action[ACTION_SIZE],
   }
   return 0;
 }
-''')
+""")
 
-_SOURCE_ENTRY_POINTS = '''
+_SOURCE_ENTRY_POINTS = """
 /* ---- Entry points. */
 void rat_policy_action(const float state[STATE_SIZE],
                        float action[ACTION_SIZE]) {
@@ -762,9 +847,9 @@ unsigned int rat_policy_step(const float state[STATE_SIZE], double time_s,
   for (j = 0; j < ACTION_SIZE; ++j) action[j] = (float)computed[j];
   return clamped;
 }
-'''
+"""
 
-_EXAMPLE = '''\
+_EXAMPLE = """\
 /* rat_policy_example.c: the control loop on a host, with made-up sensors, and
  * the time a step takes. Build and run:
  *   cc -std=c99 -O2 rat_policy_example.c rat_policy.c -lm -o rat_policy_example
@@ -848,11 +933,10 @@ int main(void) {
          steps, 1e6 * seconds / (double)steps);
   return 0;
 }
-'''
+"""
 
 
-def render(policy: PolicyToExport, precision: str = 'float'
-           ) -> dict[str, str]:
+def render(policy: PolicyToExport, precision: str = 'float') -> dict[str, str]:
   """The C files of `policy`: {file name: text}.
 
   Args:
@@ -864,11 +948,13 @@ def render(policy: PolicyToExport, precision: str = 'float'
       know, or a theta whose shape does not fit the controller and state.
   """
   if precision not in PRECISIONS:
-    raise ValueError(f'precision must be one of {PRECISIONS}, got '
-                     f'{precision!r}.')
+    raise ValueError(
+      f'precision must be one of {PRECISIONS}, got {precision!r}.'
+    )
   settings = policy.settings
-  interface = interfaces.make_interface(settings.controller,
-                                        settings.controller_config)
+  interface = interfaces.make_interface(
+    settings.controller, settings.controller_config
+  )
   tables = controller_tables(interface)
   action_size = interface.action_size
   layout = _state_layout(action_size, settings.include_phases)
@@ -876,19 +962,24 @@ def render(policy: PolicyToExport, precision: str = 'float'
   theta = np.asarray(policy.theta, dtype=np.float64)
   if theta.shape != (state_size, action_size):
     raise ValueError(
-        f'theta has shape {theta.shape}; the {settings.controller!r} '
-        f'controller with include_phases={settings.include_phases} needs '
-        f'({state_size}, {action_size}).')
+      f'theta has shape {theta.shape}; the {settings.controller!r} '
+      f'controller with include_phases={settings.include_phases} needs '
+      f'({state_size}, {action_size}).'
+    )
   for name in ('mean', 'inv_std'):
     if np.shape(getattr(policy, name)) != (state_size,):
       raise ValueError(f'{name} must have shape ({state_size},).')
 
   f = 'f' if precision == 'float' else ''
-  lit = lambda value: _literal(value, precision)
+
+  def lit(value):
+    return _literal(value, precision)
+
   controller_settings = _controller_settings(settings)
   if tables.uses_curve:
-    controller_line = ('foot targets = curve(a, leg phase), 2-link IK -> '
-                       'servo targets')
+    controller_line = (
+      'foot targets = curve(a, leg phase), 2-link IK -> servo targets'
+    )
   else:
     controller_line = 'servo targets = joint range mid + half range * a'
   state_doc = []
@@ -897,78 +988,97 @@ def render(policy: PolicyToExport, precision: str = 'float'
     state_doc.append(f'[{start}, {start + size}) {c_name}: {meaning}.')
     state_defines.append(f'#define RAT_POLICY_STATE_{c_name} {start}')
   if settings.include_phases:
-    state_doc.append('With include_phases, fill LEG_PHASES with '
-                     'rat_policy_leg_phases(time_s) before each step.')
+    state_doc.append(
+      'With include_phases, fill LEG_PHASES with '
+      'rat_policy_leg_phases(time_s) before each step.'
+    )
   names = [f'"{n}"' for n in rat_constants.ACTUATOR_NAMES]
   joint_names = ', \\\n   '.join(
-      ', '.join(names[i:i + NUM_LEGS]) for i in range(0, NUM_JOINTS, NUM_LEGS))
+    ', '.join(names[i : i + NUM_LEGS]) for i in range(0, NUM_JOINTS, NUM_LEGS)
+  )
   joint_defines = '\n'.join(
-      f'#define RAT_POLICY_JOINT_{n.upper()} {i}'
-      for i, n in enumerate(rat_constants.ACTUATOR_NAMES))
+    f'#define RAT_POLICY_JOINT_{n.upper()} {i}'
+    for i, n in enumerate(rat_constants.ACTUATOR_NAMES)
+  )
   header = _HEADER.substitute(
-      source=_comment_lines(list(policy.source) or ['(source not recorded)']),
-      std_floor=f'{settings.std_floor:g}',
-      action_size=action_size,
-      controller_line=controller_line,
-      precision='float' if precision == 'float' else 'double',
-      controller=settings.controller,
-      settings=_comment_lines(
-          [f'{k} = {v}' for k, v in sorted(controller_settings.items())]),
-      state_size=state_size,
-      num_joints=NUM_JOINTS,
-      num_legs=NUM_LEGS,
-      control_timestep=_double(settings.control_timestep_s),
-      period=_double(tables.period_s),
-      duty=_double(tables.duty_factor),
-      state_doc=_comment_lines(state_doc),
-      state_defines='\n'.join(state_defines),
-      joint_names=joint_names,
-      joint_defines=joint_defines,
-      reward_doc=(
-          f'v = {settings.goal_direction[0]:g} vx + '
-          f'{settings.goal_direction[1]:g} vy; {settings.velocity_weight:g} v '
-          f'if v < {settings.velocity_threshold:g} m/s, else '
-          f'-{settings.overspeed_penalty:g}.'))
+    source=_comment_lines(list(policy.source) or ['(source not recorded)']),
+    std_floor=f'{settings.std_floor:g}',
+    action_size=action_size,
+    controller_line=controller_line,
+    precision='float' if precision == 'float' else 'double',
+    controller=settings.controller,
+    settings=_comment_lines(
+      [f'{k} = {v}' for k, v in sorted(controller_settings.items())]
+    ),
+    state_size=state_size,
+    num_joints=NUM_JOINTS,
+    num_legs=NUM_LEGS,
+    control_timestep=_double(settings.control_timestep_s),
+    period=_double(tables.period_s),
+    duty=_double(tables.duty_factor),
+    state_doc=_comment_lines(state_doc),
+    state_defines='\n'.join(state_defines),
+    joint_names=joint_names,
+    joint_defines=joint_defines,
+    reward_doc=(
+      f'v = {settings.goal_direction[0]:g} vx + '
+      f'{settings.goal_direction[1]:g} vy; {settings.velocity_weight:g} v '
+      f'if v < {settings.velocity_threshold:g} m/s, else '
+      f'-{settings.overspeed_penalty:g}.'
+    ),
+  )
 
   joint_min = ', '.join(_literal(lo, 'float') for lo, _ in tables.joint_ranges)
   joint_max = ', '.join(_literal(hi, 'float') for _, hi in tables.joint_ranges)
   source = _SOURCE_COMMON.substitute(
-      real=precision, f=f,
-      std_floor=f'{settings.std_floor:g}',
-      mean=_array(policy.mean, precision),
-      inv_std=_array(policy.inv_std, precision),
-      theta=_matrix(theta, precision),
-      period=_double(tables.period_s),
-      duty=_double(tables.duty_factor),
-      cycle_shifts=', '.join(_double(s) for s in tables.cycle_shifts),
-      goal_x=lit(settings.goal_direction[0]),
-      goal_y=lit(settings.goal_direction[1]),
-      threshold=lit(settings.velocity_threshold),
-      weight=lit(settings.velocity_weight),
-      penalty=lit(settings.overspeed_penalty),
-      joint_min=joint_min, joint_max=joint_max)
+    real=precision,
+    f=f,
+    std_floor=f'{settings.std_floor:g}',
+    mean=_array(policy.mean, precision),
+    inv_std=_array(policy.inv_std, precision),
+    theta=_matrix(theta, precision),
+    period=_double(tables.period_s),
+    duty=_double(tables.duty_factor),
+    cycle_shifts=', '.join(_double(s) for s in tables.cycle_shifts),
+    goal_x=lit(settings.goal_direction[0]),
+    goal_y=lit(settings.goal_direction[1]),
+    threshold=lit(settings.velocity_threshold),
+    weight=lit(settings.velocity_weight),
+    penalty=lit(settings.overspeed_penalty),
+    joint_min=joint_min,
+    joint_max=joint_max,
+  )
   if tables.uses_curve:
     thigh, shank = tables.thigh_length, tables.shank_length
     source += _SOURCE_CURVE.substitute(
-        f=f,
-        curve_matrix=_matrix(tables.matrix, precision),
-        curve_offset=_array(tables.offset, precision),
-        binomials=_array([math.comb(SWING_POINTS - 1, i)
-                          for i in range(SWING_POINTS)], precision),
-        half_pi=lit(0.5 * math.pi),
-        thigh=lit(thigh), shank=lit(shank),
-        inner=lit(abs(thigh - shank)), outer=lit(thigh + shank),
-        knee_signs=', '.join(lit(s) for s in tables.knee_signs))
+      f=f,
+      curve_matrix=_matrix(tables.matrix, precision),
+      curve_offset=_array(tables.offset, precision),
+      binomials=_array(
+        [math.comb(SWING_POINTS - 1, i) for i in range(SWING_POINTS)], precision
+      ),
+      half_pi=lit(0.5 * math.pi),
+      thigh=lit(thigh),
+      shank=lit(shank),
+      inner=lit(abs(thigh - shank)),
+      outer=lit(thigh + shank),
+      knee_signs=', '.join(lit(s) for s in tables.knee_signs),
+    )
   else:
     source += _SOURCE_JOINT.substitute(
-        joint_matrix=_matrix(tables.matrix, precision),
-        joint_offset=_array(tables.offset, precision))
+      joint_matrix=_matrix(tables.matrix, precision),
+      joint_offset=_array(tables.offset, precision),
+    )
   source += _SOURCE_ENTRY_POINTS
   return {HEADER_NAME: header, SOURCE_NAME: source}
 
 
-def write_files(policy: PolicyToExport, output_dir: str,
-                precision: str = 'float', example: bool = False) -> list[str]:
+def write_files(
+  policy: PolicyToExport,
+  output_dir: str,
+  precision: str = 'float',
+  example: bool = False,
+) -> list[str]:
   """Writes the C files of `policy` into `output_dir`; returns their paths.
 
   Args:

@@ -27,8 +27,8 @@ import io
 import json
 import os
 import tempfile
-import zipfile
 from typing import Any
+import zipfile
 
 import numpy as np
 
@@ -38,10 +38,22 @@ FORMAT_VERSION = 1
 _META = 'rat_suite_ppo.json'
 _MODEL = 'sb3_model.zip'
 _NORMALIZATION = 'vec_normalize.npz'
-_STATISTICS = ('obs_mean', 'obs_var', 'obs_count', 'ret_mean', 'ret_var',
-               'ret_count')
-_SETTINGS = ('norm_obs', 'norm_reward', 'clip_obs', 'clip_reward', 'epsilon',
-             'gamma')
+_STATISTICS = (
+  'obs_mean',
+  'obs_var',
+  'obs_count',
+  'ret_mean',
+  'ret_var',
+  'ret_count',
+)
+_SETTINGS = (
+  'norm_obs',
+  'norm_reward',
+  'clip_obs',
+  'clip_reward',
+  'epsilon',
+  'gamma',
+)
 
 
 class CheckpointError(ValueError):
@@ -51,6 +63,7 @@ class CheckpointError(ValueError):
 @dataclasses.dataclass(frozen=True)
 class PPOCheckpoint:
   """What a PPO checkpoint holds."""
+
   meta: dict[str, Any]
   model_zip: bytes
   normalization: dict[str, Any]
@@ -73,13 +86,14 @@ def normalization_of(vec_normalize) -> dict[str, Any]:
   """VecNormalize's statistics and settings as plain arrays and numbers."""
   obs_rms, ret_rms = vec_normalize.obs_rms, vec_normalize.ret_rms
   return dict(
-      obs_mean=np.asarray(obs_rms.mean, np.float64),
-      obs_var=np.asarray(obs_rms.var, np.float64),
-      obs_count=np.float64(obs_rms.count),
-      ret_mean=np.asarray(ret_rms.mean, np.float64),
-      ret_var=np.asarray(ret_rms.var, np.float64),
-      ret_count=np.float64(ret_rms.count),
-      **{name: getattr(vec_normalize, name) for name in _SETTINGS})
+    obs_mean=np.asarray(obs_rms.mean, np.float64),
+    obs_var=np.asarray(obs_rms.var, np.float64),
+    obs_count=np.float64(obs_rms.count),
+    ret_mean=np.asarray(ret_rms.mean, np.float64),
+    ret_var=np.asarray(ret_rms.var, np.float64),
+    ret_count=np.float64(ret_rms.count),
+    **{name: getattr(vec_normalize, name) for name in _SETTINGS},
+  )
 
 
 def restore_normalization(vec_normalize, normalization: dict[str, Any]) -> None:
@@ -87,8 +101,9 @@ def restore_normalization(vec_normalize, normalization: dict[str, Any]) -> None:
   for name in _SETTINGS:
     if getattr(vec_normalize, name) != normalization[name]:
       raise CheckpointError(
-          f'VecNormalize setting {name} is {getattr(vec_normalize, name)!r}, '
-          f'the checkpoint\'s {normalization[name]!r}.')
+        f'VecNormalize setting {name} is {getattr(vec_normalize, name)!r}, '
+        f"the checkpoint's {normalization[name]!r}."
+      )
   obs_rms, ret_rms = vec_normalize.obs_rms, vec_normalize.ret_rms
   obs_rms.mean = np.array(normalization['obs_mean'])
   obs_rms.var = np.array(normalization['obs_var'])
@@ -106,8 +121,12 @@ def _fsync_directory(directory: str) -> None:
     os.close(fd)
 
 
-def save(path: str | os.PathLike, meta: dict[str, Any], model,
-         normalization: dict[str, Any]) -> None:
+def save(
+  path: str | os.PathLike,
+  meta: dict[str, Any],
+  model,
+  normalization: dict[str, Any],
+) -> None:
   """Writes the checkpoint atomically.
 
   Args:
@@ -120,17 +139,23 @@ def save(path: str | os.PathLike, meta: dict[str, Any], model,
   model.save(model_bytes)
   arrays = io.BytesIO()
   np.savez(arrays, **{k: normalization[k] for k in _STATISTICS})
-  meta = dict(meta, format=FORMAT, format_version=FORMAT_VERSION,
-              vec_normalize={k: _plain(normalization[k]) for k in _SETTINGS})
+  meta = dict(
+    meta,
+    format=FORMAT,
+    format_version=FORMAT_VERSION,
+    vec_normalize={k: _plain(normalization[k]) for k in _SETTINGS},
+  )
   target = os.fspath(path)
   directory = os.path.dirname(os.path.abspath(target))
-  fd, temp_path = tempfile.mkstemp(dir=directory, prefix='.ppo_checkpoint.',
-                                   suffix='.tmp')
+  fd, temp_path = tempfile.mkstemp(
+    dir=directory, prefix='.ppo_checkpoint.', suffix='.tmp'
+  )
   try:
     with os.fdopen(fd, 'wb') as handle:
       with zipfile.ZipFile(handle, 'w', zipfile.ZIP_STORED) as archive:
-        archive.writestr(_META, json.dumps(meta, sort_keys=True,
-                                           allow_nan=False))
+        archive.writestr(
+          _META, json.dumps(meta, sort_keys=True, allow_nan=False)
+        )
         archive.writestr(_MODEL, model_bytes.getvalue())
         archive.writestr(_NORMALIZATION, arrays.getvalue())
       handle.flush()
@@ -154,24 +179,36 @@ def load(path: str | os.PathLike) -> PPOCheckpoint:
       names = archive.namelist()
       missing = [n for n in (_META, _MODEL, _NORMALIZATION) if n not in names]
       if missing:
-        raise CheckpointError(f'{path} is not a PPO checkpoint: it lacks '
-                              f'{missing}.')
+        raise CheckpointError(
+          f'{path} is not a PPO checkpoint: it lacks {missing}.'
+        )
       meta = json.loads(archive.read(_META))
       model_zip = archive.read(_MODEL)
-      with np.load(io.BytesIO(archive.read(_NORMALIZATION)),
-                   allow_pickle=False) as arrays:
+      with np.load(
+        io.BytesIO(archive.read(_NORMALIZATION)), allow_pickle=False
+      ) as arrays:
         normalization = {k: arrays[k] for k in _STATISTICS}
-  except (OSError, zipfile.BadZipFile, json.JSONDecodeError, KeyError,
-          ValueError) as error:
+  except (
+    OSError,
+    zipfile.BadZipFile,
+    json.JSONDecodeError,
+    KeyError,
+    ValueError,
+  ) as error:
     if isinstance(error, CheckpointError):
       raise
-    raise CheckpointError(f'Cannot read the PPO checkpoint {path}: '
-                          f'{error}.') from None
-  if meta.get('format') != FORMAT or meta.get('format_version') != FORMAT_VERSION:
     raise CheckpointError(
-        f'{path} has format {meta.get("format")!r} version '
-        f'{meta.get("format_version")!r}; this code reads {FORMAT!r} '
-        f'version {FORMAT_VERSION}.')
+      f'Cannot read the PPO checkpoint {path}: {error}.'
+    ) from None
+  if (
+    meta.get('format') != FORMAT or meta.get('format_version') != FORMAT_VERSION
+  ):
+    raise CheckpointError(
+      f'{path} has format {meta.get("format")!r} version '
+      f'{meta.get("format_version")!r}; this code reads {FORMAT!r} '
+      f'version {FORMAT_VERSION}.'
+    )
   normalization.update(meta['vec_normalize'])
-  return PPOCheckpoint(meta=meta, model_zip=model_zip,
-                       normalization=normalization)
+  return PPOCheckpoint(
+    meta=meta, model_zip=model_zip, normalization=normalization
+  )

@@ -20,7 +20,8 @@ RESUMABLE_CHANGES = ('ppo.total_steps', 'ppo.torch_threads')
 
 def ppo_config() -> ml_collections.ConfigDict:
   """The `ppo` section of a PPO training config."""
-  return ml_collections.ConfigDict(dict(
+  return ml_collections.ConfigDict(
+    dict(
       # The authors': 500 episodes of 5000 steps. Comparisons with an ARS run
       # set its number of steps instead (82.5 M for 500 ARS epochs).
       total_steps=2_500_000,
@@ -39,7 +40,7 @@ def ppo_config() -> ml_collections.ConfigDict:
       # an update instead of 80.
       n_epochs=80,
       batch_size=10_000,
-      learning_rate=1e-4,     # Adam, as the authors' (SB3's eps 1e-5).
+      learning_rate=1e-4,  # Adam, as the authors' (SB3's eps 1e-5).
       gamma=0.99,
       clip_range=0.2,
       # Not given by the authors: SB3's defaults.
@@ -65,7 +66,8 @@ def ppo_config() -> ml_collections.ConfigDict:
       # The MLP is small: one thread is fastest and leaves the other core to
       # other work (torch's default takes every core).
       torch_threads=1,
-  ))
+    )
+  )
 
 
 def _fail(field: str, requirement: str, value) -> None:
@@ -73,26 +75,39 @@ def _fail(field: str, requirement: str, value) -> None:
 
 
 def _number(value) -> bool:
-  return (not isinstance(value, bool) and isinstance(value, (int, float)) and
-          math.isfinite(value))
+  return (
+    not isinstance(value, bool)
+    and isinstance(value, (int, float))
+    and math.isfinite(value)
+  )
 
 
 def validate_ppo(config: ml_collections.ConfigDict, num_envs: int) -> None:
   """Raises ValueError naming the first broken `config.ppo` field."""
   if 'ppo' not in config:
-    raise ValueError('config lacks the ppo section; start from '
-                     'rat_suite.ppo.rat_env.default_config(controller).')
+    raise ValueError(
+      'config lacks the ppo section; start from '
+      'rat_suite.ppo.rat_env.default_config(controller).'
+    )
   ppo = config.ppo
-  for field in ('total_steps', 'n_steps', 'n_epochs', 'batch_size',
-                'torch_threads'):
+  for field in (
+    'total_steps',
+    'n_steps',
+    'n_epochs',
+    'batch_size',
+    'torch_threads',
+  ):
     value = ppo[field]
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
       _fail(field, 'a positive integer', value)
   if ppo.n_steps * num_envs < 2:
     _fail('n_steps', 'at least 2 steps an update with all rats', ppo.n_steps)
   if ppo.batch_size > ppo.n_steps * num_envs:
-    _fail('batch_size', f'at most n_steps x rats ({ppo.n_steps * num_envs})',
-          ppo.batch_size)
+    _fail(
+      'batch_size',
+      f'at most n_steps x rats ({ppo.n_steps * num_envs})',
+      ppo.batch_size,
+    )
   for field in ('learning_rate', 'clip_range', 'clip_obs'):
     if not _number(ppo[field]) or ppo[field] <= 0:
       _fail(field, 'a positive number', ppo[field])
@@ -104,7 +119,7 @@ def validate_ppo(config: ml_collections.ConfigDict, num_envs: int) -> None:
       _fail(field, 'a non-negative number', ppo[field])
   if not _number(ppo.log_std_init):
     _fail('log_std_init', 'a finite number', ppo.log_std_init)
-  if (not list(ppo.net_arch) or
-      any(isinstance(n, bool) or not isinstance(n, int) or n < 1
-          for n in ppo.net_arch)):
+  if not list(ppo.net_arch) or any(
+    isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in ppo.net_arch
+  ):
     _fail('net_arch', 'a list of positive layer sizes', ppo.net_arch)

@@ -21,8 +21,9 @@ from torch import nn
 class TanhMeanPolicy(policies.ActorCriticPolicy):
   """SB3's actor-critic with a tanh on the mean and, optionally, a fixed std."""
 
-  def __init__(self, *args, tanh_mean: bool = True, learn_std: bool = False,
-               **kwargs) -> None:
+  def __init__(
+    self, *args, tanh_mean: bool = True, learn_std: bool = False, **kwargs
+  ) -> None:
     # Read by `_build`, which the parent's __init__ calls.
     self.tanh_mean = tanh_mean
     self.learn_std = learn_std
@@ -39,8 +40,10 @@ class TanhMeanPolicy(policies.ActorCriticPolicy):
     # Rebuilt over the trainable parameters only: a frozen std must not be
     # moved by Adam's weight decay or state, whatever the optimizer settings.
     self.optimizer = self.optimizer_class(
-        [p for p in self.parameters() if p.requires_grad],
-        lr=lr_schedule(1), **self.optimizer_kwargs)
+      [p for p in self.parameters() if p.requires_grad],
+      lr=lr_schedule(1),
+      **self.optimizer_kwargs,
+    )
 
   def _get_constructor_parameters(self) -> dict[str, Any]:
     data = super()._get_constructor_parameters()
@@ -51,8 +54,9 @@ class TanhMeanPolicy(policies.ActorCriticPolicy):
 class DeterministicPolicy:
   """states (n, d) -> actions (n, a): a trained PPO actor's mean action."""
 
-  def __init__(self, policy: policies.ActorCriticPolicy,
-               normalization: dict[str, Any]) -> None:
+  def __init__(
+    self, policy: policies.ActorCriticPolicy, normalization: dict[str, Any]
+  ) -> None:
     """Wraps a trained policy.
 
     Args:
@@ -63,8 +67,10 @@ class DeterministicPolicy:
     self._policy = policy
     self._norm_obs = bool(normalization['norm_obs'])
     self._mean = np.asarray(normalization['obs_mean'], dtype=np.float64)
-    self._std = np.sqrt(np.asarray(normalization['obs_var'], np.float64) +
-                        float(normalization['epsilon']))
+    self._std = np.sqrt(
+      np.asarray(normalization['obs_var'], np.float64)
+      + float(normalization['epsilon'])
+    )
     self._clip = float(normalization['clip_obs'])
     space = policy.action_space
     self._low, self._high = space.low, space.high
@@ -80,6 +86,7 @@ class DeterministicPolicy:
 
   def __call__(self, states: np.ndarray) -> np.ndarray:
     with torch.no_grad():
-      actions, _ = self._policy.predict(self.normalize(states),
-                                        deterministic=True)
+      actions, _ = self._policy.predict(
+        self.normalize(states), deterministic=True
+      )
     return np.clip(actions, self._low, self._high).astype(np.float64)

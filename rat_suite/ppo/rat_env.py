@@ -21,8 +21,9 @@ Config (ml_collections), as configs/ppo_*.py build it:
   ppo.*                           `rat_suite.ppo.config.ppo_config()`
 """
 
+from collections.abc import Callable
 import functools
-from typing import Any, Callable
+from typing import Any
 
 import ml_collections
 
@@ -31,12 +32,20 @@ from rat_suite.ars import seeding
 from rat_suite.ppo import config as config_lib
 from rat_suite.tasks import step_rule
 
-ENV_SECTIONS = ('task', 'controller', 'controller_config', 'env', 'arena',
-                'walker', 'reward')
+ENV_SECTIONS = (
+  'task',
+  'controller',
+  'controller_config',
+  'env',
+  'arena',
+  'walker',
+  'reward',
+)
 
 
-def default_config(controller: str,
-                   task: str = 'random') -> ml_collections.ConfigDict:
+def default_config(
+  controller: str, task: str = 'random'
+) -> ml_collections.ConfigDict:
   """The authors' PPO on ARS's environment for `controller` on `task`."""
   ars = training.default_config(controller, task)
   config = ml_collections.ConfigDict()
@@ -54,12 +63,16 @@ def default_config(controller: str,
 def validate_config(config: ml_collections.ConfigDict) -> None:
   """Raises ValueError naming the first broken field and what is allowed."""
   if config.get('algorithm') != 'ppo':
-    raise ValueError("config.algorithm must be 'ppo'; start from "
-                     'configs/ppo_joint.py or configs/ppo_foot_position.py.')
+    raise ValueError(
+      "config.algorithm must be 'ppo'; start from "
+      'configs/ppo_joint.py or configs/ppo_foot_position.py.'
+    )
   for name in ENV_SECTIONS + ('seed', 'ppo'):
     if name not in config:
-      raise ValueError(f'config lacks {name!r}; start from '
-                       'rat_suite.ppo.rat_env.default_config(controller).')
+      raise ValueError(
+        f'config lacks {name!r}; start from '
+        'rat_suite.ppo.rat_env.default_config(controller).'
+      )
   # The environment sections are checked by ARS's own rules, on an ARS
   # config holding them: one rule for both algorithms.
   probe = training.default_config(config.controller, config.task)
@@ -69,46 +82,68 @@ def validate_config(config: ml_collections.ConfigDict) -> None:
   training.validate_config(probe)
   batch = config.env.batch_size
   if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
-    raise ValueError('config.env.batch_size must be a positive integer (the '
-                     f'rats stepped together), got {batch!r}.')
+    raise ValueError(
+      'config.env.batch_size must be a positive integer (the '
+      f'rats stepped together), got {batch!r}.'
+    )
   config_lib.validate_ppo(config, batch)
 
 
 def _episode_info(env, i: int) -> dict[str, Any]:
   metrics = env.episode_metrics(i)
-  return {'advance_distance': float(metrics.advance_distance),
-          'fell': bool(metrics.fell)}
+  return {
+    'advance_distance': float(metrics.advance_distance),
+    'fell': bool(metrics.fell),
+  }
 
 
 def env_factory(config: ml_collections.ConfigDict) -> training.RatEnvFactory:
   """The config's batched environment, as ARS builds it."""
   return training.RatEnvFactory(
-      task=config.task, controller=config.controller,
-      controller_config=config.controller_config.to_dict(),
-      task_kwargs=training.task_kwargs(config),
-      batch_size=int(config.env.batch_size))
+    task=config.task,
+    controller=config.controller,
+    controller_config=config.controller_config.to_dict(),
+    task_kwargs=training.task_kwargs(config),
+    batch_size=int(config.env.batch_size),
+  )
 
 
 def make_vec_env(config: ml_collections.ConfigDict, updates_done: int = 0):
   """The rats as an SB3 VecEnv (without normalisation), terrains seeded."""
   from rat_suite.ppo import vec_env  # pylint: disable=g-import-not-at-top
+
   env = env_factory(config)()
   venv = vec_env.BatchedVecEnv(
-      env, functools.partial(step_rule.flat_state,
-                             include_phases=config.env.include_phases),
-      episode_info=_episode_info)
-  venv.set_reset_seeds([
+    env,
+    functools.partial(
+      step_rule.flat_state, include_phases=config.env.include_phases
+    ),
+    episode_info=_episode_info,
+  )
+  venv.set_reset_seeds(
+    [
       seeding.terrain_seed(config.seed, updates_done, i, 'per_direction')
-      for i in range(venv.num_envs)])
+      for i in range(venv.num_envs)
+    ]
+  )
   return venv
 
 
-def train(config: ml_collections.ConfigDict, workdir: str, *,
-          log: Callable[[str], None] = print,
-          max_updates_this_call: int | None = None):
+def train(
+  config: ml_collections.ConfigDict,
+  workdir: str,
+  *,
+  log: Callable[[str], None] = print,
+  max_updates_this_call: int | None = None,
+):
   """Validates the rat's PPO config and trains it (`rat_suite.ppo.trainer`)."""
   validate_config(config)
   from rat_suite.ppo import trainer  # pylint: disable=g-import-not-at-top
-  return trainer.train(config, workdir,
-                       functools.partial(make_vec_env, config), log=log,
-                       max_updates_this_call=max_updates_this_call)
+
+  return trainer.train(
+    config,
+    workdir,
+    functools.partial(make_vec_env, config),
+    log=log,
+    max_updates_this_call=max_updates_this_call,
+  )

@@ -13,13 +13,13 @@ seeded by the number of updates done) and PyTorch's sampling stream is
 re-seeded the same way.
 """
 
+from collections.abc import Callable
 import dataclasses
 import io
 import json
 import math
 import os
 import time
-from typing import Callable
 
 import ml_collections
 import numpy as np
@@ -38,10 +38,23 @@ from rat_suite.ppo import policy as policy_lib
 PROGRESS_NAME = 'progress.csv'
 CONFIG_NAME = 'config.json'
 
-PROGRESS_FIELDS = ('update', 'episodes', 'mean_return', 'mean_advance',
-                   'max_advance', 'falls', 'mean_episode_steps', 'approx_kl',
-                   'clip_fraction', 'value_loss', 'policy_std', 'steps',
-                   'total_steps', 'update_time_s', 'wall_time_s')
+PROGRESS_FIELDS = (
+  'update',
+  'episodes',
+  'mean_return',
+  'mean_advance',
+  'max_advance',
+  'falls',
+  'mean_episode_steps',
+  'approx_kl',
+  'clip_fraction',
+  'value_loss',
+  'policy_std',
+  'steps',
+  'total_steps',
+  'update_time_s',
+  'wall_time_s',
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,6 +63,7 @@ class UpdateLog:
 
   Episode figures are NaN for an update in which no episode ended.
   """
+
   update: int
   episodes: int
   mean_return: float
@@ -73,6 +87,7 @@ class UpdateLog:
 @dataclasses.dataclass
 class TrainResult:
   """Where a `train` call stopped."""
+
   updates: int
   total_steps: int
   model: PPO
@@ -93,86 +108,127 @@ class _EpisodeCollector(callbacks.BaseCallback):
     return True
 
 
-def _new_model(config: ml_collections.ConfigDict,
-               env: sb3_vec_env.VecEnv) -> PPO:
+def _new_model(
+  config: ml_collections.ConfigDict, env: sb3_vec_env.VecEnv
+) -> PPO:
   ppo = config.ppo
   return PPO(
-      policy_lib.TanhMeanPolicy, env,
-      learning_rate=ppo.learning_rate, n_steps=ppo.n_steps,
-      batch_size=ppo.batch_size, n_epochs=ppo.n_epochs, gamma=ppo.gamma,
-      gae_lambda=ppo.gae_lambda, clip_range=ppo.clip_range,
-      normalize_advantage=ppo.normalize_advantage, ent_coef=ppo.ent_coef,
-      vf_coef=ppo.vf_coef, max_grad_norm=ppo.max_grad_norm,
-      policy_kwargs=dict(
-          net_arch=dict(pi=list(ppo.net_arch), vf=list(ppo.net_arch)),
-          activation_fn=torch.nn.Tanh, log_std_init=ppo.log_std_init,
-          tanh_mean=ppo.tanh_mean, learn_std=ppo.learn_std),
-      # Seeded by `train` (see there): SB3's own seeding would also reseed
-      # the environment's terrains with plain seed + i.
-      seed=None, device='cpu', verbose=0)
+    policy_lib.TanhMeanPolicy,
+    env,
+    learning_rate=ppo.learning_rate,
+    n_steps=ppo.n_steps,
+    batch_size=ppo.batch_size,
+    n_epochs=ppo.n_epochs,
+    gamma=ppo.gamma,
+    gae_lambda=ppo.gae_lambda,
+    clip_range=ppo.clip_range,
+    normalize_advantage=ppo.normalize_advantage,
+    ent_coef=ppo.ent_coef,
+    vf_coef=ppo.vf_coef,
+    max_grad_norm=ppo.max_grad_norm,
+    policy_kwargs=dict(
+      net_arch=dict(pi=list(ppo.net_arch), vf=list(ppo.net_arch)),
+      activation_fn=torch.nn.Tanh,
+      log_std_init=ppo.log_std_init,
+      tanh_mean=ppo.tanh_mean,
+      learn_std=ppo.learn_std,
+    ),
+    # Seeded by `train` (see there): SB3's own seeding would also reseed
+    # the environment's terrains with plain seed + i.
+    seed=None,
+    device='cpu',
+    verbose=0,
+  )
 
 
 def _torch_seed(run_seed: int, updates_done: int) -> int:
   # A stream of its own (spawn key 101, apart from ARS's seeding tags), so a
   # resumed run does not replay the samples of its first updates.
-  sequence = np.random.SeedSequence(entropy=run_seed,
-                                    spawn_key=(101, updates_done))
+  sequence = np.random.SeedSequence(
+    entropy=run_seed, spawn_key=(101, updates_done)
+  )
   return int(sequence.generate_state(1, dtype=np.uint32)[0])
 
 
 def _count(n: int) -> str:
-  return (f'{n / 1e6:.2f}M' if n >= 1e6 else f'{n / 1e3:.0f}k' if n >= 1e4
-          else str(n))
+  return (
+    f'{n / 1e6:.2f}M' if n >= 1e6 else f'{n / 1e3:.0f}k' if n >= 1e4 else str(n)
+  )
 
 
 def _duration(seconds: float) -> str:
-  return (f'{seconds / 3600:.1f} h' if seconds >= 3600 else
-          f'{seconds / 60:.1f} min' if seconds >= 60 else f'{seconds:.0f} s')
+  return (
+    f'{seconds / 3600:.1f} h'
+    if seconds >= 3600
+    else f'{seconds / 60:.1f} min'
+    if seconds >= 60
+    else f'{seconds:.0f} s'
+  )
 
 
 def format_log(log: UpdateLog, num_updates: int) -> str:
   """The console line of an update, with an estimate of the time left."""
   left = (num_updates - log.update - 1) * log.update_time_s
   if log.episodes:
-    episodes = (f'{log.episodes:3d} episodes: return mean '
-                f'{log.mean_return:8.1f} | advance mean {log.mean_advance:5.2f}'
-                f' max {log.max_advance:5.2f} m | falls {log.falls}')
+    episodes = (
+      f'{log.episodes:3d} episodes: return mean '
+      f'{log.mean_return:8.1f} | advance mean {log.mean_advance:5.2f}'
+      f' max {log.max_advance:5.2f} m | falls {log.falls}'
+    )
   else:
     episodes = 'no episode ended'
-  return (f'update {log.update + 1:4d}/{num_updates} | {episodes} | '
-          f'{_count(log.total_steps)} steps, {_count(log.steps)} in '
-          f'{log.update_time_s:5.1f} s ({log.steps / log.update_time_s:6.0f}/s)'
-          f' | left {_duration(left)}')
+  return (
+    f'update {log.update + 1:4d}/{num_updates} | {episodes} | '
+    f'{_count(log.total_steps)} steps, {_count(log.steps)} in '
+    f'{log.update_time_s:5.1f} s ({log.steps / log.update_time_s:6.0f}/s)'
+    f' | left {_duration(left)}'
+  )
 
 
-def _update_log(update: int, episodes: list[dict], values: dict, steps: int,
-                total_steps: int, update_time_s: float, wall_time_s: float,
-                policy_std: float) -> UpdateLog:
+def _update_log(
+  update: int,
+  episodes: list[dict],
+  values: dict,
+  steps: int,
+  total_steps: int,
+  update_time_s: float,
+  wall_time_s: float,
+  policy_std: float,
+) -> UpdateLog:
   nan = math.nan
   returns = [e['r'] for e in episodes]
-  advances = [e['advance_distance'] for e in episodes
-              if 'advance_distance' in e]
+  advances = [
+    e['advance_distance'] for e in episodes if 'advance_distance' in e
+  ]
   return UpdateLog(
-      update=update, episodes=len(episodes),
-      mean_return=float(np.mean(returns)) if returns else nan,
-      mean_advance=float(np.mean(advances)) if advances else nan,
-      max_advance=float(np.max(advances)) if advances else nan,
-      falls=int(sum(bool(e.get('fell', False)) for e in episodes)),
-      mean_episode_steps=(float(np.mean([e['l'] for e in episodes]))
-                          if episodes else nan),
-      approx_kl=float(values.get('train/approx_kl', nan)),
-      clip_fraction=float(values.get('train/clip_fraction', nan)),
-      value_loss=float(values.get('train/value_loss', nan)),
-      policy_std=policy_std, steps=steps, total_steps=total_steps,
-      update_time_s=update_time_s, wall_time_s=wall_time_s)
+    update=update,
+    episodes=len(episodes),
+    mean_return=float(np.mean(returns)) if returns else nan,
+    mean_advance=float(np.mean(advances)) if advances else nan,
+    max_advance=float(np.max(advances)) if advances else nan,
+    falls=int(sum(bool(e.get('fell', False)) for e in episodes)),
+    mean_episode_steps=(
+      float(np.mean([e['l'] for e in episodes])) if episodes else nan
+    ),
+    approx_kl=float(values.get('train/approx_kl', nan)),
+    clip_fraction=float(values.get('train/clip_fraction', nan)),
+    value_loss=float(values.get('train/value_loss', nan)),
+    policy_std=policy_std,
+    steps=steps,
+    total_steps=total_steps,
+    update_time_s=update_time_s,
+    wall_time_s=wall_time_s,
+  )
 
 
-def train(config: ml_collections.ConfigDict,
-          workdir: str,
-          make_env: Callable[[int], sb3_vec_env.VecEnv],
-          *,
-          log: Callable[[str], None] = print,
-          max_updates_this_call: int | None = None) -> TrainResult:
+def train(
+  config: ml_collections.ConfigDict,
+  workdir: str,
+  make_env: Callable[[int], sb3_vec_env.VecEnv],
+  *,
+  log: Callable[[str], None] = print,
+  max_updates_this_call: int | None = None,
+) -> TrainResult:
   """Trains PPO, resuming from `workdir/ppo_checkpoint.zip` when it exists.
 
   Args:
@@ -198,9 +254,13 @@ def train(config: ml_collections.ConfigDict,
   saved = None
   if os.path.exists(checkpoint_path):
     saved = checkpoint_lib.load(checkpoint_path)
-    run_files.check_same_run(saved.config, config, checkpoint_path,
-                             config_lib.RESUMABLE_CHANGES,
-                             checkpoint_lib.CheckpointError)
+    run_files.check_same_run(
+      saved.config,
+      config,
+      checkpoint_path,
+      config_lib.RESUMABLE_CHANGES,
+      checkpoint_lib.CheckpointError,
+    )
   updates_done = saved.meta['updates'] if saved else 0
   total_steps = saved.meta['total_steps'] if saved else 0
   wall_time_s = saved.meta['wall_time_s'] if saved else 0.0
@@ -208,18 +268,26 @@ def train(config: ml_collections.ConfigDict,
   env = make_env(updates_done)
   config_lib.validate_ppo(config, env.num_envs)
   vec_normalize = sb3_vec_env.VecNormalize(
-      env, training=True, norm_obs=ppo.norm_obs, norm_reward=ppo.norm_reward,
-      clip_obs=ppo.clip_obs, gamma=ppo.gamma)
+    env,
+    training=True,
+    norm_obs=ppo.norm_obs,
+    norm_reward=ppo.norm_reward,
+    clip_obs=ppo.clip_obs,
+    gamma=ppo.gamma,
+  )
   sb3_utils.set_random_seed(_torch_seed(config.seed, updates_done))
   if saved:
     checkpoint_lib.restore_normalization(vec_normalize, saved.normalization)
-    model = PPO.load(io.BytesIO(saved.model_zip), env=vec_normalize,
-                     device='cpu')
+    model = PPO.load(
+      io.BytesIO(saved.model_zip), env=vec_normalize, device='cpu'
+    )
     # The saved last observation belongs to episodes that no longer exist:
     # the first update starts new ones.
     model._last_obs = None  # pylint: disable=protected-access
-    log(f'Resuming {checkpoint_path} after update {updates_done} '
-        f'({total_steps} steps).')
+    log(
+      f'Resuming {checkpoint_path} after update {updates_done} '
+      f'({total_steps} steps).'
+    )
   else:
     model = _new_model(config, vec_normalize)
   model.set_logger(sb3_logger.Logger(folder=None, output_formats=[]))
@@ -229,32 +297,47 @@ def train(config: ml_collections.ConfigDict,
   steps_per_update = ppo.n_steps * env.num_envs
   num_updates = math.ceil(ppo.total_steps / steps_per_update)
   meta_base = dict(
-      config=json.loads(run_files.config_json(config)),
-      controller_name=str(config.get('controller', '')),
-      task_name=str(config.get('task', '')),
-      obs_size=int(env.observation_space.shape[0]),
-      action_size=int(env.action_space.shape[0]),
-      versions={'stable_baselines3': _version('stable_baselines3'),
-                'torch': torch.__version__})
+    config=json.loads(run_files.config_json(config)),
+    controller_name=str(config.get('controller', '')),
+    task_name=str(config.get('task', '')),
+    obs_size=int(env.observation_space.shape[0]),
+    action_size=int(env.action_space.shape[0]),
+    versions={
+      'stable_baselines3': _version('stable_baselines3'),
+      'torch': torch.__version__,
+    },
+  )
   collector = _EpisodeCollector()
   updates_run = 0
   try:
     while updates_done < num_updates:
-      if (max_updates_this_call is not None and
-          updates_run >= max_updates_this_call):
+      if (
+        max_updates_this_call is not None
+        and updates_run >= max_updates_this_call
+      ):
         break
       started = time.perf_counter()
       collector.episodes = []
-      model.learn(total_timesteps=steps_per_update, callback=collector,
-                  reset_num_timesteps=False, progress_bar=False)
+      model.learn(
+        total_timesteps=steps_per_update,
+        callback=collector,
+        reset_num_timesteps=False,
+        progress_bar=False,
+      )
       elapsed = time.perf_counter() - started
       steps = model.num_timesteps - total_steps
       total_steps = model.num_timesteps
       wall_time_s += elapsed
       update_log = _update_log(
-          updates_done, collector.episodes, dict(model.logger.name_to_value),
-          steps, total_steps, elapsed, wall_time_s,
-          float(torch.exp(model.policy.log_std).mean()))
+        updates_done,
+        collector.episodes,
+        dict(model.logger.name_to_value),
+        steps,
+        total_steps,
+        elapsed,
+        wall_time_s,
+        float(torch.exp(model.policy.log_std).mean()),
+      )
       updates_done += 1
       updates_run += 1
       # The progress row first: a run killed between the two writes resumes
@@ -262,29 +345,42 @@ def train(config: ml_collections.ConfigDict,
       rows.append(update_log.as_row())
       run_files.write_progress(progress_path, PROGRESS_FIELDS, rows)
       checkpoint_lib.save(
-          checkpoint_path,
-          dict(meta_base, updates=updates_done, total_steps=total_steps,
-               wall_time_s=wall_time_s),
-          model, checkpoint_lib.normalization_of(vec_normalize))
+        checkpoint_path,
+        dict(
+          meta_base,
+          updates=updates_done,
+          total_steps=total_steps,
+          wall_time_s=wall_time_s,
+        ),
+        model,
+        checkpoint_lib.normalization_of(vec_normalize),
+      )
       log(format_log(update_log, num_updates))
   finally:
     vec_normalize.close()
-  return TrainResult(updates=updates_done, total_steps=total_steps,
-                     model=model, vec_normalize=vec_normalize)
+  return TrainResult(
+    updates=updates_done,
+    total_steps=total_steps,
+    model=model,
+    vec_normalize=vec_normalize,
+  )
 
 
 def _version(package: str) -> str:
   from importlib import metadata  # pylint: disable=g-import-not-at-top
+
   try:
     return metadata.version(package)
   except metadata.PackageNotFoundError:
     return 'unknown'
 
 
-def load_policy(path: str) -> tuple[policy_lib.DeterministicPolicy,
-                                    checkpoint_lib.PPOCheckpoint]:
+def load_policy(
+  path: str,
+) -> tuple[policy_lib.DeterministicPolicy, checkpoint_lib.PPOCheckpoint]:
   """The deterministic policy of a PPO checkpoint, and the checkpoint."""
   saved = checkpoint_lib.load(path)
   model = PPO.load(io.BytesIO(saved.model_zip), device='cpu')
-  return policy_lib.DeterministicPolicy(model.policy,
-                                        saved.normalization), saved
+  return policy_lib.DeterministicPolicy(
+    model.policy, saved.normalization
+  ), saved

@@ -21,8 +21,11 @@ from the same per-episode stream as the environment's own auto-reset would:
 episode k of rat i has the same terrain either way.
 """
 
+from collections.abc import Callable
+from collections.abc import Mapping
+from collections.abc import Sequence
 import time
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 import dm_env
 from gymnasium import spaces
@@ -36,8 +39,9 @@ EpisodeInfo = Callable[[Any, int], dict[str, Any]]
 class BatchedVecEnv(vec_env.VecEnv):
   """The B episodes of a batched dm_env as SB3's B environments."""
 
-  def __init__(self, env, flatten: Flatten,
-               episode_info: EpisodeInfo | None = None) -> None:
+  def __init__(
+    self, env, flatten: Flatten, episode_info: EpisodeInfo | None = None
+  ) -> None:
     """Wraps `env`.
 
     Args:
@@ -54,8 +58,10 @@ class BatchedVecEnv(vec_env.VecEnv):
     self._episode_info = episode_info
     action_spec = env.action_spec()
     num_envs, action_size = action_spec.shape
-    zeros = {name: np.zeros(spec.shape, spec.dtype)
-             for name, spec in env.observation_spec().items()}
+    zeros = {
+      name: np.zeros(spec.shape, spec.dtype)
+      for name, spec in env.observation_spec().items()
+    }
     state_size = np.asarray(flatten(zeros)).shape[-1]
     low = np.broadcast_to(action_spec.minimum, action_spec.shape)[0]
     high = np.broadcast_to(action_spec.maximum, action_spec.shape)[0]
@@ -64,10 +70,15 @@ class BatchedVecEnv(vec_env.VecEnv):
     self._lengths = np.zeros(num_envs, dtype=np.int64)
     self._started = np.full(num_envs, time.time())
     super().__init__(
-        num_envs,
-        spaces.Box(-np.inf, np.inf, (state_size,), np.float32),
-        spaces.Box(low.astype(np.float32), high.astype(np.float32),
-                   (action_size,), np.float32))
+      num_envs,
+      spaces.Box(-np.inf, np.inf, (state_size,), np.float32),
+      spaces.Box(
+        low.astype(np.float32),
+        high.astype(np.float32),
+        (action_size,),
+        np.float32,
+      ),
+    )
 
   @property
   def batched_env(self):
@@ -99,15 +110,18 @@ class BatchedVecEnv(vec_env.VecEnv):
 
   def step_async(self, actions: np.ndarray) -> None:
     self._actions = np.asarray(actions, dtype=np.float64).reshape(
-        self.num_envs, -1)
+      self.num_envs, -1
+    )
 
   def step_wait(self):
     time_step = self._env.step(self._actions)
     step_type = np.asarray(time_step.step_type)
     if np.any(step_type == dm_env.StepType.FIRST):
       # Only an episode that was never reset here restarts inside `step`.
-      raise RuntimeError('The batched environment restarted an episode on '
-                         'its own: call reset() before the first step.')
+      raise RuntimeError(
+        'The batched environment restarted an episode on '
+        'its own: call reset() before the first step.'
+      )
     rewards = np.asarray(time_step.reward, dtype=np.float64)
     dones = step_type == dm_env.StepType.LAST
     observations = self._states(time_step.observation)
@@ -119,13 +133,18 @@ class BatchedVecEnv(vec_env.VecEnv):
       now = time.time()
       discounts = np.asarray(time_step.discount)
       for i in ended.tolist():
-        episode = {'r': float(self._returns[i]), 'l': int(self._lengths[i]),
-                   't': round(now - self._started[i], 6)}
+        episode = {
+          'r': float(self._returns[i]),
+          'l': int(self._lengths[i]),
+          't': round(now - self._started[i], 6),
+        }
         if self._episode_info is not None:
           episode.update(self._episode_info(self._env, i))
-        infos[i] = {'terminal_observation': observations[i].copy(),
-                    'TimeLimit.truncated': bool(discounts[i] > 0.0),
-                    'episode': episode}
+        infos[i] = {
+          'terminal_observation': observations[i].copy(),
+          'TimeLimit.truncated': bool(discounts[i] > 0.0),
+          'episode': episode,
+        }
       restart = self._env.reset(env_id=ended)
       observations[ended] = self._states(restart.observation)
       self._returns[ended] = 0.0
@@ -153,13 +172,18 @@ class BatchedVecEnv(vec_env.VecEnv):
     return [value for _ in self._indices(indices)]
 
   def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-    raise NotImplementedError('The episodes share one batched environment: '
-                              f'set {attr_name!r} on it (batched_env).')
+    raise NotImplementedError(
+      'The episodes share one batched environment: '
+      f'set {attr_name!r} on it (batched_env).'
+    )
 
-  def env_method(self, method_name: str, *method_args, indices=None,
-                 **method_kwargs) -> list[Any]:
-    raise NotImplementedError('The episodes share one batched environment: '
-                              f'call {method_name!r} on it (batched_env).')
+  def env_method(
+    self, method_name: str, *method_args, indices=None, **method_kwargs
+  ) -> list[Any]:
+    raise NotImplementedError(
+      'The episodes share one batched environment: '
+      f'call {method_name!r} on it (batched_env).'
+    )
 
   def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
     return [False for _ in self._indices(indices)]

@@ -34,15 +34,19 @@ from rat_suite.ars import trainer
 _TASK = flags.DEFINE_enum('task', 'flat', list(rat_suite.ALL), 'Task.')
 _CONTROLLER = flags.DEFINE_string('controller', 'bezier', 'Action interface.')
 _STEPS = flags.DEFINE_integer('steps', 5000, 'Steps per rate measurement.')
-_REPEATS = flags.DEFINE_integer('repeats', 3,
-                                'Rate measurements; the best is reported.')
+_REPEATS = flags.DEFINE_integer(
+  'repeats', 3, 'Rate measurements; the best is reported.'
+)
 _EPOCH = flags.DEFINE_bool('epoch', True, 'Also time ARS epochs.')
-_DIRECTIONS = flags.DEFINE_integer('num_directions', 16,
-                                   'ARS directions N of the timed epoch.')
-_EPISODE_STEPS = flags.DEFINE_integer('episode_steps', 5000,
-                                      'Steps per episode of the timed epoch.')
-_WORKERS = flags.DEFINE_integer('num_workers', 0,
-                                'Workers of the parallel epoch (0: all cores).')
+_DIRECTIONS = flags.DEFINE_integer(
+  'num_directions', 16, 'ARS directions N of the timed epoch.'
+)
+_EPISODE_STEPS = flags.DEFINE_integer(
+  'episode_steps', 5000, 'Steps per episode of the timed epoch.'
+)
+_WORKERS = flags.DEFINE_integer(
+  'num_workers', 0, 'Workers of the parallel epoch (0: all cores).'
+)
 
 
 def _best_rate(function, steps: int, repeats: int) -> float:
@@ -60,10 +64,11 @@ def raw_physics_rate(env, steps: int, repeats: int) -> float:
   controller = env.task.controller
   dt = env.control_timestep()
   zero = np.zeros(controller.action_size)
-  targets = np.array([controller.joint_targets(zero, t * dt)
-                      for t in range(steps)])
+  targets = np.array(
+    [controller.joint_targets(zero, t * dt) for t in range(steps)]
+  )
   ids = env.task.index.actuator_ids
-  n_substeps = int(round(dt / env.physics.model.opt.timestep))
+  n_substeps = round(dt / env.physics.model.opt.timestep)
 
   def run():
     env.reset()
@@ -71,6 +76,7 @@ def raw_physics_rate(env, steps: int, repeats: int) -> float:
     for t in range(steps):
       data.ctrl[ids] = targets[t]
       mujoco.mj_step(model, data, n_substeps)
+
   # Reset time (50 settling steps) is included but small against `steps`.
   return _best_rate(run, steps * n_substeps, repeats)
 
@@ -82,6 +88,7 @@ def composer_rate(env, steps: int, repeats: int) -> float:
     env.reset()
     for _ in range(steps):
       env.step(zero)
+
   return _best_rate(run, steps, repeats)
 
 
@@ -94,9 +101,12 @@ def batched_rate(config, batch_size: int, steps: int, repeats: int) -> float:
   stats = normalizer.empty_stats(obs_size)
   seeds = list(range(batch_size))
   rate = _best_rate(
-      lambda: rollouts.run_rollouts(env, hooks, thetas, stats, 1e-7, seeds,
-                                    [True] * batch_size),
-      batch_size * steps, repeats)
+    lambda: rollouts.run_rollouts(
+      env, hooks, thetas, stats, 1e-7, seeds, [True] * batch_size
+    ),
+    batch_size * steps,
+    repeats,
+  )
   env.close()
   return rate
 
@@ -123,36 +133,43 @@ def epoch_time(config, backend, hooks) -> float:
 def main(argv):
   del argv
   steps, repeats = _STEPS.value, _REPEATS.value
-  env = rat_suite.load(_TASK.value, controller=_CONTROLLER.value,
-                       episode_steps=steps)
+  env = rat_suite.load(
+    _TASK.value, controller=_CONTROLLER.value, episode_steps=steps
+  )
   env.reset()
-  n_substeps = int(round(env.control_timestep() /
-                         env.physics.model.opt.timestep))
+  n_substeps = round(env.control_timestep() / env.physics.model.opt.timestep)
   reset_s = reset_time(env)
   raw = raw_physics_rate(env, steps, repeats)
   composer = composer_rate(env, steps, repeats)
   config = training.default_config(_CONTROLLER.value, _TASK.value)
   config.env.episode_steps = steps
   config.ars.num_directions = _DIRECTIONS.value
-  config.ars.top_directions = min(config.ars.top_directions,
-                                  _DIRECTIONS.value)
+  config.ars.top_directions = min(config.ars.top_directions, _DIRECTIONS.value)
   workers = _WORKERS.value or backends.default_num_workers()
   batch = -(-(2 * _DIRECTIONS.value + 1) // workers)
   engine = batched_rate(config, batch, steps, repeats)
   model = env.physics.model
-  print(f'task {_TASK.value!r}, controller {_CONTROLLER.value!r}: '
-        f'{model.nbody} bodies, {model.ngeom} geoms, {model.nv} dofs, '
-        f'{n_substeps} physics step(s) per control step')
-  print(f'env.reset():                  {reset_s * 1e3:10.2f} ms (mean of 20; '
-        f'includes {env.task.settle_steps} settling steps)')
+  print(
+    f'task {_TASK.value!r}, controller {_CONTROLLER.value!r}: '
+    f'{model.nbody} bodies, {model.ngeom} geoms, {model.nv} dofs, '
+    f'{n_substeps} physics step(s) per control step'
+  )
+  print(
+    f'env.reset():                  {reset_s * 1e3:10.2f} ms (mean of 20; '
+    f'includes {env.task.settle_steps} settling steps)'
+  )
   print(f'raw mujoco.mj_step:           {raw:10.0f} physics steps/s')
-  print(f'composer env.step:            {composer:10.0f} control steps/s = '
-        f'{composer * n_substeps:8.0f} physics steps/s '
-        f'({composer * n_substeps / raw:.2f} of raw)')
-  print(f'batched ARS rollouts (B={batch:2d}): {engine:7.0f} control steps/s '
-        f'per core = {engine * n_substeps:8.0f} physics steps/s '
-        f'({engine * n_substeps / raw:.2f} of raw, '
-        f'{engine / composer:.1f}x composer)')
+  print(
+    f'composer env.step:            {composer:10.0f} control steps/s = '
+    f'{composer * n_substeps:8.0f} physics steps/s '
+    f'({composer * n_substeps / raw:.2f} of raw)'
+  )
+  print(
+    f'batched ARS rollouts (B={batch:2d}): {engine:7.0f} control steps/s '
+    f'per core = {engine * n_substeps:8.0f} physics steps/s '
+    f'({engine * n_substeps / raw:.2f} of raw, '
+    f'{engine / composer:.1f}x composer)'
+  )
   if not _EPOCH.value:
     return
   config.env.episode_steps = _EPISODE_STEPS.value
@@ -164,11 +181,13 @@ def main(argv):
     epoch_time(config, pool, hooks)  # Warm-up: workers build environments.
     many = epoch_time(config, pool, hooks)
   floor = episodes * _EPISODE_STEPS.value * n_substeps / (workers * raw)
-  print(f'ARS epoch ({episodes} episodes x {_EPISODE_STEPS.value} steps): '
-        f'{one:6.2f} s with 1 worker, {many:6.2f} s with {workers} workers '
-        f'({one / many:.2f}x); raw physics floor {floor:.2f} s '
-        f'({floor / many:.2f} of it reached); 500 epochs: '
-        f'{500 * many / 60:.1f} min')
+  print(
+    f'ARS epoch ({episodes} episodes x {_EPISODE_STEPS.value} steps): '
+    f'{one:6.2f} s with 1 worker, {many:6.2f} s with {workers} workers '
+    f'({one / many:.2f}x); raw physics floor {floor:.2f} s '
+    f'({floor / many:.2f} of it reached); 500 epochs: '
+    f'{500 * many / 60:.1f} min'
+  )
 
 
 if __name__ == '__main__':

@@ -22,33 +22,52 @@ from absl import flags
 import rat_suite
 from rat_suite import evaluation
 
-_CHECKPOINT = flags.DEFINE_string('checkpoint', None,
-                                  'An ARS checkpoint (checkpoint.npz).')
-_WHICH = flags.DEFINE_enum('which', 'best', ['best', 'last'],
-                           'Which policy of the checkpoint.')
+_CHECKPOINT = flags.DEFINE_string(
+  'checkpoint', None, 'An ARS checkpoint (checkpoint.npz).'
+)
+_WHICH = flags.DEFINE_enum(
+  'which', 'best', ['best', 'last'], 'Which policy of the checkpoint.'
+)
 _POLICY = flags.DEFINE_enum(
-    'policy', None, list(evaluation.FIXED_POLICIES),
-    'A fixed gait instead of a checkpoint: pure_bezier (the paper\'s '
-    'benchmark) or zero (the zero action of --controller).')
+  'policy',
+  None,
+  list(evaluation.FIXED_POLICIES),
+  "A fixed gait instead of a checkpoint: pure_bezier (the paper's "
+  'benchmark) or zero (the zero action of --controller).',
+)
 _CONTROLLER = flags.DEFINE_string(
-    'controller', 'bezier', 'Action interface of a fixed --policy.')
-_TASKS = flags.DEFINE_list('task', ['flat'],
-                           f'Tasks, comma-separated; from {rat_suite.ALL}.')
+  'controller', 'bezier', 'Action interface of a fixed --policy.'
+)
+_TASKS = flags.DEFINE_list(
+  'task', ['flat'], f'Tasks, comma-separated; from {rat_suite.ALL}.'
+)
 _EPISODES = flags.DEFINE_integer('episodes', 1, 'Episodes per task.')
 _SEED = flags.DEFINE_integer(
-    'seed', 0, 'Evaluation seed: episode i runs on test episode '
-    'seeding.test_seed(seed, i), never a training or validation one.')
+  'seed',
+  0,
+  'Evaluation seed: episode i runs on test episode '
+  'seeding.test_seed(seed, i), never a training or validation one.',
+)
 _STEPS = flags.DEFINE_integer(
-    'episode_steps', None, 'Steps an episode; default: the training setting '
-    '(5000 = 10 s for the paper\'s).')
+  'episode_steps',
+  None,
+  'Steps an episode; default: the training setting '
+  "(5000 = 10 s for the paper's).",
+)
 _NOISE = flags.DEFINE_float(
-    'initial_joint_noise', None, 'Std (rad) of noise on the initial joint '
-    'angles. The fixed scenes are deterministic: without noise, repeated '
-    'episodes there are identical.')
+  'initial_joint_noise',
+  None,
+  'Std (rad) of noise on the initial joint '
+  'angles. The fixed scenes are deterministic: without noise, repeated '
+  'episodes there are identical.',
+)
 _WALKER = flags.DEFINE_string(
-    'walker_json', None, 'The rat\'s settings as a JSON object, e.g. '
-    '\'{"servo_max_speed": 6.5}\'; default: those of the training run (or '
-    'the model\'s own for a fixed --policy).')
+  'walker_json',
+  None,
+  "The rat's settings as a JSON object, e.g. "
+  '\'{"servo_max_speed": 6.5}\'; default: those of the training run (or '
+  "the model's own for a fixed --policy).",
+)
 _JSON = flags.DEFINE_string('json_output', None, 'Also write the JSON here.')
 
 
@@ -56,8 +75,9 @@ def main(argv):
   del argv
   try:
     evaluation.check_tasks(_TASKS.value)
-    policy = evaluation.chosen_policy(_CHECKPOINT.value, _POLICY.value,
-                                      _CONTROLLER.value, _WHICH.value)
+    policy = evaluation.chosen_policy(
+      _CHECKPOINT.value, _POLICY.value, _CONTROLLER.value, _WHICH.value
+    )
   except ValueError as error:
     raise app.UsageError(str(error)) from None
   if _WALKER.value is not None:
@@ -65,21 +85,30 @@ def main(argv):
       walker_kwargs = json.loads(_WALKER.value)
     except json.JSONDecodeError as error:
       raise app.UsageError(f'--walker_json is not JSON: {error}') from None
-    policy = dataclasses.replace(policy, task_kwargs=dict(
-        policy.task_kwargs, walker_kwargs=walker_kwargs))
+    policy = dataclasses.replace(
+      policy, task_kwargs=dict(policy.task_kwargs, walker_kwargs=walker_kwargs)
+    )
   if _NOISE.value is not None:
-    policy = dataclasses.replace(policy, task_kwargs=dict(
-        policy.task_kwargs, initial_joint_noise=_NOISE.value))
-  report = {'policy': policy.label, 'controller': policy.controller,
-            'seed': _SEED.value, 'tasks': {}}
+    policy = dataclasses.replace(
+      policy,
+      task_kwargs=dict(policy.task_kwargs, initial_joint_noise=_NOISE.value),
+    )
+  report = {
+    'policy': policy.label,
+    'controller': policy.controller,
+    'seed': _SEED.value,
+    'tasks': {},
+  }
   rows = []
   for task in _TASKS.value:
-    episodes = evaluation.evaluate(policy, task, _EPISODES.value, _SEED.value,
-                                   _STEPS.value)
+    episodes = evaluation.evaluate(
+      policy, task, _EPISODES.value, _SEED.value, _STEPS.value
+    )
     rows += [(f'{task} #{i}', e) for i, e in enumerate(episodes)]
     report['tasks'][task] = {
-        'summary': evaluation.summary(episodes),
-        'episodes': [e.as_dict() for e in episodes]}
+      'summary': evaluation.summary(episodes),
+      'episodes': [e.as_dict() for e in episodes],
+    }
   print(f'Policy: {policy.label}, controller {policy.controller!r}')
   print(evaluation.format_table(rows))
   text = evaluation.to_json(report)

@@ -15,20 +15,31 @@ from absl import flags
 
 from rat_suite.export import c_policy
 
-_CHECKPOINT = flags.DEFINE_string('checkpoint', None,
-                                  'An ARS checkpoint (checkpoint.npz).')
-_OUTPUT_DIR = flags.DEFINE_string('output_dir', None,
-                                  'Folder for rat_policy.h and rat_policy.c.')
+_CHECKPOINT = flags.DEFINE_string(
+  'checkpoint', None, 'An ARS checkpoint (checkpoint.npz).'
+)
+_OUTPUT_DIR = flags.DEFINE_string(
+  'output_dir', None, 'Folder for rat_policy.h and rat_policy.c.'
+)
 _WHICH = flags.DEFINE_enum(
-    'which', 'best', ['best', 'last'],
-    'The policy with the best evaluation distance, or the last one.')
+  'which',
+  'best',
+  ['best', 'last'],
+  'The policy with the best evaluation distance, or the last one.',
+)
 _PRECISION = flags.DEFINE_enum(
-    'precision', 'float', list(c_policy.PRECISIONS),
-    'Arithmetic of the tables and the step: float (a Cortex-M4F has a '
-    'single-precision FPU only) or double.')
+  'precision',
+  'float',
+  list(c_policy.PRECISIONS),
+  'Arithmetic of the tables and the step: float (a Cortex-M4F has a '
+  'single-precision FPU only) or double.',
+)
 _EXAMPLE = flags.DEFINE_boolean(
-    'example', False, 'Also write rat_policy_example.c: a host program with '
-    'the control loop that prints the time a step takes.')
+  'example',
+  False,
+  'Also write rat_policy_example.c: a host program with '
+  'the control loop that prints the time a step takes.',
+)
 
 flags.mark_flags_as_required(['checkpoint', 'output_dir'])
 
@@ -36,14 +47,17 @@ flags.mark_flags_as_required(['checkpoint', 'output_dir'])
 def main(argv):
   del argv
   policy = c_policy.policy_from_checkpoint(_CHECKPOINT.value, _WHICH.value)
-  paths = c_policy.write_files(policy, _OUTPUT_DIR.value, _PRECISION.value,
-                               _EXAMPLE.value)
+  paths = c_policy.write_files(
+    policy, _OUTPUT_DIR.value, _PRECISION.value, _EXAMPLE.value
+  )
   for line in policy.source:
     print(line)
   settings = policy.settings
-  print(f'controller {settings.controller!r}, state '
-        f'{policy.theta.shape[0]}, action {policy.theta.shape[1]}, '
-        f'{_PRECISION.value}')
+  print(
+    f'controller {settings.controller!r}, state '
+    f'{policy.theta.shape[0]}, action {policy.theta.shape[1]}, '
+    f'{_PRECISION.value}'
+  )
   for path in paths:
     print('wrote', path)
 

@@ -24,20 +24,33 @@ from rat_suite.experiments import measure
 from rat_suite.experiments import protocol as protocol_lib
 from rat_suite.experiments import video
 
-_CHECKPOINT = flags.DEFINE_string('checkpoint', None,
-                                  'An ARS checkpoint (checkpoint.npz).')
-_POLICY = flags.DEFINE_enum('policy', None, list(evaluation.FIXED_POLICIES),
-                            'A fixed gait instead of a checkpoint.')
-_LABEL = flags.DEFINE_string('label', None, 'File name prefix; default: the '
-                             "checkpoint's run folder or the policy name.")
-_TASKS = flags.DEFINE_list('task', ['flat', 'planks', 'hills', 'logs',
-                                    'random'], 'Scenes, comma-separated.')
+_CHECKPOINT = flags.DEFINE_string(
+  'checkpoint', None, 'An ARS checkpoint (checkpoint.npz).'
+)
+_POLICY = flags.DEFINE_enum(
+  'policy',
+  None,
+  list(evaluation.FIXED_POLICIES),
+  'A fixed gait instead of a checkpoint.',
+)
+_LABEL = flags.DEFINE_string(
+  'label',
+  None,
+  "File name prefix; default: the checkpoint's run folder or the policy name.",
+)
+_TASKS = flags.DEFINE_list(
+  'task',
+  ['flat', 'planks', 'hills', 'logs', 'random'],
+  'Scenes, comma-separated.',
+)
 _OUTPUT = flags.DEFINE_string('output_dir', 'videos', 'Where videos go.')
-_FORMAT = flags.DEFINE_enum('format', 'mp4', ['mp4', 'gif'],
-                            'mp4 (needs imageio; else gif) or gif.')
+_FORMAT = flags.DEFINE_enum(
+  'format', 'mp4', ['mp4', 'gif'], 'mp4 (needs imageio; else gif) or gif.'
+)
 _FPS = flags.DEFINE_float('fps', 10.0, 'Frames per simulated second.')
-_SECONDS = flags.DEFINE_float('seconds', None,
-                              'Simulated seconds; default the episode.')
+_SECONDS = flags.DEFINE_float(
+  'seconds', None, 'Simulated seconds; default the episode.'
+)
 _SEED = flags.DEFINE_integer('seed', 0, 'Evaluation seed of the test stream.')
 _EPISODE = flags.DEFINE_integer('episode', 0, 'Test episode index.')
 _WIDTH = flags.DEFINE_integer('width', 320, 'Frame width in pixels.')
@@ -52,17 +65,25 @@ def main(argv):
   except ValueError as error:
     raise app.UsageError(str(error)) from None
   label = _LABEL.value or (
-      os.path.basename(os.path.dirname(os.path.abspath(_CHECKPOINT.value)))
-      if _CHECKPOINT.value else _POLICY.value)
+    os.path.basename(os.path.dirname(os.path.abspath(_CHECKPOINT.value)))
+    if _CHECKPOINT.value
+    else _POLICY.value
+  )
   # The test conditions of the experiments (start noise), not the training's.
   policy = measure.protocol_policy(policy, protocol_lib.get('short'))
   camera = measure.Camera(width=_WIDTH.value, height=_HEIGHT.value)
   os.makedirs(_OUTPUT.value, exist_ok=True)
   for task in _TASKS.value:
     path = os.path.join(_OUTPUT.value, f'{label}_{task}.{_FORMAT.value}')
-    written = video.record(policy, task,
-                           seeding.test_seed(_SEED.value, _EPISODE.value),
-                           path, _FPS.value, _SECONDS.value, camera)
+    written = video.record(
+      policy,
+      task,
+      seeding.test_seed(_SEED.value, _EPISODE.value),
+      path,
+      _FPS.value,
+      _SECONDS.value,
+      camera,
+    )
     print(f'{task}: {written}')
 
 

@@ -23,29 +23,42 @@ import os
 from absl import app
 from absl import flags
 
-_WORKDIRS = flags.DEFINE_list('workdirs', None, 'Training work directories.',
-                              required=True)
-_BASELINE = flags.DEFINE_float('baseline', None,
-                               'Pure Bezier distance (m) to draw dashed.')
+_WORKDIRS = flags.DEFINE_list(
+  'workdirs', None, 'Training work directories.', required=True
+)
+_BASELINE = flags.DEFINE_float(
+  'baseline', None, 'Pure Bezier distance (m) to draw dashed.'
+)
 _OUTPUT = flags.DEFINE_string('output', 'training_curves.png', 'PNG to write.')
 _X_AXIS = flags.DEFINE_enum(
-    'x_axis', 'auto', ['auto', 'epoch', 'steps'],
-    'epoch (ARS runs only) or environment steps; auto: steps when any run is '
-    'a PPO run.')
+  'x_axis',
+  'auto',
+  ['auto', 'epoch', 'steps'],
+  'epoch (ARS runs only) or environment steps; auto: steps when any run is '
+  'a PPO run.',
+)
 
 
 def read_progress(workdir: str) -> dict[str, list[float]]:
   """The columns of `workdir/progress.csv` as float lists."""
   path = os.path.join(workdir, 'progress.csv')
   if not os.path.exists(path):
-    raise FileNotFoundError(f'No progress.csv in {workdir!r}: is it a '
-                            'training work directory?')
+    raise FileNotFoundError(
+      f'No progress.csv in {workdir!r}: is it a training work directory?'
+    )
   with open(path, newline='') as f:
     rows = list(csv.DictReader(f))
   if not rows:
     raise ValueError(f'{path} has no epochs yet.')
-  return {key: [float(row[key] == 'True') if row[key] in ('True', 'False')
-                else float(row[key]) for row in rows] for key in rows[0]}
+  return {
+    key: [
+      float(row[key] == 'True')
+      if row[key] in ('True', 'False')
+      else float(row[key])
+      for row in rows
+    ]
+    for key in rows[0]
+  }
 
 
 def is_ppo(progress: dict[str, list[float]]) -> bool:
@@ -53,32 +66,50 @@ def is_ppo(progress: dict[str, list[float]]) -> bool:
   return 'update' in progress
 
 
-def curves(progress: dict[str, list[float]], x_axis: str
-           ) -> tuple[list[float], list[float], list[float], tuple[str, str]]:
+def curves(
+  progress: dict[str, list[float]], x_axis: str
+) -> tuple[list[float], list[float], list[float], tuple[str, str]]:
   """x, the solid and the thin curve of a run, and their labels."""
   if is_ppo(progress):
     if x_axis == 'epoch':
       raise ValueError('A PPO run has updates, not epochs: use --x_axis=steps.')
-    keep = [i for i, v in enumerate(progress['mean_advance'])
-            if not math.isnan(v)]
-    pick = lambda key: [progress[key][i] for i in keep]
-    return (pick('total_steps'), pick('mean_advance'), pick('max_advance'),
-            ('PPO, mean advance of the episodes ended', 'their maximum'))
-  x = ([e + 1 for e in progress['epoch']] if x_axis == 'epoch'
-       else progress['total_steps'])
-  return (x, progress['max_advance'], progress['eval_advance'],
-          ('max advance per epoch', 'evaluation rollout'))
+    keep = [
+      i for i, v in enumerate(progress['mean_advance']) if not math.isnan(v)
+    ]
+
+    def pick(key):
+      return [progress[key][i] for i in keep]
+
+    return (
+      pick('total_steps'),
+      pick('mean_advance'),
+      pick('max_advance'),
+      ('PPO, mean advance of the episodes ended', 'their maximum'),
+    )
+  x = (
+    [e + 1 for e in progress['epoch']]
+    if x_axis == 'epoch'
+    else progress['total_steps']
+  )
+  return (
+    x,
+    progress['max_advance'],
+    progress['eval_advance'],
+    ('max advance per epoch', 'evaluation rollout'),
+  )
 
 
 def main(argv):
   del argv
   try:
     import matplotlib  # pylint: disable=g-import-not-at-top
+
     matplotlib.use('Agg')
     from matplotlib import pyplot as plt  # pylint: disable=g-import-not-at-top
   except ImportError as error:
-    raise SystemExit("plot_training needs matplotlib: pip install -e '.[plot]'"
-                     ) from error
+    raise SystemExit(
+      "plot_training needs matplotlib: pip install -e '.[plot]'"
+    ) from error
   figure, axes = plt.subplots(figsize=(8, 4.5))
   runs = [(workdir, read_progress(workdir)) for workdir in _WORKDIRS.value]
   x_axis = _X_AXIS.value
@@ -90,12 +121,23 @@ def main(argv):
     except ValueError as error:
       raise app.UsageError(f'{workdir}: {error}') from None
     label = os.path.basename(os.path.normpath(workdir))
-    line, = axes.plot(x, solid, lw=1.8, label=f'{label}: {solid_label}')
-    axes.plot(x, thin, lw=0.8, alpha=0.7, color=line.get_color(),
-              label=f'{label}: {thin_label}')
+    (line,) = axes.plot(x, solid, lw=1.8, label=f'{label}: {solid_label}')
+    axes.plot(
+      x,
+      thin,
+      lw=0.8,
+      alpha=0.7,
+      color=line.get_color(),
+      label=f'{label}: {thin_label}',
+    )
   if _BASELINE.value is not None:
-    axes.axhline(_BASELINE.value, ls='--', color='k', lw=1,
-                 label=f'pure Bezier ({_BASELINE.value:.2f} m)')
+    axes.axhline(
+      _BASELINE.value,
+      ls='--',
+      color='k',
+      lw=1,
+      label=f'pure Bezier ({_BASELINE.value:.2f} m)',
+    )
   axes.set_xlabel('epoch' if x_axis == 'epoch' else 'environment steps')
   axes.set_ylabel('advance distance in 10 s (m)')
   axes.grid(alpha=0.3)

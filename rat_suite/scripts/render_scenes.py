@@ -15,11 +15,11 @@ it is first imported, which `python -m` does (through `rat_suite`) before
 this module runs.
 """
 
+from collections.abc import Sequence
 import dataclasses
 import os
 import pathlib
 import struct
-from typing import Sequence
 import zlib
 
 from absl import app
@@ -41,13 +41,15 @@ def _define_flags() -> None:
   flags.DEFINE_integer('width', 1280, 'Image width in pixels.')
   flags.DEFINE_integer('height', 720, 'Image height in pixels.')
   flags.DEFINE_integer('seed', 0, 'Environment seed (the random terrain).')
-  flags.DEFINE_integer('walk_steps', 0, 'Control steps of the template gait '
-                       'before the picture.')
+  flags.DEFINE_integer(
+    'walk_steps', 0, 'Control steps of the template gait before the picture.'
+  )
 
 
 @dataclasses.dataclass(frozen=True)
 class View:
   """A free camera: where it looks, from how far, from which direction."""
+
   lookat: tuple[float, float, float]
   distance: float
   azimuth: float  # Degrees; 90 looks along +y (from the rat's right side).
@@ -57,16 +59,26 @@ class View:
 # Oblique views frame the obstacles with the rat at the near end; side views
 # look across the path, low, to show heights.
 VIEWS = {
-    'flat': (View((0.25, 0.0, 0.02), 0.75, 60, -25),
-             View((0.1, 0.0, 0.03), 0.55, 90, -5)),
-    'planks': (View((0.45, 0.0, 0.0), 1.1, 55, -28),
-               View((0.45, 0.0, 0.03), 0.95, 90, -4)),
-    'hills': (View((0.95, 0.0, 0.0), 1.9, 55, -22),
-              View((0.95, 0.0, 0.04), 1.7, 90, -3)),
-    'logs': (View((0.55, 0.0, 0.0), 1.2, 55, -28),
-             View((0.6, 0.0, 0.03), 1.05, 90, -4)),
-    'random': (View((0.75, 0.0, 0.0), 1.5, 50, -32),
-               View((0.35, 0.0, 0.01), 0.85, 50, -8)),
+  'flat': (
+    View((0.25, 0.0, 0.02), 0.75, 60, -25),
+    View((0.1, 0.0, 0.03), 0.55, 90, -5),
+  ),
+  'planks': (
+    View((0.45, 0.0, 0.0), 1.1, 55, -28),
+    View((0.45, 0.0, 0.03), 0.95, 90, -4),
+  ),
+  'hills': (
+    View((0.95, 0.0, 0.0), 1.9, 55, -22),
+    View((0.95, 0.0, 0.04), 1.7, 90, -3),
+  ),
+  'logs': (
+    View((0.55, 0.0, 0.0), 1.2, 55, -28),
+    View((0.6, 0.0, 0.03), 1.05, 90, -4),
+  ),
+  'random': (
+    View((0.75, 0.0, 0.0), 1.5, 50, -32),
+    View((0.35, 0.0, 0.01), 0.85, 50, -8),
+  ),
 }
 
 
@@ -78,33 +90,47 @@ def write_png(path: os.PathLike, image: np.ndarray) -> None:
   """
   image = np.ascontiguousarray(image, dtype=np.uint8)
   if image.ndim != 3 or image.shape[2] != 3:
-    raise ValueError(f'Expected an (height, width, 3) image, got '
-                     f'{image.shape}.')
+    raise ValueError(
+      f'Expected an (height, width, 3) image, got {image.shape}.'
+    )
   height, width, _ = image.shape
   # Each row starts with filter type 0 (none).
-  rows = np.concatenate([np.zeros((height, 1), np.uint8),
-                         image.reshape(height, width * 3)], axis=1)
+  rows = np.concatenate(
+    [np.zeros((height, 1), np.uint8), image.reshape(height, width * 3)], axis=1
+  )
 
   def chunk(kind: bytes, payload: bytes) -> bytes:
-    return (struct.pack('>I', len(payload)) + kind + payload +
-            struct.pack('>I', zlib.crc32(kind + payload) & 0xFFFFFFFF))
+    return (
+      struct.pack('>I', len(payload))
+      + kind
+      + payload
+      + struct.pack('>I', zlib.crc32(kind + payload) & 0xFFFFFFFF)
+    )
 
   header = struct.pack('>IIBBBBB', width, height, 8, 2, 0, 0, 0)
   with open(path, 'wb') as f:
-    f.write(b'\x89PNG\r\n\x1a\n' + chunk(b'IHDR', header) +
-            chunk(b'IDAT', zlib.compress(rows.tobytes(), 6)) +
-            chunk(b'IEND', b''))
+    f.write(
+      b'\x89PNG\r\n\x1a\n'
+      + chunk(b'IHDR', header)
+      + chunk(b'IDAT', zlib.compress(rows.tobytes(), 6))
+      + chunk(b'IEND', b'')
+    )
 
 
 def _camera(physics, view: View, width: int, height: int):
   camera = engine.MovableCamera(physics, height=height, width=width)
-  camera.set_pose(lookat=np.asarray(view.lookat), distance=view.distance,
-                  azimuth=view.azimuth, elevation=view.elevation)
+  camera.set_pose(
+    lookat=np.asarray(view.lookat),
+    distance=view.distance,
+    azimuth=view.azimuth,
+    elevation=view.elevation,
+  )
   return camera
 
 
-def render_scene(name: str, width: int, height: int, seed: int,
-                 walk_steps: int) -> dict[str, np.ndarray]:
+def render_scene(
+  name: str, width: int, height: int, seed: int, walk_steps: int
+) -> dict[str, np.ndarray]:
   """The two pictures of scene `name`, as {suffix: (height, width, 3) uint8}."""
   env = rat_suite.load(name, seed=seed, terminate_on_fall=False)
   env.reset()
@@ -123,8 +149,14 @@ def render_scene(name: str, width: int, height: int, seed: int,
   return images
 
 
-def render_all(names: Sequence[str], output_dir: str, width: int, height: int,
-               seed: int, walk_steps: int) -> list[pathlib.Path]:
+def render_all(
+  names: Sequence[str],
+  output_dir: str,
+  width: int,
+  height: int,
+  seed: int,
+  walk_steps: int,
+) -> list[pathlib.Path]:
   """Renders every scene in `names` into `output_dir`; returns the paths."""
   unknown = [n for n in names if n not in VIEWS]
   if unknown:
@@ -133,8 +165,9 @@ def render_all(names: Sequence[str], output_dir: str, width: int, height: int,
   folder.mkdir(parents=True, exist_ok=True)
   paths = []
   for name in names:
-    for suffix, image in render_scene(name, width, height, seed,
-                                      walk_steps).items():
+    for suffix, image in render_scene(
+      name, width, height, seed, walk_steps
+    ).items():
       path = folder / f'{name}{suffix}.png'
       write_png(path, image)
       paths.append(path)
@@ -144,11 +177,18 @@ def render_all(names: Sequence[str], output_dir: str, width: int, height: int,
 def main(argv):
   del argv
   if not os.environ.get('MUJOCO_GL') and not os.environ.get('DISPLAY'):
-    raise app.UsageError('No display: run with MUJOCO_GL=egl (or osmesa) '
-                         'set in the environment.')
+    raise app.UsageError(
+      'No display: run with MUJOCO_GL=egl (or osmesa) set in the environment.'
+    )
   values = flags.FLAGS
-  for path in render_all(values.scenes, values.output_dir, values.width,
-                         values.height, values.seed, values.walk_steps):
+  for path in render_all(
+    values.scenes,
+    values.output_dir,
+    values.width,
+    values.height,
+    values.seed,
+    values.walk_steps,
+  ):
     print(path)
 
 

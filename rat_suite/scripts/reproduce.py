@@ -29,21 +29,37 @@ from rat_suite.experiments import protocol as protocol_lib
 from rat_suite.experiments import runs
 
 _EXPERIMENT = flags.DEFINE_enum(
-    'experiment', None, list(paper.EXPERIMENTS) + ['all'],
-    'The experiment to reproduce; all runs them in order.', required=True)
+  'experiment',
+  None,
+  list(paper.EXPERIMENTS) + ['all'],
+  'The experiment to reproduce; all runs them in order.',
+  required=True,
+)
 _WORKDIR = flags.DEFINE_string(
-    'workdir', None, 'Folder of the training runs and caches.', required=True)
-_PROTOCOL = flags.DEFINE_enum('protocol', 'short', list(protocol_lib.PROTOCOLS),
-                              'short (about 50 min of training for all on 2 cores) or paper.')
+  'workdir', None, 'Folder of the training runs and caches.', required=True
+)
+_PROTOCOL = flags.DEFINE_enum(
+  'protocol',
+  'short',
+  list(protocol_lib.PROTOCOLS),
+  'short (about 50 min of training for all on 2 cores) or paper.',
+)
 _RESULTS = flags.DEFINE_string(
-    'results_dir', None, 'Where results go; default results/<protocol>.')
-_BACKEND = flags.DEFINE_enum('backend', 'process', list(backends.BACKENDS),
-                             'Where the rollouts of training run.')
-_WORKERS = flags.DEFINE_integer('num_workers', 0,
-                                'Rollout workers; 0: every core.')
+  'results_dir', None, 'Where results go; default results/<protocol>.'
+)
+_BACKEND = flags.DEFINE_enum(
+  'backend',
+  'process',
+  list(backends.BACKENDS),
+  'Where the rollouts of training run.',
+)
+_WORKERS = flags.DEFINE_integer(
+  'num_workers', 0, 'Rollout workers; 0: every core.'
+)
 _RAY = flags.DEFINE_string('ray_address', '', "Ray cluster ('' starts one).")
-_DRY_RUN = flags.DEFINE_bool('dry_run', False,
-                             'List the runs and the time left; train nothing.')
+_DRY_RUN = flags.DEFINE_bool(
+  'dry_run', False, 'List the runs and the time left; train nothing.'
+)
 
 
 def plan(names, protocol: protocol_lib.Protocol, root: str) -> list[str]:
@@ -60,32 +76,42 @@ def plan(names, protocol: protocol_lib.Protocol, root: str) -> list[str]:
       if spec not in counted:
         counted.add(spec)
         cost = methods.get(spec.method).trainer.relative_cost
-        left.append((spec.task, cost *
-                     (protocol.num_epochs - current.epochs_done)))
+        left.append(
+          (spec.task, cost * (protocol.num_epochs - current.epochs_done))
+        )
     seconds = protocol_lib.estimate_seconds(protocol, left)
     total += seconds
-    lines.append(f'{name}: {done}/{len(specs)} runs finished; about '
-                 f'{protocol_lib.format_seconds(seconds)} of training left '
-                 'beyond the experiments before it')
-  lines.append(f'all listed: about {protocol_lib.format_seconds(total)} of '
-               'training, plus a few minutes of tests')
+    lines.append(
+      f'{name}: {done}/{len(specs)} runs finished; about '
+      f'{protocol_lib.format_seconds(seconds)} of training left '
+      'beyond the experiments before it'
+    )
+  lines.append(
+    f'all listed: about {protocol_lib.format_seconds(total)} of '
+    'training, plus a few minutes of tests'
+  )
   return lines
 
 
 def main(argv):
   del argv
   protocol = protocol_lib.get(_PROTOCOL.value)
-  names = (list(paper.EXPERIMENTS) if _EXPERIMENT.value == 'all'
-           else [_EXPERIMENT.value])
+  names = (
+    list(paper.EXPERIMENTS)
+    if _EXPERIMENT.value == 'all'
+    else [_EXPERIMENT.value]
+  )
   root = os.path.join(_WORKDIR.value, protocol.name)
   print(protocol.summary_line())
   if _DRY_RUN.value:
     print('\n'.join(plan(names, protocol, root)))
     return
   ctx = paper.Context(
-      protocol=protocol, root=root,
-      results_dir=_RESULTS.value or os.path.join('results', protocol.name),
-      execution=methods.Execution(_BACKEND.value, _WORKERS.value, _RAY.value))
+    protocol=protocol,
+    root=root,
+    results_dir=_RESULTS.value or os.path.join('results', protocol.name),
+    execution=methods.Execution(_BACKEND.value, _WORKERS.value, _RAY.value),
+  )
   for name in names:
     paper.run_experiment(name, ctx)
 

@@ -18,14 +18,20 @@ from absl import flags
 
 from rat_suite.experiments import tables
 
-_TARGET = flags.DEFINE_string('target', 'README.md',
-                              'The Markdown file whose blocks to rewrite.')
-_RESULTS = flags.DEFINE_string('results_dir', 'results',
-                               'The committed results folder.')
-_CHECK = flags.DEFINE_bool('check', False, 'Change nothing; exit 1 when a '
-                           'block differs from what the results give.')
-_PRINT = flags.DEFINE_string('print', None, 'Print one block '
-                             "('<protocol>/<experiment>') and exit.")
+_TARGET = flags.DEFINE_string(
+  'target', 'README.md', 'The Markdown file whose blocks to rewrite.'
+)
+_RESULTS = flags.DEFINE_string(
+  'results_dir', 'results', 'The committed results folder.'
+)
+_CHECK = flags.DEFINE_bool(
+  'check',
+  False,
+  'Change nothing; exit 1 when a block differs from what the results give.',
+)
+_PRINT = flags.DEFINE_string(
+  'print', None, "Print one block ('<protocol>/<experiment>') and exit."
+)
 
 
 def main(argv):
@@ -37,21 +43,26 @@ def main(argv):
     text = f.read()
   new_text, names = tables.fill_blocks(text, _RESULTS.value)
   if not names:
-    print(f'{_TARGET.value} has no results blocks; add e.g.\n'
-          '<!-- results:short/table4 -->\n<!-- /results:short/table4 -->')
+    print(
+      f'{_TARGET.value} has no results blocks; add e.g.\n'
+      '<!-- results:short/table4 -->\n<!-- /results:short/table4 -->'
+    )
     return
   if _CHECK.value:
     if new_text != text:
-      print(f'{_TARGET.value} is out of date: run '
-            'python -m rat_suite.scripts.results_tables')
+      print(
+        f'{_TARGET.value} is out of date: run '
+        'python -m rat_suite.scripts.results_tables'
+      )
       sys.exit(1)
     print(f'{_TARGET.value}: {len(names)} blocks up to date.')
     return
   if new_text != text:
     with open(_TARGET.value, 'w') as f:
       f.write(new_text)
-  print(f'{_TARGET.value}: {len(names)} blocks regenerated '
-        f'({", ".join(names)}).')
+  print(
+    f'{_TARGET.value}: {len(names)} blocks regenerated ({", ".join(names)}).'
+  )
 
 
 if __name__ == '__main__':

@@ -17,30 +17,44 @@ from rat_suite import training
 from rat_suite.ars import trainer
 
 _CONFIG = config_flags.DEFINE_config_file(
-    'config', 'configs/ars_bezier.py', 'An ARS config file (see configs/); '
-    'a task may follow it: configs/ars_bezier.py:flat.')
-_WORKDIR = flags.DEFINE_string('workdir', None,
-                               'Directory for the checkpoint and logs.',
-                               required=True)
+  'config',
+  'configs/ars_bezier.py',
+  'An ARS config file (see configs/); '
+  'a task may follow it: configs/ars_bezier.py:flat.',
+)
+_WORKDIR = flags.DEFINE_string(
+  'workdir', None, 'Directory for the checkpoint and logs.', required=True
+)
 _MAX_EPOCHS = flags.DEFINE_integer(
-    'max_epochs_this_call', None,
-    'Stop after this many epochs (resume later with the same command).')
+  'max_epochs_this_call',
+  None,
+  'Stop after this many epochs (resume later with the same command).',
+)
 
 
 def main(argv):
   del argv
   config = _CONFIG.value
-  print(f'Training {config.controller!r} on {config.task!r} for '
-        f'{config.ars.num_epochs} epochs ({config.ars.num_directions} '
-        f'directions, {config.env.episode_steps} steps an episode, backend '
-        f'{config.backend!r}); work directory {_WORKDIR.value}.', flush=True)
-  state = training.train(config, _WORKDIR.value,
-                        log=lambda line: print(line, flush=True),
-                        max_epochs_this_call=_MAX_EPOCHS.value)
-  print(f'Done {state.epoch} epochs; best evaluation distance '
-        f'{state.best_distance:.3f} m at epoch {state.best_epoch + 1}. '
-        f'Evaluate: python -m rat_suite.scripts.evaluate '
-        f'--checkpoint={_WORKDIR.value}/{trainer.CHECKPOINT_NAME}', flush=True)
+  print(
+    f'Training {config.controller!r} on {config.task!r} for '
+    f'{config.ars.num_epochs} epochs ({config.ars.num_directions} '
+    f'directions, {config.env.episode_steps} steps an episode, backend '
+    f'{config.backend!r}); work directory {_WORKDIR.value}.',
+    flush=True,
+  )
+  state = training.train(
+    config,
+    _WORKDIR.value,
+    log=lambda line: print(line, flush=True),
+    max_epochs_this_call=_MAX_EPOCHS.value,
+  )
+  print(
+    f'Done {state.epoch} epochs; best evaluation distance '
+    f'{state.best_distance:.3f} m at epoch {state.best_epoch + 1}. '
+    f'Evaluate: python -m rat_suite.scripts.evaluate '
+    f'--checkpoint={_WORKDIR.value}/{trainer.CHECKPOINT_NAME}',
+    flush=True,
+  )
 
 
 if __name__ == '__main__':

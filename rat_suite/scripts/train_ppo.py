@@ -19,31 +19,44 @@ from rat_suite.ppo import checkpoint
 from rat_suite.ppo import rat_env
 
 _CONFIG = config_flags.DEFINE_config_file(
-    'config', 'configs/ppo_joint.py', 'A PPO config file (configs/ppo_*.py); '
-    'a task may follow it: configs/ppo_joint.py:flat.')
-_WORKDIR = flags.DEFINE_string('workdir', None,
-                               'Directory for the checkpoint and logs.',
-                               required=True)
+  'config',
+  'configs/ppo_joint.py',
+  'A PPO config file (configs/ppo_*.py); '
+  'a task may follow it: configs/ppo_joint.py:flat.',
+)
+_WORKDIR = flags.DEFINE_string(
+  'workdir', None, 'Directory for the checkpoint and logs.', required=True
+)
 _MAX_UPDATES = flags.DEFINE_integer(
-    'max_updates_this_call', None,
-    'Stop after this many updates (resume later with the same command).')
+  'max_updates_this_call',
+  None,
+  'Stop after this many updates (resume later with the same command).',
+)
 
 
 def main(argv):
   del argv
   config = _CONFIG.value
   ppo = config.ppo
-  print(f'Training PPO on {config.controller!r} on {config.task!r} for '
-        f'{ppo.total_steps} steps ({config.env.batch_size} rats x '
-        f'{ppo.n_steps} steps an update, {config.env.episode_steps} steps an '
-        f'episode); work directory {_WORKDIR.value}.', flush=True)
-  result = rat_env.train(config, _WORKDIR.value,
-                         log=lambda line: print(line, flush=True),
-                         max_updates_this_call=_MAX_UPDATES.value)
-  print(f'Done {result.updates} updates, {result.total_steps} steps. '
-        f'Evaluate: python -m rat_suite.scripts.evaluate '
-        f'--checkpoint={_WORKDIR.value}/{checkpoint.CHECKPOINT_NAME}',
-        flush=True)
+  print(
+    f'Training PPO on {config.controller!r} on {config.task!r} for '
+    f'{ppo.total_steps} steps ({config.env.batch_size} rats x '
+    f'{ppo.n_steps} steps an update, {config.env.episode_steps} steps an '
+    f'episode); work directory {_WORKDIR.value}.',
+    flush=True,
+  )
+  result = rat_env.train(
+    config,
+    _WORKDIR.value,
+    log=lambda line: print(line, flush=True),
+    max_updates_this_call=_MAX_UPDATES.value,
+  )
+  print(
+    f'Done {result.updates} updates, {result.total_steps} steps. '
+    f'Evaluate: python -m rat_suite.scripts.evaluate '
+    f'--checkpoint={_WORKDIR.value}/{checkpoint.CHECKPOINT_NAME}',
+    flush=True,
+  )
 
 
 if __name__ == '__main__':

@@ -17,13 +17,19 @@ from rat_suite import evaluation
 
 _TASK = flags.DEFINE_enum('task', 'flat', list(rat_suite.ALL), 'Task to view.')
 _CONTROLLER = flags.DEFINE_string(
-    'controller', 'bezier', "Action interface: 'bezier', 'rahme', "
-    "'foot_position' or 'joint'.")
-_POLICY = flags.DEFINE_enum('policy', 'zero', ['zero', 'none'],
-                            'Policy that drives the rat when no checkpoint '
-                            'is given.')
+  'controller',
+  'bezier',
+  "Action interface: 'bezier', 'rahme', 'foot_position' or 'joint'.",
+)
+_POLICY = flags.DEFINE_enum(
+  'policy',
+  'zero',
+  ['zero', 'none'],
+  'Policy that drives the rat when no checkpoint is given.',
+)
 _CHECKPOINT = flags.DEFINE_string(
-    'checkpoint', None, 'An ARS checkpoint to run instead of --policy.')
+  'checkpoint', None, 'An ARS checkpoint to run instead of --policy.'
+)
 _SEED = flags.DEFINE_integer('seed', 0, 'Environment seed.')
 
 
@@ -31,9 +37,14 @@ def main(argv):
   del argv
   # Imported here so that the loader above is testable where no display exists.
   from dm_control import viewer  # pylint: disable=g-import-not-at-top
+
   environment_loader, agent = evaluation.viewer_inputs(
-      _TASK.value, _CONTROLLER.value, _POLICY.value, _CHECKPOINT.value,
-      _SEED.value)
+    _TASK.value,
+    _CONTROLLER.value,
+    _POLICY.value,
+    _CHECKPOINT.value,
+    _SEED.value,
+  )
   viewer.launch(environment_loader, policy=agent)
 
 

@@ -33,6 +33,7 @@ class FallRule:
     stuck_time_s: How long the torso must stay low to be stuck; 0: at once.
     body_contact: A trunk or head contact is a fall.
   """
+
   max_tilt_deg: float = 60.0
   min_height_m: float | None = 0.03
   stuck_time_s: float = 1.0
@@ -41,13 +42,14 @@ class FallRule:
   def __post_init__(self):
     if not 0 < self.max_tilt_deg <= 180:
       raise ValueError(
-          f'max_tilt_deg must lie in (0, 180], got {self.max_tilt_deg!r}.')
+        f'max_tilt_deg must lie in (0, 180], got {self.max_tilt_deg!r}.'
+      )
     if self.min_height_m is not None and not np.isfinite(self.min_height_m):
       raise ValueError(
-          f'min_height_m must be finite or None, got {self.min_height_m!r}.')
+        f'min_height_m must be finite or None, got {self.min_height_m!r}.'
+      )
     if not (np.isfinite(self.stuck_time_s) and self.stuck_time_s >= 0):
-      raise ValueError(
-          f'stuck_time_s must be >= 0, got {self.stuck_time_s!r}.')
+      raise ValueError(f'stuck_time_s must be >= 0, got {self.stuck_time_s!r}.')
 
   @property
   def min_up_z(self) -> float:
@@ -58,7 +60,8 @@ class FallRule:
     """Consecutive low steps that make the rat stuck (at least 1)."""
     if not control_timestep > 0:
       raise ValueError(
-          f'control_timestep must be positive, got {control_timestep!r}.')
+        f'control_timestep must be positive, got {control_timestep!r}.'
+      )
     # The tolerance keeps 1.0 s / 0.002 s at 500 steps, not 501.
     return max(1, math.ceil(self.stuck_time_s / control_timestep - 1e-9))
 
@@ -73,9 +76,14 @@ RULES = {'tipped_or_stuck': DEFAULT_RULE, 'body_contact': CONTACT_RULE}
 """Named rules, for settings given as strings."""
 
 
-def fall_update(torso_up_z: float, height_above_ground: float,
-                low_steps: int, min_up_z: float, min_height_m: float,
-                stuck_steps: int) -> tuple[bool, int]:
+def fall_update(
+  torso_up_z: float,
+  height_above_ground: float,
+  low_steps: int,
+  min_up_z: float,
+  min_height_m: float,
+  stuck_steps: int,
+) -> tuple[bool, int]:
   """One rat's fall test after a step: the one rule, plain numbers.
 
   Compiled as it stands for the per-step batch kernels (`step_rule`).
@@ -86,25 +94,28 @@ def fall_update(torso_up_z: float, height_above_ground: float,
   """
   low = height_above_ground < min_height_m  # False for NaN.
   new_low_steps = low_steps + 1 if low else 0
-  return (torso_up_z < min_up_z or new_low_steps >= stuck_steps,
-          new_low_steps)
+  return (torso_up_z < min_up_z or new_low_steps >= stuck_steps, new_low_steps)
 
 
-def rule_numbers(rule: FallRule,
-                 control_timestep: float) -> tuple[float, float, int]:
+def rule_numbers(
+  rule: FallRule, control_timestep: float
+) -> tuple[float, float, int]:
   """(min_up_z, min_height_m or NaN, stuck_steps) of a rule, for kernels."""
-  return (rule.min_up_z,
-          math.nan if rule.min_height_m is None else float(rule.min_height_m),
-          rule.stuck_steps(control_timestep))
+  return (
+    rule.min_up_z,
+    math.nan if rule.min_height_m is None else float(rule.min_height_m),
+    rule.stuck_steps(control_timestep),
+  )
 
 
-def fall_step(rule: FallRule,
-              torso_up_z: np.ndarray,
-              height_above_ground: np.ndarray,
-              low_steps: np.ndarray,
-              control_timestep: float,
-              body_touches: np.ndarray | None = None
-              ) -> tuple[np.ndarray, np.ndarray]:
+def fall_step(
+  rule: FallRule,
+  torso_up_z: np.ndarray,
+  height_above_ground: np.ndarray,
+  low_steps: np.ndarray,
+  control_timestep: float,
+  body_touches: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
   """Whether each rat has fallen after this step, and its new low count.
 
   `fall_update` row by row: row i depends only on row i, whatever the batch
@@ -127,10 +138,12 @@ def fall_step(rule: FallRule,
     (fallen, low_steps): (B,) bool and the (B,) counts including this step.
   """
   min_up_z, min_height, stuck = rule_numbers(rule, control_timestep)
-  pairs = [fall_update(float(z), float(h), int(n), min_up_z, min_height, stuck)
-           for z, h, n in zip(np.ravel(torso_up_z),
-                              np.ravel(height_above_ground),
-                              np.ravel(low_steps))]
+  pairs = [
+    fall_update(float(z), float(h), int(n), min_up_z, min_height, stuck)
+    for z, h, n in zip(
+      np.ravel(torso_up_z), np.ravel(height_above_ground), np.ravel(low_steps)
+    )
+  ]
   fallen = np.array([p[0] for p in pairs], dtype=bool)
   new_low_steps = np.array([p[1] for p in pairs], dtype=np.int64)
   if rule.body_contact:
@@ -140,9 +153,13 @@ def fall_step(rule: FallRule,
   return fallen, new_low_steps
 
 
-def height_above_terrain(model: mujoco.MjModel, data: mujoco.MjData,
-                         point: np.ndarray, exclude_geoms: np.ndarray,
-                         max_hits: int = 16) -> float:
+def height_above_terrain(
+  model: mujoco.MjModel,
+  data: mujoco.MjData,
+  point: np.ndarray,
+  exclude_geoms: np.ndarray,
+  max_hits: int = 16,
+) -> float:
   """Height of `point` above the first surface straight below it.
 
   A vertical ray from `point` that passes through the geoms marked in
@@ -180,12 +197,15 @@ def height_above_terrain(model: mujoco.MjModel, data: mujoco.MjData,
 def max_tilt_to_min_up_z(max_tilt_deg: float) -> float:
   """The smallest world-z component of the torso's up axis still upright."""
   if not 0 < max_tilt_deg <= 180:
-    raise ValueError(f'max_tilt_deg must lie in (0, 180], got {max_tilt_deg!r}.')
+    raise ValueError(
+      f'max_tilt_deg must lie in (0, 180], got {max_tilt_deg!r}.'
+    )
   return math.cos(math.radians(max_tilt_deg))
 
 
-def contacts_touch_any(contact_geom_pairs: np.ndarray,
-                       geom_mask: np.ndarray) -> bool:
+def contacts_touch_any(
+  contact_geom_pairs: np.ndarray, geom_mask: np.ndarray
+) -> bool:
   """Whether any contact involves a geom marked in `geom_mask`.
 
   Args:

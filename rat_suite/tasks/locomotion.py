@@ -11,13 +11,14 @@ rats: the hooks here run it on a batch of one, and the batched environment
 (`rat_suite.batched`) on B rats, so both give the same bits.
 """
 
+from collections.abc import Mapping
+from collections.abc import Sequence
 import dataclasses
-from typing import Mapping, Sequence
 
 from dm_control import composer
 from dm_control.composer import variation
-from dm_control.composer.variation import base as variation_base
 from dm_control.composer.observation import observable
+from dm_control.composer.variation import base as variation_base
 from dm_env import specs
 import mujoco
 import numpy as np
@@ -67,30 +68,33 @@ class Locomotion(composer.Task):
   episode ends with discount 1 (a time limit, not a terminal state).
   """
 
-  def __init__(self,
-               walker: rat_walker.Rat,
-               arena: floors.RatArena,
-               controller: interfaces.ActionInterface,
-               *,
-               physics_timestep: float = DEFAULT_PHYSICS_TIMESTEP,
-               control_timestep: float = DEFAULT_CONTROL_TIMESTEP,
-               episode_steps: int = DEFAULT_EPISODE_STEPS,
-               reward_config: rewards.RewardConfig | Mapping[str, float] = (
-                   rewards.RewardConfig()),
-               goal_direction: Sequence[float] = (1.0, 0.0),
-               terminate_on_fall: bool = True,
-               fall_rule: str | falls.FallRule = 'tipped_or_stuck',
-               max_tilt_deg: float | None = None,
-               body_contact_is_fall: bool | None = None,
-               include_phases: bool = False,
-               settle_steps: int = 50,
-               initial_joint_noise: float = 0.0,
-               sleep: bool = True,
-               randomisation: str | randomisation_lib.Randomisation = 'off',
-               command_period_steps: int = 1,
-               latency_steps: int | variation_base.Variation = 0,
-               max_latency_steps: int | None = None,
-               action_filter: float = 0.0) -> None:
+  def __init__(
+    self,
+    walker: rat_walker.Rat,
+    arena: floors.RatArena,
+    controller: interfaces.ActionInterface,
+    *,
+    physics_timestep: float = DEFAULT_PHYSICS_TIMESTEP,
+    control_timestep: float = DEFAULT_CONTROL_TIMESTEP,
+    episode_steps: int = DEFAULT_EPISODE_STEPS,
+    reward_config: rewards.RewardConfig | Mapping[str, float] = (
+      rewards.RewardConfig()
+    ),
+    goal_direction: Sequence[float] = (1.0, 0.0),
+    terminate_on_fall: bool = True,
+    fall_rule: str | falls.FallRule = 'tipped_or_stuck',
+    max_tilt_deg: float | None = None,
+    body_contact_is_fall: bool | None = None,
+    include_phases: bool = False,
+    settle_steps: int = 50,
+    initial_joint_noise: float = 0.0,
+    sleep: bool = True,
+    randomisation: str | randomisation_lib.Randomisation = 'off',
+    command_period_steps: int = 1,
+    latency_steps: int | variation_base.Variation = 0,
+    max_latency_steps: int | None = None,
+    action_filter: float = 0.0,
+  ) -> None:
     """Builds the task.
 
     Args:
@@ -139,25 +143,35 @@ class Locomotion(composer.Task):
         'random'), and a moving rat's trajectory is unchanged bit for bit.
     """
     if not isinstance(controller, interfaces.ActionInterface):
-      raise TypeError('controller must be a rat_suite.control ActionInterface, '
-                      f'got {type(controller).__name__}.')
+      raise TypeError(
+        'controller must be a rat_suite.control ActionInterface, '
+        f'got {type(controller).__name__}.'
+      )
     validation.count(episode_steps, 'episode_steps', minimum=1)
     validation.count(settle_steps, 'settle_steps')
-    validation.non_negative(initial_joint_noise,
-                            'initial_joint_noise (radians)')
+    validation.non_negative(
+      initial_joint_noise, 'initial_joint_noise (radians)'
+    )
     validation.count(command_period_steps, 'command_period_steps', minimum=1)
     if isinstance(latency_steps, variation_base.Variation):
       if max_latency_steps is None:
-        raise ValueError('max_latency_steps must be given when latency_steps '
-                         'is a variation: it sizes the servo buffer.')
+        raise ValueError(
+          'max_latency_steps must be given when latency_steps '
+          'is a variation: it sizes the servo buffer.'
+        )
       max_latency = validation.count(max_latency_steps, 'max_latency_steps')
     else:
       max_latency = validation.count(latency_steps, 'latency_steps')
     direction = np.asarray(goal_direction, dtype=np.float64)
-    if direction.shape != (2,) or not np.all(np.isfinite(direction)) or not (
-        np.linalg.norm(direction) > 0):
-      raise ValueError('goal_direction must be a non-zero (x, y) pair, got '
-                       f'{goal_direction!r}.')
+    if (
+      direction.shape != (2,)
+      or not np.all(np.isfinite(direction))
+      or not (np.linalg.norm(direction) > 0)
+    ):
+      raise ValueError(
+        'goal_direction must be a non-zero (x, y) pair, got '
+        f'{goal_direction!r}.'
+      )
 
     self._walker = walker
     self._arena = arena
@@ -168,43 +182,55 @@ class Locomotion(composer.Task):
         reward_config = rewards.RewardConfig(**reward_config)
       except TypeError:
         raise ValueError(
-            f'reward_config has unknown fields {sorted(reward_config)}; '
-            'allowed: ' + ', '.join(
-                f.name for f in dataclasses.fields(rewards.RewardConfig)) +
-            '.') from None
+          f'reward_config has unknown fields {sorted(reward_config)}; '
+          'allowed: '
+          + ', '.join(f.name for f in dataclasses.fields(rewards.RewardConfig))
+          + '.'
+        ) from None
     if not isinstance(reward_config, rewards.RewardConfig):
-      raise ValueError('reward_config must be a RewardConfig or a mapping of '
-                       f'its fields, got {type(reward_config).__name__}.')
+      raise ValueError(
+        'reward_config must be a RewardConfig or a mapping of '
+        f'its fields, got {type(reward_config).__name__}.'
+      )
     self._reward_config = reward_config
     self._goal_direction = direction / np.linalg.norm(direction)
     self._terminate_on_fall = bool(terminate_on_fall)
     if isinstance(fall_rule, str):
       if fall_rule not in falls.RULES:
-        raise ValueError(f'Unknown fall_rule {fall_rule!r}; allowed: '
-                         f'{", ".join(falls.RULES)} or a falls.FallRule.')
+        raise ValueError(
+          f'Unknown fall_rule {fall_rule!r}; allowed: '
+          f'{", ".join(falls.RULES)} or a falls.FallRule.'
+        )
       fall_rule = falls.RULES[fall_rule]
     if not isinstance(fall_rule, falls.FallRule):
-      raise ValueError('fall_rule must be a name or a falls.FallRule, got '
-                       f'{type(fall_rule).__name__}.')
+      raise ValueError(
+        'fall_rule must be a name or a falls.FallRule, got '
+        f'{type(fall_rule).__name__}.'
+      )
     if max_tilt_deg is not None:
       fall_rule = dataclasses.replace(fall_rule, max_tilt_deg=max_tilt_deg)
     if body_contact_is_fall is not None:
-      fall_rule = dataclasses.replace(fall_rule,
-                                      body_contact=bool(body_contact_is_fall))
+      fall_rule = dataclasses.replace(
+        fall_rule, body_contact=bool(body_contact_is_fall)
+      )
     self._fall_rule = fall_rule
     if isinstance(randomisation, str):
       randomisation = randomisation_lib.preset(randomisation)
     if not isinstance(randomisation, randomisation_lib.Randomisation):
-      raise ValueError('randomisation must be a preset name or a '
-                       'Randomisation, got '
-                       f'{type(randomisation).__name__}.')
+      raise ValueError(
+        'randomisation must be a preset name or a '
+        'Randomisation, got '
+        f'{type(randomisation).__name__}.'
+      )
     self._randomisation = randomisation
     self._hold_steps = int(command_period_steps)
     self._latency_setting = latency_steps
     self._max_latency_steps = int(max_latency)
-    self._latency_steps = (0 if isinstance(latency_steps,
-                                           variation_base.Variation)
-                           else int(latency_steps))
+    self._latency_steps = (
+      0
+      if isinstance(latency_steps, variation_base.Variation)
+      else int(latency_steps)
+    )
     self._body_contact_is_fall = fall_rule.body_contact
     self._low_steps = np.zeros(1, dtype=np.int64)
     self._include_phases = bool(include_phases)
@@ -213,16 +239,19 @@ class Locomotion(composer.Task):
     self._standing_angles = standing_joint_angles()
     validation.non_negative(action_filter, 'action_filter')
     if not action_filter < 1:
-      raise ValueError('action_filter (the weight of the previous command) '
-                       f'must be in [0, 1), got {action_filter!r}.')
+      raise ValueError(
+        'action_filter (the weight of the previous command) '
+        f'must be in [0, 1), got {action_filter!r}.'
+      )
     self._action_filter = float(action_filter)
     self._latches_swing = bool(getattr(controller, 'latches_swing', False))
 
     start_x, start_y = arena.start_position
     frame = arena.add_free_entity(walker)
     frame.pos = (start_x, start_y, 0.0)
-    self.set_timesteps(control_timestep=control_timestep,
-                       physics_timestep=physics_timestep)
+    self.set_timesteps(
+      control_timestep=control_timestep, physics_timestep=physics_timestep
+    )
     self._control_timestep_s = float(control_timestep)
 
     self._action_size = controller.action_size
@@ -238,45 +267,68 @@ class Locomotion(composer.Task):
     # Two frame sensors of the torso, so that one `sensordata` gather gives
     # everything the step rule reads (see `step_rule.READING_LAYOUT`).
     self._torso_position_sensor = walker.mjcf_model.sensor.add(
-        'framepos', name='torso_position', objtype='xbody',
-        objname=walker.root_body)
+      'framepos',
+      name='torso_position',
+      objtype='xbody',
+      objname=walker.root_body,
+    )
     self._torso_zaxis_sensor = walker.mjcf_model.sensor.add(
-        'framezaxis', name='torso_zaxis', objtype='xbody',
-        objname=walker.root_body)
+      'framezaxis',
+      name='torso_zaxis',
+      objtype='xbody',
+      objname=walker.root_body,
+    )
     # The gait-realism report's traces (metrics.gait_realism), read with the
     # rest in one gather.
     sensors = walker.mjcf_model.sensor
     self._gait_sensors = (
-        [sensors.add('jointpos', name=f'{j.name}_angle', joint=j)
-         for j in walker.observable_joints] +
-        [sensors.add('jointvel', name=f'{j.name}_speed', joint=j)
-         for j in walker.observable_joints] +
-        [sensors.add('actuatorfrc', name=f'{a.name}_force', actuator=a)
-         for a in walker.actuators] +
-        [sensors.add('framepos', name=f'{b.name}_position', objtype='xbody',
-                     objname=b) for b in walker.end_effectors])
+      [
+        sensors.add('jointpos', name=f'{j.name}_angle', joint=j)
+        for j in walker.observable_joints
+      ]
+      + [
+        sensors.add('jointvel', name=f'{j.name}_speed', joint=j)
+        for j in walker.observable_joints
+      ]
+      + [
+        sensors.add('actuatorfrc', name=f'{a.name}_force', actuator=a)
+        for a in walker.actuators
+      ]
+      + [
+        sensors.add(
+          'framepos', name=f'{b.name}_position', objtype='xbody', objname=b
+        )
+        for b in walker.end_effectors
+      ]
+    )
     self._sensor_draw: randomisation_lib.SensorDraw | None = None
     self._physics_for_first_state = None
     self._noisy = not randomisation_lib.sensor_noise_is_off(randomisation)
     self._sensors = np.zeros((1, 14))
     self._servo_history = np.zeros(
-        (1, self._hold_steps + self._max_latency_steps,
-         len(walker.actuators)))
+      (1, self._hold_steps + self._max_latency_steps, len(walker.actuators))
+    )
     if self._noisy:
       # The policy sees this episode's noisy sensors: the task draws them in
       # its step rule, the observables show them.
       for name, part in step_rule.STATE_SENSOR_OBSERVABLES.items():
-        getattr(walker.observables, name.split('/', 1)[1]).corruptor = (
-            self._shown_sensors(part))
+        getattr(
+          walker.observables, name.split('/', 1)[1]
+        ).corruptor = self._shown_sensors(part)
 
-    for name in ('sensors_world_linvel', 'sensors_gyro', 'sensors_framequat',
-                 'sensors_foot_touch'):
+    for name in (
+      'sensors_world_linvel',
+      'sensors_gyro',
+      'sensors_framequat',
+      'sensors_foot_touch',
+    ):
       getattr(walker.observables, name).enabled = True
     self._task_observables = {
-        'prev_action': observable.Generic(lambda _: self._prev_action.copy()),
-        'prev_reward': observable.Generic(lambda _: self._prev_reward.copy()),
-        PHASE_OBSERVABLE: observable.Generic(
-            lambda _: self._controller.leg_phases(self._elapsed_time())),
+      'prev_action': observable.Generic(lambda _: self._prev_action.copy()),
+      'prev_reward': observable.Generic(lambda _: self._prev_reward.copy()),
+      PHASE_OBSERVABLE: observable.Generic(
+        lambda _: self._controller.leg_phases(self._elapsed_time())
+      ),
     }
     self._task_observables['prev_action'].enabled = True
     self._task_observables['prev_reward'].enabled = True
@@ -334,8 +386,10 @@ class Locomotion(composer.Task):
   @property
   def index(self) -> step_rule.SensorIndex:
     if self._index is None:
-      raise RuntimeError('The sensor index exists once the environment has '
-                         'compiled the model: call env.reset() first.')
+      raise RuntimeError(
+        'The sensor index exists once the environment has '
+        'compiled the model: call env.reset() first.'
+      )
     return self._index
 
   @property
@@ -374,9 +428,12 @@ class Locomotion(composer.Task):
     action filter, or swing curves held from lift-off)."""
     return self._action_filter > 0 or self._latches_swing
 
-  def joint_targets_batch(self, actions: np.ndarray, step_counts: np.ndarray,
-                          memory: step_rule.ControllerMemory | None = None
-                          ) -> np.ndarray:
+  def joint_targets_batch(
+    self,
+    actions: np.ndarray,
+    step_counts: np.ndarray,
+    memory: step_rule.ControllerMemory | None = None,
+  ) -> np.ndarray:
     """Servo targets (B, 8) of valid actions (B, n) at step indices (B,).
 
     `memory` (the rats' `step_rule.ControllerMemory`, updated) is needed when
@@ -386,21 +443,26 @@ class Locomotion(composer.Task):
     if not self.has_controller_memory:
       return self._controller.joint_targets_batch(actions, times)
     if memory is None:
-      raise ValueError('This task\'s controller step has memory (action '
-                       'filter or swing held from lift-off): pass it.')
+      raise ValueError(
+        "This task's controller step has memory (action "
+        'filter or swing held from lift-off): pass it.'
+      )
     if self._action_filter > 0:
-      actions = step_rule.filter_commands(actions, memory.commands,
-                                          self._action_filter)
+      actions = step_rule.filter_commands(
+        actions, memory.commands, self._action_filter
+      )
       memory.commands[...] = actions
     if self._latches_swing:
       return self._controller.joint_targets_latched_batch(
-          actions, times, memory.swing_actions, memory.in_swing)
+        actions, times, memory.swing_actions, memory.in_swing
+      )
     return self._controller.joint_targets_batch(actions, times)
 
   def leg_phases_batch(self, step_counts: np.ndarray) -> np.ndarray:
     """Leg phases (B, 4) at step indices (B,)."""
     return self._controller.clock.phases_batch(
-        step_counts * self._control_timestep_s)
+      step_counts * self._control_timestep_s
+    )
 
   @property
   def fall_rule(self) -> falls.FallRule:
@@ -451,47 +513,76 @@ class Locomotion(composer.Task):
         self._physics_for_first_state = None
         reading = physics.data.sensordata[self.index.reading][None]
         self._sensors = self.noisy_state_sensors(
-            reading, [self._sensor_draw], [random_state])
+          reading, [self._sensor_draw], [random_state]
+        )
       return self._sensors[0, part].copy()
+
     return corrupt
 
-  def servo_commands(self, targets: np.ndarray, history: np.ndarray,
-                     step_counts: np.ndarray,
-                     latency_steps: np.ndarray) -> np.ndarray:
+  def servo_commands(
+    self,
+    targets: np.ndarray,
+    history: np.ndarray,
+    step_counts: np.ndarray,
+    latency_steps: np.ndarray,
+  ) -> np.ndarray:
     """What the servos act on (`step_rule.servo_commands`), each rat with
     its episode's latency."""
-    return step_rule.servo_commands(targets, history, step_counts,
-                                    self._hold_steps, latency_steps,
-                                    self._standing_angles)
+    return step_rule.servo_commands(
+      targets,
+      history,
+      step_counts,
+      self._hold_steps,
+      latency_steps,
+      self._standing_angles,
+    )
 
-  def noisy_state_sensors(self, readings: np.ndarray, draws,
-                          random_states) -> np.ndarray:
+  def noisy_state_sensors(
+    self, readings: np.ndarray, draws, random_states
+  ) -> np.ndarray:
     """The state's sensor block as the policy sees it (`step_rule`)."""
     return step_rule.noisy_state_sensors(
-        readings, draws if self._noisy else None, random_states)
+      readings, draws if self._noisy else None, random_states
+    )
 
-  def step_outcome(self, raw_sensordata: np.ndarray, low_steps: np.ndarray,
-                   body_touching: np.ndarray | None) -> step_rule.StepOutcome:
+  def step_outcome(
+    self,
+    raw_sensordata: np.ndarray,
+    low_steps: np.ndarray,
+    body_touching: np.ndarray | None,
+  ) -> step_rule.StepOutcome:
     """Reading, reward and fall test of a batch after a step (`step_rule`)."""
     return step_rule.step_outcome(
-        raw_sensordata, self.index.reading, low_steps, body_touching,
-        self._goal_direction, self._reward_config, self._fall_rule,
-        self._control_timestep_s, self._arena.max_ground_height,
-        self._arena.ground_height)
+      raw_sensordata,
+      self.index.reading,
+      low_steps,
+      body_touching,
+      self._goal_direction,
+      self._reward_config,
+      self._fall_rule,
+      self._control_timestep_s,
+      self._arena.max_ground_height,
+      self._arena.ground_height,
+    )
 
   def body_touching(self, data) -> bool:
     """Whether a trunk or head geom of the rat touches anything now."""
     if not self._body_contact_is_fall or data.ncon == 0:
       return False
-    return falls.contacts_touch_any(data.contact.geom[:data.ncon],
-                                    self.index.body_geom_mask)
+    return falls.contacts_touch_any(
+      data.contact.geom[: data.ncon], self.index.body_geom_mask
+    )
 
   # Episode logic.
   def after_compile(self, physics, random_state) -> None:
     del random_state
     self._index = step_rule.SensorIndex.build(
-        physics, self._walker, self._torso_position_sensor,
-        self._torso_zaxis_sensor, self._gait_sensors)
+      physics,
+      self._walker,
+      self._torso_position_sensor,
+      self._torso_zaxis_sensor,
+      self._gait_sensors,
+    )
     self._nominal = randomisation_lib.Nominal.capture(physics, self._walker)
     if self._sleep:
       # Sleeping skips the pose updates of bodies at rest, here the world
@@ -504,27 +595,35 @@ class Locomotion(composer.Task):
     # In this order, so that with randomisation off the random stream
     # (terrain, joint noise) is as it always was: nothing is drawn.
     randomisation_lib.apply_model_randomisation(
-        physics, self._walker, self._randomisation, self._nominal,
-        random_state)
-    self._sensor_draw = (randomisation_lib.draw_sensor_noise(
-        self._randomisation, random_state) if self._noisy else None)
+      physics, self._walker, self._randomisation, self._nominal, random_state
+    )
+    self._sensor_draw = (
+      randomisation_lib.draw_sensor_noise(self._randomisation, random_state)
+      if self._noisy
+      else None
+    )
     if isinstance(self._latency_setting, variation_base.Variation):
-      drawn = variation.evaluate(self._latency_setting,
-                                 random_state=random_state)
-      self._latency_steps = int(np.clip(np.round(drawn), 0,
-                                        self._max_latency_steps))
+      drawn = variation.evaluate(
+        self._latency_setting, random_state=random_state
+      )
+      self._latency_steps = int(
+        np.clip(np.round(drawn), 0, self._max_latency_steps)
+      )
     angles = self._standing_angles
     if self._initial_joint_noise > 0:
-      angles = angles + random_state.normal(0, self._initial_joint_noise,
-                                            size=angles.shape)
+      angles = angles + random_state.normal(
+        0, self._initial_joint_noise, size=angles.shape
+      )
     start_x, start_y = self._arena.start_position
     ground = self._arena.ground_height(start_x, start_y)
     self._walker.set_pose(
-        physics,
-        position=(start_x, start_y, ground + standing_height() + 0.001),
-        quaternion=(1.0, 0.0, 0.0, 0.0))
-    self._walker.set_velocity(physics, velocity=np.zeros(3),
-                              angular_velocity=np.zeros(3))
+      physics,
+      position=(start_x, start_y, ground + standing_height() + 0.001),
+      quaternion=(1.0, 0.0, 0.0, 0.0),
+    )
+    self._walker.set_velocity(
+      physics, velocity=np.zeros(3), angular_velocity=np.zeros(3)
+    )
     physics.bind(self._walker.observable_joints).qpos = angles
     physics.bind(self._walker.observable_joints).qvel = 0.0
     physics.data.ctrl[self.index.actuator_ids] = self._standing_angles
@@ -546,23 +645,32 @@ class Locomotion(composer.Task):
     del random_state
     action = interfaces.validate_action(action, self._action_spec)
     steps = np.array([self._step_count])
-    targets = self.servo_commands(self.joint_targets_batch(action[None], steps,
-                                                           self._memory),
-                                  self._servo_history, steps,
-                                  np.array([self._latency_steps]))
+    targets = self.servo_commands(
+      self.joint_targets_batch(action[None], steps, self._memory),
+      self._servo_history,
+      steps,
+      np.array([self._latency_steps]),
+    )
     physics.data.ctrl[self.index.actuator_ids] = targets[0]
     self._prev_action = action
 
   def after_step(self, physics, random_state) -> None:
     data = physics.data
-    outcome = self.step_outcome(data.sensordata[None], self._low_steps,
-                                np.array([self.body_touching(data)]))
+    outcome = self.step_outcome(
+      data.sensordata[None],
+      self._low_steps,
+      np.array([self.body_touching(data)]),
+    )
     self._low_steps = outcome.low_steps
-    self._reward_terms = dict(rewards.reward_terms(
-        float(outcome.forward_velocity[0]), self._reward_config))
+    self._reward_terms = dict(
+      rewards.reward_terms(
+        float(outcome.forward_velocity[0]), self._reward_config
+      )
+    )
     self._prev_reward[0] = outcome.reward[0]
     self._sensors = self.noisy_state_sensors(
-        outcome.readings, [self._sensor_draw], [random_state])
+      outcome.readings, [self._sensor_draw], [random_state]
+    )
     self._step_count += 1
     self._fallen = bool(outcome.fallen[0])
 
@@ -572,8 +680,9 @@ class Locomotion(composer.Task):
 
   def should_terminate_episode(self, physics) -> bool:
     del physics
-    return ((self._terminate_on_fall and self._fallen) or
-            self._step_count >= self._episode_steps)
+    return (
+      self._terminate_on_fall and self._fallen
+    ) or self._step_count >= self._episode_steps
 
   def get_discount(self, physics) -> float:
     del physics

@@ -20,8 +20,10 @@ poses) are as without randomisation. `preset('sim2real')` gives the ranges
 documented in `docs/twin.md`, which also lists the calls a task makes.
 """
 
+from collections.abc import Callable
+from collections.abc import Mapping
+from collections.abc import Sequence
 import dataclasses
-from typing import Callable, Mapping, Sequence
 
 from dm_control.composer import variation
 from dm_control.composer.variation import base as variation_base
@@ -34,12 +36,21 @@ Setting = float | variation_base.Variation
 """A fixed number, or a Variation evaluated at each episode's start."""
 
 SENSOR_SIZES: Mapping[str, int] = {
-    'world_linvel': 3, 'velocimeter': 3, 'gyro': 3, 'framequat': 4,
-    'accelerometer': 3, 'foot_touch': 4}
+  'world_linvel': 3,
+  'velocimeter': 3,
+  'gyro': 3,
+  'framequat': 4,
+  'accelerometer': 3,
+  'foot_touch': 4,
+}
 """Values per sensor, named as the rat's `sensors_*` observables."""
 
-STATE_SENSORS: tuple[str, ...] = ('world_linvel', 'gyro', 'framequat',
-                                  'foot_touch')
+STATE_SENSORS: tuple[str, ...] = (
+  'world_linvel',
+  'gyro',
+  'framequat',
+  'foot_touch',
+)
 """The sensors of the paper's state (Eq. 6), in its order: 14 values."""
 
 
@@ -67,6 +78,7 @@ class Randomisation:
     foot_touch_noise_std: Noise on each foot's touch reading, N; readings
       stay >= 0, as a pressure sensor's do.
   """
+
   body_mass_scale: Setting = 1.0
   foot_friction_scale: Setting = 1.0
   servo_torque_scale: Setting = 1.0
@@ -93,19 +105,20 @@ OFF = Randomisation()
 _U = distributions.Uniform
 
 SIM2REAL = Randomisation(
-    body_mass_scale=_U(0.9, 1.1),
-    foot_friction_scale=_U(0.7, 1.2),
-    servo_torque_scale=_U(0.8, 1.1),
-    servo_speed_scale=_U(0.8, 1.1),
-    servo_gain_scale=_U(0.75, 1.25),
-    linvel_noise_std=0.02,
-    linvel_bias=_U(-0.02, 0.02),
-    gyro_noise_std=0.03,
-    gyro_bias=_U(-0.02, 0.02),
-    quat_noise_std=0.01,
-    accelerometer_noise_std=0.1,
-    accelerometer_bias=_U(-0.2, 0.2),
-    foot_touch_noise_std=0.1)
+  body_mass_scale=_U(0.9, 1.1),
+  foot_friction_scale=_U(0.7, 1.2),
+  servo_torque_scale=_U(0.8, 1.1),
+  servo_speed_scale=_U(0.8, 1.1),
+  servo_gain_scale=_U(0.75, 1.25),
+  linvel_noise_std=0.02,
+  linvel_bias=_U(-0.02, 0.02),
+  gyro_noise_std=0.03,
+  gyro_bias=_U(-0.02, 0.02),
+  quat_noise_std=0.01,
+  accelerometer_noise_std=0.1,
+  accelerometer_bias=_U(-0.2, 0.2),
+  foot_touch_noise_std=0.1,
+)
 """Ranges for a policy meant for the real rat; see docs/twin.md for why."""
 
 PRESETS: Mapping[str, Randomisation] = {'off': OFF, 'sim2real': SIM2REAL}
@@ -114,13 +127,15 @@ PRESETS: Mapping[str, Randomisation] = {'off': OFF, 'sim2real': SIM2REAL}
 def preset(name: str) -> Randomisation:
   """The named settings: 'off' or 'sim2real'."""
   if name not in PRESETS:
-    raise ValueError(f'Unknown randomisation {name!r}; valid: '
-                     f'{", ".join(sorted(PRESETS))}.')
+    raise ValueError(
+      f'Unknown randomisation {name!r}; valid: {", ".join(sorted(PRESETS))}.'
+    )
   return PRESETS[name]
 
 
-def draw(setting: Setting, size: int,
-         random_state: np.random.RandomState) -> np.ndarray:
+def draw(
+  setting: Setting, size: int, random_state: np.random.RandomState
+) -> np.ndarray:
   """`size` values of one setting for one episode.
 
   A number is repeated without touching `random_state`; a Variation is
@@ -130,14 +145,16 @@ def draw(setting: Setting, size: int,
   if not isinstance(setting, variation_base.Variation):
     return np.full(size, float(setting))
   ones = np.ones(size)
-  value = variation.evaluate(setting, initial_value=ones, current_value=ones,
-                             random_state=random_state)
+  value = variation.evaluate(
+    setting, initial_value=ones, current_value=ones, random_state=random_state
+  )
   return np.broadcast_to(np.asarray(value, dtype=np.float64), (size,)).copy()
 
 
 @dataclasses.dataclass(frozen=True)
 class ModelDraw:
   """One episode's scales of the model, each over its elements."""
+
   body_mass_scale: np.ndarray  # (bodies,), order of `Nominal.body_ids`.
   foot_friction_scale: np.ndarray  # (4,), [FL, FR, RL, RR].
   servo_torque_scale: np.ndarray  # (8,), `rat_constants.ACTUATOR_NAMES`.
@@ -145,15 +162,17 @@ class ModelDraw:
   servo_gain_scale: np.ndarray  # (8,)
 
 
-def draw_model(settings: Randomisation, num_bodies: int,
-               random_state: np.random.RandomState) -> ModelDraw:
+def draw_model(
+  settings: Randomisation, num_bodies: int, random_state: np.random.RandomState
+) -> ModelDraw:
   """One episode's model scales; pure apart from advancing `random_state`."""
   return ModelDraw(
-      body_mass_scale=draw(settings.body_mass_scale, num_bodies, random_state),
-      foot_friction_scale=draw(settings.foot_friction_scale, 4, random_state),
-      servo_torque_scale=draw(settings.servo_torque_scale, 8, random_state),
-      servo_speed_scale=draw(settings.servo_speed_scale, 8, random_state),
-      servo_gain_scale=draw(settings.servo_gain_scale, 8, random_state))
+    body_mass_scale=draw(settings.body_mass_scale, num_bodies, random_state),
+    foot_friction_scale=draw(settings.foot_friction_scale, 4, random_state),
+    servo_torque_scale=draw(settings.servo_torque_scale, 8, random_state),
+    servo_speed_scale=draw(settings.servo_speed_scale, 8, random_state),
+    servo_gain_scale=draw(settings.servo_gain_scale, 8, random_state),
+  )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -163,6 +182,7 @@ class Nominal:
   Capture once per compile (composer's `after_compile`), before any episode
   changed them.
   """
+
   body_ids: np.ndarray
   body_mass: np.ndarray
   body_inertia: np.ndarray
@@ -179,30 +199,37 @@ class Nominal:
   def capture(cls, physics, walker: rat_walker.Rat) -> 'Nominal':
     model = physics.model
     body_ids = np.asarray(
-        physics.bind(walker.mjcf_model.find_all('body')).element_id)
-    foot_ids = np.asarray(
-        physics.bind(walker.ground_contact_geoms).element_id)
+      physics.bind(walker.mjcf_model.find_all('body')).element_id
+    )
+    foot_ids = np.asarray(physics.bind(walker.ground_contact_geoms).element_id)
     actuator_ids = np.asarray(physics.bind(walker.actuators).element_id)
     dof_ids = np.asarray(physics.bind(walker.observable_joints).dofadr)
     return cls(
-        body_ids=body_ids,
-        body_mass=model.body_mass[body_ids].copy(),
-        body_inertia=model.body_inertia[body_ids].copy(),
-        foot_geom_ids=foot_ids,
-        foot_friction=model.geom_friction[foot_ids, 0].copy(),
-        actuator_ids=actuator_ids,
-        forcerange=model.actuator_forcerange[actuator_ids].copy(),
-        gain=model.actuator_gainprm[actuator_ids, 0].copy(),
-        bias_position=model.actuator_biasprm[actuator_ids, 1].copy(),
-        dof_ids=dof_ids,
-        damping=model.dof_damping[dof_ids].copy())
+      body_ids=body_ids,
+      body_mass=model.body_mass[body_ids].copy(),
+      body_inertia=model.body_inertia[body_ids].copy(),
+      foot_geom_ids=foot_ids,
+      foot_friction=model.geom_friction[foot_ids, 0].copy(),
+      actuator_ids=actuator_ids,
+      forcerange=model.actuator_forcerange[actuator_ids].copy(),
+      gain=model.actuator_gainprm[actuator_ids, 0].copy(),
+      bias_position=model.actuator_biasprm[actuator_ids, 1].copy(),
+      dof_ids=dof_ids,
+      damping=model.dof_damping[dof_ids].copy(),
+    )
 
   def restore(self, physics) -> None:
     """Puts the nominal values back into the compiled model."""
-    self.write(physics, ModelDraw(
+    self.write(
+      physics,
+      ModelDraw(
         body_mass_scale=np.ones(len(self.body_ids)),
-        foot_friction_scale=np.ones(4), servo_torque_scale=np.ones(8),
-        servo_speed_scale=np.ones(8), servo_gain_scale=np.ones(8)))
+        foot_friction_scale=np.ones(4),
+        servo_torque_scale=np.ones(8),
+        servo_speed_scale=np.ones(8),
+        servo_gain_scale=np.ones(8),
+      ),
+    )
 
   def write(self, physics, scales: ModelDraw) -> None:
     """Sets the compiled model to the nominal values times `scales`.
@@ -216,23 +243,29 @@ class Nominal:
     # Inertia with the mass: the same shape, denser or lighter.
     model.body_inertia[self.body_ids] = self.body_inertia * mass[:, None]
     model.geom_friction[self.foot_geom_ids, 0] = (
-        self.foot_friction * scales.foot_friction_scale)
+      self.foot_friction * scales.foot_friction_scale
+    )
     torque = scales.servo_torque_scale
     model.actuator_forcerange[self.actuator_ids] = (
-        self.forcerange * torque[:, None])
+      self.forcerange * torque[:, None]
+    )
     gain = scales.servo_gain_scale
     model.actuator_gainprm[self.actuator_ids, 0] = self.gain * gain
     # A position servo's bias is -kp * angle: it must follow the gain.
     model.actuator_biasprm[self.actuator_ids, 1] = self.bias_position * gain
     # No-load speed = torque / damping: keep it at nominal * speed scale.
     model.dof_damping[self.dof_ids] = (
-        self.damping * torque / scales.servo_speed_scale)
+      self.damping * torque / scales.servo_speed_scale
+    )
 
 
-def apply_model_randomisation(physics, walker: rat_walker.Rat,
-                              settings: Randomisation, nominal: Nominal,
-                              random_state: np.random.RandomState
-                              ) -> ModelDraw:
+def apply_model_randomisation(
+  physics,
+  walker: rat_walker.Rat,
+  settings: Randomisation,
+  nominal: Nominal,
+  random_state: np.random.RandomState,
+) -> ModelDraw:
   """Draws this episode's model and sets it on the compiled physics.
 
   Starts from `nominal` every time, so that episodes do not compound; with
@@ -258,6 +291,7 @@ def apply_model_randomisation(physics, walker: rat_walker.Rat,
 @dataclasses.dataclass(frozen=True)
 class SensorDraw:
   """One episode's bias and noise std of a row of sensor values."""
+
   sensors: tuple[str, ...]
   bias: np.ndarray  # (n,)
   std: np.ndarray  # (n,)
@@ -273,15 +307,17 @@ def sensor_slices(sensors: Sequence[str]) -> dict[str, slice]:
   out, start = {}, 0
   for sensor in sensors:
     if sensor not in SENSOR_SIZES:
-      raise ValueError(f'Unknown sensor {sensor!r}; valid: '
-                       f'{", ".join(SENSOR_SIZES)}.')
+      raise ValueError(
+        f'Unknown sensor {sensor!r}; valid: {", ".join(SENSOR_SIZES)}.'
+      )
     out[sensor] = slice(start, start + SENSOR_SIZES[sensor])
     start += SENSOR_SIZES[sensor]
   return out
 
 
-def _sensor_settings(settings: Randomisation,
-                     sensor: str) -> tuple[Setting, Setting]:
+def _sensor_settings(
+  settings: Randomisation, sensor: str
+) -> tuple[Setting, Setting]:
   """(std, bias) settings of one sensor."""
   if sensor in ('world_linvel', 'velocimeter'):
     return settings.linvel_noise_std, settings.linvel_bias
@@ -293,25 +329,32 @@ def _sensor_settings(settings: Randomisation,
     return settings.accelerometer_noise_std, settings.accelerometer_bias
   if sensor == 'foot_touch':
     return settings.foot_touch_noise_std, 0.0
-  raise ValueError(f'Unknown sensor {sensor!r}; valid: '
-                   f'{", ".join(SENSOR_SIZES)}.')
+  raise ValueError(
+    f'Unknown sensor {sensor!r}; valid: {", ".join(SENSOR_SIZES)}.'
+  )
 
 
-def sensor_noise_is_off(settings: Randomisation,
-                        sensors: Sequence[str] = STATE_SENSORS) -> bool:
+def sensor_noise_is_off(
+  settings: Randomisation, sensors: Sequence[str] = STATE_SENSORS
+) -> bool:
   """Whether `sensors` get neither noise nor bias (then nothing is drawn)."""
-  return all(std == 0.0 and bias == 0.0 for std, bias in
-             (_sensor_settings(settings, sensor) for sensor in sensors)
-             if not isinstance(std, variation_base.Variation) and
-             not isinstance(bias, variation_base.Variation)) and not any(
-                 isinstance(value, variation_base.Variation)
-                 for sensor in sensors
-                 for value in _sensor_settings(settings, sensor))
+  return all(
+    std == 0.0 and bias == 0.0
+    for std, bias in (_sensor_settings(settings, sensor) for sensor in sensors)
+    if not isinstance(std, variation_base.Variation)
+    and not isinstance(bias, variation_base.Variation)
+  ) and not any(
+    isinstance(value, variation_base.Variation)
+    for sensor in sensors
+    for value in _sensor_settings(settings, sensor)
+  )
 
 
-def draw_sensor_noise(settings: Randomisation,
-                      random_state: np.random.RandomState,
-                      sensors: Sequence[str] = STATE_SENSORS) -> SensorDraw:
+def draw_sensor_noise(
+  settings: Randomisation,
+  random_state: np.random.RandomState,
+  sensors: Sequence[str] = STATE_SENSORS,
+) -> SensorDraw:
   """One episode's sensor bias and noise std, over `sensors` in order."""
   sensor_slices(sensors)  # Unknown names fail here, before any draw.
   biases, stds = [], []
@@ -324,12 +367,17 @@ def draw_sensor_noise(settings: Randomisation,
       raise ValueError(f'The noise std of {sensor} drew {std_values}.')
     biases.append(bias_values)
     stds.append(std_values)
-  return SensorDraw(tuple(sensors), np.concatenate(biases),
-                    np.concatenate(stds))
+  return SensorDraw(
+    tuple(sensors), np.concatenate(biases), np.concatenate(stds)
+  )
 
 
-def sensor_noise(clean: np.ndarray, bias: np.ndarray, std: np.ndarray,
-                 random_state: np.random.RandomState) -> np.ndarray:
+def sensor_noise(
+  clean: np.ndarray,
+  bias: np.ndarray,
+  std: np.ndarray,
+  random_state: np.random.RandomState,
+) -> np.ndarray:
   """Readings: clean values plus bias plus Gaussian noise.
 
   Args:
@@ -351,9 +399,13 @@ def sensor_noise(clean: np.ndarray, bias: np.ndarray, std: np.ndarray,
   return noisy
 
 
-def noisy_sensors(clean: np.ndarray, bias: np.ndarray, std: np.ndarray,
-                  random_state: np.random.RandomState,
-                  sensors: Sequence[str] = STATE_SENSORS) -> np.ndarray:
+def noisy_sensors(
+  clean: np.ndarray,
+  bias: np.ndarray,
+  std: np.ndarray,
+  random_state: np.random.RandomState,
+  sensors: Sequence[str] = STATE_SENSORS,
+) -> np.ndarray:
   """`sensor_noise`, then readings made physical again.
 
   Quaternions are normalised (an IMU reports a unit quaternion) and foot
@@ -370,8 +422,10 @@ def noisy_sensors(clean: np.ndarray, bias: np.ndarray, std: np.ndarray,
   parts = sensor_slices(sensors)
   width = sum(SENSOR_SIZES[sensor] for sensor in sensors)
   if np.shape(clean)[-1] != width:
-    raise ValueError(f'{list(sensors)} have {width} values, the readings '
-                     f'{np.shape(clean)[-1]}.')
+    raise ValueError(
+      f'{list(sensors)} have {width} values, the readings '
+      f'{np.shape(clean)[-1]}.'
+    )
   noisy = sensor_noise(clean, bias, std, random_state)
   bias = np.broadcast_to(np.asarray(bias, dtype=np.float64), noisy.shape)
   std = np.broadcast_to(np.asarray(std, dtype=np.float64), noisy.shape)
@@ -386,8 +440,9 @@ def noisy_sensors(clean: np.ndarray, bias: np.ndarray, std: np.ndarray,
   return noisy
 
 
-def corruptor(sensor: str, current_draw: Callable[[], SensorDraw]
-              ) -> Callable[..., np.ndarray]:
+def corruptor(
+  sensor: str, current_draw: Callable[[], SensorDraw]
+) -> Callable[..., np.ndarray]:
   """A composer observable corruptor that adds this episode's noise.
 
   For the dm_env path: `walker.observables.sensors_gyro.corruptor =
@@ -400,10 +455,13 @@ def corruptor(sensor: str, current_draw: Callable[[], SensorDraw]
     current_draw: Returns the current episode's draw (so that the corruptor
       set once at construction follows every new episode).
   """
+
   def corrupt(value, random_state):
     draw = current_draw()
     part = draw.part(sensor)
     row = np.asarray(value, dtype=np.float64).reshape(1, -1)
-    return noisy_sensors(row, draw.bias[part], draw.std[part], random_state,
-                         (sensor,))[0]
+    return noisy_sensors(
+      row, draw.bias[part], draw.std[part], random_state, (sensor,)
+    )[0]
+
   return corrupt

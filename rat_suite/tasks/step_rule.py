@@ -15,8 +15,10 @@ One reading per rat and step: the task adds two sensors of the torso frame
 order. A rat's reading is then a single gather from its `sensordata`.
 """
 
+from collections.abc import Callable
+from collections.abc import Mapping
+from collections.abc import Sequence
 import dataclasses
-from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -25,12 +27,12 @@ from rat_suite.tasks import falls
 from rat_suite.tasks import rewards
 
 STATE_LAYOUT: tuple[tuple[str, int | None], ...] = (
-    ('prev_action', None),  # The action's size.
-    ('prev_reward', 1),
-    ('rat/sensors_world_linvel', 3),
-    ('rat/sensors_gyro', 3),
-    ('rat/sensors_framequat', 4),
-    ('rat/sensors_foot_touch', 4),
+  ('prev_action', None),  # The action's size.
+  ('prev_reward', 1),
+  ('rat/sensors_world_linvel', 3),
+  ('rat/sensors_gyro', 3),
+  ('rat/sensors_framequat', 4),
+  ('rat/sensors_foot_touch', 4),
 )
 """The paper's state (Eq. 6), in order: observable name and size. 12 + 1 + 3 +
 3 + 4 + 4 = 27 values with the 12-D Bezier action. The one table of the
@@ -45,17 +47,17 @@ NUM_PHASES = 4
 STATE_OBSERVABLES = tuple(name for name, _ in STATE_LAYOUT)
 
 READING_LAYOUT: tuple[tuple[str, int], ...] = (
-    ('world_linvel', 3),
-    ('gyro', 3),
-    ('framequat', 4),
-    ('foot_touch', 4),
-    ('accelerometer', 3),
-    ('torso_position', 3),
-    ('torso_zaxis', 3),
-    ('joint_angles', 8),
-    ('joint_velocities', 8),
-    ('actuator_forces', 8),
-    ('foot_positions', 12),
+  ('world_linvel', 3),
+  ('gyro', 3),
+  ('framequat', 4),
+  ('foot_touch', 4),
+  ('accelerometer', 3),
+  ('torso_position', 3),
+  ('torso_zaxis', 3),
+  ('joint_angles', 8),
+  ('joint_velocities', 8),
+  ('actuator_forces', 8),
+  ('foot_positions', 12),
 )
 """What one sensor reading of a rat holds, in order (see `SensorIndex`)."""
 
@@ -74,16 +76,27 @@ READING = _slices(READING_LAYOUT)
 READING_SIZE = sum(size for _, size in READING_LAYOUT)
 
 # The state's sensor block is the reading's first 14 values, in the same order.
-_STATE_SENSORS = slice(READING['world_linvel'].start, READING['foot_touch'].stop)
-STATE_SENSOR_OBSERVABLES = dict(zip(STATE_OBSERVABLES[2:], (
-    READING['world_linvel'], READING['gyro'], READING['framequat'],
-    READING['foot_touch'])))
+_STATE_SENSORS = slice(
+  READING['world_linvel'].start, READING['foot_touch'].stop
+)
+STATE_SENSOR_OBSERVABLES = dict(
+  zip(
+    STATE_OBSERVABLES[2:],
+    (
+      READING['world_linvel'],
+      READING['gyro'],
+      READING['framequat'],
+      READING['foot_touch'],
+    ),
+  )
+)
 """Observable name -> its slice of the reading, and of the state's sensor
 block (the block is the reading's first 14 values)."""
 
 
-def noisy_state_sensors(readings: np.ndarray, draws, random_states
-                        ) -> np.ndarray:
+def noisy_state_sensors(
+  readings: np.ndarray, draws, random_states
+) -> np.ndarray:
   """The state's sensor block with each rat's episode noise (B, 14).
 
   Args:
@@ -97,15 +110,21 @@ def noisy_state_sensors(readings: np.ndarray, draws, random_states
   if draws is None:
     return clean
   from rat_suite.tasks import randomisation  # pylint: disable=g-import-not-at-top
-  return np.stack([
-      randomisation.noisy_sensors(clean[b:b + 1], draw.bias, draw.std,
-                                  random_state)[0]
-      for b, (draw, random_state) in enumerate(zip(draws, random_states))])
+
+  return np.stack(
+    [
+      randomisation.noisy_sensors(
+        clean[b : b + 1], draw.bias, draw.std, random_state
+      )[0]
+      for b, (draw, random_state) in enumerate(zip(draws, random_states))
+    ]
+  )
 
 
 @kernels.jit
-def _servo_kernel(targets, history, step_counts, hold_steps, latency_steps,
-                  standing, applied):
+def _servo_kernel(
+  targets, history, step_counts, hold_steps, latency_steps, standing, applied
+):
   size = history.shape[1]
   for b in range(targets.shape[0]):
     t = step_counts[b]
@@ -119,10 +138,14 @@ def _servo_kernel(targets, history, step_counts, hold_steps, latency_steps,
       applied[b] = history[b, ((late // hold_steps) * hold_steps) % size]
 
 
-def servo_commands(targets: np.ndarray, history: np.ndarray,
-                   step_counts: np.ndarray, hold_steps: int,
-                   latency_steps: np.ndarray, standing: np.ndarray
-                   ) -> np.ndarray:
+def servo_commands(
+  targets: np.ndarray,
+  history: np.ndarray,
+  step_counts: np.ndarray,
+  hold_steps: int,
+  latency_steps: np.ndarray,
+  standing: np.ndarray,
+) -> np.ndarray:
   """What each servo acts on this step, given the controller's targets.
 
   A servo takes a new command every `hold_steps` control steps (zero-order
@@ -143,9 +166,15 @@ def servo_commands(targets: np.ndarray, history: np.ndarray,
   if hold_steps == 1 and not latency_steps.any():
     return targets
   applied = np.empty_like(targets)
-  _servo_kernel(np.ascontiguousarray(targets), history,
-                np.ascontiguousarray(step_counts, np.int64), hold_steps,
-                latency_steps, standing, applied)
+  _servo_kernel(
+    np.ascontiguousarray(targets),
+    history,
+    np.ascontiguousarray(step_counts, np.int64),
+    hold_steps,
+    latency_steps,
+    standing,
+    applied,
+  )
   return applied
 
 
@@ -159,16 +188,20 @@ class ControllerMemory:
       (continuity 'at_lift_off').
     in_swing: (B, legs) whether each leg was in swing at the last step.
   """
+
   commands: np.ndarray
   swing_actions: np.ndarray
   in_swing: np.ndarray
 
   @classmethod
-  def zeros(cls, batch_size: int, action_size: int,
-            legs: int = 4) -> 'ControllerMemory':
-    return cls(np.zeros((batch_size, action_size)),
-               np.zeros((batch_size, legs, action_size)),
-               np.zeros((batch_size, legs), dtype=bool))
+  def zeros(
+    cls, batch_size: int, action_size: int, legs: int = 4
+  ) -> 'ControllerMemory':
+    return cls(
+      np.zeros((batch_size, action_size)),
+      np.zeros((batch_size, legs, action_size)),
+      np.zeros((batch_size, legs), dtype=bool),
+    )
 
   def clear(self, rows=slice(None)) -> None:
     """A new episode for `rows`: a zero command, every leg out of swing."""
@@ -179,8 +212,9 @@ class ControllerMemory:
   def take(self, rows) -> 'ControllerMemory':
     """The memory of `rows`: views for a slice, copies for indices (write
     them back with `put`)."""
-    return ControllerMemory(self.commands[rows], self.swing_actions[rows],
-                            self.in_swing[rows])
+    return ControllerMemory(
+      self.commands[rows], self.swing_actions[rows], self.in_swing[rows]
+    )
 
   def put(self, rows, part: 'ControllerMemory') -> None:
     self.commands[rows] = part.commands
@@ -188,8 +222,9 @@ class ControllerMemory:
     self.in_swing[rows] = part.in_swing
 
 
-def filter_commands(actions: np.ndarray, previous: np.ndarray,
-                    weight: float) -> np.ndarray:
+def filter_commands(
+  actions: np.ndarray, previous: np.ndarray, weight: float
+) -> np.ndarray:
   """Rahme et al.'s action filter: weight * previous + (1 - weight) * new
   (their 0.7 and 0.3 is weight 0.7). The state's previous action stays the
   policy's own output; the filtered command is what the controller gets."""
@@ -207,8 +242,9 @@ def state_keys(include_phases: bool) -> tuple[str, ...]:
   return STATE_OBSERVABLES + ((PHASE_OBSERVABLE,) if include_phases else ())
 
 
-def flat_state(observation: Mapping[str, np.ndarray],
-               include_phases: bool | None = None) -> np.ndarray:
+def flat_state(
+  observation: Mapping[str, np.ndarray], include_phases: bool | None = None
+) -> np.ndarray:
   """The flat state (Eq. 6) from an observation, single or batched.
 
   Args:
@@ -224,7 +260,9 @@ def flat_state(observation: Mapping[str, np.ndarray],
   keys = state_keys(include_phases)
   missing = [k for k in keys if k not in observation]
   if missing:
-    raise KeyError(f'Observation lacks {missing}; it has {sorted(observation)}.')
+    raise KeyError(
+      f'Observation lacks {missing}; it has {sorted(observation)}.'
+    )
   parts = [np.asarray(observation[k], dtype=np.float64) for k in keys]
   batch_shape = parts[0].shape[:-1]
   return np.concatenate([p.reshape(*batch_shape, -1) for p in parts], axis=-1)
@@ -233,6 +271,7 @@ def flat_state(observation: Mapping[str, np.ndarray],
 @dataclasses.dataclass(frozen=True)
 class SensorIndex:
   """Addresses, built once per compile, of what the rule reads and writes."""
+
   actuator_ids: np.ndarray
   reading: np.ndarray
   """(READING_SIZE,) `sensordata` addresses in `READING_LAYOUT` order."""
@@ -240,32 +279,50 @@ class SensorIndex:
   """(ngeom,) True for the rat's trunk and head geoms."""
 
   @classmethod
-  def build(cls, physics, walker, torso_position_sensor, torso_zaxis_sensor,
-            gait_sensors) -> 'SensorIndex':
+  def build(
+    cls,
+    physics,
+    walker,
+    torso_position_sensor,
+    torso_zaxis_sensor,
+    gait_sensors,
+  ) -> 'SensorIndex':
     def addresses(sensor) -> np.ndarray:
       binding = physics.bind(sensor)
       start = int(binding.adr)
       return np.arange(start, start + int(binding.dim))
+
     touch = np.asarray(physics.bind(walker.foot_touch_sensors).adr)
-    reading = np.concatenate([
-        addresses(walker.world_linvel_sensor), addresses(walker.gyro_sensor),
-        addresses(walker.framequat_sensor), touch,
+    reading = np.concatenate(
+      [
+        addresses(walker.world_linvel_sensor),
+        addresses(walker.gyro_sensor),
+        addresses(walker.framequat_sensor),
+        touch,
         addresses(walker.accelerometer_sensor),
-        addresses(torso_position_sensor), addresses(torso_zaxis_sensor)] +
-        [addresses(sensor) for sensor in gait_sensors])
+        addresses(torso_position_sensor),
+        addresses(torso_zaxis_sensor),
+      ]
+      + [addresses(sensor) for sensor in gait_sensors]
+    )
     if len(reading) != READING_SIZE:
-      raise ValueError(f'The rat\'s sensors give {len(reading)} values, the '
-                       f'reading layout {READING_SIZE}.')
+      raise ValueError(
+        f"The rat's sensors give {len(reading)} values, the "
+        f'reading layout {READING_SIZE}.'
+      )
     mask = np.zeros(physics.model.ngeom, dtype=bool)
     mask[np.asarray(physics.bind(walker.body_geoms).element_id)] = True
     return cls(
-        actuator_ids=np.asarray(physics.bind(walker.actuators).element_id),
-        reading=reading.astype(np.intp), body_geom_mask=mask)
+      actuator_ids=np.asarray(physics.bind(walker.actuators).element_id),
+      reading=reading.astype(np.intp),
+      body_geom_mask=mask,
+    )
 
 
 @dataclasses.dataclass(frozen=True)
 class StepOutcome:
   """What one step gave each rat of a batch."""
+
   readings: np.ndarray
   forward_velocity: np.ndarray
   reward: np.ndarray
@@ -281,47 +338,73 @@ _TORSO_Z = READING['torso_position'].start + 2
 
 
 @kernels.jit
-def _outcome_kernel(raw, reading_index, goal_x, goal_y, velocity_weight,
-                    velocity_threshold, overspeed_penalty, min_up_z,
-                    min_height_m, low_limit, stuck_steps, low_steps, readings,
-                    velocity, reward, fallen, new_low_steps, candidates):
+def _outcome_kernel(
+  raw,
+  reading_index,
+  goal_x,
+  goal_y,
+  velocity_weight,
+  velocity_threshold,
+  overspeed_penalty,
+  min_up_z,
+  min_height_m,
+  low_limit,
+  stuck_steps,
+  low_steps,
+  readings,
+  velocity,
+  reward,
+  fallen,
+  new_low_steps,
+  candidates,
+):
   for b in range(raw.shape[0]):
     for j in range(reading_index.shape[0]):
       readings[b, j] = raw[b, reading_index[j]]
-    v = (readings[b, _LINVEL] * goal_x + readings[b, _LINVEL + 1] * goal_y)
+    v = readings[b, _LINVEL] * goal_x + readings[b, _LINVEL + 1] * goal_y
     velocity[b] = v
-    forward, penalty = _eq7_terms(v, velocity_weight, velocity_threshold,
-                                  overspeed_penalty)
+    forward, penalty = _eq7_terms(
+      v, velocity_weight, velocity_threshold, overspeed_penalty
+    )
     reward[b] = forward + penalty
     z = readings[b, _TORSO_Z]
     # Height above z = 0 stands in for the height above the ground where
     # no ground can be that high; the caller fixes the candidates up.
     candidates[b] = z < low_limit
     fallen[b], new_low_steps[b] = _fall_update(
-        readings[b, _UP_Z], z, low_steps[b], min_up_z, min_height_m,
-        stuck_steps)
+      readings[b, _UP_Z], z, low_steps[b], min_up_z, min_height_m, stuck_steps
+    )
 
 
 @kernels.jit
-def _fall_kernel(up_z, heights, low_steps, min_up_z, min_height_m,
-                 stuck_steps, fallen, new_low_steps):
+def _fall_kernel(
+  up_z,
+  heights,
+  low_steps,
+  min_up_z,
+  min_height_m,
+  stuck_steps,
+  fallen,
+  new_low_steps,
+):
   for b in range(up_z.shape[0]):
     fallen[b], new_low_steps[b] = _fall_update(
-        up_z[b], heights[b], low_steps[b], min_up_z, min_height_m,
-        stuck_steps)
+      up_z[b], heights[b], low_steps[b], min_up_z, min_height_m, stuck_steps
+    )
 
 
-def step_outcome(raw_sensordata: np.ndarray,
-                 reading_index: np.ndarray,
-                 low_steps: np.ndarray,
-                 body_touching: np.ndarray | None,
-                 goal_direction: np.ndarray,
-                 reward_config: rewards.RewardConfig,
-                 fall_rule: falls.FallRule,
-                 control_timestep: float,
-                 max_ground_height: float,
-                 ground_height: Callable[[float, float], float]
-                 ) -> StepOutcome:
+def step_outcome(
+  raw_sensordata: np.ndarray,
+  reading_index: np.ndarray,
+  low_steps: np.ndarray,
+  body_touching: np.ndarray | None,
+  goal_direction: np.ndarray,
+  reward_config: rewards.RewardConfig,
+  fall_rule: falls.FallRule,
+  control_timestep: float,
+  max_ground_height: float,
+  ground_height: Callable[[float, float], float],
+) -> StepOutcome:
   """The sensor reading, reward (Eq. 7) and fall test of a batch after a step.
 
   One compiled call for the batch (`rewards.eq7_terms`, `falls.fall_update`
@@ -350,22 +433,44 @@ def step_outcome(raw_sensordata: np.ndarray,
   min_up_z, min_height, stuck = falls.rule_numbers(fall_rule, control_timestep)
   low_limit = min_height + max_ground_height  # NaN: never a candidate.
   low_steps = np.ascontiguousarray(low_steps, dtype=np.int64)
-  _outcome_kernel(np.ascontiguousarray(raw_sensordata, np.float64),
-                  reading_index, float(goal_direction[0]),
-                  float(goal_direction[1]), reward_config.velocity_weight,
-                  reward_config.velocity_threshold,
-                  reward_config.overspeed_penalty, min_up_z, min_height,
-                  low_limit, stuck, low_steps, readings, velocity, reward,
-                  fallen, new_low_steps, candidates)
+  _outcome_kernel(
+    np.ascontiguousarray(raw_sensordata, np.float64),
+    reading_index,
+    float(goal_direction[0]),
+    float(goal_direction[1]),
+    reward_config.velocity_weight,
+    reward_config.velocity_threshold,
+    reward_config.overspeed_penalty,
+    min_up_z,
+    min_height,
+    low_limit,
+    stuck,
+    low_steps,
+    readings,
+    velocity,
+    reward,
+    fallen,
+    new_low_steps,
+    candidates,
+  )
   if candidates.any():
     rows = np.flatnonzero(candidates)
     position = readings[rows][:, READING['torso_position']]
-    heights = np.array([z - ground_height(float(x), float(y))
-                        for x, y, z in position])
+    heights = np.array(
+      [z - ground_height(float(x), float(y)) for x, y, z in position]
+    )
     some_fallen = np.empty(len(rows), dtype=np.bool_)
     some_low = np.empty(len(rows), dtype=np.int64)
-    _fall_kernel(readings[rows, _UP_Z], heights, low_steps[rows], min_up_z,
-                 min_height, stuck, some_fallen, some_low)
+    _fall_kernel(
+      readings[rows, _UP_Z],
+      heights,
+      low_steps[rows],
+      min_up_z,
+      min_height,
+      stuck,
+      some_fallen,
+      some_low,
+    )
     fallen[rows], new_low_steps[rows] = some_fallen, some_low
   if fall_rule.body_contact:
     if body_touching is None:
@@ -379,9 +484,12 @@ def state_sensors(readings: np.ndarray) -> np.ndarray:
   return readings[:, _STATE_SENSORS]
 
 
-def observations(prev_actions: np.ndarray, prev_rewards: np.ndarray,
-                 sensors: np.ndarray,
-                 phases: np.ndarray | None = None) -> dict[str, np.ndarray]:
+def observations(
+  prev_actions: np.ndarray,
+  prev_rewards: np.ndarray,
+  sensors: np.ndarray,
+  phases: np.ndarray | None = None,
+) -> dict[str, np.ndarray]:
   """The task's observation dict for a batch: entries (B, k).
 
   Args:
@@ -391,8 +499,10 @@ def observations(prev_actions: np.ndarray, prev_rewards: np.ndarray,
       when the task adds it).
     phases: (B, 4) or None.
   """
-  out = {'prev_action': prev_actions.copy(),
-         'prev_reward': prev_rewards[:, None].copy()}
+  out = {
+    'prev_action': prev_actions.copy(),
+    'prev_reward': prev_rewards[:, None].copy(),
+  }
   for name, part in STATE_SENSOR_OBSERVABLES.items():
     out[name] = sensors[:, part]
   if phases is not None:
@@ -400,11 +510,13 @@ def observations(prev_actions: np.ndarray, prev_rewards: np.ndarray,
   return out
 
 
-def observation_sizes(action_size: int,
-                      include_phases: bool) -> Sequence[tuple[str, int]]:
+def observation_sizes(
+  action_size: int, include_phases: bool
+) -> Sequence[tuple[str, int]]:
   """(name, size) of each observation entry, in state order."""
-  sizes = [(name, action_size if size is None else size)
-           for name, size in STATE_LAYOUT]
+  sizes = [
+    (name, action_size if size is None else size) for name, size in STATE_LAYOUT
+  ]
   if include_phases:
     sizes.append((PHASE_OBSERVABLE, NUM_PHASES))
   return sizes

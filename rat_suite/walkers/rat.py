@@ -5,8 +5,8 @@ every element accessor is a cached `find`/`find_all`, and the observables live
 in `RatObservables`. The model itself is `third_party_assets/rat/rat.xml`.
 """
 
+from collections.abc import Sequence
 import dataclasses
-from typing import Sequence
 
 from dm_control import composer
 from dm_control import mjcf
@@ -26,13 +26,15 @@ class Rat(base.Walker):
   parameters into these targets live in `rat_suite.control`.
   """
 
-  def _build(self,
-             name: str = 'rat',
-             servo: str = 'nermo',
-             foot_friction: float | None = None,
-             servo_gain: float | None = None,
-             servo_force_limit: float | None = None,
-             servo_max_speed: float | None = None) -> None:
+  def _build(
+    self,
+    name: str = 'rat',
+    servo: str = 'nermo',
+    foot_friction: float | None = None,
+    servo_gain: float | None = None,
+    servo_force_limit: float | None = None,
+    servo_max_speed: float | None = None,
+  ) -> None:
     """Builds the rat.
 
     Args:
@@ -52,19 +54,27 @@ class Rat(base.Walker):
         under its full torque. None keeps the servo model's.
     """
     if servo not in consts.SERVOS:
-      raise ValueError(f'servo must be one of {sorted(consts.SERVOS)}, got '
-                       f'{servo!r}.')
-    for value, label in ((foot_friction, 'foot_friction'),
-                         (servo_gain, 'servo_gain'),
-                         (servo_force_limit, 'servo_force_limit'),
-                         (servo_max_speed, 'servo_max_speed')):
+      raise ValueError(
+        f'servo must be one of {sorted(consts.SERVOS)}, got {servo!r}.'
+      )
+    for value, label in (
+      (foot_friction, 'foot_friction'),
+      (servo_gain, 'servo_gain'),
+      (servo_force_limit, 'servo_force_limit'),
+      (servo_max_speed, 'servo_max_speed'),
+    ):
       if value is not None and not (np.isfinite(value) and value > 0):
         raise ValueError(f'{label} must be a positive number, got {value!r}.')
     spec = consts.SERVOS[servo]
-    overrides = {k: v for k, v in (('gain', servo_gain),
-                                   ('force_limit', servo_force_limit),
-                                   ('max_speed', servo_max_speed))
-                 if v is not None}
+    overrides = {
+      k: v
+      for k, v in (
+        ('gain', servo_gain),
+        ('force_limit', servo_force_limit),
+        ('max_speed', servo_max_speed),
+      )
+      if v is not None
+    }
     self._servo = dataclasses.replace(spec, **overrides)
 
     self._mjcf_root = mjcf.from_path(str(assets.rat_xml_path()))
@@ -94,8 +104,9 @@ class Rat(base.Walker):
 
   @composer.cached_property
   def actuators(self) -> Sequence[mjcf.Element]:
-    return tuple(self._mjcf_root.find('actuator', name)
-                 for name in consts.ACTUATOR_NAMES)
+    return tuple(
+      self._mjcf_root.find('actuator', name) for name in consts.ACTUATOR_NAMES
+    )
 
   @composer.cached_property
   def root_body(self) -> mjcf.Element:
@@ -108,21 +119,24 @@ class Rat(base.Walker):
   @composer.cached_property
   def end_effectors(self) -> Sequence[mjcf.Element]:
     """The 4 foot bodies in [FL, FR, RL, RR] order."""
-    return tuple(self._mjcf_root.find('body', f'{leg}_foot')
-                 for leg in consts.LEG_NAMES)
+    return tuple(
+      self._mjcf_root.find('body', f'{leg}_foot') for leg in consts.LEG_NAMES
+    )
 
   @composer.cached_property
   def ground_contact_geoms(self) -> Sequence[mjcf.Element]:
     """The 4 foot spheres: the geoms meant to touch the ground."""
-    return tuple(self._mjcf_root.find('geom', f'{leg}_foot')
-                 for leg in consts.LEG_NAMES)
+    return tuple(
+      self._mjcf_root.find('geom', f'{leg}_foot') for leg in consts.LEG_NAMES
+    )
 
   @composer.cached_property
   def body_geoms(self) -> Sequence[mjcf.Element]:
     """Collidable trunk and head geoms: touching the ground with one of
     these means the rat has fallen (see the locomotion task)."""
-    return tuple(self._mjcf_root.find('geom', name)
-                 for name in ('chest', 'rear', 'head'))
+    return tuple(
+      self._mjcf_root.find('geom', name) for name in ('chest', 'rear', 'head')
+    )
 
   @composer.cached_property
   def imu_site(self) -> mjcf.Element:
@@ -130,8 +144,9 @@ class Rat(base.Walker):
 
   @composer.cached_property
   def foot_touch_sensors(self) -> Sequence[mjcf.Element]:
-    return tuple(self._mjcf_root.find('sensor', name)
-                 for name in consts.FOOT_SITES)
+    return tuple(
+      self._mjcf_root.find('sensor', name) for name in consts.FOOT_SITES
+    )
 
   @composer.cached_property
   def egocentric_camera(self) -> mjcf.Element:
@@ -180,14 +195,14 @@ class RatObservables(base.WalkerObservables):
   @composer.observable
   def sensors_world_linvel(self):
     """IMU linear velocity in the world frame, as the paper's code fed it."""
-    return observable.MJCFFeature('sensordata',
-                                  self._entity.world_linvel_sensor)
+    return observable.MJCFFeature(
+      'sensordata', self._entity.world_linvel_sensor
+    )
 
   @composer.observable
   def sensors_velocimeter(self):
     """IMU linear velocity in the IMU's own frame."""
-    return observable.MJCFFeature('sensordata',
-                                  self._entity.velocimeter_sensor)
+    return observable.MJCFFeature('sensordata', self._entity.velocimeter_sensor)
 
   @composer.observable
   def sensors_gyro(self):
@@ -199,15 +214,15 @@ class RatObservables(base.WalkerObservables):
 
   @composer.observable
   def sensors_accelerometer(self):
-    return observable.MJCFFeature('sensordata',
-                                  self._entity.accelerometer_sensor)
+    return observable.MJCFFeature(
+      'sensordata', self._entity.accelerometer_sensor
+    )
 
   @composer.observable
   def sensors_foot_touch(self):
     """Normal force on each foot in N, [FL, FR, RL, RR]: the paper's foot
     pressure sensors."""
-    return observable.MJCFFeature('sensordata',
-                                  self._entity.foot_touch_sensors)
+    return observable.MJCFFeature('sensordata', self._entity.foot_touch_sensors)
 
   @property
   def proprioception(self):
@@ -215,9 +230,13 @@ class RatObservables(base.WalkerObservables):
 
   @property
   def kinematic_sensors(self):
-    return [self.sensors_world_linvel, self.sensors_velocimeter,
-            self.sensors_gyro, self.sensors_framequat,
-            self.sensors_accelerometer]
+    return [
+      self.sensors_world_linvel,
+      self.sensors_velocimeter,
+      self.sensors_gyro,
+      self.sensors_framequat,
+      self.sensors_accelerometer,
+    ]
 
   @property
   def dynamic_sensors(self):

@@ -19,7 +19,8 @@ LEG_NAMES: Final = ('fl', 'fr', 'rl', 'rr')
 """Legs in the paper's order [FL, FR, RL, RR] (front/rear, left/right)."""
 
 ACTUATOR_NAMES: Final = tuple(
-    f'{leg}_{joint}' for leg in LEG_NAMES for joint in ('hip', 'knee'))
+  f'{leg}_{joint}' for leg in LEG_NAMES for joint in ('hip', 'knee')
+)
 """The 8 leg servos, ordered leg by leg, hip before knee."""
 
 THIGH_LENGTH: Final = 0.031
@@ -37,7 +38,11 @@ with the elbow pointing backward (positive knee angle), the hind legs with the
 knee pointing forward (negative), as in the rat."""
 
 NEUTRAL_FOOT_POSITION: Final = (
-    (0.0, -0.045), (0.0, -0.045), (0.0, -0.050), (0.0, -0.050))
+  (0.0, -0.045),
+  (0.0, -0.045),
+  (0.0, -0.050),
+  (0.0, -0.050),
+)
 """Neutral foot target (x, y) of each leg relative to its hip, in metres, as
 in the paper's code: 0.045 m below the hip for the fore legs, 0.05 m for the
 hind legs. Trajectory generators add their offsets to these points."""
@@ -49,12 +54,16 @@ KNEE_RANGES: Final = ((0.0, 2.7), (0.0, 2.7), (-2.7, 0.0), (-2.7, 0.0))
 """Knee joint range in radians of each leg (see KNEE_SIGN)."""
 
 JOINT_RANGES: Final = tuple(
-    rng for knee in KNEE_RANGES for rng in (HIP_RANGE, knee))
+  rng for knee in KNEE_RANGES for rng in (HIP_RANGE, knee)
+)
 """(min, max) of each of the 8 servos in ACTUATOR_NAMES order."""
 
 HIP_POSITIONS: Final = (
-    (0.060, 0.036, 0.0), (0.060, -0.036, 0.0),
-    (-0.060, 0.042, 0.005), (-0.060, -0.042, 0.005))
+  (0.060, 0.036, 0.0),
+  (0.060, -0.036, 0.0),
+  (-0.060, 0.042, 0.005),
+  (-0.060, -0.042, 0.005),
+)
 """Hip joint positions in the torso frame (x forward, y left, z up), metres:
 0.12 m front to rear, 0.072 m (front) and 0.084 m (rear) side to side. The
 hind hips sit 5 mm higher so that the torso is level when the feet stand at
@@ -81,6 +90,7 @@ class ServoSpec:
       (`damping`) and so no speed limit of the servo's own.
     damping: Joint damping in N m s/rad when `max_speed` is None.
   """
+
   gain: float
   force_limit: float
   max_speed: float | None
@@ -99,8 +109,9 @@ NERMO_SERVO: Final = ServoSpec(gain=2.0, force_limit=0.16, max_speed=6.5)
 (0.16 s per 60 degrees). kp 2 N m/rad reaches the full torque 4.6 degrees
 from the target, as a hobby servo's narrow proportional band does."""
 
-IDEAL_SERVO: Final = ServoSpec(gain=2.0, force_limit=0.3, max_speed=None,
-                               damping=0.02)
+IDEAL_SERVO: Final = ServoSpec(
+  gain=2.0, force_limit=0.3, max_speed=None, damping=0.02
+)
 """The first servo model of rat_suite: 0.3 N m and no speed limit of its own
 (the gearbox damping of 0.02 N m s/rad lets a free leg reach 15 rad/s). The
 closest match to the authors' twin, whose servos are stiff (kp 200 to 300),
