@@ -141,3 +141,67 @@ def test_a_killed_worker_is_replaced_and_the_epoch_rerun():
   # Re-run rollouts are seeded: the epoch is the same as without the kill.
   assert log.mean_return == expected.mean_return
   assert log.eval_advance == expected.eval_advance
+
+
+class TrackTanh(dm_env.Environment):
+  """Each step shows x ~ N(0, 1) and pays -(a - tanh(0.8 x))^2 for action a.
+
+  The normaliser maps x to about x itself (mean 0, std 1), so the linear
+  tanh policy a = tanh(theta x) has its known optimum at theta = 0.8.
+  """
+
+  TARGET = 0.8
+
+  def __init__(self):
+    self._rng = np.random.RandomState(0)
+    self._x = 0.0
+    self._t = 0
+
+  def seed(self, seed: int) -> None:
+    self._rng = np.random.RandomState(seed)
+
+  def reset(self):
+    self._t = 0
+    self._x = self._rng.normal()
+    return dm_env.restart(np.array([self._x]))
+
+  def step(self, action):
+    reward = -((float(action[0]) - np.tanh(self.TARGET * self._x)) ** 2)
+    self._t += 1
+    self._x = self._rng.normal()
+    observation = np.array([self._x])
+    if self._t >= 50:
+      return dm_env.truncation(reward, observation)
+    return dm_env.transition(reward, observation)
+
+  def observation_spec(self):
+    return specs.Array((1,), np.float64)
+
+  def action_spec(self):
+    return specs.BoundedArray((1,), np.float64, -1.0, 1.0)
+
+
+def _make_tracking_batch():
+  return rollouts.SerialBatch(TrackTanh, 4, _seed_env)
+
+
+def test_ars_converges_to_the_known_optimum(tmp_path):
+  """theta goes from 0 to within 0.1 of the optimum 0.8: an ARS step that
+  went downhill, or along the wrong directions, would not get there."""
+  hooks = rollouts.EnvironmentHooks(
+    make_env=_make_tracking_batch, flatten=_flatten, reset_with_seeds=_reset
+  )
+  config = _config(epochs=40)
+  config.ars.top_directions = 4
+  state = trainer.train(config, str(tmp_path), hooks, log=lambda _: None)
+  assert abs(float(state.theta[0, 0]) - TrackTanh.TARGET) < 0.1
+  # The paper's literal step (along noise * delta) is the unit step times
+  # the noise (0.1 here): with step size 0.05 / 0.1 it is the same run.
+  config.ars.step_along = 'perturbation'
+  config.ars.step_size = 0.5
+  same = trainer.train(config, str(tmp_path / 'p'), hooks, log=lambda _: None)
+  np.testing.assert_allclose(same.theta, state.theta, rtol=1e-12)
+  # With the same step size it is 10x shorter and stays far from 0.8.
+  config.ars.step_size = 0.05
+  slow = trainer.train(config, str(tmp_path / 's'), hooks, log=lambda _: None)
+  assert 0.05 < float(slow.theta[0, 0]) < 0.4

@@ -333,3 +333,28 @@ def test_action_filter_gives_rahmes_exponential_command_by_hand():
   )
   with pytest.raises(ValueError, match=r'action_filter.*\[0, 1\)'):
     rat_suite.load('flat', action_filter=1.0)
+
+
+def test_same_seed_same_episode_on_random_terrain_with_start_noise():
+  """'random' draws a terrain and a noisy start pose from the seed: the same
+  seed replays the episode bit for bit, another seed gives another one."""
+  kwargs = dict(episode_steps=40, initial_joint_noise=0.05)
+  actions = [np.full(12, 0.5 * np.sin(0.3 * i)) for i in range(40)]
+
+  def episode(seed):
+    env = rat_suite.load('random', seed=seed, **kwargs)
+    observations, _ = _run(env, actions)
+    model = env.physics.model
+    terrain = np.concatenate([model.geom_pos.ravel(), model.geom_size.ravel()])
+    return observations, terrain
+
+  first, first_terrain = episode(11)
+  again, again_terrain = episode(11)
+  other, other_terrain = episode(12)
+  np.testing.assert_array_equal(first_terrain, again_terrain)
+  for a, b in zip(first, again):
+    for key in a:
+      np.testing.assert_array_equal(a[key], b[key])
+  assert not np.array_equal(first_terrain, other_terrain)
+  for key in ('rat/sensors_framequat', 'rat/sensors_world_linvel'):
+    assert not np.array_equal(first[-1][key], other[-1][key])

@@ -249,3 +249,56 @@ def test_bad_shapes():
     metrics.foot_slip(np.zeros((5, 4)), np.zeros((5, 4)))
   with pytest.raises(ValueError, match='differ'):
     metrics.mechanical_energy(np.zeros((5, 8)), np.zeros((4, 8)), _DT)
+
+
+def test_a_known_path_along_a_diagonal_goal():
+  """A 3-4-5 path, the goal at 45 degrees: every measure by hand."""
+  goal = np.array([1.0, 1.0]) / math.sqrt(2.0)
+  positions = np.array([[1.0, 2.0], [1.3, 2.4], [1.0, 2.0], [4.0, 6.0]])
+  episode = metrics.episode_metrics(
+    positions,
+    heights=[0.05, 0.04, 0.08, 0.06],
+    accelerations=[[1.0, 0.0, 9.0], [-1.0, 2.0, 11.0], [1.0, 0.0, 9.0]],
+    goal_direction=goal,
+    fell=True,
+    control_timestep=0.002,
+  )
+  # (3, 4) from the start: 7 / sqrt 2 along, 1 / sqrt 2 to the left.
+  assert episode.advance_distance == pytest.approx(7 / math.sqrt(2))
+  assert episode.max_advance == pytest.approx(7 / math.sqrt(2))
+  assert episode.max_lateral_offset == pytest.approx(1 / math.sqrt(2))
+  # Accelerometer: x alternates +-1 with mean 1/3, so std sqrt(8)/3; y is
+  # 0, 2, 0 (std sqrt(8)/3 too); z 9, 11, 9 the same.
+  np.testing.assert_allclose(episode.accelerometer_std, [math.sqrt(8) / 3] * 3)
+  assert episode.max_climb == pytest.approx(0.03)
+  assert episode.fell and episode.steps == 3
+  assert episode.duration_s == pytest.approx(0.006)
+  assert episode.mean_forward_speed == pytest.approx(7 / math.sqrt(2) / 0.006)
+  # A path that goes backwards has a negative advance, and max_advance 0.
+  back = metrics.episode_metrics(
+    [[0, 0], [-0.1, 0], [-0.3, 0]],
+    [0, 0, 0],
+    np.zeros((2, 3)),
+    np.array([1.0, 0.0]),
+    False,
+    0.01,
+  )
+  assert back.advance_distance == pytest.approx(-0.3)
+  assert back.max_advance == 0.0
+
+
+@pytest.mark.parametrize(
+  'along, across, expected',
+  [
+    # Inside the lateral limit: never a deviation, even behind the start.
+    ([0.0, -0.5], [0.0, 0.19], False),
+    # Beyond it but inside the 30 degree wedge: 0.25 < tan 30 * 0.5 = 0.289.
+    ([0.0, 0.5], [0.0, 0.25], False),
+    # Beyond it and outside the wedge: 0.3 > 0.289.
+    ([0.0, 0.5], [0.0, -0.3], True),
+    # Beyond it behind the start.
+    ([0.0, -0.1], [0.0, 0.21], True),
+  ],
+)
+def test_deviation_by_hand(along, across, expected):
+  assert metrics.deviated(np.array(along), np.array(across)) is expected

@@ -260,3 +260,117 @@ def test_evaluation_carries_the_rat_not_the_arena():
   assert 'arena_kwargs' not in kwargs and 'batch_size' not in kwargs
   assert kwargs['episode_steps'] == 40
   assert training.task_kwargs(config)['arena_kwargs'] == {'max_height': 0.02}
+
+
+def _every_field(state):
+  """A checkpoint's fields, the statistics spelled out; wall time left out
+  (it is the one field that a resumed run may not repeat)."""
+  out = {}
+  for name in (
+    'epoch',
+    'theta',
+    'best_theta',
+    'best_distance',
+    'best_epoch',
+    'config_json',
+    'controller_name',
+    'task_name',
+  ):
+    out[name] = getattr(state, name)
+  for name in ('stats', 'best_stats'):
+    stats = getattr(state, name)
+    for field in ('count', 'mean', 'm2'):
+      out[f'{name}.{field}'] = getattr(stats, field)
+  return out
+
+
+def _progress_rows(workdir):
+  timing = ('epoch_time_s', 'wall_time_s')
+  with open(os.path.join(workdir, trainer.PROGRESS_NAME)) as f:
+    return [
+      {k: v for k, v in row.items() if k not in timing}
+      for row in csv.DictReader(f)
+    ]
+
+
+def test_a_run_killed_anywhere_in_an_epoch_resumes_to_the_same_run(tmp_path):
+  """SIGKILL of the training process at several points inside its epochs
+  (not only after a clean stop), then a resume: every field of the final
+  checkpoint and every progress row equal the uninterrupted run's."""
+  import signal  # pylint: disable=g-import-not-at-top
+  import subprocess  # pylint: disable=g-import-not-at-top
+  import sys  # pylint: disable=g-import-not-at-top
+  import time  # pylint: disable=g-import-not-at-top
+
+  config = tiny_config(epochs=4)
+  config.env.episode_steps = 300
+  straight_dir = str(tmp_path / 'straight')
+  straight = training.train(config, straight_dir, log=_quiet)
+  workdir = str(tmp_path / 'killed')
+  script = (
+    'import sys; sys.path.insert(0, sys.argv[2]);'
+    'from test_trainer import tiny_config; from rat_suite import training;'
+    'c = tiny_config(epochs=4); c.env.episode_steps = 300;'
+    'training.train(c, sys.argv[1], log=lambda line: print(line, flush=True))'
+  )
+  path = os.path.join(workdir, trainer.CHECKPOINT_NAME)
+  kills = 0
+  for delay in (0.3, 0.5, 0.4):  # Seconds into a fresh epoch.
+    process = subprocess.Popen(
+      [sys.executable, '-c', script, workdir, os.path.dirname(__file__)],
+      stdout=subprocess.PIPE,
+      text=True,
+    )
+    # Wait for the next epoch's line (a checkpoint was written), then kill
+    # it part-way through the epoch after.
+    before = (
+      checkpoint.load_checkpoint(path).epoch if os.path.exists(path) else 0
+    )
+    deadline = time.time() + 120
+    while time.time() < deadline:
+      line = process.stdout.readline()
+      if line.startswith('epoch') or not line:
+        break
+    time.sleep(delay)
+    if process.poll() is None:
+      process.send_signal(signal.SIGKILL)
+      kills += 1
+    process.wait()
+    process.stdout.close()
+    after = checkpoint.load_checkpoint(path).epoch
+    assert after > before or after == 4
+    if after == 4:
+      break
+  assert kills >= 2
+  resumed = training.train(config, workdir, log=_quiet)
+  got, want = _every_field(resumed), _every_field(straight)
+  assert got.keys() == want.keys()
+  for name in want:
+    np.testing.assert_array_equal(got[name], want[name], err_msg=name)
+  assert _progress_rows(workdir) == _progress_rows(straight_dir)
+
+
+def test_the_papers_setting_walks_farther_after_a_few_epochs(tmp_path):
+  """Ours on flat, Table III's ARS (N 16, b 10), 1000-step episodes: after
+  6 epochs the chosen policy walks farther than theta = 0 (the template
+  gait) on test episodes that neither training nor the choice saw (measured
+  when written: 0.242 m against 0.186 m)."""
+  config = training.default_config('bezier', 'flat')
+  config.env.episode_steps = 1000
+  config.env.initial_joint_noise = 0.02
+  config.ars.num_epochs = 6
+  config.backend = 'serial'
+  training.train(config, str(tmp_path), log=_quiet)
+  trained = evaluation.from_checkpoint(
+    str(tmp_path / trainer.CHECKPOINT_NAME), 'best'
+  )
+  template = evaluation.fixed_policy(
+    'pure_bezier', task_kwargs=dict(trained.task_kwargs)
+  )
+
+  def advance(policy):
+    return np.mean(
+      [m.advance_distance for m in evaluation.evaluate(policy, 'flat', 3)]
+    )
+
+  assert advance(trained) > 1.15 * advance(template)
