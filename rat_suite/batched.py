@@ -35,6 +35,7 @@ import numpy as np
 from rat_suite import metrics as metrics_lib
 from rat_suite.control import interfaces
 from rat_suite.tasks import locomotion
+from rat_suite.tasks import randomisation
 from rat_suite.tasks import step_rule
 
 _DIVERGENCE_WARNINGS = (
@@ -179,7 +180,7 @@ class BatchedLocomotion(dm_env.Environment):
     self._fell = np.zeros(b, dtype=bool)
     self._low_steps = np.zeros(b, dtype=np.int64)
     self._sensors = np.zeros((b, 14))
-    self._draws = [None] * b
+    self._draws: list[randomisation.SensorDraw | None] = [None] * b
     hold, latency = task.servo_timing
     self._servo_history = np.zeros((b, hold + latency, len(self._actuators)))
     self._timed_servos = (hold, latency) != (1, 0)
@@ -360,7 +361,8 @@ class BatchedLocomotion(dm_env.Environment):
       else:
         self._ctrl[np.ix_(go, self._actuators)] = targets
       self._batch.step(
-        None if sel is not go else go.astype(np.int32), self._n_substeps
+        None if isinstance(sel, slice) else go.astype(np.int32),
+        self._n_substeps,
       )
       raw = self._sensordata[sel]
       if touching is not None:

@@ -134,6 +134,7 @@ def chosen_policy(
     raise ValueError('Give exactly one of --checkpoint or --policy.')
   if checkpoint:
     return from_checkpoint(checkpoint, which)
+  assert fixed is not None  # Exactly one of the two is given (above).
   return fixed_policy(fixed, controller)
 
 
@@ -217,6 +218,7 @@ def evaluate(
   )
   action_size = env.action_spec().shape[-1]
   if policy.theta is not None:
+    assert policy.stats is not None  # A linear policy has both.
     thetas = np.repeat(np.asarray(policy.theta)[None], episodes, axis=0)
     mean, inv_std = normalizer.normalization_arrays(
       policy.stats, policy.std_floor
@@ -347,6 +349,7 @@ def dm_env_policy(policy: PolicyToEvaluate, action_spec):
       else np.zeros(action_spec.shape)
     )
     return fixed.ConstantActionPolicy(action_spec, action)
+  assert policy.stats is not None  # A linear policy has both.
   linear = policy_lib.LinearPolicy(policy.theta, policy.stats, policy.std_floor)
   include_phases = bool(policy.task_kwargs.get('include_phases', False))
 
@@ -376,12 +379,12 @@ def viewer_inputs(
     to_run = None
   if to_run is None:
 
-    def environment_loader():
+    def plain_environment_loader():
       return rat_suite.load(task, controller=controller, seed=seed)
 
-    return environment_loader, None
+    return plain_environment_loader, None
 
-  def environment_loader():  # pylint: disable=function-redefined
+  def environment_loader():
     return rat_suite.load(
       task,
       controller=to_run.controller,

@@ -141,11 +141,10 @@ def episode_metrics(
   along, across = progress_along(positions_xy, goal_direction)
   steps = len(along) - 1
   accelerations = np.asarray(accelerations, dtype=np.float64).reshape(-1, 3)
-  accel_std = (
-    tuple(float(s) for s in accelerations.std(axis=0))
-    if len(accelerations)
-    else (0.0, 0.0, 0.0)
-  )
+  accel_std = (0.0, 0.0, 0.0)
+  if len(accelerations):
+    std_x, std_y, std_z = accelerations.std(axis=0)
+    accel_std = (float(std_x), float(std_y), float(std_z))
   heights = np.asarray(heights, dtype=np.float64)
   return EpisodeMetrics(
     advance_distance=float(along[-1]),

@@ -52,7 +52,7 @@ def _accepted_settings(cls: type, method: str) -> set[str]:
 
 
 def _check_settings(
-  given: Mapping[str, Any],
+  given: Mapping[str, Any] | None,
   cls: type,
   method: str,
   what: str,

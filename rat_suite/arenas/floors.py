@@ -204,5 +204,6 @@ class RatArena(composer.Arena):
 class Flat(RatArena):
   """The paper's scene 1: flat ground."""
 
-  def _build(self, name: str = 'flat', **kwargs) -> None:
+  # dm_control's pattern: each arena's _build takes its own keywords.
+  def _build(self, name: str = 'flat', **kwargs) -> None:  # type: ignore[override]
     super()._build(name=name, **kwargs)

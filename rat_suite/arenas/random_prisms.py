@@ -205,7 +205,8 @@ class PrismLayout:
       and np.array_equal(self.heights, other.heights)
     )
 
-  __hash__ = None
+  # Unhashable, as __eq__ compares arrays (typeshed's idiom).
+  __hash__ = None  # type: ignore[assignment]
 
 
 def _as_random_state(random_state_or_seed):
@@ -271,7 +272,8 @@ class RandomPrisms(floors.RatArena):
   the rat is placed, or the rat stands on a terrain that changed under it.
   """
 
-  def _build(
+  # dm_control's pattern: each arena's _build takes its own keywords.
+  def _build(  # type: ignore[override]
     self,
     name: str = 'random',
     tile_length: float = DEFAULT_TILE_LENGTH,

@@ -31,7 +31,7 @@ class _ObstacleArena(floors.RatArena):
   """A `RatArena` with static obstacles added to `ground_geoms`."""
 
   def _start_obstacles(self) -> None:
-    self._obstacles = []
+    self._obstacles: list[mjcf.Element] = []
 
   def _add_obstacle(self, **attributes) -> mjcf.Element:
     geom = self._mjcf_root.worldbody.add(
@@ -84,7 +84,8 @@ class Planks(_ObstacleArena):
   them. Across 1.0 m it cannot in 10 s. `width=0.4` gives the paper's scene.
   """
 
-  def _build(
+  # dm_control's pattern: each arena's _build takes its own keywords.
+  def _build(  # type: ignore[override]
     self,
     name: str = 'planks',
     num_planks: int = 3,
@@ -168,7 +169,8 @@ class Hills(_ObstacleArena):
   and contacts with it are exact box contacts.
   """
 
-  def _build(
+  # dm_control's pattern: each arena's _build takes its own keywords.
+  def _build(  # type: ignore[override]
     self,
     name: str = 'hills',
     num_hills: int = 2,
@@ -275,7 +277,8 @@ class Logs(_ObstacleArena):
   logs are 1 m long, so the rat cannot walk round them.
   """
 
-  def _build(
+  # dm_control's pattern: each arena's _build takes its own keywords.
+  def _build(  # type: ignore[override]
     self,
     name: str = 'logs',
     radius: float = 0.1,

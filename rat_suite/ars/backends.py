@@ -29,12 +29,16 @@ import dataclasses
 import itertools
 import multiprocessing
 import os
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
 from rat_suite.ars import normalizer
 from rat_suite.ars import rollouts
 from rat_suite.ars import update
+
+if TYPE_CHECKING:
+  from ray import actor as ray_actor
 
 BACKENDS = ('serial', 'process', 'ray')
 DEFAULT_MAX_RESTARTS = 2
@@ -161,6 +165,7 @@ def _init_pool_worker(hooks: rollouts.EnvironmentHooks) -> None:
 
 
 def _run_in_pool_worker(payload: EpochPayload, jobs: Sequence[RolloutJob]):
+  assert _WORKER_HOOKS is not None  # Set by the pool's initializer.
   return os.getpid(), run_jobs(_WORKER_ENV, _WORKER_HOOKS, payload, jobs)
 
 
@@ -369,7 +374,8 @@ class RayBackend(Backend):
 
   def close(self) -> None:
     for actor in self._actors:
-      self._ray.kill(actor)
+      # Ray types what `.remote()` makes as a handle or the class: a handle.
+      self._ray.kill(cast('ray_actor.ActorHandle[_RayActor]', actor))
     self._actors = []
     if self._started_ray:
       self._ray.shutdown()

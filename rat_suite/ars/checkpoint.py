@@ -204,7 +204,9 @@ def _atomic_savez(path: PathLike, arrays: dict[str, np.ndarray]) -> None:
       # mkstemp makes the file owner-only; give checkpoints the usual mode.
       os.chmod(temp_path, 0o644)
       # A file object, not a name: np.savez would append '.npz' to a name.
-      np.savez(handle, **arrays)
+      # numpy's stubs let a key 'allow_pickle' take that flag; the keys are
+      # the checkpoint's field names.
+      np.savez(handle, **arrays)  # type: ignore[arg-type]
       handle.flush()
       os.fsync(handle.fileno())
     os.replace(temp_path, target)

@@ -22,7 +22,7 @@ from collections.abc import Callable
 from collections.abc import Mapping
 from collections.abc import Sequence
 import dataclasses
-from typing import Any
+from typing import Any, cast
 
 import dm_env
 from dm_env import specs
@@ -102,14 +102,14 @@ def run_rollouts(
   for start in range(0, len(thetas), batch):
     chunk = np.arange(start, min(start + batch, len(thetas)))
     ids = np.arange(len(chunk))
-    time_step = hooks.reset_with_seeds(env, ids, [seeds[j] for j in chunk])
+    time_step = hooks.reset_with_seeds(env, ids, [seeds[int(j)] for j in chunk])
     chunk_thetas = thetas[chunk]
     returns = np.zeros(len(chunk))
     steps = np.zeros(len(chunk), dtype=np.int64)
     # trace[t][i]: rat i's state at step t. A rat is active from step 0 to
     # its end, so its states are the first steps[i] rows of its column.
     trace: list[np.ndarray] = []
-    collect = any(collect_stats[j] for j in chunk)
+    collect = any(collect_stats[int(j)] for j in chunk)
     active = ids
     while len(active):
       # While every rollout of the chunk runs (the usual case: training runs
@@ -166,7 +166,8 @@ def run_rollouts(
               trace_array[i, : steps[i]]
             ),
           )
-  return results  # pytype: disable=bad-return-type
+  # Every rollout ran to its episode's end: no result is left None.
+  return cast(list[RolloutResult], results)
 
 
 def _select(observation, keep: np.ndarray):
@@ -237,6 +238,7 @@ class SerialBatch:
 
 def _stack(steps: Sequence[dm_env.TimeStep]) -> dm_env.TimeStep:
   first = steps[0].observation
+  observation: dict[str, np.ndarray] | np.ndarray
   if isinstance(first, Mapping):
     observation = {
       name: np.stack([np.asarray(s.observation[name]) for s in steps])

@@ -21,6 +21,7 @@ import json
 import math
 import os
 import time
+from typing import Any, cast
 
 import ml_collections
 import numpy as np
@@ -173,16 +174,19 @@ def run_epoch(
     noise=ars.noise,
     reward_std=ars.reward_std,
   )
-  stats = normalizer.merge_all(
-    state.stats, [r.observation_stats for r in training]
+  # Training rollouts collect their states' statistics (`epoch_jobs`).
+  training_stats = cast(
+    list[normalizer.ObservationStats],
+    [r.observation_stats for r in training],
   )
+  stats = normalizer.merge_all(state.stats, training_stats)
 
   # The mean over the same validation episodes every epoch: epochs compare
   # like with like, and no test episode has a say.
   eval_advance = float(np.mean([r.metric for r in validation]))
   if eval_advance > state.best_distance:
     # The evaluation ran theta as it was at the start of this epoch.
-    best = dict(
+    best: dict[str, Any] = dict(
       best_theta=state.theta,
       best_stats=state.stats,
       best_distance=eval_advance,
@@ -291,7 +295,7 @@ def train(
   total_steps = int(rows[-1]['total_steps']) if rows else 0
 
   own_backend = backend is None
-  if own_backend:
+  if backend is None:
     backend = backends.make_backend(
       config.backend, hooks, config.num_workers, config.ray_address, log=log
     )

@@ -279,6 +279,7 @@ def ars_update(
     weighted_sum += differences[k] * directions[k]
   scale = step_size / (b * sigma_r)
   if step_along == 'perturbation':
+    assert noise is not None  # `_validate` requires it for 'perturbation'.
     scale *= noise
   return UpdateResult(
     theta=theta + scale * weighted_sum, sigma_r=sigma_r, kept_indices=kept

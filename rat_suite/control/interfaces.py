@@ -22,6 +22,7 @@ builds one from its settings; `default_config(name)` lists them all.
 import abc
 from collections.abc import Sequence
 import dataclasses
+from typing import Protocol
 
 from dm_env import specs
 import ml_collections
@@ -166,6 +167,19 @@ class ActionInterface(abc.ABC):
     self, actions: np.ndarray, times_s: np.ndarray
   ) -> tuple[np.ndarray, np.ndarray]:
     """(servo targets (B, 8), clamped (B, 4)) of actions (B, n)."""
+
+
+class SwingLatching(Protocol):
+  """An interface whose `latches_swing` is True: each swing curve is held
+  from its lift-off, in a per-rat memory that the caller keeps."""
+
+  def joint_targets_latched_batch(
+    self,
+    actions: np.ndarray,
+    times_s: np.ndarray,
+    swing_actions: np.ndarray,
+    in_swing: np.ndarray,
+  ) -> np.ndarray: ...
 
 
 class _CurveInterface(ActionInterface):
@@ -377,7 +391,7 @@ class JointInterface(ActionInterface):
 
 
 @dataclasses.dataclass(frozen=True)
-class ClockSettings:
+class ClockSettings(abc.ABC):
   """The gait clock (`phase.GaitClock`): every interface has one."""
 
   period_s: float = phase.DEFAULT_PERIOD_S
@@ -398,6 +412,10 @@ class ClockSettings:
 
   def clock(self) -> phase.GaitClock:
     return phase.GaitClock(self.period_s, self.duty_factor, self.phase_offsets)
+
+  @abc.abstractmethod
+  def build(self) -> ActionInterface:
+    """The interface these settings describe."""
 
 
 @dataclasses.dataclass(frozen=True)

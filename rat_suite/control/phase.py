@@ -133,7 +133,8 @@ class GaitClock:
   @property
   def cycle_shifts(self) -> np.ndarray:
     """Each leg's offset as a fraction of a cycle (dS / 2)."""
-    return np.asarray(self._cycle_shifts)  # pytype: disable=attribute-error
+    # Set by __post_init__ and no dataclass field, so no checker knows it.
+    return np.asarray(self._cycle_shifts)  # type: ignore[attr-defined]  # pytype: disable=attribute-error
 
   def phase_list(self, time_s: float) -> list[float]:
     """Leg phases at `time_s` as plain floats."""
@@ -168,7 +169,11 @@ def leg_phases(
     raise ValueError(
       f'time_s must be a finite number of seconds, got {time_s!r}.'
     )
-  return GaitClock(period_s, duty_factor, offsets).phases(float(time_s))
+  # The clock checks them again (the same floats): GaitClock takes a tuple.
+  period_s, duty_factor, offset_tuple = validate_gait_timing(
+    period_s, duty_factor, offsets
+  )
+  return GaitClock(period_s, duty_factor, offset_tuple).phases(float(time_s))
 
 
 def is_stance(phases: np.ndarray) -> np.ndarray:

@@ -184,8 +184,8 @@ def obstacle_bars(
       clearance_scenes,
     ),
   ):
-    values = {m: [] for m in methods}
-    errors = {m: [] for m in methods}
+    values: dict[str, list[float | None]] = {m: [] for m in methods}
+    errors: dict[str, list[float | None]] = {m: [] for m in methods}
     for scene in groups:
       for m in methods:
         row = next(
@@ -226,8 +226,8 @@ def stability_bars(
     1, len(measures), figsize=(3.4 * len(measures), 3.4)
   )
   for ax, measure in zip(np.atleast_1d(axes), measures):
-    values = {m: [] for m in methods}
-    errors = {m: [] for m in methods}
+    values: dict[str, list[float | None]] = {m: [] for m in methods}
+    errors: dict[str, list[float | None]] = {m: [] for m in methods}
     for t in trained:
       for m in methods:
         cell = next(

@@ -243,6 +243,7 @@ def trace_episode(
     touching.append(np.asarray(touch.sensordata).reshape(-1) > 0)
 
   def picture(step: int):
+    assert viewer is not None  # Made whenever there are frame steps.
     x = float(root.xpos[0])
     viewer.set_pose(
       lookat=np.array([x + camera.lead, 0.0, 0.03]),

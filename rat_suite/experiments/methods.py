@@ -348,6 +348,7 @@ class Method:
     """The fixed policy of a method without a trainer."""
     if self.trainer is not None:
       raise ValueError(f'{self.name} is trained, not fixed.')
+    assert self.fixed_policy is not None  # A method without a trainer has it.
     return evaluation.fixed_policy(self.fixed_policy, self.controller)
 
 

@@ -92,7 +92,8 @@ PAPER_TABLE4 = {
   'hills': {'flat': 0.882, 'planks': DEVIATION, 'hills': 2.026, 'logs': FALL},
   'logs': {'flat': 2.309, 'planks': DEVIATION, 'hills': FALL, 'logs': 1.932},
 }
-PAPER_TABLE5 = {  # scene: {method: (maximum advance, maximum clearance)}
+# scene: {method: (maximum advance, maximum clearance)}
+PAPER_TABLE5: dict[str, dict[str, tuple[float | str, float | str | None]]] = {
   'random': {'ours': (1.344, None), 'rahme': (1.116, None)},
   'flat': {'ours': (1.538, None), 'rahme': (1.31, None)},
   'planks': {'ours': (0.7291, 0.196), 'rahme': (0.5545, 0.157)},
@@ -156,7 +157,9 @@ def _dir(ctx: Context, spec: runs_lib.RunSpec) -> str:
 
 
 def _trainer(spec: runs_lib.RunSpec) -> methods_lib.Trainer:
-  return methods_lib.get(spec.method).trainer
+  trainer = methods_lib.get(spec.method).trainer
+  assert trainer is not None  # Runs are of trained methods.
+  return trainer
 
 
 def _policy(ctx: Context, method: str, spec: runs_lib.RunSpec | None):
@@ -228,6 +231,7 @@ def outcome(
       means.append(float(np.mean(values)))
   mean = float(np.mean(means)) if means else None
   std = float(np.std(means)) if means else None
+  label: str | float | None
   if 2 * falls > len(episodes):
     label = FALL
   elif 2 * deviations > len(episodes):
@@ -421,7 +425,7 @@ def table6(ctx: Context) -> dict[str, Any]:
     for method in COMPARED:
       seeds = [s for s in specs if s.method == method and s.task == trained]
       tests = [measured(ctx, method, s, 'flat') for s in seeds]
-      row = {'trained_on': trained, 'method': method}
+      row: dict[str, Any] = {'trained_on': trained, 'method': method}
       for k, measure_name in enumerate(TABLE6_MEASURES):
         row[measure_name] = outcome(tests, measure_name)
         row['paper_' + measure_name] = PAPER_TABLE6[trained][method][k]
@@ -439,7 +443,7 @@ def _montage_policies(ctx: Context):
   """(method, run spec or None) of Figs. 6 and 7, trained runs on 'random'."""
   specs = required_runs('fig6', ctx.protocol.seeds)
   _train(ctx, specs)
-  chosen = [(BASELINE, None)]
+  chosen: list[tuple[str, runs_lib.RunSpec | None]] = [(BASELINE, None)]
   chosen += [(m, _chosen_run(ctx, m, RANDOM)) for m in COMPARED]
   return specs, chosen
 
@@ -554,7 +558,7 @@ def ppo(ctx: Context) -> dict[str, Any]:
   for task in PPO_TASKS:
     for method in PPO_METHODS:
       seeds = [s for s in specs if s.method == method and s.task == task]
-      values = []
+      seed_curves = []
       for spec in seeds:
         progress = _trainer(spec).progress(_dir(ctx, spec))
         steps = np.asarray(progress['total_steps'], dtype=float)
@@ -563,8 +567,10 @@ def ppo(ctx: Context) -> dict[str, Any]:
         best = np.maximum.accumulate(np.where(np.isfinite(best), best, -np.inf))
         # The best advance so far at each grid point (a step curve).
         index = np.searchsorted(steps, grid, side='right') - 1
-        values.append(np.where(index >= 0, best[np.maximum(index, 0)], np.nan))
-      values = np.array(values)
+        seed_curves.append(
+          np.where(index >= 0, best[np.maximum(index, 0)], np.nan)
+        )
+      values = np.array(seed_curves)
       with warnings.catch_warnings():  # Grid points before any episode ended.
         warnings.simplefilter('ignore', RuntimeWarning)
         mean, std = np.nanmean(values, axis=0), np.nanstd(values, axis=0)
@@ -625,7 +631,7 @@ def ablation(ctx: Context) -> dict[str, Any]:
 
   def row(method: str, factor: str, reading: str) -> dict[str, Any]:
     seeds = [s for s in specs if s.method == method]
-    out = {
+    out: dict[str, Any] = {
       'factor': factor,
       'method': method,
       'reading': reading,

@@ -168,9 +168,10 @@ def epoch_seconds(protocol: Protocol, task: str) -> float:
 
 
 def estimate_seconds(
-  protocol: Protocol, runs: Iterable[tuple[str, int]]
+  protocol: Protocol, runs: Iterable[tuple[str, float]]
 ) -> float:
-  """Estimated training wall time of (task, epochs left) runs, 2 cores."""
+  """Estimated training wall time of (task, epochs left) runs, 2 cores (the
+  epochs may be weighted, by a method's relative cost say)."""
   return sum(epoch_seconds(protocol, task) * epochs for task, epochs in runs)
 
 

@@ -73,6 +73,7 @@ def status(
   root: str, spec: RunSpec, protocol: protocol_lib.Protocol
 ) -> RunStatus:
   method = methods_lib.get(spec.method)
+  assert method.trainer is not None  # Runs are of trained methods.
   done = method.trainer.epochs_done(
     method, spec.task, spec.seed, protocol, run_dir(root, spec)
   )
@@ -193,6 +194,7 @@ def _ensure_one(
     return current
   left = protocol.num_epochs - current.epochs_done
   method = methods_lib.get(spec.method)
+  assert method.trainer is not None  # Runs are of trained methods.
   estimate = method.trainer.relative_cost * protocol_lib.estimate_seconds(
     protocol, [(spec.task, left)]
   )
@@ -213,7 +215,7 @@ def _ensure_one(
     protocol,
     execution,
     run_dir(root, spec),
-    log=lambda line, p=prefix: log(f'{p} {line}'),
+    log=lambda line: log(f'{prefix} {line}'),
   )
   log(
     f'{prefix} done in '

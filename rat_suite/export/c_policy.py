@@ -47,7 +47,7 @@ import hashlib
 import math
 import os
 import string
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -163,8 +163,10 @@ def settings_from_config(config: Mapping[str, Any]) -> ExportSettings:
       velocity_weight=float(reward['velocity_weight']),
       velocity_threshold=float(reward['velocity_threshold']),
       overspeed_penalty=float(reward['overspeed_penalty']),
-      goal_direction=tuple(
-        float(v) for v in direction / np.linalg.norm(direction)
+      # An (x, y) pair: the training run's task checked it.
+      goal_direction=cast(
+        tuple[float, float],
+        tuple(float(v) for v in direction / np.linalg.norm(direction)),
       ),
     )
   except (KeyError, TypeError, ValueError) as error:

@@ -10,8 +10,9 @@ state normalisation, then the actor's mean (no sampling), clipped to the
 action box as SB3 clips actions before a step.
 """
 
-from typing import Any
+from typing import Any, cast
 
+from gymnasium import spaces
 import numpy as np
 from stable_baselines3.common import policies
 import torch
@@ -39,7 +40,9 @@ class TanhMeanPolicy(policies.ActorCriticPolicy):
     self.log_std.requires_grad_(self.learn_std)
     # Rebuilt over the trainable parameters only: a frozen std must not be
     # moved by Adam's weight decay or state, whatever the optimizer settings.
-    self.optimizer = self.optimizer_class(
+    # SB3 types the class as any Optimizer, whose base takes no lr; SB3's own
+    # _build ignores the same.
+    self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
       [p for p in self.parameters() if p.requires_grad],
       lr=lr_schedule(1),
       **self.optimizer_kwargs,
@@ -72,7 +75,8 @@ class DeterministicPolicy:
       + float(normalization['epsilon'])
     )
     self._clip = float(normalization['clip_obs'])
-    space = policy.action_space
+    # The rat's actions are a box (`vec_env.RatVecEnv`).
+    space = cast(spaces.Box, policy.action_space)
     self._low, self._high = space.low, space.high
 
   def normalize(self, states: np.ndarray) -> np.ndarray:

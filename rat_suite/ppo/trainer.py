@@ -296,12 +296,15 @@ def train(
   rows = run_files.read_progress(progress_path, 'update', updates_done)
   steps_per_update = ppo.n_steps * env.num_envs
   num_updates = math.ceil(ppo.total_steps / steps_per_update)
+  obs_shape, action_shape = env.observation_space.shape, env.action_space.shape
+  if obs_shape is None or action_shape is None:
+    raise ValueError('PPO needs an environment with box spaces.')
   meta_base = dict(
     config=json.loads(run_files.config_json(config)),
     controller_name=str(config.get('controller', '')),
     task_name=str(config.get('task', '')),
-    obs_size=int(env.observation_space.shape[0]),
-    action_size=int(env.action_space.shape[0]),
+    obs_size=int(obs_shape[0]),
+    action_size=int(action_shape[0]),
     versions={
       'stable_baselines3': _version('stable_baselines3'),
       'torch': torch.__version__,

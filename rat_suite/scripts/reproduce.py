@@ -75,7 +75,9 @@ def plan(names, protocol: protocol_lib.Protocol, root: str) -> list[str]:
       done += current.finished
       if spec not in counted:
         counted.add(spec)
-        cost = methods.get(spec.method).trainer.relative_cost
+        trainer = methods.get(spec.method).trainer
+        assert trainer is not None  # Runs are of trained methods.
+        cost = trainer.relative_cost
         left.append(
           (spec.task, cost * (protocol.num_epochs - current.epochs_done))
         )

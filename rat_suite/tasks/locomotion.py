@@ -14,6 +14,7 @@ rats: the hooks here run it on a batch of one, and the batched environment
 from collections.abc import Mapping
 from collections.abc import Sequence
 import dataclasses
+from typing import cast
 
 from dm_control import composer
 from dm_control.composer import variation
@@ -178,11 +179,12 @@ class Locomotion(composer.Task):
     self._controller = controller
     self._episode_steps = int(episode_steps)
     if isinstance(reward_config, Mapping):
+      reward_fields = reward_config
       try:
-        reward_config = rewards.RewardConfig(**reward_config)
+        reward_config = rewards.RewardConfig(**reward_fields)
       except TypeError:
         raise ValueError(
-          f'reward_config has unknown fields {sorted(reward_config)}; '
+          f'reward_config has unknown fields {sorted(reward_fields)}; '
           'allowed: '
           + ', '.join(f.name for f in dataclasses.fields(rewards.RewardConfig))
           + '.'
@@ -453,7 +455,9 @@ class Locomotion(composer.Task):
       )
       memory.commands[...] = actions
     if self._latches_swing:
-      return self._controller.joint_targets_latched_batch(
+      # Only an interface that has the latched step sets `latches_swing`.
+      latching = cast(interfaces.SwingLatching, self._controller)
+      return latching.joint_targets_latched_batch(
         actions, times, memory.swing_actions, memory.in_swing
       )
     return self._controller.joint_targets_batch(actions, times)

@@ -24,6 +24,7 @@ from collections.abc import Callable
 from collections.abc import Mapping
 from collections.abc import Sequence
 import dataclasses
+from typing import TypeAlias
 
 from dm_control.composer import variation
 from dm_control.composer.variation import base as variation_base
@@ -32,7 +33,7 @@ import numpy as np
 
 from rat_suite.walkers import rat as rat_walker
 
-Setting = float | variation_base.Variation
+Setting: TypeAlias = float | variation_base.Variation
 """A fixed number, or a Variation evaluated at each episode's start."""
 
 SENSOR_SIZES: Mapping[str, int] = {

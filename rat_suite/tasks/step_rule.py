@@ -233,7 +233,8 @@ def filter_commands(
 
 def state_size(action_size: int, include_phases: bool = False) -> int:
   """Length of the flat state for an action of `action_size` values."""
-  sensors = sum(size for _, size in STATE_LAYOUT[1:])
+  # Only prev_action's size is None (the action's); the sensors' are fixed.
+  sensors = sum(size for _, size in STATE_LAYOUT[1:] if size is not None)
   return action_size + sensors + (NUM_PHASES if include_phases else 0)
 
 

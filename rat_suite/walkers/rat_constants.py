@@ -97,8 +97,9 @@ class ServoSpec:
   damping: float | None = None
 
   @property
-  def joint_damping(self) -> float:
-    """Damping of each servo joint, N m s/rad."""
+  def joint_damping(self) -> float | None:
+    """Damping of each servo joint, N m s/rad; None when neither `max_speed`
+    nor `damping` is given."""
     if self.max_speed is None:
       return self.damping
     return self.force_limit / self.max_speed
