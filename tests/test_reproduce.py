@@ -421,6 +421,11 @@ def test_ppo_experiment_trains_at_the_ars_budget_and_resumes(tmp_path):
     / 'seed_0'
     / 'ppo_checkpoint.zip'
   ).exists()
+  with open(folder / 'ppo.json') as f:
+    text = tables.ppo(json.load(f))
+  assert (
+    '| PPO-end | flat | ' in text and '| Ours (ARS + Bezier) | flat |' in text
+  )
   # The PPO policy is tested deterministically: the same numbers again.
   again = paper.measured(ctx, 'ppo_end', spec, 'flat')
   first = paper.measured(ctx, 'ppo_end', spec, 'flat')
@@ -523,3 +528,8 @@ def test_ablation_tables_each_factor_beside_the_baselines(
     assert row[f'advance_{tested}']['episodes'] == tiny.test_episodes
   assert row['cost_of_transport']['mean'] > 0
   assert (tmp_path / 'results' / 'ablation' / 'ablation.png').exists()
+  with open(tmp_path / 'results' / 'ablation' / 'ablation.json') as f:
+    text = tables.ablation(json.load(f))
+  assert '**continuity** (`controller_config.continuity`)' in text
+  assert '| `ours_at_lift_off` | ' in text
+  assert 'advance on random (m) | advance on flat (m)' in text

@@ -293,55 +293,61 @@ def _progress_rows(workdir):
     ]
 
 
+_KILLED_SCRIPT = """
+import os, signal, sys
+sys.path.insert(0, sys.argv[3])
+from rat_suite import batched, training
+from test_trainer import tiny_config
+step, calls = batched.BatchedLocomotion.step, [0]
+def counted(self, *args, **kwargs):
+  calls[0] += 1
+  if calls[0] == int(sys.argv[2]):  # A real SIGKILL, as the OOM killer's.
+    os.kill(os.getpid(), signal.SIGKILL)
+  return step(self, *args, **kwargs)
+batched.BatchedLocomotion.step = counted
+config = tiny_config(epochs=4)
+config.env.episode_steps = 100
+training.train(config, sys.argv[1], log=lambda _: None)
+"""
+
+
 def test_a_run_killed_anywhere_in_an_epoch_resumes_to_the_same_run(tmp_path):
-  """SIGKILL of the training process at several points inside its epochs
-  (not only after a clean stop), then a resume: every field of the final
+  """SIGKILL of the training process at chosen steps inside its epochs (not
+  only after a clean stop), then a resume: every field of the final
   checkpoint and every progress row equal the uninterrupted run's."""
-  import signal  # pylint: disable=g-import-not-at-top
   import subprocess  # pylint: disable=g-import-not-at-top
   import sys  # pylint: disable=g-import-not-at-top
-  import time  # pylint: disable=g-import-not-at-top
 
   config = tiny_config(epochs=4)
-  config.env.episode_steps = 300
+  config.env.episode_steps = 100
   straight_dir = str(tmp_path / 'straight')
   straight = training.train(config, straight_dir, log=_quiet)
   workdir = str(tmp_path / 'killed')
-  script = (
-    'import sys; sys.path.insert(0, sys.argv[2]);'
-    'from test_trainer import tiny_config; from rat_suite import training;'
-    'c = tiny_config(epochs=4); c.env.episode_steps = 300;'
-    'training.train(c, sys.argv[1], log=lambda line: print(line, flush=True))'
-  )
   path = os.path.join(workdir, trainer.CHECKPOINT_NAME)
-  kills = 0
-  for delay in (0.3, 0.5, 0.4):  # Seconds into a fresh epoch.
-    process = subprocess.Popen(
-      [sys.executable, '-c', script, workdir, os.path.dirname(__file__)],
-      stdout=subprocess.PIPE,
+  # An epoch is one batch of 2N + 1 = 7 rats for 100 steps: each process
+  # dies that many steps after its start (it resumes from the last epoch).
+  epochs_at_death = []
+  for steps_until_kill in (50, 130, 199, 101):
+    process = subprocess.run(
+      [
+        sys.executable,
+        '-c',
+        _KILLED_SCRIPT,
+        workdir,
+        str(steps_until_kill),
+        os.path.dirname(__file__),
+      ],
+      check=False,
+      capture_output=True,
       text=True,
     )
-    # Wait for the next epoch's line (a checkpoint was written), then kill
-    # it part-way through the epoch after.
-    before = (
+    assert process.returncode == -9, process.stderr
+    epochs_at_death.append(
       checkpoint.load_checkpoint(path).epoch if os.path.exists(path) else 0
     )
-    deadline = time.time() + 120
-    while time.time() < deadline:
-      line = process.stdout.readline()
-      if line.startswith('epoch') or not line:
-        break
-    time.sleep(delay)
-    if process.poll() is None:
-      process.send_signal(signal.SIGKILL)
-      kills += 1
-    process.wait()
-    process.stdout.close()
-    after = checkpoint.load_checkpoint(path).epoch
-    assert after > before or after == 4
-    if after == 4:
-      break
-  assert kills >= 2
+  # Killed 50 steps into epoch 0, 30 into epoch 1, on the last step of
+  # epoch 2, and on the first step of epoch 3.
+  assert epochs_at_death == [0, 1, 2, 3]
   resumed = training.train(config, workdir, log=_quiet)
   got, want = _every_field(resumed), _every_field(straight)
   assert got.keys() == want.keys()

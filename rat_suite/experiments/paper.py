@@ -32,6 +32,7 @@ from collections.abc import Callable
 from collections.abc import Sequence
 import dataclasses
 import json
+import math
 import os
 import shutil
 import time
@@ -226,7 +227,13 @@ def outcome(
   deviations = sum(bool(e.get('deviated')) for e in episodes)
   means = []
   for seed in per_seed:
-    values = [_value(e, key) for e in seed if _value(e, key) is not None]
+    # Missing (None) and undefined (NaN, e.g. a cost of transport without
+    # any advance) values are left out, not averaged in.
+    values = [
+      v
+      for v in (_value(e, key) for e in seed)
+      if v is not None and not (isinstance(v, float) and math.isnan(v))
+    ]
     if values:
       means.append(float(np.mean(values)))
   mean = float(np.mean(means)) if means else None

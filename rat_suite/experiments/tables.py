@@ -209,6 +209,76 @@ def table6(data: dict[str, Any]) -> str:
   )
 
 
+def ppo(data: dict[str, Any]) -> str:
+  """The PPO comparison: test advance and cost per (method, task)."""
+  labels = _labels()
+  rows = []
+  for c in data['cells']:
+    rows.append(
+      [
+        labels.get(c['method'], c['method']),
+        c['task'],
+        cell(c['test_advance']),
+        f'{c["steps_per_run"] / 1e6:.2f} M',
+        protocol_lib.format_seconds(c['wall_time_s_per_run']),
+        f'{c["steps_per_second"]:,.0f}',
+      ]
+    )
+  return (
+    'PPO against ours at equal environment steps: final advance (m) of each '
+    "run's policy (ARS: the validation-best; PPO: the last) on test "
+    'episodes of the scene it trained on, and the cost of a run (PPO in one '
+    "process; ARS with the runner's serial backend, one core).\n\n"
+    + _table(
+      [
+        'method',
+        'trained and tested on',
+        'final advance (m)',
+        'steps a run',
+        'wall time a run',
+        'steps/s',
+      ],
+      rows,
+    )
+  )
+
+
+_ABLATION_GAIT = (
+  ('peak_speed_ratio', 'peak joint speed / limit', 2, 1.0),
+  ('airborne_fraction', 'no foot down', 0, 100.0),
+  ('foot_slip_m', 'foot slip (cm)', 1, 100.0),
+  ('cost_of_transport', 'cost of transport', 2, 1.0),
+)
+
+
+def ablation(data: dict[str, Any]) -> str:
+  """One table per factor: advance on 'random' and the four scenes, gait."""
+  tested = [
+    t for t in paper.ABLATION_TESTS if f'advance_{t}' in data['rows'][0]
+  ]
+  blocks = []
+  for factor, settings in data['factors'].items():
+    rows = []
+    for r in (r for r in data['rows'] if r['factor'] == factor):
+      row = [f'`{r["method"]}`', r['reading']]
+      row += [cell(r[f'advance_{t}'], 2) for t in tested]
+      row += [
+        _number((r[key] or {}).get('mean'), digits, scale)
+        for key, _, digits, scale in _ABLATION_GAIT
+      ]
+      rows.append(row)
+    header = ['run', 'reading']
+    header += [f'advance on {t} (m)' for t in tested]
+    header += [name for _, name, _, _ in _ABLATION_GAIT]
+    blocks.append(f'**{factor}** (`{settings}`)\n\n' + _table(header, rows))
+  return (
+    "Ablation, trained on 'random': final advance on the test episodes of "
+    'each scene (mean ± std over seeds; falls and deviations counted), and '
+    "the gait on the 'random' test episodes. `ours` and `rahme` are the "
+    'baselines in every table.\n\n' + '\n\n'.join(blocks)
+  )
+
+
 def _figure_summary(data: dict[str, Any], key: str, extra: str) -> str:
   labels = _labels()
   rows = [
@@ -306,6 +376,8 @@ RENDERERS: dict[str, Callable[[dict[str, Any]], str]] = {
   'table6': table6,
   'fig6': fig6,
   'fig7': fig7,
+  'ppo': ppo,
+  'ablation': ablation,
 }
 
 
