@@ -1,10 +1,10 @@
 """The methods the experiments compare, as one table.
 
 A `Method` names an action interface and how it gets its policy: a
-`Trainer` (ARS here; PPO when it exists), or a fixed policy of
+`Trainer` (`ArsTrainer`, `PpoTrainer`), or a fixed policy of
 `rat_suite.evaluation` (the pure Bezier gait). The experiments ask a method
 only for the calls of `Trainer`, so a new learner joins every table and
-figure by adding a row:
+figure by adding a row, as PPO did:
 
     class PpoTrainer(methods.Trainer):
       ...  # config, epochs_done, train, policy, progress, policy_files
@@ -14,7 +14,9 @@ figure by adding a row:
         trainer=PpoTrainer(), color='tab:brown'))
 
 and listing its name in the experiments that should show it
-(`paper.FIG5_METHODS`).
+(`paper.PPO_METHODS`, `paper.FIG5_METHODS`). A method may also be another
+one with a few settings changed (`Method.overrides`): the ablation's
+variants (`experiments/ablation.py`).
 """
 
 import abc
