@@ -785,6 +785,21 @@ def _copy_policies(ctx: Context, specs: Sequence[runs_lib.RunSpec]) -> None:
       shutil.copy2(path, os.path.join(destination, os.path.basename(path)))
 
 
+def _versions() -> dict[str, str]:
+  """The simulator and numeric packages the results were computed with:
+  another MuJoCo release changes the physics in its last bits, and so every
+  trained run."""
+  from importlib import metadata  # pylint: disable=g-import-not-at-top
+
+  out = {}
+  for package in ('mujoco', 'dm-control', 'numpy', 'numba'):
+    try:
+      out[package] = metadata.version(package)
+    except metadata.PackageNotFoundError:
+      out[package] = 'not installed'
+  return out
+
+
 def run_experiment(name: str, ctx: Context) -> dict[str, Any]:
   """Runs experiment `name` and writes its results; returns the JSON data."""
   if name not in EXPERIMENTS:
@@ -811,6 +826,7 @@ def run_experiment(name: str, ctx: Context) -> dict[str, Any]:
     training_wall_time_s=float(sum(f['wall_time_s'] for f in run_facts)),
     wall_time_s=time.perf_counter() - started,
     measures='rat_suite/metrics.py; docs/reproduce.md',
+    versions=_versions(),
   )
   if name == 'fig7':
     result.pop('rows')  # The path is in the CSV; the JSON keeps the summary.
