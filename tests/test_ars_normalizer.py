@@ -44,6 +44,67 @@ def test_stats_from_batch_equals_numpy_mean_and_var():
   )
 
 
+def test_stats_of_1_2_3_4_hand_worked():
+  # mean (1 + 2 + 3 + 4) / 4 = 2.5; squared deviations 2.25 + 0.25 + 0.25
+  # + 2.25 = 5 = m2; population variance 5 / 4 = 1.25; sample variance
+  # 5 / 3, sample std sqrt(5 / 3) = 1.2909944. The second column is the
+  # first times -2 plus 10: mean 5, m2 4 * 5 = 20, sample std 2.5819889.
+  stats = normalizer.stats_from_batch(
+    np.array([[1.0, 8.0], [2.0, 6.0], [3.0, 4.0], [4.0, 2.0]])
+  )
+  assert stats.count == 4
+  np.testing.assert_allclose(stats.mean, [2.5, 5.0], rtol=1e-15)
+  np.testing.assert_allclose(stats.m2, [5.0, 20.0], rtol=1e-15)
+  np.testing.assert_allclose(stats.population_variance, [1.25, 5.0])
+  np.testing.assert_allclose(stats.sample_std, [1.2909944, 2.5819889])
+
+
+def test_merge_hand_worked():
+  # [1, 2] (mean 1.5, m2 0.5) and [3, 4] (mean 3.5, m2 0.5): delta = 2,
+  # mean = 1.5 + 2 * 2 / 4 = 2.5, m2 = 0.5 + 0.5 + 2^2 * (2 * 2 / 4) = 5,
+  # the statistics of [1, 2, 3, 4].
+  halves = normalizer.merge_stats(
+    normalizer.stats_from_batch(np.array([[1.0], [2.0]])),
+    normalizer.stats_from_batch(np.array([[3.0], [4.0]])),
+  )
+  assert halves.count == 4
+  np.testing.assert_allclose(halves.mean, [2.5])
+  np.testing.assert_allclose(halves.m2, [5.0])
+  # Uneven: [1] (mean 1, m2 0) and [2, 3, 4] (mean 3, m2 2): delta = 2,
+  # mean = 1 + 2 * 3 / 4 = 2.5 (weighted by the second set's share),
+  # m2 = 0 + 2 + 4 * (1 * 3 / 4) = 5.
+  uneven = normalizer.merge_stats(
+    normalizer.stats_from_batch(np.array([[1.0]])),
+    normalizer.stats_from_batch(np.array([[2.0], [3.0], [4.0]])),
+  )
+  assert uneven.count == 4
+  np.testing.assert_allclose(uneven.mean, [2.5])
+  np.testing.assert_allclose(uneven.m2, [5.0])
+  # One observation at a time, in order (a running update).
+  running = normalizer.merge_all(
+    normalizer.empty_stats(1),
+    [
+      normalizer.stats_from_batch(np.array([[x]])) for x in (1.0, 2.0, 3.0, 4.0)
+    ],
+  )
+  np.testing.assert_allclose(running.mean, [2.5])
+  np.testing.assert_allclose(running.m2, [5.0])
+
+
+def test_normalize_hand_worked():
+  # Statistics of [1, 2, 3, 4]: mean 2.5, sample std sqrt(5 / 3).
+  # 4 -> 1.5 / 1.2909944 = 1.1618950; 1 -> -1.1618950; 2.5 -> 0.
+  stats = normalizer.stats_from_batch(np.array([[1.0], [2.0], [3.0], [4.0]]))
+  np.testing.assert_allclose(
+    normalizer.normalize(stats, np.array([[4.0], [1.0], [2.5]]))[:, 0],
+    [1.1618950, -1.1618950, 0.0],
+    atol=1e-7,
+  )
+  mean, inverse = normalizer.normalization_arrays(stats)
+  np.testing.assert_allclose(mean, [2.5])
+  np.testing.assert_allclose(inverse, [1 / 1.2909944], rtol=1e-7)
+
+
 def test_stats_of_an_empty_batch_are_empty():
   stats = normalizer.stats_from_batch(np.zeros((0, 4)))
   assert stats.count == 0 and stats.size == 4
@@ -160,7 +221,9 @@ def test_components_with_a_tiny_std_are_only_centred():
   )
   stats = normalizer.stats_from_batch(batch)
   inverse = normalizer.inverse_std(stats)
-  assert inverse[0] == pytest.approx(1.0 / np.std(batch[:, 0], ddof=1))
+  # 0, 0.1, ..., 1: mean 0.5, m2 = (25 + 16 + 9 + 4 + 1) * 2 / 100 = 1.1,
+  # sample variance 1.1 / 10 = 0.11, 1 / sqrt(0.11) = 3.0151134.
+  assert inverse[0] == pytest.approx(3.0151134, rel=1e-7)
   assert inverse[1] == 1.0 and inverse[2] == 1.0
   normalised = normalizer.normalize(stats, np.array([0.5, 8.0, 9.0]))
   np.testing.assert_allclose(normalised[1:], [1.0, 2.0 - 5e-9], rtol=1e-12)

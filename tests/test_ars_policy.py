@@ -18,10 +18,6 @@ def _stats(seed: int = 0) -> normalizer.ObservationStats:
   )
 
 
-def _reference(theta, stats, obs):
-  return np.tanh(theta.T @ normalizer.normalize(stats, obs))
-
-
 def test_init_theta_is_zero_with_the_paper_shape():
   theta = policy.init_theta(OBS_SIZE, ACTION_SIZE)
   assert theta.shape == (27, 12) and theta.dtype == np.float64
@@ -38,18 +34,20 @@ def test_zero_theta_gives_zero_action_of_the_action_shape():
   np.testing.assert_array_equal(action, np.zeros(ACTION_SIZE))
 
 
-def test_action_matches_eq_8_and_stays_within_tanh_bounds():
+def test_action_stays_within_tanh_bounds():
   rng = np.random.default_rng(1)
-  stats = _stats()
-  mean, inv_std = normalizer.normalization_arrays(stats)
+  mean, inv_std = normalizer.normalization_arrays(_stats())
   for scale in (0.01, 1.0, 1e3):
     theta = scale * rng.normal(size=(OBS_SIZE, ACTION_SIZE))
     obs = rng.normal(loc=2.0, scale=30.0, size=OBS_SIZE)
     action = policy.policy_action(theta, mean, inv_std, obs)
-    np.testing.assert_allclose(
-      action, _reference(theta, stats, obs), rtol=1e-12, atol=1e-15
-    )
     assert np.all(np.abs(action) <= 1.0)
+  # Saturated: tanh(1000) is 1 in float64, tanh(-1000) is -1.
+  theta = np.array([[1000.0, -1000.0]])
+  np.testing.assert_array_equal(
+    policy.policy_action(theta, np.zeros(1), np.ones(1), np.ones(1)),
+    [1.0, -1.0],
+  )
 
 
 def test_batched_rows_do_not_depend_on_the_batch():
@@ -81,7 +79,42 @@ def test_hand_worked_action():
   # ((2 - 1) * 0.5) * 1 = 0.5 -> tanh(0.5).
   assert policy.policy_action(theta, mean, inv_std, np.array([2.0, 0.0]))[
     0
-  ] == pytest.approx(np.tanh(0.5), abs=1e-15)
+  ] == pytest.approx(0.46211715726, abs=1e-11)  # tanh(0.5).
+  # (0 - 1) * 0.5 * 1 + (1 - 0) * 2 * -2 = -0.5 - 4 = -4.5, tanh(-4.5) =
+  # -0.99975321. A mean added instead of subtracted would give 0.5 - 4 =
+  # -3.5; dividing by inv_std instead of multiplying, -2 - 1 = -3.
+  assert policy.policy_action(theta, mean, inv_std, np.array([0.0, 1.0]))[
+    0
+  ] == pytest.approx(-0.99975321, abs=1e-8)
+
+
+def test_hand_worked_action_of_two_outputs():
+  # theta (obs 2, actions 2) = [[1, 0.5], [-1, 2]]: action_j =
+  # sum_i theta[i, j] * norm_i. norm = (1, 0.5):
+  #   a0 = 1 * 1 + 0.5 * -1 = 0.5 -> tanh 0.46211716,
+  #   a1 = 1 * 0.5 + 0.5 * 2 = 1.5 -> tanh 0.90514825;
+  # theta used untransposed would give (1.25, 0) instead.
+  theta = np.array([[1.0, 0.5], [-1.0, 2.0]])
+  action = policy.policy_action(
+    theta, np.zeros(2), np.ones(2), np.array([1.0, 0.5])
+  )
+  np.testing.assert_allclose(action, [0.46211716, 0.90514825], atol=1e-8)
+
+
+def test_linear_policy_hand_worked():
+  # Statistics of (-1, 0), (0, 2), (1, 4): mean (0, 2); m2 (1 + 0 + 1,
+  # 4 + 0 + 4) = (2, 8); sample variance (2 / 2, 8 / 2) = (1, 4), std (1, 2).
+  stats = normalizer.stats_from_batch(
+    np.array([[-1.0, 0.0], [0.0, 2.0], [1.0, 4.0]])
+  )
+  # obs (1, 3) normalises to ((1 - 0) / 1, (3 - 2) / 2) = (1, 0.5); with
+  # theta [[1, 0.5], [-1, 2]] the actions are tanh(0.5), tanh(1.5).
+  linear = policy.LinearPolicy(np.array([[1.0, 0.5], [-1.0, 2.0]]), stats)
+  np.testing.assert_allclose(
+    linear(np.array([1.0, 3.0])), [0.46211716, 0.90514825], atol=1e-8
+  )
+  # At the mean the state is 0 and so is the action.
+  np.testing.assert_array_equal(linear(np.array([0.0, 2.0])), [0.0, 0.0])
 
 
 def test_linear_policy_call():
@@ -91,7 +124,7 @@ def test_linear_policy_call():
   linear = policy.LinearPolicy(theta, stats)
   obs = rng.normal(size=OBS_SIZE)
   first = linear(obs)
-  np.testing.assert_allclose(first, _reference(theta, stats, obs), rtol=1e-12)
+  assert first.shape == (ACTION_SIZE,) and np.all(np.abs(first) < 1.0)
   second = linear(obs)
   assert first is not second  # Fresh arrays: safe to keep.
   assert linear.obs_size == OBS_SIZE and linear.action_size == ACTION_SIZE

@@ -140,3 +140,53 @@ def test_test_seeds_depend_on_the_evaluation_seed_not_the_run():
   assert seeding.test_seed(0, 3) != seeding.test_seed(0, 4)
   with pytest.raises(ValueError, match='non-negative integer'):
     seeding.test_seed(0, -1)
+
+
+def test_seeds_do_not_depend_on_call_order_or_history():
+  # A pure function of the coordinates: no generator state is kept between
+  # calls, so asking in any order, or after other calls, gives the same.
+  coordinates = list(itertools.product(range(3), range(5), range(4)))
+  forward = [seeding.direction_seed(*c) for c in coordinates]
+  for _ in range(3):
+    seeding.terrain_seed(9, 9, 9, 'per_direction')
+    seeding.test_seed(9, 9)
+  backward = [seeding.direction_seed(*c) for c in reversed(coordinates)]
+  assert forward == backward[::-1]
+
+
+def test_equal_coordinates_of_different_purposes_differ():
+  # The purpose tag alone separates the streams: the same (run, epoch,
+  # direction) numbers give a different seed for each purpose.
+  for run_seed, epoch, k in itertools.product(range(3), range(3), range(3)):
+    seeds = [
+      seeding.direction_seed(run_seed, epoch, k),
+      seeding.terrain_seed(run_seed, epoch, k, 'per_direction'),
+      seeding.terrain_seed(run_seed, epoch, 0, 'per_epoch'),
+      seeding.validation_seed(run_seed, k),
+      seeding.test_seed(run_seed, k),
+    ]
+    assert len(set(seeds)) == len(seeds), (run_seed, epoch, k, seeds)
+
+
+def test_streams_from_neighbouring_seeds_are_uncorrelated():
+  # The exploration noise of neighbouring directions, and of a direction
+  # and its terrain, must look independent: for independent standard
+  # normals the sample correlation of n pairs has std 1 / sqrt(n) = 0.01 at
+  # n = 10^4, so |r| < 0.05 is a five-sigma bound.
+  n = 10_000
+  draws = [
+    np.random.default_rng(seeding.direction_seed(0, 0, k)).standard_normal(n)
+    for k in range(8)
+  ]
+  draws.append(
+    np.random.default_rng(
+      seeding.terrain_seed(0, 0, 0, 'per_direction')
+    ).standard_normal(n)
+  )
+  correlation = np.corrcoef(draws)
+  off_diagonal = correlation[~np.eye(len(draws), dtype=bool)]
+  assert np.abs(off_diagonal).max() < 0.05
+  # Each stream itself: mean 0 and std 1 within five standard errors
+  # (0.05 and 0.035).
+  for draw in draws:
+    assert abs(draw.mean()) < 0.05 and abs(draw.std() - 1.0) < 0.035

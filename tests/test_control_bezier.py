@@ -1,7 +1,5 @@
 """Bernstein basis, Bezier curves, the stance curve, the power basis."""
 
-import math
-
 import numpy as np
 import pytest
 
@@ -21,9 +19,16 @@ def test_bernstein_hand_worked():
   np.testing.assert_allclose(
     bezier.bernstein_basis(0.25, 2), [0.5625, 0.375, 0.0625]
   )
-  # Degree 11 at s = 0.5: C(11, i) / 2^11.
+  # Degree 11 at s = 0.5: every term is C(11, i) / 2^11, and row 11 of
+  # Pascal's triangle is 1 11 55 165 330 462 462 330 165 55 11 1 (sum 2048).
+  pascal_11 = [1, 11, 55, 165, 330, 462, 462, 330, 165, 55, 11, 1]
   np.testing.assert_allclose(
-    bezier.bernstein_basis(0.5), [math.comb(11, i) / 2**11 for i in range(12)]
+    bezier.bernstein_basis(0.5), np.array(pascal_11) / 2048.0
+  )
+  # Degree 3 at s = 0.25 is not symmetric, so a reversed s shows:
+  # (0.75^3, 3 * 0.25 * 0.75^2, 3 * 0.25^2 * 0.75, 0.25^3) = (27, 27, 9, 1) / 64.
+  np.testing.assert_allclose(
+    bezier.bernstein_basis(0.25, 3), np.array([27, 27, 9, 1]) / 64.0
   )
 
 
@@ -41,6 +46,44 @@ def test_linear_bezier_is_a_straight_line():
   points = np.array([[0.0, 0.0], [2.0, 4.0]])
   np.testing.assert_allclose(
     bezier.bezier_curve(points, [0.25, 0.5]), [[0.5, 1.0], [1.0, 2.0]]
+  )
+
+
+def test_quadratic_and_cubic_curves_hand_worked():
+  # Quadratic over (0, 0), (1, 2), (2, 0): weights (1 - s)^2, 2 s (1 - s), s^2.
+  # s = 0.25: (0.5625, 0.375, 0.0625) -> x = 0.375 + 2 * 0.0625 = 0.5,
+  #   y = 2 * 0.375 = 0.75.
+  # s = 0.5: (0.25, 0.5, 0.25) -> x = 0.5 + 0.5 = 1, y = 2 * 0.5 = 1.
+  quadratic = np.array([[0.0, 0.0], [1.0, 2.0], [2.0, 0.0]])
+  np.testing.assert_allclose(
+    bezier.bezier_curve(quadratic, [0.0, 0.25, 0.5, 1.0]),
+    [[0.0, 0.0], [0.5, 0.75], [1.0, 1.0], [2.0, 0.0]],
+    atol=1e-15,
+  )
+  # Cubic over (0, 0), (1, 3), (2, 0), (6, 0) at s = 0.25, weights
+  # (27, 27, 9, 1) / 64: x = (27 * 1 + 9 * 2 + 1 * 6) / 64 = 51 / 64,
+  # y = 27 * 3 / 64 = 81 / 64. At s = 0.5, weights (1, 3, 3, 1) / 8:
+  # x = (3 + 6 + 6) / 8 = 15 / 8, y = 9 / 8.
+  cubic = np.array([[0.0, 0.0], [1.0, 3.0], [2.0, 0.0], [6.0, 0.0]])
+  np.testing.assert_allclose(
+    bezier.bezier_curve(cubic, [0.25, 0.5]),
+    [[51 / 64, 81 / 64], [15 / 8, 9 / 8]],
+  )
+
+
+def test_derivative_hand_worked():
+  # B(s) over (0, 0), (1, 2), (2, 0): B'(s) = 2 (1 - s) (P1 - P0)
+  # + 2 s (P2 - P1) = 2 (1 - s) (1, 2) + 2 s (1, -2).
+  # s = 0: (2, 4); s = 0.5: (2, 0) (the apex); s = 1: (2, -4).
+  quadratic = np.array([[0.0, 0.0], [1.0, 2.0], [2.0, 0.0]])
+  np.testing.assert_allclose(
+    bezier.bezier_derivative(quadratic, [0.0, 0.5, 1.0]),
+    [[2.0, 4.0], [2.0, 0.0], [2.0, -4.0]],
+    atol=1e-15,
+  )
+  # A single point does not move.
+  np.testing.assert_array_equal(
+    bezier.bezier_derivative([[3.0, 4.0]], [0.0, 0.5]), np.zeros((2, 2))
   )
 
 
@@ -63,6 +106,20 @@ def test_stance_curve_end_points_and_middle():
   np.testing.assert_allclose(end, [-0.03, 0.0], atol=1e-15)
 
 
+def test_stance_curve_at_a_quarter_of_stance():
+  # S = 0.25: 1 - 2S = 0.5, so x = 0.5 L = 0.015 and
+  # y = depth * cos(pi / 4) = -0.006 * 0.7071068 = -0.0042426.
+  np.testing.assert_allclose(
+    bezier.stance_curve(0.25, 0.03, -0.006), [0.015, -0.0042426407], rtol=1e-8
+  )
+  # S = 0.75 mirrors it: x = -0.015, same height.
+  np.testing.assert_allclose(
+    bezier.stance_curve(0.75, 0.03, -0.006),
+    [-0.015, -0.0042426407],
+    rtol=1e-8,
+  )
+
+
 def test_stance_curve_presses_below_for_negative_depth():
   y = bezier.stance_curve(np.linspace(0.01, 0.99, 50), 0.03, -0.006)[:, 1]
   assert np.all(y < 0)
@@ -78,6 +135,20 @@ def test_power_basis_is_an_exact_change_of_basis():
     axis=-1,
   )
   np.testing.assert_allclose(via_power, direct, atol=1e-12)
+
+
+def test_power_basis_hand_worked():
+  # Degree 2: (1 - s)^2 P0 + 2 s (1 - s) P1 + s^2 P2
+  #   = P0 + s (-2 P0 + 2 P1) + s^2 (P0 - 2 P1 + P2).
+  np.testing.assert_array_equal(
+    bezier.power_basis_matrix(2), [[1, 0, 0], [-2, 2, 0], [1, -2, 1]]
+  )
+  # Degree 3: (1 - s)^3 = 1 - 3s + 3s^2 - s^3, 3s (1 - s)^2 = 3s - 6s^2 + 3s^3,
+  # 3s^2 (1 - s) = 3s^2 - 3s^3, s^3; row j collects the s^j coefficients.
+  np.testing.assert_array_equal(
+    bezier.power_basis_matrix(3),
+    [[1, 0, 0, 0], [-3, 3, 0, 0], [3, -6, 3, 0], [-1, 3, -3, 1]],
+  )
 
 
 def test_negative_degree_raises():

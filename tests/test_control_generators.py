@@ -32,36 +32,92 @@ def test_table_ii_convention_stays_in_table_ii():
     parameters = generators.action_to_parameters(action, mapping)
     assert np.all(parameters >= K * _TABLE_II[:, 0] - 1e-15)
     assert np.all(parameters <= K * _TABLE_II[:, 1] + 1e-15)
-  # And reaches both ends of every range.
+  # And reaches both ends of every range: Table II's columns times k = 3 cm.
   np.testing.assert_allclose(
-    generators.action_to_parameters(-np.ones(12), mapping), K * _TABLE_II[:, 0]
+    generators.action_to_parameters(-np.ones(12), mapping),
+    [-0.03, -0.042, -0.045, -0.015, 0, 0, 0, 0, 0, 0, 0, -0.006],
+    atol=1e-15,
   )
   np.testing.assert_allclose(
-    generators.action_to_parameters(np.ones(12), mapping), K * _TABLE_II[:, 1]
+    generators.action_to_parameters(np.ones(12), mapping),
+    [0, 0, 0, 0.015, 0.045, 0.042, 0.03, 0.009, 0.009, 0.012, 0.03, 0],
+    atol=1e-15,
+  )
+  # a = 0 is the middle of every range, e.g. p0 in [-k, 0] -> -0.5 k.
+  np.testing.assert_allclose(
+    generators.action_to_parameters(np.zeros(12), mapping),
+    [
+      -0.015,
+      -0.021,
+      -0.0225,
+      0,
+      0.0225,
+      0.021,
+      0.015,
+      0.0045,
+      0.0045,
+      0.006,
+      0.015,
+      -0.003,
+    ],
+    atol=1e-15,
   )
 
 
 def test_authors_convention_hand_worked():
   mapping = generators.parameter_map('authors', K)
-  a = 0.5
-  expected = K * np.array(
-    [
-      a - 1,
-      1.4 * (a - 1),
-      1.5 * (a - 1),
-      0.5 * a,
-      1.5 * (a + 1),
-      1.4 * (a + 1),
-      a + 1,
-      0.3 * (a + 1),
-      0.3 * (a + 1),
-      0.4 * (a + 1),
-      a + 1,
-      0.2 * (a - 1),
-    ]
-  )
+  # At a = 0.5, with k = 0.03 m: p0 = k (a - 1) = -0.015,
+  # p1 = 1.4 k (a - 1) = -0.021, p2 = 1.5 k (a - 1) = -0.0225,
+  # p3 = 0.5 k a = 0.0075, p4 = 1.5 k (a + 1) = 0.0675,
+  # p5 = 1.4 k (a + 1) = 0.063, p6 = k (a + 1) = 0.045,
+  # p7 = p8 = 0.3 k (a + 1) = 0.0135, p9 = 0.4 k (a + 1) = 0.018,
+  # p10 = k (a + 1) = 0.045, p11 = 0.2 k (a - 1) = -0.003.
   np.testing.assert_allclose(
-    generators.action_to_parameters(np.full(12, a), mapping), expected
+    generators.action_to_parameters(np.full(12, 0.5), mapping),
+    [
+      -0.015,
+      -0.021,
+      -0.0225,
+      0.0075,
+      0.0675,
+      0.063,
+      0.045,
+      0.0135,
+      0.0135,
+      0.018,
+      0.045,
+      -0.003,
+    ],
+  )
+  # a = -1 collapses p0, p1, p2 to 2 x Table II's low end and p4..p10 to 0:
+  # p0 = -2k = -0.06, p3 = -0.5k = -0.015, p11 = -0.4k = -0.012.
+  np.testing.assert_allclose(
+    generators.action_to_parameters(-np.ones(12), mapping),
+    [-0.06, -0.084, -0.09, -0.015, 0, 0, 0, 0, 0, 0, 0, -0.012],
+    atol=1e-15,
+  )
+
+
+def test_authors_clipped_action_bounds_hand_worked():
+  # The authors' p = k (t + s a) lies in Table II's [lo, hi] for
+  # a in [(lo - t) / s, (hi - t) / s], cut to [-1, 1].
+  #   p0: t = -1, s = 1, [-1, 0] -> [0, 1] (p1, p2 alike: t = lo);
+  #   p3: t = 0, s = 0.5, [-0.5, 0.5] -> [-1, 1];
+  #   p4: t = 1.5, s = 1.5, [0, 1.5] -> [-1, 0] (p5..p10 alike: t = hi);
+  #   p11: t = -0.2, s = 0.2, [-0.2, 0] -> [0, 1].
+  bounds = generators.action_bounds('authors_clipped')
+  expected = np.array(
+    [[0.0, 1.0]] * 3 + [[-1.0, 1.0]] + [[-1.0, 0.0]] * 7 + [[0.0, 1.0]]
+  )
+  np.testing.assert_allclose(bounds, expected, atol=1e-12)
+  np.testing.assert_array_equal(
+    generators.action_bounds('authors'), np.tile([-1.0, 1.0], (12, 1))
+  )
+  # So the clipped convention's ranges are Table II's, in metres.
+  np.testing.assert_allclose(
+    generators.parameter_ranges('authors_clipped', K)[[0, 3, 4, 11]],
+    [[-0.03, 0.0], [-0.015, 0.015], [0.0, 0.045], [-0.006, 0.0]],
+    atol=1e-15,
   )
 
 
@@ -179,9 +235,21 @@ def test_foot_offsets_follow_stance_and_swing():
   np.testing.assert_allclose(offsets[0], [K, 0.0], atol=1e-15)
   np.testing.assert_allclose(offsets[1], [0.0, -0.2 * K], atol=1e-15)
   np.testing.assert_allclose(offsets[2], [-K, 0.0], atol=1e-15)
+  # S = 1.5 is the swing curve at s = 0.5, where the Bernstein weights are
+  # (1 11 55 165 330 462 462 330 165 55 11 1) / 2048. The template's
+  # x / k = (-1 -1.4 -1.5 -1.5 -1.5 0 0 0 1.5 1.5 1.4 1):
+  #   -1 - 15.4 - 1.5 (55 + 165 + 330) + 1.5 (165 + 55) + 15.4 + 1 = -495;
+  # y / k = 0.3 at P2..P6 and 0.4 at P7..P9:
+  #   0.3 (55 + 165 + 330 + 462 + 462) + 0.4 (330 + 165 + 55) = 662.2.
+  # So x = -495 / 2048 k = -0.00725098, y = 662.2 / 2048 k = 0.00970020.
   np.testing.assert_allclose(
-    offsets[3], bezier.bezier_curve(curve.swing_points, 0.5)
+    offsets[3], [-495 / 2048 * K, 662.2 / 2048 * K], rtol=1e-12
   )
+  # S = 1.25 and 1.75 are s = 0.25 and 0.75: the foot has not yet passed
+  # x = 0 at a quarter of the swing and is past it at three quarters.
+  quarter, three_quarters = generators.foot_offsets([1.25, 1.75], curve)
+  assert quarter[0] < 0 < three_quarters[0]
+  assert quarter[1] > 0 and three_quarters[1] > 0
 
 
 def test_template_swing_apex_is_about_one_centimetre():
@@ -203,15 +271,34 @@ def test_rahme_zero_action_is_hyun_with_the_template_apex():
   assert generators.swing_apex_height(curve.swing_points) == pytest.approx(
     template_apex, rel=1e-6
   )
+  # Bounds by hand: the swing's y is a non-negative combination of the
+  # control points' heights. At h = k / 3 Hyun's (0.9 h, 1.1 h) are
+  # (0.3 k, 0.367 k), none above the template's (0.3 k, 0.4 k); at
+  # h = 0.4 k / 1.1 = 0.364 k they are (0.327 k, 0.4 k), none below. So the
+  # apex-matching h0 lies between k / 3 and 0.364 k.
+  assert 1 / 3 < h0 / K < 0.4 / 1.1
   assert curve.half_stride == K and curve.stance_depth == -0.2 * K
 
 
 def test_rahme_map_hand_worked():
   action = np.array([0.5, -0.5, 1, -1, 0, 0, 0.5, 0.5, -1, 1])
   curve = generators.rahme_curve(action, K, 0.01, -0.006)
-  assert curve.half_stride == pytest.approx(1.5 * K)
+  # L = k (1 + 0.5) = 0.045, h = 0.01 (1 - 0.5) = 0.005: Hyun's x / L =
+  # (-1 -1.4 -1.5 -1.5 -1.5 0 0 0 1.5 1.5 1.4 1), y / h = 0.9 at P2..P6 and
+  # 1.1 at P7..P9.
+  assert curve.half_stride == pytest.approx(0.045)
+  assert curve.stance_depth == -0.006
   np.testing.assert_allclose(
-    curve.swing_points, generators.hyun_control_points(1.5 * K, 0.005)
+    curve.swing_points[:, 0],
+    [-0.045, -0.063, -0.0675, -0.0675, -0.0675, 0, 0, 0]
+    + [0.0675, 0.0675, 0.063, 0.045],
+    atol=1e-15,
+  )
+  np.testing.assert_allclose(
+    curve.swing_points[:, 1],
+    [0, 0, 0.0045, 0.0045, 0.0045, 0.0045, 0.0045]
+    + [0.0055, 0.0055, 0.0055, 0, 0],
+    atol=1e-15,
   )
   np.testing.assert_allclose(
     generators.rahme_residuals(action, 0.01),

@@ -35,6 +35,88 @@ def test_forward_kinematics_hand_worked():
   )
 
 
+def test_workspace_radii_hand_worked():
+  # Thigh 31 mm, shank 35 mm: folded |31 - 35| = 4 mm, stretched 66 mm.
+  inner, outer = kinematics.workspace_radii()
+  assert inner == pytest.approx(0.004, abs=1e-15)
+  assert outer == pytest.approx(0.066, abs=1e-15)
+
+
+@pytest.mark.parametrize(
+  'depth, knee_sign, expected',
+  [
+    # Foot r straight below the hip. Law of cosines at the knee (q2 = 0 is a
+    # straight leg): r^2 = L1^2 + L2^2 + 2 L1 L2 cos q2, so
+    # cos q2 = (r^2 - L1^2 - L2^2) / (2 L1 L2). At the hip, between the
+    # thigh and the vertical: cos a = (L1^2 + r^2 - L2^2) / (2 L1 r).
+    # L1^2 = 961e-6, L2^2 = 1225e-6, 2 L1 L2 = 2170e-6 (all in m^2).
+    # Fore leg, r = 45 mm: cos q2 = (2025 - 2186) / 2170 = -0.0741935,
+    # q2 = +1.6450581 (94.25 deg); cos a = (961 + 2025 - 1225) / 2790
+    # = 0.6311828, a = 0.8877191. A positive knee bends the shank forward, so
+    # the thigh leans back: q1 = -a.
+    (0.045, 1.0, (-0.8877191, 1.6450581)),
+    # Hind leg, r = 50 mm: cos q2 = (2500 - 2186) / 2170 = 0.1447005,
+    # q2 = -1.4255861; cos a = (961 + 2500 - 1225) / 3100 = 0.7212903,
+    # a = 0.7651329, and the thigh leans forward: q1 = +a.
+    (0.050, -1.0, (0.7651329, -1.4255861)),
+    # r^2 = L1^2 + L2^2 (r = 46.755 mm): a right angle at the knee,
+    # q2 = pi / 2, and tan a = L2 / L1 = 35 / 31, a = 0.8459302.
+    (math.sqrt(L1**2 + L2**2), 1.0, (-0.8459302, math.pi / 2)),
+  ],
+)
+def test_ik_foot_straight_below_the_hip(depth, knee_sign, expected):
+  hip, knee, clamped = kinematics.leg_inverse_kinematics(0.0, -depth, knee_sign)
+  assert not clamped
+  np.testing.assert_allclose([hip, knee], expected, atol=1e-7)
+  batch = kinematics.inverse_kinematics_batch(
+    np.array([0.0, -depth]), knee_sign
+  )
+  np.testing.assert_allclose(batch.angles, expected, atol=1e-7)
+
+
+@pytest.mark.parametrize(
+  'target, expected',
+  [
+    # Fully stretched (r = L1 + L2 = 66 mm): knee 0, and the hip angle is
+    # the direction of the foot from straight down.
+    ((0.0, -0.066), (0.0, 0.0)),
+    ((0.066, 0.0), (math.pi / 2, 0.0)),  # Straight forward.
+    ((-0.066, 0.0), (-math.pi / 2, 0.0)),  # Straight back.
+    # 30 deg forward of straight down, 0.1 m away, (0.1 sin 30, -0.1 cos 30):
+    # out of reach, so the leg stretches towards it.
+    ((0.05, -0.0866025), (math.pi / 6, 0.0)),
+  ],
+)
+def test_ik_fully_stretched_leg(target, expected):
+  for knee_sign in (1.0, -1.0):
+    hip, knee, _ = kinematics.leg_inverse_kinematics(*target, knee_sign)
+    np.testing.assert_allclose([hip, knee], expected, atol=1e-6)
+
+
+def test_ik_of_the_hand_worked_fk_poses():
+  # Thigh straight down, shank forward (q = (0, pi / 2)): foot at (L2, -L1).
+  solution = kinematics.inverse_kinematics(
+    np.array([[L2, -L1]]), knee_signs=[1.0]
+  )
+  np.testing.assert_allclose(solution.angles, [[0.0, math.pi / 2]], atol=1e-12)
+  # Thigh forward, shank down (q = (pi / 2, -pi / 2)): foot at (L1, -L2).
+  solution = kinematics.inverse_kinematics(
+    np.array([[L1, -L2]]), knee_signs=[-1.0]
+  )
+  np.testing.assert_allclose(
+    solution.angles, [[math.pi / 2, -math.pi / 2]], atol=1e-12
+  )
+  # The other branch for (L2, -L1) is its mirror about the hip-foot line,
+  # which lies b = atan(35 / 31) = 0.8459302 from straight down: the thigh
+  # at 2 b = 1.6918604 and the knee at -pi / 2.
+  solution = kinematics.inverse_kinematics(
+    np.array([[L2, -L1]]), knee_signs=[-1.0]
+  )
+  np.testing.assert_allclose(
+    solution.angles, [[1.6918604, -math.pi / 2]], atol=1e-7
+  )
+
+
 @pytest.mark.parametrize('knee_sign', [1.0, -1.0])
 def test_ik_then_fk_returns_the_target(knee_sign):
   targets = _random_reachable(np.random.default_rng(0), 2000)
@@ -86,7 +168,8 @@ def test_unreachable_targets_clamp_onto_the_boundary(target):
   assert solution.clamped.all()
   feet = kinematics.forward_kinematics(solution.angles)
   radius = np.hypot(feet[:, 0], feet[:, 1])
-  expected = OUTER if math.hypot(*target) > OUTER else INNER
+  # Outside 66 mm onto the stretched circle, inside 4 mm onto the folded one.
+  expected = 0.066 if math.hypot(*target) > 0.066 else 0.004
   np.testing.assert_allclose(radius, expected, atol=1e-9)
   if target != (0.0, 0.0):
     # The direction from the hip is kept.
@@ -95,7 +178,22 @@ def test_unreachable_targets_clamp_onto_the_boundary(target):
       feet / radius[:, None], np.tile(direction, (4, 1)), atol=1e-6
     )
   else:
-    np.testing.assert_allclose(feet, [[0.0, -INNER]] * 4, atol=1e-9)
+    np.testing.assert_allclose(feet, [[0.0, -0.004]] * 4, atol=1e-9)
+
+
+def test_clamp_to_workspace_hand_worked():
+  # (0.1, -0.1) is 141 mm away, 45 deg forward of down: onto 66 mm, so
+  # (0.066 / sqrt 2, -0.066 / sqrt 2) = (0.0466690, -0.0466690).
+  # (0.001, 0) is inside the 4 mm circle: pushed out to (0.004, 0).
+  clamped, moved = kinematics.clamp_to_workspace(
+    np.array([[0.1, -0.1], [0.001, 0.0], [0.0, -0.05]])
+  )
+  np.testing.assert_allclose(
+    clamped,
+    [[0.0466690, -0.0466690], [0.004, 0.0], [0.0, -0.05]],
+    atol=1e-7,
+  )
+  np.testing.assert_array_equal(moved, [True, True, False])
 
 
 def test_clamp_to_workspace_keeps_reachable_targets():

@@ -46,6 +46,25 @@ def test_hand_worked_values():
   )
 
 
+@pytest.mark.parametrize(
+  'time_s, expected',
+  [
+    # Default clock (0.8 s, duty 0.5) and trot dS = [0, 1, 1, 0]: FR and RL
+    # run half a cycle (0.4 s) behind FL and RR. With c the cycle fraction,
+    # S = 2c in stance (c < 0.5) and S = 1 + 2 (c - 0.5) in swing.
+    (0.0, [0.0, 1.0, 1.0, 0.0]),  # FL c = 0; FR c = 0.5: lift-off.
+    (0.002, [0.005, 1.005, 1.005, 0.005]),  # One 2 ms step: c = 0.0025.
+    (0.2, [0.5, 1.5, 1.5, 0.5]),  # c = 0.25 (mid-stance) and 0.75.
+    (0.4, [1.0, 0.0, 0.0, 1.0]),  # c = 0.5 and 1 = 0: the pairs swap.
+    (0.6, [1.5, 0.5, 0.5, 1.5]),  # c = 0.75 and 0.25.
+    (0.7, [1.75, 0.75, 0.75, 1.75]),  # c = 0.875 and 0.375.
+    (-0.1, [1.75, 0.75, 0.75, 1.75]),  # c = -0.125 = 0.875 (mod 1).
+  ],
+)
+def test_trot_phases_at_chosen_times(time_s, expected):
+  np.testing.assert_allclose(phase.leg_phases(time_s), expected, atol=1e-12)
+
+
 def test_stance_and_swing_take_the_duty_fractions():
   times = np.linspace(0, 1.0, 100001)[:-1]
   stance = np.array(
@@ -54,13 +73,27 @@ def test_stance_and_swing_take_the_duty_fractions():
   assert stance.mean() == pytest.approx(0.7, abs=1e-4)
 
 
-def test_clock_matches_function():
-  clock = phase.GaitClock(0.6, 0.4, (0.0, 0.5, 1.0, 1.5))
-  for time_s in (0.0, 0.17, 1.3):
-    np.testing.assert_array_equal(
-      clock.phases(time_s),
-      phase.leg_phases(time_s, 0.6, 0.4, (0.0, 0.5, 1.0, 1.5)),
-    )
+def test_clock_hand_worked():
+  # Period 0.6 s, duty 0.4, dS = (0, 0.5, 1, 1.5): cycle shifts dS / 2 =
+  # (0, 0.25, 0.5, 0.75). Stance S = c / 0.4 for c < 0.4, swing
+  # S = 1 + (c - 0.4) / 0.6 otherwise.
+  offsets = (0.0, 0.5, 1.0, 1.5)
+  clock = phase.GaitClock(0.6, 0.4, offsets)
+  # t = 0.06 s is c = 0.1 for the first leg: c = (0.1, 0.35, 0.6, 0.85),
+  # S = (0.25, 0.875, 1 + 0.2 / 0.6, 1 + 0.45 / 0.6).
+  at_006 = [0.25, 0.875, 4 / 3, 1.75]
+  # t = 1.32 s is 2.2 cycles: c = (0.2, 0.45, 0.7, 0.95),
+  # S = (0.5, 1 + 0.05 / 0.6, 1 + 0.3 / 0.6, 1 + 0.55 / 0.6).
+  at_132 = [0.5, 13 / 12, 1.5, 23 / 12]
+  np.testing.assert_allclose(clock.phases(0.06), at_006, atol=1e-12)
+  np.testing.assert_allclose(clock.phase_list(1.32), at_132, atol=1e-12)
+  np.testing.assert_allclose(
+    clock.phases_batch(np.array([0.06, 1.32])), [at_006, at_132], atol=1e-12
+  )
+  np.testing.assert_allclose(
+    phase.leg_phases(0.06, 0.6, 0.4, offsets), at_006, atol=1e-12
+  )
+  np.testing.assert_allclose(clock.cycle_shifts, [0.0, 0.25, 0.5, 0.75])
 
 
 @pytest.mark.parametrize(

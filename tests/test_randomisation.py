@@ -290,10 +290,10 @@ def test_sensor_noise_statistics():
   np.testing.assert_allclose(noisy.std(axis=0), std, rtol=0.03, atol=1e-12)
   repeat = rnd.sensor_noise(clean, bias, std, np.random.RandomState(0))
   np.testing.assert_array_equal(noisy, repeat)
-  # Without noise: exactly clean + bias.
+  # Without noise: exactly clean + bias, (0 + 0.5, 1 - 0.5, 2 + 0).
   np.testing.assert_array_equal(
     rnd.sensor_noise(clean, bias, np.zeros(3), np.random.RandomState(0)),
-    clean + bias,
+    np.tile([0.5, 0.5, 2.0], (rows, 1)),
   )
 
 
@@ -331,18 +331,50 @@ def test_noisy_sensors_stay_physical():
     )
 
 
+def test_noisy_sensors_hand_worked():
+  # No noise, biases chosen by hand, the 14 state values in Eq. 6 order.
+  clean = np.array(
+    [[0.1, 0.2, 0.3, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.5, 0.0, 0.02, 1.0]]
+  )
+  bias = np.zeros(14)
+  bias[0] = 0.05  # linvel x: 0.1 -> 0.15.
+  # Quaternion (1, 0, 0, 0) + (0, 1, 0, 0) = (1, 1, 0, 0), renormalised to
+  # (1 / sqrt 2, 1 / sqrt 2, 0, 0) = (0.7071068, 0.7071068, 0, 0).
+  bias[7] = 1.0
+  # Touch (0.5, 0, 0.02, 1) - 0.05 = (0.45, -0.05, -0.03, 0.95): a pressure
+  # sensor does not pull, so (0.45, 0, 0, 0.95).
+  bias[10:] = -0.05
+  noisy = rnd.noisy_sensors(clean, bias, np.zeros(14), np.random.RandomState(0))
+  np.testing.assert_allclose(
+    noisy[0],
+    [0.15, 0.2, 0.3, 0, 0, 0, 0.7071068, 0.7071068, 0, 0] + [0.45, 0, 0, 0.95],
+    atol=1e-7,
+  )
+
+
 def test_corruptor_follows_the_current_episode():
+  # Fixed biases: linvel 0.5, gyro 0.25. The gyro is values 3..5 of the
+  # state row (after 3 of linvel), so its corruptor adds 0.25, not 0.5.
   draws = {
     'now': rnd.draw_sensor_noise(
-      rnd.Randomisation(gyro_bias=distributions.Uniform(-1, 1)),
+      rnd.Randomisation(linvel_bias=0.5, gyro_bias=0.25),
       np.random.RandomState(0),
     )
   }
   corrupt = rnd.corruptor('gyro', lambda: draws['now'])
   clean = np.array([0.1, 0.2, 0.3])
   np.testing.assert_allclose(
-    corrupt(clean, random_state=np.random.RandomState(0)),
-    clean + draws['now'].bias[3:6],
+    corrupt(clean, random_state=np.random.RandomState(0)), [0.35, 0.45, 0.55]
+  )
+  # A drawn bias: one value per axis, the same as the draw's gyro part.
+  draws['now'] = rnd.draw_sensor_noise(
+    rnd.Randomisation(gyro_bias=distributions.Uniform(-1, 1)),
+    np.random.RandomState(0),
+  )
+  drawn = draws['now'].bias[3:6]
+  assert len(np.unique(drawn)) == 3 and np.all(np.abs(drawn) <= 1.0)
+  np.testing.assert_allclose(
+    corrupt(clean, random_state=np.random.RandomState(0)), clean + drawn
   )
   draws['now'] = rnd.draw_sensor_noise(rnd.OFF, np.random.RandomState(0))
   np.testing.assert_array_equal(

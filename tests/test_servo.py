@@ -50,14 +50,14 @@ def _time_to_reach(angles, target, dt):
 
 @pytest.mark.parametrize('servo_index', range(8), ids=consts.ACTUATOR_NAMES)
 def test_nermo_servo_turns_60_degrees_in_spec_time(servo_index):
-  spec = consts.NERMO_SERVO
   target = _target_sign(servo_index) * _STEP
   angles, speeds, dt = _step_response(rat.Rat(), servo_index, target, 200)
-  spec_time = _STEP / spec.max_speed
+  # The datasheet's 0.16 s per 60 deg: pi / 3 rad / 6.5 rad/s = 0.1611 s.
+  spec_time = 0.1611
   took = _time_to_reach(angles, target, dt)
   assert spec_time <= took <= spec_time + _RISE_S
   peak = np.abs(speeds).max()
-  assert 0.95 * spec.max_speed <= peak <= spec.max_speed
+  assert 0.95 * 6.5 <= peak <= 6.5
   # It stops there: within 1 degree at the end, no more than 2 of overshoot.
   assert abs(angles[-1] - target) < np.deg2rad(1.0)
   assert np.abs(angles - target).max() <= abs(target)
@@ -73,13 +73,13 @@ def test_ideal_servo_is_faster_than_any_real_one():
 
 def test_torque_speed_line():
   """Under half the stall torque as load, a servo runs at half its speed."""
-  spec = consts.NERMO_SERVO
+  # Stall 0.16 N m, no-load 6.5 rad/s: a 0.08 N m load leaves 3.25 rad/s.
   angles, speeds, _dt = _step_response(
-    rat.Rat(), 0, 1.5, 150, gravity=False, load_torque=spec.force_limit / 2
+    rat.Rat(), 0, 1.5, 150, gravity=False, load_torque=0.08
   )
   cruise = speeds[50:100].mean()  # 0.1 to 0.2 s: at speed, far from 1.5 rad.
   assert angles[100] < 1.4
-  np.testing.assert_allclose(cruise, spec.max_speed / 2, rtol=0.03)
+  np.testing.assert_allclose(cruise, 3.25, rtol=0.03)
 
 
 @pytest.mark.parametrize('servo, limit', [('nermo', 0.16), ('ideal', 0.3)])
@@ -104,6 +104,46 @@ def test_stall_torque_is_the_limit(servo, limit):
   np.testing.assert_allclose(-bound.qfrc_constraint[0], limit, rtol=0.02)
 
 
+@pytest.mark.parametrize(
+  'ctrl, expected',
+  [
+    # kp (target - angle) at angle 0: 2 N m/rad x 0.05 rad = 0.1 N m.
+    (0.05, 0.1),
+    (-0.03, -0.06),
+    # 2 x 0.5 = 1 N m is past the 0.16 N m stall torque: clipped to it.
+    (0.5, 0.16),
+    (-0.5, -0.16),
+  ],
+)
+def test_position_law_at_rest(ctrl, expected):
+  walker = rat.Rat()
+  physics = mjcf.Physics.from_mjcf_model(walker.mjcf_model)
+  physics.bind(walker.actuators[0]).ctrl = ctrl
+  physics.forward()  # At the rest pose: every angle and speed 0.
+  assert physics.bind(walker.observable_joints[0]).qpos[0] == 0.0
+  np.testing.assert_allclose(
+    physics.bind(walker.actuators[0]).force, expected, rtol=1e-12
+  )
+
+
+def test_damping_is_the_torque_speed_line():
+  # Damping stall / no-load = 0.16 / 6.5 = 0.0246154 N m s/rad: at 1 rad/s
+  # the joint loses 0.0246 N m; at 6.5 rad/s all 0.16 N m of the motor.
+  walker = rat.Rat()
+  physics = mjcf.Physics.from_mjcf_model(walker.mjcf_model)
+  joint = physics.bind(walker.observable_joints[0])
+  joint.qvel = 6.5
+  physics.forward()
+  np.testing.assert_allclose(joint.qfrc_passive, -0.16, rtol=1e-5)
+  # The ideal servo: its own damping 0.02, so -0.02 N m at 1 rad/s.
+  ideal = rat.Rat(servo='ideal')
+  physics = mjcf.Physics.from_mjcf_model(ideal.mjcf_model)
+  joint = physics.bind(ideal.observable_joints[0])
+  joint.qvel = 1.0
+  physics.forward()
+  np.testing.assert_allclose(joint.qfrc_passive, -0.02, rtol=1e-12)
+
+
 def test_overrides_on_a_named_servo():
   walker = rat.Rat(servo='nermo', servo_force_limit=0.2)
   assert walker.servo.force_limit == 0.2
@@ -122,12 +162,14 @@ def test_mjcf_holds_the_default_servo():
   """rat.xml alone (e.g. in MuJoCo's viewer) is the default 'nermo' servo."""
   root = mjcf.from_path(str(rat.assets.rat_xml_path()))
   physics = mjcf.Physics.from_mjcf_model(root)
+  # NeRmo's servo: kp 2 N m/rad, stall 0.16 N m, no-load 6.5 rad/s, so the
+  # damping is 0.16 / 6.5 = 0.0246154 N m s/rad.
+  np.testing.assert_allclose(physics.model.actuator_gainprm[:, 0], 2.0)
+  np.testing.assert_allclose(
+    physics.model.actuator_forcerange, [[-0.16, 0.16]] * 8
+  )
+  np.testing.assert_allclose(physics.model.dof_damping, 0.0246154, rtol=1e-5)
+  # And the spec the code builds rats from says the same.
   spec = consts.NERMO_SERVO
-  np.testing.assert_allclose(physics.model.actuator_gainprm[:, 0], spec.gain)
-  np.testing.assert_allclose(
-    physics.model.actuator_forcerange,
-    [[-spec.force_limit, spec.force_limit]] * 8,
-  )
-  np.testing.assert_allclose(
-    physics.model.dof_damping, spec.joint_damping, rtol=1e-5
-  )
+  assert (spec.gain, spec.force_limit, spec.max_speed) == (2.0, 0.16, 6.5)
+  assert spec.joint_damping == pytest.approx(0.0246154, rel=1e-5)

@@ -59,6 +59,7 @@ def _reading(linvel=(0.0, 0.0, 0.0), up=(0.0, 0.0, 1.0), z=0.05):
   [
     (0.1, 0.4),  # W_vel * v = 4 * 0.1.
     (-0.05, -0.2),  # Walking backwards costs the same rate.
+    (0.349, 1.396),  # Just under T_vel: still 4 * 0.349.
     (0.35, -0.1),  # At T_vel: the overspeed penalty.
     (1.0, -0.1),
   ],
@@ -82,8 +83,14 @@ def test_step_outcome_reward_is_eq7_of_the_goal_velocity(velocity, expected):
   assert outcome.forward_velocity[0] == velocity
 
 
-def test_step_outcome_falls_when_tipped_past_the_limit():
-  tilt = np.radians(61.0)
+@pytest.mark.parametrize(
+  'tilt_deg, fallen',
+  # The default limit is 60 deg: up_z = cos 60 = 0.5. 59 deg (up_z 0.515)
+  # stands, 61 deg (0.485) and on its back (180 deg, -1) have fallen.
+  [(0.0, False), (59.0, False), (61.0, True), (180.0, True)],
+)
+def test_step_outcome_falls_when_tipped_past_the_limit(tilt_deg, fallen):
+  tilt = np.radians(tilt_deg)
   reading = _reading(up=(np.sin(tilt), 0.0, np.cos(tilt)))
   outcome = step_rule.step_outcome(
     reading,
@@ -97,7 +104,59 @@ def test_step_outcome_falls_when_tipped_past_the_limit():
     0.0,
     lambda x, y: 0.0,
   )
-  assert outcome.fallen[0]
+  assert outcome.fallen[0] == fallen
+
+
+@pytest.mark.parametrize(
+  'low_before, fallen',
+  # Stuck after 1 s low, 1 / 0.002 = 500 steps: the 499th low step stands,
+  # the 500th falls.
+  [(0, False), (498, False), (499, True)],
+)
+def test_step_outcome_falls_after_one_second_low(low_before, fallen):
+  reading = _reading(z=0.02)  # 2 cm: under the default 3 cm.
+  outcome = step_rule.step_outcome(
+    reading,
+    np.arange(step_rule.READING_SIZE),
+    np.array([low_before], np.int64),
+    None,
+    np.array([1.0, 0.0]),
+    rewards.RewardConfig(),
+    falls.DEFAULT_RULE,
+    0.002,
+    0.0,
+    lambda x, y: 0.0,
+  )
+  assert outcome.low_steps[0] == low_before + 1
+  assert outcome.fallen[0] == fallen
+
+
+def test_filter_commands_hand_worked():
+  # Rahme's 0.7 / 0.3: 0.7 * 1 + 0.3 * -1 = 0.4; 0.7 * 0 + 0.3 * 1 = 0.3.
+  np.testing.assert_allclose(
+    step_rule.filter_commands(
+      np.array([[-1.0, 1.0]]), np.array([[1.0, 0.0]]), 0.7
+    ),
+    [[0.4, 0.3]],
+  )
+  # Weight 0 passes the new action through, weight 1 keeps the old one.
+  np.testing.assert_array_equal(
+    step_rule.filter_commands(np.array([2.0]), np.array([5.0]), 0.0), [2.0]
+  )
+  np.testing.assert_array_equal(
+    step_rule.filter_commands(np.array([2.0]), np.array([5.0]), 1.0), [5.0]
+  )
+
+
+def test_state_size_hand_worked():
+  # Eq. 6: action + reward 1 + linvel 3 + gyro 3 + quaternion 4 + touch 4.
+  assert step_rule.state_size(12) == 12 + 15 == 27
+  assert step_rule.state_size(12, include_phases=True) == 31
+  assert step_rule.state_size(10) == 25
+  # A reading: linvel, gyro, quaternion, touch, accelerometer, torso position
+  # and z axis (3 + 3 + 4 + 4 + 3 + 3 + 3 = 23), then 8 joint angles, 8
+  # speeds, 8 forces and 4 feet x 3 coordinates (36): 59.
+  assert step_rule.READING_SIZE == 59
 
 
 def test_step_outcome_measures_height_above_the_ground_under_the_torso():
