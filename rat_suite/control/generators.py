@@ -14,8 +14,9 @@ gait parameters p (metres) by an affine map, the *range convention*:
               range: a = 0 is still the template, and the template is the
               edge of Table II's box. As the map is affine per parameter with
               a positive slope, the clip is a clip of the action
-              (`action_bounds`: [0, 1] for every parameter but p3's,
-              [-1, 1]), so the map stays affine on the clipped action.
+              (`action_bounds`: [0, 1] for p0-p2 and p11, [-1, 0] for
+              p4-p10, [-1, 1] for p3: the half of each range towards 0), so
+              the map stays affine on the clipped action.
 
 The parameters then give the swing control points of Table I,
 
