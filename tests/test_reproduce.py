@@ -533,3 +533,12 @@ def test_ablation_tables_each_factor_beside_the_baselines(
   assert '**continuity** (`controller_config.continuity`)' in text
   assert '| `ours_at_lift_off` | ' in text
   assert 'advance on random (m) | advance on flat (m)' in text
+
+
+def test_on_step_grid_by_hand():
+  """Iterations ending at 100, 200, 300 steps with values 1, NaN, 0.5: the
+  NaN keeps 1, a collapse to 0.5 shows (no best-so-far), NaN before any."""
+  got = paper.on_step_grid(
+    [100, 200, 300], [1.0, float('nan'), 0.5], [50, 100, 250, 300, 400]
+  )
+  np.testing.assert_array_equal(got, [np.nan, 1.0, 1.0, 0.5, 0.5])

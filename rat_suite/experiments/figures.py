@@ -47,8 +47,8 @@ def training_curves(
     path: The PNG to write.
     labels: Method -> name in the legend.
     colors: Method -> colour.
-    x_key: 'epochs', or 'steps' (environment steps: the best maximum
-      advance so far, the axis that ARS and PPO share).
+    x_key: 'epochs', or 'steps' (environment steps, the axis that ARS and
+      PPO share).
   """
   plt = _pyplot()
   tasks = list(dict.fromkeys(c['task'] for c in curves))
@@ -87,7 +87,7 @@ def training_curves(
       ax.set_ylabel('max advance per epoch (m)')
     else:
       ax.set_xlabel('environment steps')
-      ax.set_ylabel('best max advance so far (m)')
+      ax.set_ylabel('max advance of the training episodes (m)')
     ax.grid(alpha=0.3)
   for ax in list(axes.flat)[len(tasks) :]:
     ax.axis('off')

@@ -552,8 +552,9 @@ def ppo(ctx: Context) -> dict[str, Any]:
   """PPO-end, PPO-pos and ours on flat and 'random', equal step budgets.
 
   Curves: each run's per-update (PPO) or per-epoch (ARS) maximum advance of
-  its training episodes, against its cumulative environment steps, averaged
-  over seeds on a common grid of steps. Tests: each run's policy (ARS: the
+  its training episodes (Fig. 5's measure, not a best-so-far: a collapse
+  shows), against its cumulative environment steps, averaged over seeds on
+  a common grid of steps (`on_step_grid`). Tests: each run's policy (ARS: the
   validation-best; PPO: the last) on the protocol's test episodes of the task
   it trained on. Cost: each run's training wall time and steps per second.
   """
@@ -568,14 +569,8 @@ def ppo(ctx: Context) -> dict[str, Any]:
       seed_curves = []
       for spec in seeds:
         progress = _trainer(spec).progress(_dir(ctx, spec))
-        steps = np.asarray(progress['total_steps'], dtype=float)
-        best = np.asarray(progress['max_advance'], dtype=float)
-        # An update in which no episode ended has NaN: carry the last value.
-        best = np.maximum.accumulate(np.where(np.isfinite(best), best, -np.inf))
-        # The best advance so far at each grid point (a step curve).
-        index = np.searchsorted(steps, grid, side='right') - 1
         seed_curves.append(
-          np.where(index >= 0, best[np.maximum(index, 0)], np.nan)
+          on_step_grid(progress['total_steps'], progress['max_advance'], grid)
         )
       values = np.array(seed_curves)
       with warnings.catch_warnings():  # Grid points before any episode ended.
@@ -628,6 +623,32 @@ def ppo(ctx: Context) -> dict[str, Any]:
       curves, {}, path, labels=_labels(), colors=_colors(), x_key='steps'
     ),
   }
+
+
+def on_step_grid(steps, values, grid) -> np.ndarray:
+  """A run's per-iteration values read at environment-step grid points.
+
+  Each grid point takes the value of the last iteration that ended at or
+  before it; an iteration without a value (NaN: no PPO episode ended in it)
+  keeps the one before; NaN before the first value.
+
+  Args:
+    steps: (n,) cumulative environment steps at the end of each iteration,
+      increasing.
+    values: (n,) the iteration's value, NaN where it has none.
+    grid: (m,) environment steps to read at.
+  """
+  steps = np.asarray(steps, dtype=float)
+  values = np.asarray(values, dtype=float)
+  filled = values.copy()
+  for k in range(1, len(filled)):
+    if not np.isfinite(filled[k]):
+      filled[k] = filled[k - 1]
+  index = np.searchsorted(steps, np.asarray(grid, dtype=float), side='right')
+  out = np.full(len(index), np.nan)
+  seen = index > 0
+  out[seen] = filled[index[seen] - 1]
+  return out
 
 
 def ablation(ctx: Context) -> dict[str, Any]:
