@@ -20,6 +20,7 @@ import os
 import re
 from typing import Any
 
+from rat_suite.experiments import ablation as ablation_lib
 from rat_suite.experiments import methods
 from rat_suite.experiments import paper
 from rat_suite.experiments import protocol as protocol_lib
@@ -257,7 +258,11 @@ def ablation(data: dict[str, Any]) -> str:
     t for t in paper.ABLATION_TESTS if f'advance_{t}' in data['rows'][0]
   ]
   blocks = []
-  for factor, settings in data['factors'].items():
+  # In the study's own order (the JSON's keys are sorted).
+  order = [f for f in ablation_lib.FACTORS if f in data['factors']]
+  order += [f for f in data['factors'] if f not in order]
+  for factor in order:
+    settings = data['factors'][factor]
     rows = []
     for r in (r for r in data['rows'] if r['factor'] == factor):
       row = [f'`{r["method"]}`', r['reading']]
