@@ -254,14 +254,16 @@ class ProcessPoolBackend(Backend):
   def run(self, payload, jobs):
     shares = split_jobs(jobs, self._num_workers)
     for attempt in range(self._max_restarts + 1):
+      # The executor forgets its processes once broken: keep them to name
+      # the dead one, from before the submit (a worker may die, and be
+      # dropped, at once) and after it (the first submit starts them).
+      processes = dict(getattr(self._executor, '_processes', None) or {})
       try:
         futures = [
           self._executor.submit(_run_in_pool_worker, payload, share)
           for share in shares
         ]
-        # The executor forgets its processes once broken: keep them to name
-        # the dead one.
-        processes = dict(getattr(self._executor, '_processes', None) or {})
+        processes.update(getattr(self._executor, '_processes', None) or {})
         results = []
         for future in futures:
           results.extend(future.result()[1])
