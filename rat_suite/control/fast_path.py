@@ -148,10 +148,29 @@ def joint_targets_batch(feet: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def curve_joint_targets_batch(
-  actions: np.ndarray, times_s: np.ndarray, curve_map: AffineMap, clock
+  actions: np.ndarray,
+  times_s: np.ndarray,
+  curve_map: AffineMap,
+  clock,
+  swing_memory: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
   """The whole step of a curve interface in one compiled call: servo
-  targets (B, 8) and clamped (B, 4) of actions (B, n) at times (B,)."""
+  targets (B, 8) and clamped (B, 4) of actions (B, n) at times (B,).
+
+  With `swing_memory` = (swing_actions (B, legs, n), in_swing (B, legs)),
+  each swing curve is held from its lift-off (`kernels`), and the memory is
+  updated in place, so both must be C-contiguous float64 / bool arrays.
+  """
+  if swing_memory is None:
+    swing_actions = np.empty((0, NUM_LEGS, curve_map.matrix.shape[1]))
+    in_swing = np.empty((0, NUM_LEGS), dtype=np.bool_)
+  else:
+    swing_actions, in_swing = swing_memory
+    if not (swing_actions.flags.c_contiguous and in_swing.flags.c_contiguous):
+      raise ValueError(
+        'swing_actions and in_swing must be C-contiguous (they '
+        'are updated in place).'
+      )
   joints = np.empty((len(actions), 2 * NUM_LEGS))
   clamped = np.empty((len(actions), NUM_LEGS), dtype=np.bool_)
   kernels.curve_joint_targets_kernel(
@@ -165,42 +184,7 @@ def curve_joint_targets_batch(
     _KNEE_SIGNS,
     rat_constants.THIGH_LENGTH,
     rat_constants.SHANK_LENGTH,
-    joints,
-    clamped,
-  )
-  return joints, clamped
-
-
-def curve_joint_targets_latched_batch(
-  actions: np.ndarray,
-  times_s: np.ndarray,
-  curve_map: AffineMap,
-  clock,
-  swing_actions: np.ndarray,
-  in_swing: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-  """`curve_joint_targets_batch` with swing curves held from lift-off
-  (`kernels.curve_joint_targets_latched_kernel`); updates the memory
-  swing_actions (B, legs, n) and in_swing (B, legs) in place, so both must
-  be C-contiguous float64 / bool arrays."""
-  if not (swing_actions.flags.c_contiguous and in_swing.flags.c_contiguous):
-    raise ValueError(
-      'swing_actions and in_swing must be C-contiguous (they '
-      'are updated in place).'
-    )
-  joints = np.empty((len(actions), 2 * NUM_LEGS))
-  clamped = np.empty((len(actions), NUM_LEGS), dtype=np.bool_)
-  kernels.curve_joint_targets_latched_kernel(
-    np.ascontiguousarray(actions, np.float64),
-    np.ascontiguousarray(times_s, np.float64),
-    curve_map.matrix,
-    curve_map.offset,
-    clock.period_s,
-    clock.duty_factor,
-    clock.cycle_shifts,
-    _KNEE_SIGNS,
-    rat_constants.THIGH_LENGTH,
-    rat_constants.SHANK_LENGTH,
+    swing_memory is not None,
     swing_actions,
     in_swing,
     joints,

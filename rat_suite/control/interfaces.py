@@ -221,8 +221,8 @@ class _CurveInterface(ActionInterface):
   ) -> np.ndarray:
     """Servo targets (B, 8) with each swing curve held from lift-off; the
     memory swing_actions (B, 4, n) and in_swing (B, 4) is updated."""
-    return fast_path.curve_joint_targets_latched_batch(
-      actions, times_s, self._curve_map, self._clock, swing_actions, in_swing
+    return fast_path.curve_joint_targets_batch(
+      actions, times_s, self._curve_map, self._clock, (swing_actions, in_swing)
     )[0]
 
 

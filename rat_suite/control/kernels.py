@@ -139,49 +139,21 @@ def curve_joint_targets_kernel(
   knee_signs,
   thigh_length,
   shank_length,
+  latch,
+  swing_actions,
+  in_swing,
   joints_out,
   clamped_out,
 ):
   """The whole curve-interface step for a batch, in one call:
 
   action -> curve vector -> phases -> foot targets -> IK -> servo targets.
-  """
-  vector = np.empty(matrix.shape[0])
-  for b in range(actions.shape[0]):
-    _affine(matrix, offset, actions[b], vector)
-    for leg in range(cycle_shifts.shape[0]):
-      phase = _leg_phase(times_s[b], period_s, duty_factor, cycle_shifts[leg])
-      x, y = _foot_target(vector, phase, leg)
-      hip, knee, clamped = _leg_ik(
-        x, y, knee_signs[leg], thigh_length, shank_length
-      )
-      joints_out[b, 2 * leg] = hip
-      joints_out[b, 2 * leg + 1] = knee
-      clamped_out[b, leg] = clamped
 
-
-@_jit
-def curve_joint_targets_latched_kernel(
-  actions,
-  times_s,
-  matrix,
-  offset,
-  period_s,
-  duty_factor,
-  cycle_shifts,
-  knee_signs,
-  thigh_length,
-  shank_length,
-  swing_actions,
-  in_swing,
-  joints_out,
-  clamped_out,
-):
-  """`curve_joint_targets_kernel` with each leg's swing curve held from its
-  lift-off ('at_lift_off'): a leg entering swing stores the action in
-  swing_actions[b, leg] and follows that action's curve until touch-down;
-  in stance it follows the current action. Updates swing_actions (B, legs,
-  n) and in_swing (B, legs) in place.
+  With `latch` ('at_lift_off') each leg's swing curve is held from its
+  lift-off: a leg entering swing stores the action in swing_actions[b, leg]
+  and follows that action's curve until touch-down; in stance it follows the
+  current action. swing_actions (B, legs, n) and in_swing (B, legs) are then
+  updated in place; without `latch` they are not read (pass empty arrays).
   """
   vector = np.empty(matrix.shape[0])
   held = np.empty(matrix.shape[0])
@@ -189,14 +161,15 @@ def curve_joint_targets_latched_kernel(
     _affine(matrix, offset, actions[b], vector)
     for leg in range(cycle_shifts.shape[0]):
       phase = _leg_phase(times_s[b], period_s, duty_factor, cycle_shifts[leg])
-      if phase >= 1.0:
+      if latch and phase >= 1.0:
         if not in_swing[b, leg]:
           swing_actions[b, leg, :] = actions[b]
           in_swing[b, leg] = True
         _affine(matrix, offset, swing_actions[b, leg], held)
         x, y = _foot_target(held, phase, leg)
       else:
-        in_swing[b, leg] = False
+        if latch:
+          in_swing[b, leg] = False
         x, y = _foot_target(vector, phase, leg)
       hip, knee, clamped = _leg_ik(
         x, y, knee_signs[leg], thigh_length, shank_length
