@@ -346,7 +346,8 @@ class BatchedLocomotion(dm_env.Environment):
       else:
         memory = self._memory.take(sel)
         targets = task.joint_targets_batch(actions_go, steps_go, memory)
-        self._memory.put(sel, memory)
+        if not isinstance(sel, slice):  # A slice's views are updated already.
+          self._memory.put(sel, memory)
       if self._timed_servos:
         history = self._servo_history[sel]
         targets = task.servo_commands(

@@ -382,7 +382,7 @@ def test_reproduce_dry_run_lists_runs_and_time(tmp_path):
   assert not os.listdir(tmp_path)  # A dry run writes nothing.
 
 
-def test_ppo_experiment_trains_at_the_ars_budget_and_resumes(tmp_path):
+def test_ppo_experiment_trains_at_the_ars_budget_and_tests_like_ars(tmp_path):
   """The PPO comparison on the tiny protocol: PPO runs get the ARS runs'
   environment steps, are skipped when finished, and are tested like ARS."""
   tiny = protocol_lib.Protocol(**{**TINY.__dict__, 'seeds': (0,)})
@@ -426,12 +426,16 @@ def test_ppo_experiment_trains_at_the_ars_budget_and_resumes(tmp_path):
   assert (
     '| PPO-end | flat | ' in text and '| Ours (ARS + Bezier) | flat |' in text
   )
-  # The PPO policy is tested deterministically: the same numbers again.
-  again = paper.measured(ctx, 'ppo_end', spec, 'flat')
-  first = paper.measured(ctx, 'ppo_end', spec, 'flat')
-  assert [e['advance_distance'] for e in again] == [
-    e['advance_distance'] for e in first
+  # The PPO policy runs deterministically through `evaluate` (not the
+  # runner's cache): the same test episodes give the same numbers again.
+  policy = methods.get('ppo_end').trainer.policy(runs.run_dir(ctx.root, spec))
+  runs_of = [
+    [m.advance_distance for m in evaluation.evaluate(policy, 'flat', 2)]
+    for _ in range(2)
   ]
+  assert runs_of[0] == runs_of[1]
+  cached = paper.measured(ctx, 'ppo_end', spec, 'flat')
+  assert [e['advance_distance'] for e in cached] == runs_of[0]
 
 
 def test_a_run_locked_by_a_live_runner_is_left_to_it_then_taken_when_it_dies(

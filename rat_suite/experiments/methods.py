@@ -111,18 +111,13 @@ class ArsTrainer(Trainer):
     """The run's training config: the method's config file plus the
     protocol's settings."""
     config = training.default_config(method.controller, task)
-    config.seed = int(seed)
+    _set_run(config, seed, protocol)
     config.ars.num_epochs = protocol.num_epochs
     config.ars.validation_episodes = protocol.validation_episodes
     if protocol.num_directions is not None:
       config.ars.num_directions = protocol.num_directions
     if protocol.top_directions is not None:
       config.ars.top_directions = protocol.top_directions
-    config.env.initial_joint_noise = float(protocol.start_noise)
-    if protocol.episode_steps is not None:
-      config.env.episode_steps = protocol.episode_steps
-    if protocol.settle_steps is not None:
-      config.env.settle_steps = protocol.settle_steps
     config.backend = execution.backend
     config.num_workers = execution.num_workers
     config.ray_address = execution.ray_address
@@ -133,8 +128,7 @@ class ArsTrainer(Trainer):
       if execution.backend == 'serial'
       else execution.num_workers or backends.default_num_workers()
     )
-    rollouts = 2 * config.ars.num_directions + protocol.validation_episodes
-    config.env.batch_size = math.ceil(rollouts / workers)
+    config.env.batch_size = math.ceil(protocol.rollouts_per_epoch / workers)
     apply_overrides(config, method.overrides)
     return config
 
@@ -181,9 +175,22 @@ class ArsTrainer(Trainer):
 def ars_budget_steps(protocol: protocol_lib.Protocol) -> int:
   """Environment steps of an ARS run of `protocol`: every rollout of every
   epoch, the validation ones included (the ARS progress' `total_steps`)."""
-  directions = protocol.num_directions or 16
-  rollouts = 2 * directions + protocol.validation_episodes
-  return protocol.num_epochs * rollouts * (protocol.episode_steps or 5000)
+  return (
+    protocol.num_epochs
+    * protocol.rollouts_per_epoch
+    * protocol.steps_per_episode
+  )
+
+
+def _set_run(config, seed: int, protocol: protocol_lib.Protocol) -> None:
+  """What every learner's run takes from the protocol: its seed, the start
+  noise and the episode's length and settling."""
+  config.seed = int(seed)
+  config.env.initial_joint_noise = float(protocol.start_noise)
+  if protocol.episode_steps is not None:
+    config.env.episode_steps = protocol.episode_steps
+  if protocol.settle_steps is not None:
+    config.env.settle_steps = protocol.settle_steps
 
 
 class PpoTrainer(Trainer):
@@ -217,12 +224,7 @@ class PpoTrainer(Trainer):
     from rat_suite.ppo import rat_env  # pylint: disable=g-import-not-at-top
 
     config = rat_env.default_config(method.controller, task)
-    config.seed = int(seed)
-    config.env.initial_joint_noise = float(protocol.start_noise)
-    if protocol.episode_steps is not None:
-      config.env.episode_steps = protocol.episode_steps
-    if protocol.settle_steps is not None:
-      config.env.settle_steps = protocol.settle_steps
+    _set_run(config, seed, protocol)
     config.ppo.total_steps = ars_budget_steps(protocol)
     apply_overrides(config, method.overrides)
     return config

@@ -149,7 +149,7 @@ class Context:
 
   @property
   def episode_steps(self) -> int:
-    return self.protocol.episode_steps or 5000
+    return self.protocol.steps_per_episode
 
 
 # --------------------------------------------------------------- helpers --

@@ -110,6 +110,16 @@ class Protocol:
         f'Protocol.start_noise must be >= 0, got {self.start_noise!r}.'
       )
 
+  @property
+  def rollouts_per_epoch(self) -> int:
+    """An ARS epoch's episodes: 2N training rollouts and the validation
+    ones (N defaults to the paper's 16)."""
+    return 2 * (self.num_directions or 16) + self.validation_episodes
+
+  @property
+  def steps_per_episode(self) -> int:
+    return self.episode_steps or 5000
+
   def describe(self) -> dict:
     """The protocol as JSON-ready data, with the seed streams spelled out."""
     out = dataclasses.asdict(self)
@@ -155,14 +165,12 @@ def get(name: str) -> Protocol:
 
 def epoch_seconds(protocol: Protocol, task: str) -> float:
   """Estimated wall time of one epoch of `protocol` on `task`, 2 cores."""
-  directions = protocol.num_directions or 16
-  rollouts = 2 * directions + protocol.validation_episodes
-  steps = (protocol.episode_steps or 5000) / 5000
   return (
     EPOCH_SECONDS_FLAT
-    * rollouts
+    * protocol.rollouts_per_epoch
     / 33
-    * steps
+    * protocol.steps_per_episode
+    / 5000
     * SCENE_COST.get(task, max(SCENE_COST.values()))
   )
 
