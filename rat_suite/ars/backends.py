@@ -207,7 +207,12 @@ def _check_workers(num_workers: int) -> int:
 
 
 def _dead_workers(processes) -> str:
-  """'pid N (exit code -9)' for each process that ended abnormally."""
+  """'pid N (exit code -9)' for each process that ended abnormally.
+
+  Call it only after the broken executor's shutdown(wait=True): its manager
+  thread reaps the workers, and a second waitpid racing it gets ECHILD and
+  reads no exit code (CI lost the killed worker's name that way).
+  """
   dead = []
   for pid, process in processes.items():
     process.join(timeout=1.0)
@@ -269,8 +274,10 @@ class ProcessPoolBackend(Backend):
           results.extend(future.result()[1])
         return results
       except concurrent.futures.process.BrokenProcessPool:
+        # The manager thread has terminated the other workers; waiting for
+        # it to join them all is quick and leaves their exit codes set.
+        self._executor.shutdown(wait=True, cancel_futures=True)
         dead = _dead_workers(processes)
-        self._executor.shutdown(wait=False, cancel_futures=True)
         if attempt == self._max_restarts:
           raise WorkerDiedError(
             f'Rollout worker(s) {dead} died {attempt + 1} times in one '
