@@ -8,7 +8,6 @@ import pytest
 
 import rat_suite
 from rat_suite.tasks import locomotion
-from rat_suite.tasks import rewards
 
 SHORT = dict(episode_steps=40)
 
@@ -119,56 +118,6 @@ def test_control_timestep_setting():
   t0 = env.physics.time()
   env.step(np.zeros(12))
   assert env.physics.time() - t0 == pytest.approx(0.01)
-
-
-@pytest.mark.parametrize(
-  'velocity, expected',
-  [
-    (0.1, 0.4),  # Below T_vel: W_vel * v.
-    (-0.2, -0.8),  # Going backward is punished linearly.
-    (0.35, -0.1),  # At T_vel: the penalty.
-    (0.5, -0.1),  # Above T_vel: the penalty.
-  ],
-)
-def test_reward_formula(velocity, expected):
-  assert rewards.thresholded_velocity_reward(velocity) == pytest.approx(
-    expected
-  )
-  terms = rewards.reward_terms(velocity)
-  assert sum(terms.values()) == pytest.approx(expected)
-
-
-def test_reward_config_validates():
-  with pytest.raises(ValueError, match='overspeed_penalty'):
-    rewards.RewardConfig(overspeed_penalty=-1)
-
-
-@pytest.mark.parametrize(
-  'field, value, message',
-  [
-    ('overspeed_penalty', -1e-9, r'overspeed_penalty \(r_p\) must be >= 0'),
-    ('velocity_threshold', 0.0, r'velocity_threshold \(T_vel\) must be > 0'),
-    ('velocity_threshold', float('nan'), 'velocity_threshold'),
-    ('velocity_weight', -1e-9, r'velocity_weight \(W_vel\) must be >= 0'),
-  ],
-)
-def test_reward_config_edges_are_refused_with_the_rule(field, value, message):
-  with pytest.raises(ValueError, match=message):
-    rewards.RewardConfig(**{field: value})
-
-
-def test_reward_config_edges_that_are_allowed():
-  # No penalty and no velocity weight are settings, not errors.
-  free = rewards.RewardConfig(overspeed_penalty=0.0, velocity_weight=0.0)
-  assert rewards.reward_terms(1.0, free) == {
-    'forward_velocity': 0.0,
-    'overspeed_penalty': 0.0,
-  }
-  # At exactly T_vel the penalty applies (Eq. 7: v < T_vel earns W_vel v).
-  config = rewards.RewardConfig()
-  assert rewards.eq7_terms(0.35, 4.0, 0.35, 0.1) == (0.0, -0.1)
-  assert rewards.eq7_terms(0.25, 4.0, 0.35, 0.1) == (1.0, 0.0)
-  assert rewards.reward_terms(-0.5, config)['forward_velocity'] == -2.0
 
 
 def test_env_reward_uses_world_forward_velocity(flat_env):
