@@ -199,3 +199,124 @@ def test_tilt_limit_and_contact_helper():
   mask = np.array([False, True, False])
   assert falls.contacts_touch_any(np.array([[0, 1]]), mask)
   assert not falls.contacts_touch_any(np.zeros((0, 2), dtype=int), mask)
+
+
+def test_tilt_limit_bounds_and_messages():
+  # (0, 180] is allowed, ends and fractions included: half a degree, and
+  # on its back (180 degrees: up_z -1, so nothing short of upside down).
+  assert falls.FallRule(max_tilt_deg=0.5).max_tilt_deg == 0.5
+  assert falls.FallRule(max_tilt_deg=180.0).min_up_z == -1.0
+  assert falls.max_tilt_to_min_up_z(0.5) == pytest.approx(
+    math.cos(math.radians(0.5))
+  )
+  assert falls.max_tilt_to_min_up_z(180.0) == -1.0
+  for bad in (0.0, -1.0, 180.5, float('nan')):
+    message = rf'max_tilt_deg must lie in \(0, 180\], got {bad!r}\.'
+    with pytest.raises(ValueError, match=message):
+      falls.FallRule(max_tilt_deg=bad)
+    with pytest.raises(ValueError, match=message):
+      falls.max_tilt_to_min_up_z(bad)
+
+
+def test_bad_rule_messages_name_the_rule():
+  with pytest.raises(
+    ValueError, match=r'min_height_m must be finite or None, got nan\.'
+  ):
+    falls.FallRule(min_height_m=float('nan'))
+  with pytest.raises(ValueError, match=r'stuck_time_s must be >= 0, got -1\.'):
+    falls.FallRule(stuck_time_s=-1)
+  with pytest.raises(
+    ValueError, match=r'control_timestep must be positive, got 0\.0\.'
+  ):
+    _RULE.stuck_steps(0.0)
+  with pytest.raises(
+    ValueError,
+    match='This rule counts body contacts: give body_touches.',
+  ):
+    _one(falls.CONTACT_RULE, 1.0, 0.05)
+
+
+def test_exactly_at_the_height_limit_is_not_low():
+  # Low means strictly below min_height_m (0.03 m): 0.03 itself is not.
+  assert _one(_RULE, 1.0, 0.03, low_steps=499) == (False, 0)
+  assert _one(_RULE, 1.0, 0.0299, low_steps=499) == (True, 500)
+
+
+def test_body_touches_given_as_numbers_still_give_bool_falls():
+  fallen, count = falls.fall_step(
+    falls.CONTACT_RULE,
+    np.ones(3),
+    np.full(3, 0.05),
+    np.zeros(3, dtype=np.int64),
+    _DT,
+    np.array([0, 1, 2]),  # Counts of touching geoms: 0 is no touch.
+  )
+  assert fallen.dtype == bool and count.dtype == np.int64
+  np.testing.assert_array_equal(fallen, [False, True, True])
+
+
+def _probe_scene(excluded_layers=0, obstacle_in_a_body=False):
+  """A floor, a 10 cm box over x, y >= 0 and a stack of thin plates.
+
+  The plates (each 1 mm thick, 1 mm apart, from z = 0.3 up) lie above the
+  box; they are the geoms the probe is told to pass through.
+  """
+  arena = mjcf.RootElement()
+  arena.worldbody.add('geom', type='plane', size=(1, 1, 0.1))
+  parent = arena.worldbody
+  if obstacle_in_a_body:
+    parent = arena.worldbody.add('body', pos=(0, 0, 0))
+  parent.add('geom', type='box', pos=(0.5, 0.5, 0.05), size=(0.5, 0.5, 0.05))
+  for layer in range(excluded_layers):
+    arena.worldbody.add(
+      'geom',
+      type='box',
+      pos=(0, 0, 0.3 + 0.002 * layer),
+      size=(2, 2, 0.0005),
+    )
+  physics = mjcf.Physics.from_mjcf_model(arena)
+  exclude = np.zeros(physics.model.ngeom, dtype=bool)
+  exclude[2:] = True  # The plates; geoms 0 and 1 are the floor and box.
+  return physics.model.ptr, physics.data.ptr, exclude
+
+
+def test_probe_goes_straight_down():
+  # 1 cm off the box's corner, 0.2 m up: straight down is the floor, 0.2 m
+  # below. A ray leaning towards +x or +y would hit the box top (0.1 m).
+  model, data, exclude = _probe_scene()
+  assert falls.height_above_terrain(
+    model, data, np.array([-0.01, -0.01, 0.2]), exclude
+  ) == pytest.approx(0.2)
+  assert falls.height_above_terrain(
+    model, data, np.array([0.01, 0.01, 0.2]), exclude
+  ) == pytest.approx(0.1)
+
+
+def test_probe_stops_on_an_obstacle_in_a_body_of_its_own():
+  # Obstacles need not be world geoms: the box in body 1 still counts.
+  model, data, exclude = _probe_scene(obstacle_in_a_body=True)
+  assert falls.height_above_terrain(
+    model, data, np.array([0.5, 0.5, 0.2]), exclude
+  ) == pytest.approx(0.1)
+
+
+def test_probe_from_integer_coordinates_through_excluded_geoms():
+  # Start 1 m up at (-1, -1), through 3 plates to the floor: 1 m, whether the
+  # point is given in floats or in ints.
+  model, data, exclude = _probe_scene(excluded_layers=3)
+  for point in ([-1, -1, 1], np.array([-1.0, -1.0, 1.0])):
+    assert falls.height_above_terrain(
+      model, data, point, exclude
+    ) == pytest.approx(1.0, abs=1e-5)
+
+
+def test_probe_gives_up_after_max_hits_excluded_geoms():
+  # A ray from inside a plate stops where it leaves it, so each of 8 plates
+  # costs 2 hits: the default 16 end below the last plate with nothing
+  # found yet; one more reaches the floor 1 m below.
+  model, data, exclude = _probe_scene(excluded_layers=8)
+  point = np.array([-0.5, -0.5, 1.0])
+  assert falls.height_above_terrain(model, data, point, exclude) == math.inf
+  assert falls.height_above_terrain(
+    model, data, point, exclude, max_hits=17
+  ) == pytest.approx(1.0, abs=1e-4)
