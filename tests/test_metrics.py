@@ -302,3 +302,298 @@ def test_a_known_path_along_a_diagonal_goal():
 )
 def test_deviation_by_hand(along, across, expected):
   assert metrics.deviated(np.array(along), np.array(across)) is expected
+
+
+def test_episode_as_dict_holds_every_measure_by_name():
+  episode = metrics.episode_metrics(
+    [[0.0, 0.0], [0.5, 0.0]],
+    heights=[0.05, 0.05],
+    accelerations=[[0.0, 0.0, 9.81]],
+    goal_direction=np.array([1.0, 0.0]),
+    fell=False,
+    control_timestep=0.25,
+  )
+  # One 0.25 s step of 0.5 m: 2 m/s; one accelerometer row: no spread.
+  assert episode.as_dict() == {
+    'advance_distance': 0.5,
+    'max_advance': 0.5,
+    'max_lateral_offset': 0.0,
+    'fell': False,
+    'steps': 1,
+    'duration_s': 0.25,
+    'accelerometer_std': [0.0, 0.0, 0.0],
+    'max_climb': 0.0,
+    'deviated': False,
+    'mean_forward_speed': 2.0,
+  }
+
+
+def test_an_episode_of_no_steps():
+  episode = metrics.episode_metrics(
+    [[1.0, 2.0]],
+    heights=[0.05],
+    accelerations=np.zeros((0, 3)),
+    goal_direction=np.array([0.0, 1.0]),
+    fell=False,
+    control_timestep=0.01,
+  )
+  assert episode.steps == 0 and episode.duration_s == 0.0
+  assert episode.accelerometer_std == (0.0, 0.0, 0.0)
+  assert episode.mean_forward_speed == 0.0
+
+
+def test_progress_along_refuses_anything_but_a_path_of_points():
+  message = r'positions_xy must have shape \(T >= 1, 2\), got '
+  for bad, shape in (
+    (np.zeros(3), r'\(3,\)'),
+    (np.zeros((3, 3)), r'\(3, 3\)'),
+    (np.zeros((0, 2)), r'\(0, 2\)'),
+  ):
+    with pytest.raises(ValueError, match=message + shape + r'\.'):
+      metrics.progress_along(bad, np.array([1.0, 0.0]))
+
+
+def test_deviation_edges_and_message():
+  # Exactly 0.2 m to the side is within the tolerated lateral limit.
+  assert not metrics.deviated(np.array([0.0, 0.0]), np.array([0.0, 0.2]))
+  assert metrics.deviated(np.array([0.0, 0.0]), np.array([0.0, 0.2001]))
+  # Exactly on the 30 degree wedge's edge (0.577 m to the side at 1 m) is
+  # still inside it.
+  edge = math.tan(math.radians(30.0))
+  assert not metrics.deviated(np.array([0.0, 1.0]), np.array([0.0, edge]))
+  assert metrics.deviated(np.array([0.0, 1.0]), np.array([0.0, edge + 1e-6]))
+  with pytest.raises(
+    ValueError, match=r'along \(3,\) and across \(2,\) differ\.'
+  ):
+    metrics.deviated(np.zeros(3), np.zeros(2))
+
+
+def test_obstacle_clearance_with_touch_given_as_numbers():
+  # Touch flags as 0/1 counts mean the same as bools: the touching foot
+  # (1) over the 1 cm obstacle is not counted, the swinging one (0) is.
+  feet = np.array([[0.03, 0.05]])
+  ground = np.full((1, 2), 0.01)
+  np.testing.assert_allclose(
+    metrics.obstacle_clearances(feet, ground, np.array([[1, 0]])),
+    [[np.nan, 0.04]],
+  )
+
+
+def test_obstacle_clearance_counts_only_ground_above_the_obstacle_limit():
+  # A 2 mm rise is still floor; 2.5 mm is an obstacle (limit 2 mm). Over a
+  # raised floor at 0.1 m the limit is 0.102 m.
+  feet = np.full((1, 2), 0.2)
+  ground = np.array([[0.002, 0.0025]])
+  touching = np.zeros((1, 2), dtype=bool)
+  np.testing.assert_allclose(
+    metrics.obstacle_clearances(feet, ground, touching),
+    [[np.nan, 0.1975]],
+  )
+  np.testing.assert_allclose(
+    metrics.obstacle_clearances(feet, ground + 0.1, touching, floor_height=0.1),
+    [[np.nan, 0.0975]],
+  )
+  # The limit is a parameter: at 3 mm neither counts.
+  assert math.isnan(
+    metrics.max_obstacle_clearance(
+      feet, ground, touching, obstacle_min_height=0.003
+    )
+  )
+  assert metrics.max_obstacle_clearance(
+    feet, ground + 0.1, touching, 0.1, 0.0001
+  ) == pytest.approx(0.098)
+
+
+def test_obstacle_clearance_shape_messages():
+  feet = np.zeros((3, 2))
+  with pytest.raises(
+    ValueError, match=r'foot_heights must have shape \(T, n\), got \(3,\)\.'
+  ):
+    metrics.obstacle_clearances(np.zeros(3), feet, feet > 0)
+  with pytest.raises(
+    ValueError, match=r'ground_heights must have shape \(T, 2\), got \(3, 4\)'
+  ):
+    metrics.obstacle_clearances(feet, np.zeros((3, 4)), feet > 0)
+  with pytest.raises(
+    ValueError,
+    match=r'foot_heights \(3, 2\), ground_heights \(2, 2\) and foot_touching '
+    r'\(3, 2\) must have the same shape\.',
+  ):
+    metrics.obstacle_clearances(feet, np.zeros((2, 2)), feet > 0)
+  with pytest.raises(ValueError, match=r'foot_touching \(2, 2\) must have'):
+    metrics.obstacle_clearances(feet, feet, np.zeros((2, 2), dtype=bool))
+
+
+def test_peak_joint_speeds_of_no_steps_are_zero():
+  np.testing.assert_array_equal(
+    metrics.peak_joint_speeds(np.zeros((0, 8))), np.zeros(8)
+  )
+
+
+def test_dominant_frequency_of_the_shortest_trace():
+  # 4 samples of sin(2 pi t) at 0.25 s: 0, 1, 0, -1. Its (padded) power
+  # |1 - e^(-i pi f)|^2 = 2 - 2 cos(pi f) peaks at f = 1 Hz, below Nyquist.
+  angles = np.tile([[0.0], [1.0], [0.0], [-1.0]], (1, 8))
+  assert metrics.dominant_frequency(angles, 0.25) == 1.0
+  assert metrics.dominant_frequency(angles[:3], 0.25) == 0.0
+
+
+def test_dominant_frequency_of_a_nanoradian_jitter_is_zero():
+  # +-1e-9 rad around a fixed angle: at the stillness limit, not above it.
+  angles = np.zeros((100, 8))
+  angles[::2] = 1e-9
+  angles[1::2] = -1e-9
+  assert metrics.dominant_frequency(angles, _DT) == 0.0
+  # A milliradian sway is a cycle, however weak its (unnormalised) power.
+  t = _time(1000)
+  angles = np.tile(1e-3 * np.sin(2 * np.pi * 2.0 * t)[:, None], (1, 8))
+  assert metrics.dominant_frequency(angles, _DT) == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize(
+  'trot_joints, trot_amplitude, buzz_amplitude, expected_hz',
+  [
+    # Summed power, not amplitude: 8 joints x 0.05 rad of trot is more
+    # amplitude (0.4) than one joint's 0.3 rad buzz, but less power (8 x
+    # 0.0025 = 0.02 against 0.09).
+    (8, 0.05, 0.3, 20.0),
+    # Power, not a higher power: 4 x 0.1^2 = 0.04 beats 0.18^2 = 0.0324,
+    # though 4 x 0.1^3 = 0.004 would lose to 0.18^3 = 0.0058.
+    (4, 0.1, 0.18, 1.0),
+  ],
+)
+def test_dominant_frequency_sums_power_spectra(
+  trot_joints, trot_amplitude, buzz_amplitude, expected_hz
+):
+  t = _time(1000)  # 10 s: 1 and 20 Hz are whole numbers of cycles.
+  angles = np.zeros((1000, 9))
+  angles[:, :trot_joints] = trot_amplitude * np.sin(2 * np.pi * t)[:, None]
+  angles[:, 8] = buzz_amplitude * np.sin(2 * np.pi * 20.0 * t)
+  assert metrics.dominant_frequency(angles, _DT) == pytest.approx(expected_hz)
+
+
+def test_feet_down_above_the_threshold():
+  touch = np.array([[0.0, 0.5, 1.0, 2.0]])
+  np.testing.assert_array_equal(
+    metrics.feet_down(touch), [[False, True, True, True]]
+  )
+  np.testing.assert_array_equal(
+    metrics.feet_down(touch, threshold=1.0), [[False, False, False, True]]
+  )
+
+
+def test_foot_slip_of_two_rows_one_row_and_a_threshold():
+  positions = np.zeros((2, 4, 3))
+  positions[1, :, :2] = (0.03, 0.04)  # Every foot slides 5 cm (3-4-5).
+  touch = np.array([[0.5, 2.0, 2.0, 0.0], [0.5, 2.0, 0.5, 2.0]])
+  np.testing.assert_allclose(
+    metrics.foot_slip(positions, touch), [0.05, 0.05, 0.05, 0.0]
+  )
+  # Above 1 N only foot 2 is loaded at both rows.
+  np.testing.assert_allclose(
+    metrics.foot_slip(positions, touch, threshold=1.0), [0.0, 0.05, 0.0, 0.0]
+  )
+  np.testing.assert_array_equal(
+    metrics.foot_slip(positions[:1], touch[:1]), np.zeros(4)
+  )
+
+
+def test_trace_shape_messages_name_the_trace_and_the_shape():
+  with pytest.raises(
+    ValueError, match=r'joint_angles must have shape \(T, n\), got \(5,\)\.'
+  ):
+    metrics.dominant_frequency(np.zeros(5), _DT)
+  with pytest.raises(
+    ValueError, match=r'joint_velocities must have shape \(T, n\), got \(5,\)'
+  ):
+    metrics.peak_joint_speeds(np.zeros(5))
+  with pytest.raises(
+    ValueError,
+    match=r'foot_positions must have shape \(T, 4, 3\), got \(5, 3, 3\)\.',
+  ):
+    metrics.foot_slip(np.zeros((5, 3, 3)), np.zeros((5, 4)))
+  with pytest.raises(
+    ValueError, match=r'foot_touch must have shape \(T, 4\), got \(5, 3\)\.'
+  ):
+    metrics.feet_down(np.zeros((5, 3)))
+  with pytest.raises(
+    ValueError, match=r'joint_torques must have shape \(T, n\), got \(5,\)\.'
+  ):
+    metrics.mechanical_energy(np.zeros(5), np.zeros((5, 8)), _DT)
+  with pytest.raises(
+    ValueError,
+    match=r'joint_velocities must have shape \(T, 8\), got \(5, 7\)\.',
+  ):
+    metrics.mechanical_energy(np.zeros((5, 8)), np.zeros((5, 7)), _DT)
+  with pytest.raises(
+    ValueError,
+    match=r'joint_torques \(5, 8\) and joint_velocities \(4, 8\) differ\.',
+  ):
+    metrics.mechanical_energy(np.zeros((5, 8)), np.zeros((4, 8)), _DT)
+  with pytest.raises(
+    ValueError, match=r'actuator_forces must have shape \(T, n\), got \(5,\)'
+  ):
+    metrics.shaft_torques(np.zeros(5), np.zeros((5, 8)), np.zeros(8))
+  with pytest.raises(
+    ValueError,
+    match=r'joint_velocities must have shape \(T, 8\), got \(5, 7\)\.',
+  ):
+    metrics.shaft_torques(np.zeros((5, 8)), np.zeros((5, 7)), np.zeros(8))
+
+
+def test_gait_realism_of_a_still_episode():
+  # Nothing moves: every speed, the p99 and the energy are 0.
+  report = metrics.gait_realism(
+    np.zeros((3, 8)),
+    np.zeros((3, 8)),
+    np.zeros((3, 8)),
+    np.ones((3, 4)),
+    np.zeros((3, 4, 3)),
+    _DT,
+    0.3,
+    0.0,
+    6.5,
+  )
+  assert report.peak_joint_speed == 0.0 and report.joint_speed_p99 == 0.0
+  assert report.peak_speed_ratio == 0.0 and report.mechanical_energy_j == 0.0
+
+
+def test_gait_realism_of_an_episode_of_no_steps():
+  report = metrics.gait_realism(
+    np.zeros((0, 8)),
+    np.zeros((0, 8)),
+    np.zeros((0, 8)),
+    np.zeros((0, 4)),
+    np.zeros((0, 4, 3)),
+    _DT,
+    0.3,
+    0.0,
+    6.5,
+  )
+  assert report.peak_joint_speeds == (0.0,) * 8
+  assert report.joint_speed_p99 == 0.0 and report.mean_power_w == 0.0
+  assert report.foot_slip_per_foot == (0.0,) * 4
+  assert report.airborne_fraction == 0.0
+
+
+def test_gait_realism_passes_the_touch_threshold_on():
+  # Readings of 0.5 N: down with the default threshold (0 N), in the air
+  # with a 1 N one; the 3-4-5 slide then counts only below it.
+  positions = np.zeros((2, 4, 3))
+  positions[1, :, :2] = (0.03, 0.04)
+  common = (
+    np.zeros((2, 8)),
+    np.zeros((2, 8)),
+    np.zeros((2, 8)),
+    np.full((2, 4), 0.5),
+    positions,
+    _DT,
+    0.3,
+    1.0,
+    6.5,
+  )
+  default = metrics.gait_realism(*common)
+  assert default.airborne_fraction == 0.0
+  assert default.foot_slip_m == pytest.approx(0.05)
+  strict = metrics.gait_realism(*common, touch_threshold=1.0)
+  assert strict.airborne_fraction == 1.0 and strict.foot_slip_m == 0.0
