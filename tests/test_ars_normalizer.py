@@ -260,9 +260,11 @@ def test_stats_are_immutable_copies():
     (-1, [0.0], [0.0], 'count must be finite and >= 0'),
     (np.nan, [0.0], [0.0], 'count must be finite and >= 0'),
     (1, [0.0, 1.0], [0.0], 'same shape'),
-    (1, [[0.0]], [[0.0]], '1-D'),
-    (2, [0.0], [-1.0], 'm2'),
-    (2, [np.inf], [0.0], 'finite'),
+    (1, [[0.0]], [0.0], r'mean must be a 1-D array, got shape \(1, 1\)\.'),
+    (1, [0.0], [[0.0]], r'm2 must be a 1-D array, got shape \(1, 1\)\.'),
+    (2, [0.0], [-1.0], r'm2 \(a sum of squared deviations\) must be >= 0\.'),
+    (2, [np.inf], [0.0], r'mean and m2 must be finite\.'),
+    (2, [0.0], [np.nan], r'mean and m2 must be finite\.'),
   ],
 )
 def test_invalid_stats_are_rejected(count, mean, m2, message):
@@ -287,3 +289,58 @@ def test_stats_survive_pickling_for_worker_processes():
   stats = normalizer.stats_from_batch(_batch(7))
   copy = pickle.loads(pickle.dumps(stats))
   assert _bits(copy) == _bits(stats)
+
+
+def test_stats_hold_float64_copies_of_what_they_are_given():
+  stats = normalizer.ObservationStats(2, [1, 2], [0, 8])
+  assert stats.mean.dtype == np.float64 and stats.m2.dtype == np.float64
+  np.testing.assert_array_equal(stats.sample_std, [0.0, np.sqrt(8.0)])
+
+
+def test_float32_observations_are_averaged_in_float64():
+  # 2^24 and 2^24 + 2 are float32 numbers, their mean 2^24 + 1 is not: in
+  # float32 it would round to 2^24. The statistics keep it exactly.
+  big = 2.0**24
+  batch = np.array([[big], [big + 2.0]], dtype=np.float32)
+  stats = normalizer.stats_from_batch(batch)
+  assert stats.mean[0] == big + 1.0
+  assert stats.m2[0] == 2.0  # (-1)^2 + 1^2.
+
+
+def test_empty_stats_sizes():
+  assert normalizer.empty_stats(0).size == 0
+  assert normalizer.empty_stats(np.int64(3)).size == 3
+  for bad in (True, -1, 2.5):
+    with pytest.raises(
+      ValueError, match=rf'size must be a non-negative integer, got {bad!r}\.'
+    ):
+      normalizer.empty_stats(bad)
+
+
+def test_bad_batches_and_floors_are_explained():
+  with pytest.raises(
+    ValueError,
+    match='observations must be finite: a NaN or inf would poison the '
+    'statistics of the whole run.',
+  ):
+    normalizer.stats_from_batch(np.array([[0.0, np.inf]]))
+  with pytest.raises(ValueError, match=r'std_floor must be >= 0, got -1\.0\.'):
+    normalizer.inverse_std(normalizer.empty_stats(1), std_floor=-1.0)
+
+
+def test_a_std_equal_to_the_floor_is_trusted():
+  # Two samples 0 and 1: m2 = 0.5, sample std sqrt(0.5 / 1) = 0.7071...;
+  # with the floor set to exactly that std it still divides.
+  stats = normalizer.stats_from_batch(np.array([[0.0], [1.0]]))
+  std = float(stats.sample_std[0])
+  np.testing.assert_array_equal(
+    normalizer.inverse_std(stats, std_floor=std), [1.0 / std]
+  )
+  # A floor above it: only centred. The floor reaches every entry point.
+  floor = 1.0
+  np.testing.assert_array_equal(normalizer.inverse_std(stats, floor), [1.0])
+  _, inverse = normalizer.normalization_arrays(stats, std_floor=floor)
+  np.testing.assert_array_equal(inverse, [1.0])
+  np.testing.assert_array_equal(
+    normalizer.normalize(stats, np.array([1.5]), std_floor=floor), [1.0]
+  )

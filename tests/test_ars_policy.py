@@ -155,3 +155,33 @@ def test_linear_policy_survives_pickling():
   copy = pickle.loads(pickle.dumps(linear))
   obs = rng.normal(size=OBS_SIZE)
   np.testing.assert_array_equal(copy(obs), linear(obs))
+
+
+def test_init_theta_of_one_input_and_one_output():
+  np.testing.assert_array_equal(policy.init_theta(1, 1), [[0.0]])
+  for sizes in ((0, 1), (1, 0)):
+    with pytest.raises(
+      ValueError,
+      match=r'obs_size and action_size must be >= 1, got '
+      f'{sizes[0]} and {sizes[1]}\\.',
+    ):
+      policy.init_theta(*sizes)
+
+
+def test_linear_policy_messages_and_settings():
+  stats = normalizer.stats_from_batch(np.array([[0.0, 0.0], [1.0, 2.0]]))
+  with pytest.raises(
+    ValueError,
+    match=r'The statistics have 2 components but theta of shape \(3, 1\) '
+    r'expects obs_size 3\.',
+  ):
+    policy.LinearPolicy(np.zeros((3, 1)), stats)
+  with pytest.raises(ValueError, match=r'^theta must be finite\.$'):
+    policy.LinearPolicy(np.array([[np.inf], [0.0]]), stats)
+  # theta given in ints is stored as float64.
+  linear = policy.LinearPolicy([[1], [0]], stats)
+  assert linear.theta.dtype == np.float64
+  # Sample stds sqrt(0.5) and sqrt(2) (means 0.5 and 1); a floor of 1.0 only
+  # centres the first: a = tanh(1 * (1.5 - 0.5)) = tanh(1).
+  floored = policy.LinearPolicy([[1.0], [0.0]], stats, std_floor=1.0)
+  np.testing.assert_allclose(floored(np.array([1.5, 0.0])), [np.tanh(1.0)])

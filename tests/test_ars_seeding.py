@@ -190,3 +190,25 @@ def test_streams_from_neighbouring_seeds_are_uncorrelated():
   # (0.05 and 0.035).
   for draw in draws:
     assert abs(draw.mean()) < 0.05 and abs(draw.std() - 1.0) < 0.035
+
+
+@pytest.mark.parametrize(
+  'call, name',
+  [
+    (lambda: seeding.direction_seed(-1, 0, 0), 'run_seed'),
+    (lambda: seeding.direction_seed(0, -1, 0), 'epoch'),
+    (lambda: seeding.direction_seed(0, 0, -1), 'direction_index'),
+    (lambda: seeding.terrain_seed(0, -1, 0, 'per_epoch'), 'epoch'),
+    (lambda: seeding.terrain_seed(0, 0, -1, 'per_epoch'), 'direction_index'),
+    (lambda: seeding.terrain_seed(-1, 0, 0, 'per_direction'), 'run_seed'),
+    (lambda: seeding.validation_seed(0, -1), 'index'),
+    (lambda: seeding.validation_seed(-1), 'run_seed'),
+    (lambda: seeding.test_seed(0, -1), 'index'),
+    (lambda: seeding.test_seed(-1, 0), 'run_seed'),
+  ],
+)
+def test_a_bad_coordinate_is_named(call, name):
+  with pytest.raises(
+    ValueError, match=rf'^{name} must be a non-negative integer, got -1\.$'
+  ):
+    call()

@@ -181,7 +181,16 @@ def test_inputs_are_not_modified_and_the_result_is_new():
       r'directions must have shape \(N, \*theta.shape\) = \(N, 1, 2\)',
     ),
     ({'directions': DIRECTIONS[0]}, 'directions must have shape'),
-    ({'directions': DIRECTIONS[:0]}, 'at least one direction'),
+    (
+      {
+        'directions': DIRECTIONS[:0],
+        'rewards_plus': R_PLUS[:0],
+        'rewards_minus': R_MINUS[:0],
+        'top_directions': 1,
+      },
+      'ars_update needs at least one direction.',
+    ),
+    ({'theta': np.float64(0.1)}, 'theta must have at least one dimension.'),
     ({'directions': np.full((3, 1, 2), np.nan)}, 'directions must be finite'),
     ({'rewards_plus': R_PLUS[:2]}, r'rewards_plus must have shape \(3,\)'),
     (
@@ -204,6 +213,15 @@ def test_inputs_are_not_modified_and_the_result_is_new():
       "Unknown step_along 'sideways'; allowed: unit, perturbation",
     ),
     ({'step_along': 'perturbation'}, 'needs the exploration noise'),
+    (
+      {'reward_std': 'median'},
+      "Unknown reward_std 'median'; allowed: kept_rewards, differences, sums.",
+    ),
+    (
+      {'step_along': 'perturbation', 'noise': 0.0},
+      r"step_along='perturbation' needs the exploration noise \(finite, > 0\)"
+      ', got noise=0.0.',
+    ),
     (
       {'step_along': 'perturbation', 'noise': -0.1},
       'needs the exploration noise',
@@ -304,3 +322,34 @@ def test_reward_std_readings_by_hand():
     update.ars_update(
       theta, directions, plus, minus, 0.1, 2, reward_std='rewards'
     )
+
+
+def test_one_direction_is_enough():
+  # N = b = 1: sigma_R = std{3, 1} = 1, step 0.5 / 1 * 2 * d0 = [1, 2].
+  result = update.ars_update(
+    THETA0, DIRECTIONS[:1], R_PLUS[:1], R_MINUS[:1], 0.5, 1
+  )
+  np.testing.assert_allclose(result.theta, [[1.1, 1.8]])
+  assert result.sigma_r == 1.0
+
+
+def test_integer_inputs_give_the_float_update():
+  # The hand-worked example with theta given in ints: [[0, 0]] + [0.5, 1.5].
+  result = update.ars_update([[0, 0]], DIRECTIONS, R_PLUS, R_MINUS, 0.5, 2)
+  assert result.theta.dtype == np.float64
+  np.testing.assert_allclose(result.theta, [[0.5, 1.5]])
+
+
+def test_ties_among_many_directions_go_to_the_lower_index():
+  # 40 directions in two tied groups: 20 to 39 score 2, 0 to 19 score 1.
+  # Best first, ties by index: 20..39, then 0..4 (a plain quicksort of
+  # this many equal keys would shuffle them).
+  scores = np.array([1.0] * 20 + [2.0] * 20)
+  kept = update.select_top_directions(scores, scores, 25)
+  np.testing.assert_array_equal(kept, list(range(20, 40)) + list(range(5)))
+
+
+def test_sample_directions_counts():
+  assert update.sample_directions(0, 0, (2, 3)).shape == (0, 2, 3)
+  with pytest.raises(ValueError, match=r'n must be >= 0, got -1\.'):
+    update.sample_directions(0, -1, (2, 3))
