@@ -154,3 +154,33 @@ def test_power_basis_hand_worked():
 def test_negative_degree_raises():
   with pytest.raises(ValueError, match='degree'):
     bezier.bernstein_basis(0.5, -1)
+
+
+def test_a_curve_of_one_control_point_is_that_point():
+  # Degree 0: one Bernstein weight, C(0, 0) s^0 (1 - s)^0 = 1 everywhere.
+  np.testing.assert_array_equal(
+    bezier.bernstein_basis([0.0, 0.3, 1.0], 0), [[1.0], [1.0], [1.0]]
+  )
+  np.testing.assert_array_equal(
+    bezier.bezier_curve([[0.2, -0.1]], [0.0, 0.5]), [[0.2, -0.1]] * 2
+  )
+  # Its derivative is 0; a line's is the constant P1 - P0 (degree 1 * diff).
+  np.testing.assert_array_equal(
+    bezier.bezier_derivative([[0.2, -0.1]], [0.0, 0.5]), np.zeros((2, 2))
+  )
+  np.testing.assert_array_equal(
+    bezier.bezier_derivative([[0.0, 0.0], [2.0, 4.0]], [0.0, 0.5, 1.0]),
+    [[2.0, 4.0]] * 3,
+  )
+
+
+@pytest.mark.parametrize(
+  'control_points, shape',
+  [([1.0, 2.0, 3.0], r'\(3,\)'), (np.zeros((0, 2)), r'\(0, 2\)')],
+)
+def test_control_points_must_be_a_column_of_points(control_points, shape):
+  with pytest.raises(
+    ValueError,
+    match=r'control_points must have shape \(n \+ 1, dim\), got ' + shape,
+  ):
+    bezier.bezier_curve(control_points, 0.5)

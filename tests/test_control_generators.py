@@ -321,7 +321,25 @@ def test_parameters_to_action_inverts():
 @pytest.mark.parametrize(
   'call, message',
   [
-    (lambda: generators.parameter_map('paper', K), 'convention'),
+    (
+      lambda: generators.parameter_map('paper', K),
+      "Unknown convention 'paper'; allowed: authors, table_ii, "
+      'authors_clipped.',
+    ),
+    (lambda: generators.action_bounds('paper'), "Unknown convention 'paper'"),
+    (
+      lambda: generators.parameter_map('authors', 0.0),
+      'k must be a positive finite length in metres, got 0.0.',
+    ),
+    (
+      lambda: generators.parameter_map('authors', 'three'),
+      "k must be a positive finite length in metres, got 'three'.",
+    ),
+    (
+      lambda: generators.paper_control_points(np.zeros(12), 'smooth'),
+      "Unknown continuity 'smooth'; allowed: none, tie_swing_ends, "
+      'at_lift_off.',
+    ),
     (lambda: generators.parameter_map('authors', -0.03), 'k must be'),
     (lambda: generators.parameter_map('authors', float('nan')), 'k must be'),
     (lambda: generators.parameter_map('authors', True), 'k must be'),
@@ -347,3 +365,36 @@ def test_every_corner_of_table_ii_gives_finite_curves():
       generators.action_to_parameters(np.array(signs), mapping)
     )
     assert np.all(np.isfinite(generators.foot_offsets(phases, curve)))
+
+
+def test_the_default_convention_is_the_authors():
+  authors = generators.parameter_map('authors', generators.DEFAULT_K)
+  default = generators.parameter_map()
+  np.testing.assert_array_equal(default.offset, authors.offset)
+  np.testing.assert_array_equal(default.slope, authors.slope)
+  np.testing.assert_array_equal(
+    generators.action_bounds(), np.tile([-1.0, 1.0], (12, 1))
+  )
+  np.testing.assert_array_equal(
+    generators.parameter_ranges(),
+    generators.parameter_ranges('authors', generators.DEFAULT_K),
+  )
+
+
+def test_parameter_ranges_scale_with_k():
+  # Every range is in units of k: doubling k doubles it. p0's authors' range
+  # is k (a - 1) over [-1, 1]: [-2k, 0].
+  np.testing.assert_allclose(
+    generators.parameter_ranges('authors', 0.06),
+    2.0 * generators.parameter_ranges('authors', 0.03),
+  )
+  np.testing.assert_allclose(
+    generators.parameter_ranges('authors', 0.06)[0], [-0.12, 0.0]
+  )
+
+
+def test_swing_apex_is_found_at_mid_swing():
+  # y(s) = 4 s (1 - s) (control heights 0, 2, 0) peaks at 1 at s = 0.5,
+  # one of the 2001 samples.
+  points = [[0.0, 0.0], [0.5, 2.0], [1.0, 0.0]]
+  assert generators.swing_apex_height(points) == pytest.approx(1.0, abs=1e-12)

@@ -217,3 +217,110 @@ def test_bad_inputs_raise():
     kinematics.inverse_kinematics(np.zeros((4, 2)), [1.0, 1.0])
   with pytest.raises(ValueError, match='positive'):
     kinematics.workspace_radii(0.0, 0.03)
+
+
+def test_link_lengths_are_checked_and_named():
+  with pytest.raises(
+    ValueError,
+    match=r'Link lengths must be positive, got thigh 0\.03, shank 0\.0\.',
+  ):
+    kinematics.workspace_radii(0.03, 0.0)
+  for lengths in ((0.0, 0.03), (0.03, 0.0)):
+    with pytest.raises(ValueError, match='Link lengths must be positive'):
+      kinematics.inverse_kinematics(np.zeros((1, 2)), [1.0], *lengths)
+
+
+def test_other_link_lengths_reach_every_solver():
+  # Thigh 0.1, shank 0.05: reach 0.05 to 0.15 m around the hip.
+  np.testing.assert_allclose(
+    kinematics.forward_kinematics([0.0, 0.0], 0.1, 0.05), [0.0, -0.15]
+  )
+  np.testing.assert_allclose(
+    kinematics.forward_kinematics([math.pi / 2, -math.pi / 2], 0.1, 0.05),
+    [0.1, -0.05],
+    atol=1e-15,
+  )
+  clamped, moved = kinematics.clamp_to_workspace(
+    [[0.0, -1.0], [0.0, -0.01], [0.0, -0.1]], 0.1, 0.05
+  )
+  np.testing.assert_allclose(clamped, [[0.0, -0.15], [0.0, -0.05], [0, -0.1]])
+  np.testing.assert_array_equal(moved, [True, True, False])
+  # A knee bent to 90 degrees: foot at (0.1, -0.05) is hip 90, knee -90.
+  solution = kinematics.inverse_kinematics([[0.1, -0.05]], [-1.0], 0.1, 0.05)
+  np.testing.assert_allclose(
+    solution.angles, [[math.pi / 2, -math.pi / 2]], atol=1e-12
+  )
+
+
+def test_targets_on_the_boundary_circles_are_not_moved():
+  targets = np.array([[0.0, -INNER], [0.0, -OUTER]])
+  clamped, moved = kinematics.clamp_to_workspace(targets)
+  np.testing.assert_array_equal(clamped, targets)
+  np.testing.assert_array_equal(moved, [False, False])
+  assert not kinematics.inverse_kinematics_batch(
+    targets, [1.0, 1.0]
+  ).clamped.any()
+  for x, y in targets:
+    assert kinematics.leg_inverse_kinematics(x, y, 1.0)[2] is False
+
+
+def test_a_target_at_the_hip_goes_straight_down_in_every_solver():
+  clamped, moved = kinematics.clamp_to_workspace([[0.0, 0.0], [1.0, 0.0]])
+  # The hip target has no direction: straight down to the inner circle. The
+  # one 1 m ahead keeps its direction, onto the outer circle.
+  np.testing.assert_array_equal(clamped, [[0.0, -INNER], [OUTER, 0.0]])
+  np.testing.assert_array_equal(moved, [True, True])
+  batch = kinematics.inverse_kinematics_batch([[0.0, 0.0]], [1.0])
+  loop = kinematics.inverse_kinematics([[0.0, 0.0]], [1.0])
+  np.testing.assert_allclose(batch.angles, loop.angles)
+  np.testing.assert_allclose(
+    kinematics.forward_kinematics(batch.angles[0]), [0.0, -INNER], atol=1e-15
+  )
+
+
+def test_a_long_leg_reaches_a_metre():
+  # Thigh 0.7, shank 0.5 reach 0.2 to 1.2 m: a target 1 m ahead is no clamp.
+  hip, knee, clamped = kinematics.leg_inverse_kinematics(
+    1.0, 0.0, 1.0, 0.7, 0.5
+  )
+  assert clamped is False
+  np.testing.assert_allclose(
+    kinematics.forward_kinematics([hip, knee], 0.7, 0.5), [1.0, 0.0], atol=1e-12
+  )
+
+
+def test_equal_links_reach_the_hip():
+  # L1 = L2: the inner radius is 0, the hip is reachable with the knee
+  # folded (pi), the thigh pointing back (hip -90 degrees).
+  hip, knee, clamped = kinematics.leg_inverse_kinematics(
+    0.0, 0.0, 1.0, 0.05, 0.05
+  )
+  assert clamped is False
+  assert knee == math.pi and hip == pytest.approx(-math.pi / 2)
+
+
+@pytest.mark.parametrize(
+  'thigh, shank, target, knee',
+  [
+    # (0.02^2 - 0.01^2 - 0.01^2) / (2 0.01 0.01) rounds to 1 + 2e-16.
+    (0.01, 0.01, (0.0, -0.05), 0.0),
+    # (0.02^2 - 0.01^2 - 0.03^2) / (2 0.01 0.03) rounds to -1 - 2e-16.
+    (0.01, 0.03, (0.0, -0.001), math.pi),
+  ],
+)
+def test_a_cosine_rounded_past_one_on_a_boundary_still_solves(
+  thigh, shank, target, knee
+):
+  scalar = kinematics.leg_inverse_kinematics(*target, 1.0, thigh, shank)
+  assert scalar[1] == knee and scalar[2] is True
+  batch = kinematics.inverse_kinematics_batch([target], [1.0], thigh, shank)
+  np.testing.assert_array_equal(batch.angles[0, 1], knee)
+  np.testing.assert_allclose(batch.angles[0], scalar[:2])
+
+
+def test_knee_sign_count_message():
+  with pytest.raises(
+    ValueError,
+    match=r'Need one knee sign per leg: 3 targets, 4 knee signs\.',
+  ):
+    kinematics.inverse_kinematics(np.zeros((3, 2)), [1.0] * 4)

@@ -118,3 +118,32 @@ def test_bad_settings_raise(kwargs, message):
 def test_bad_time_raises():
   with pytest.raises(ValueError, match='time_s'):
     phase.leg_phases(float('nan'))
+
+
+@pytest.mark.parametrize(
+  'kwargs, message',
+  [
+    (dict(period_s='long'), r"^period_s must be a number, got 'long'\.$"),
+    (dict(duty_factor=None), r'^duty_factor must be a number, got None\.$'),
+    (dict(offsets=(0.0, 'one')), r"^offsets must be a number, got 'one'\.$"),
+    (dict(offsets=()), r'^offsets must name at least one leg, got none\.$'),
+  ],
+)
+def test_bad_settings_are_named(kwargs, message):
+  with pytest.raises(ValueError, match=message):
+    phase.GaitClock(**kwargs)
+
+
+def test_clock_settings_are_stored_as_floats():
+  clock = phase.GaitClock(period_s=1, duty_factor='0.25', offsets=[0, 1])
+  assert type(clock.period_s) is float and clock.period_s == 1.0
+  assert type(clock.duty_factor) is float and clock.duty_factor == 0.25
+  assert clock.offsets == (0.0, 1.0)
+  assert all(type(offset) is float for offset in clock.offsets)
+
+
+def test_is_stance_below_one():
+  np.testing.assert_array_equal(
+    phase.is_stance([0.0, 0.999, 1.0, 1.5, 1.999]),
+    [True, True, False, False, False],
+  )
