@@ -262,9 +262,9 @@ def test_stats_are_immutable_copies():
     (1, [0.0, 1.0], [0.0], 'same shape'),
     (1, [[0.0]], [0.0], r'mean must be a 1-D array, got shape \(1, 1\)\.'),
     (1, [0.0], [[0.0]], r'm2 must be a 1-D array, got shape \(1, 1\)\.'),
-    (2, [0.0], [-1.0], r'm2 \(a sum of squared deviations\) must be >= 0\.'),
-    (2, [np.inf], [0.0], r'mean and m2 must be finite\.'),
-    (2, [0.0], [np.nan], r'mean and m2 must be finite\.'),
+    (2, [0.0], [-1.0], r'^m2 \(a sum of squared deviations\) must be >= 0\.$'),
+    (2, [np.inf], [0.0], r'^mean and m2 must be finite\.$'),
+    (2, [0.0], [np.nan], r'^mean and m2 must be finite\.$'),
   ],
 )
 def test_invalid_stats_are_rejected(count, mean, m2, message):

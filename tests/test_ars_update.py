@@ -188,9 +188,12 @@ def test_inputs_are_not_modified_and_the_result_is_new():
         'rewards_minus': R_MINUS[:0],
         'top_directions': 1,
       },
-      'ars_update needs at least one direction.',
+      r'^ars_update needs at least one direction\.$',
     ),
-    ({'theta': np.float64(0.1)}, 'theta must have at least one dimension.'),
+    (
+      {'theta': np.float64(0.1)},
+      r'^theta must have at least one dimension\.$',
+    ),
     ({'directions': np.full((3, 1, 2), np.nan)}, 'directions must be finite'),
     ({'rewards_plus': R_PLUS[:2]}, r'rewards_plus must have shape \(3,\)'),
     (

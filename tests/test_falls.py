@@ -231,7 +231,7 @@ def test_bad_rule_messages_name_the_rule():
     _RULE.stuck_steps(0.0)
   with pytest.raises(
     ValueError,
-    match='This rule counts body contacts: give body_touches.',
+    match=r'^This rule counts body contacts: give body_touches\.$',
   ):
     _one(falls.CONTACT_RULE, 1.0, 0.05)
 
@@ -281,12 +281,14 @@ def _probe_scene(excluded_layers=0, obstacle_in_a_body=False):
 
 
 def test_probe_goes_straight_down():
-  # 1 cm off the box's corner, 0.2 m up: straight down is the floor, 0.2 m
-  # below. A ray leaning towards +x or +y would hit the box top (0.1 m).
+  # 1 cm off the box's -x side, then its -y side, 0.2 m up: straight down is
+  # the floor, 0.2 m below. A ray leaning towards the box (+x, then +y)
+  # would hit its top, 0.1 m up.
   model, data, exclude = _probe_scene()
-  assert falls.height_above_terrain(
-    model, data, np.array([-0.01, -0.01, 0.2]), exclude
-  ) == pytest.approx(0.2)
+  for point in ([-0.01, 0.5, 0.2], [0.5, -0.01, 0.2]):
+    assert falls.height_above_terrain(
+      model, data, np.array(point), exclude
+    ) == pytest.approx(0.2)
   assert falls.height_above_terrain(
     model, data, np.array([0.01, 0.01, 0.2]), exclude
   ) == pytest.approx(0.1)

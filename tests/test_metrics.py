@@ -369,12 +369,12 @@ def test_deviation_edges_and_message():
 
 
 def test_obstacle_clearance_with_touch_given_as_numbers():
-  # Touch flags as 0/1 counts mean the same as bools: the touching foot
-  # (1) over the 1 cm obstacle is not counted, the swinging one (0) is.
+  # Touch given as contact counts means touching or not: the foot with 2
+  # contacts over the 1 cm obstacle is not counted, the one with 0 is.
   feet = np.array([[0.03, 0.05]])
   ground = np.full((1, 2), 0.01)
   np.testing.assert_allclose(
-    metrics.obstacle_clearances(feet, ground, np.array([[1, 0]])),
+    metrics.obstacle_clearances(feet, ground, np.array([[2, 0]])),
     [[np.nan, 0.04]],
   )
 
@@ -444,9 +444,11 @@ def test_dominant_frequency_of_a_nanoradian_jitter_is_zero():
   angles[::2] = 1e-9
   angles[1::2] = -1e-9
   assert metrics.dominant_frequency(angles, _DT) == 0.0
-  # A milliradian sway is a cycle, however weak its (unnormalised) power.
+  # A 0.1 mrad sway of one joint is a cycle, though its unnormalised power
+  # is small: (1000 / 2 * 1e-4)^2 = 0.0025.
   t = _time(1000)
-  angles = np.tile(1e-3 * np.sin(2 * np.pi * 2.0 * t)[:, None], (1, 8))
+  angles = np.zeros((1000, 8))
+  angles[:, 0] = 1e-4 * np.sin(2 * np.pi * 2.0 * t)
   assert metrics.dominant_frequency(angles, _DT) == pytest.approx(2.0)
 
 
