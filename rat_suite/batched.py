@@ -15,25 +15,32 @@ its `MjData` are taken from there. Every step runs the task's own step rule
 here gives the composer environment's observations, rewards and discounts
 bit for bit (`tests/test_batched.py`).
 
-Physics runs in MuJoCo's own batch (`mujoco.batch.Batch`, persistent: one
-MjData per rat), one call a step for all rats: bit for bit a loop of
-`mj_step`. The per-step rule is compiled (`rat_suite.control.kernels`), so
-what a step costs beyond the physics is a few numpy calls per batch.
+Each rat has its own model copy and MjData. With the settings training uses
+(no controller memory, instant servos, no sensor noise, no body-contact fall
+rule) a step of every rat is one compiled call (`_lockstep_kernel`): the
+controller kernel, `mj_step` on each rat's MjData (`rat_suite.mujoco_calls`:
+the library's own function, so the same bits), the task's outcome kernel and
+the record of the step, with no Python in between; what a step costs beyond
+the physics is then that call and the TimeStep. Other settings, and steps of
+a subset of the rats, take the general path: the task's step-rule methods in
+turn, the same compiled rules with numpy between them.
 """
 
 from collections.abc import Callable
 from collections.abc import Sequence
 import copy
+import dataclasses
 
 from dm_control import composer
 import dm_env
 from dm_env import specs
 import mujoco
-from mujoco import batch as mujoco_batch
 import numpy as np
 
 from rat_suite import metrics as metrics_lib
+from rat_suite import mujoco_calls
 from rat_suite.control import interfaces
+from rat_suite.control import kernels
 from rat_suite.tasks import locomotion
 from rat_suite.tasks import randomisation
 from rat_suite.tasks import step_rule
@@ -89,6 +96,249 @@ def _copy_episode_model(destination, source) -> None:
       setattr(destination.opt, name[4:], getattr(source.opt, name[4:]))
     else:
       np.copyto(getattr(destination, name), getattr(source, name))
+
+
+_POSITION = step_rule.READING['torso_position'].start
+_ACCELERATION = step_rule.READING['accelerometer'].start
+_SENSOR_BLOCK = step_rule.state_sensors(
+  np.arange(step_rule.READING_SIZE)[None]
+)[0].size
+_MID = int(dm_env.StepType.MID)
+_LAST = int(dm_env.StepType.LAST)
+# `_lockstep_kernel`'s answers.
+_REJECTED, _STEPPED, _ENDED, _CANDIDATES = 0, 1, 2, 3
+_NO_GAIT = np.zeros((0, 0, step_rule.READING_SIZE))
+# The curve arguments' types, for controllers that compute their own targets.
+_NO_CURVE = (
+  np.zeros((1, 1)),
+  np.zeros(1),
+  1.0,
+  0.5,
+  np.zeros(4),
+  np.zeros(4),
+  1.0,
+  1.0,
+)
+
+
+@kernels.jit
+def _record_kernel(
+  rows,
+  actions,
+  readings,
+  reward,
+  fallen,
+  new_low_steps,
+  sensors_in,
+  episode_steps,
+  terminate_on_fall,
+  record_gait,
+  all_readings,
+  low_steps,
+  sensors,
+  prev_actions,
+  prev_rewards,
+  step_counts,
+  positions,
+  heights,
+  accelerations,
+  gait,
+  fell,
+  needs_reset,
+  step_type,
+  discount,
+):
+  """Writes a step of rats `rows` (row k of the inputs is rat rows[k]) into
+  their episodes: state, counts, the metric traces, the episode's end; fills
+  step_type and discount. True if some episode ended or a reward is not
+  finite (the caller then checks the physics)."""
+  check = False
+  for k in range(rows.shape[0]):
+    i = rows[k]
+    all_readings[i] = readings[k]
+    low_steps[i] = new_low_steps[k]
+    sensors[i] = sensors_in[k]
+    prev_actions[i] = actions[k]
+    prev_rewards[i] = reward[k]
+    t = step_counts[i] + 1
+    step_counts[i] = t
+    positions[i, t, 0] = readings[k, _POSITION]
+    positions[i, t, 1] = readings[k, _POSITION + 1]
+    heights[i, t] = readings[k, _POSITION + 2]
+    for j in range(3):
+      accelerations[i, t - 1, j] = readings[k, _ACCELERATION + j]
+    if record_gait:
+      gait[i, t - 1] = readings[k]
+    fell[i] = fell[i] or fallen[k]
+    ended = t >= episode_steps or (terminate_on_fall and fallen[k])
+    needs_reset[i] = ended
+    step_type[k] = _LAST if ended else _MID
+    discount[k] = 0.0 if (ended and terminate_on_fall and fell[i]) else 1.0
+    if ended or not np.isfinite(reward[k]):
+      check = True
+  return check
+
+
+@kernels.jit
+def _lockstep_kernel(
+  actions,
+  reward,
+  step_type,
+  discount,
+  state,
+  control_timestep,
+  curve,
+  matrix,
+  offset,
+  period_s,
+  duty_factor,
+  cycle_shifts,
+  knee_signs,
+  thigh_length,
+  shank_length,
+  targets,
+  clamped,
+  step_address,
+  addresses,
+  rows,
+  actuator_ids,
+  nu,
+  n_substeps,
+  raw,
+  rule,
+  readings,
+  velocity,
+  fallen,
+  new_low_steps,
+  candidates,
+  sensors_in,
+  episode_steps,
+  terminate_on_fall,
+  record_gait,
+  all_readings,
+  low_steps,
+  sensors,
+  prev_actions,
+  prev_rewards,
+  step_counts,
+  positions,
+  heights,
+  accelerations,
+  gait,
+  fell,
+  needs_reset,
+):
+  """One step of every rat in one call: the same kernels as the general
+  path (controller, physics, `step_rule.outcome_kernel`, `_record_kernel`)
+  in the same order, so the same bits. Nothing is changed when an action is
+  outside [-1, 1] (or NaN); a torso low enough to be low above the scene's
+  ground stops before the record (the ground height is Python's)."""
+  for b in range(actions.shape[0]):
+    for j in range(actions.shape[1]):
+      if not (actions[b, j] >= -1.0 and actions[b, j] <= 1.0):
+        return _REJECTED
+  if curve:
+    times = step_counts * control_timestep
+    kernels.curve_joint_targets_kernel(
+      actions,
+      times,
+      matrix,
+      offset,
+      period_s,
+      duty_factor,
+      cycle_shifts,
+      knee_signs,
+      thigh_length,
+      shank_length,
+      False,
+      np.empty((0, cycle_shifts.shape[0], actions.shape[1])),
+      np.empty((0, cycle_shifts.shape[0]), dtype=np.bool_),
+      targets,
+      clamped,
+    )
+  mujoco_calls.physics_kernel(
+    step_address,
+    addresses,
+    rows,
+    targets,
+    actuator_ids,
+    nu,
+    n_substeps,
+    raw.shape[1],
+    raw,
+  )
+  step_rule.outcome_kernel(
+    raw,
+    *rule,
+    low_steps,
+    readings,
+    velocity,
+    reward,
+    fallen,
+    new_low_steps,
+    candidates,
+  )
+  for b in range(readings.shape[0]):
+    for j in range(sensors_in.shape[1]):
+      sensors_in[b, j] = readings[b, j]
+  for b in range(candidates.shape[0]):
+    if candidates[b]:
+      return _CANDIDATES
+  check = _record_kernel(
+    rows,
+    actions,
+    readings,
+    reward,
+    fallen,
+    new_low_steps,
+    sensors_in,
+    episode_steps,
+    terminate_on_fall,
+    record_gait,
+    all_readings,
+    low_steps,
+    sensors,
+    prev_actions,
+    prev_rewards,
+    step_counts,
+    positions,
+    heights,
+    accelerations,
+    gait,
+    fell,
+    needs_reset,
+    step_type,
+    discount,
+  )
+  # The observation's flat state: previous action, reward, sensor block.
+  n = actions.shape[1]
+  for b in range(actions.shape[0]):
+    for j in range(n):
+      state[b, j] = actions[b, j]
+    state[b, n] = reward[b]
+    for j in range(sensors_in.shape[1]):
+      state[b, n + 1 + j] = sensors_in[b, j]
+  return _ENDED if check else _STEPPED
+
+
+@dataclasses.dataclass(frozen=True)
+class _FusedStep:
+  """What `_lockstep_kernel` needs beyond the rats' state: the controller's
+  compiled arguments (None: the controller computes the targets), the rule's
+  numbers, and scratch arrays."""
+
+  curve: tuple | None
+  rule: tuple
+  targets: np.ndarray
+  clamped: np.ndarray
+  readings: np.ndarray
+  velocity: np.ndarray
+  fallen: np.ndarray
+  new_low_steps: np.ndarray
+  candidates: np.ndarray
+  sensors: np.ndarray
+  arguments: tuple
+  """`_lockstep_kernel`'s arguments after the per-step ones."""
 
 
 class BatchedLocomotion(dm_env.Environment):
@@ -149,25 +399,20 @@ class BatchedLocomotion(dm_env.Environment):
       for child in sequence.spawn(batch_size)
     ]
     self._models = [copy.copy(physics.model.ptr) for _ in range(batch_size)]
-    # MuJoCo's own batch steps every rat in one call, each rat on its own
-    # model and, being persistent, its own MjData: bit for bit a loop of
-    # mj_step (tests/test_batched.py). One thread: the ARS workers are
-    # processes already.
-    self._batch = mujoco_batch.Batch(
-      physics.model.ptr, batch_size, nthread=1, persistent=True
-    )
-    self._batch.set_models(self._models)
-    self._batch.reset()
-    self._ctrl = self._batch.bind('ctrl')
-    self._sensordata = self._batch.bind('sensordata')
+    # Each rat its own model and MjData, stepped rat by rat in compiled code
+    # by the library's own mj_step (`mujoco_calls`): bit for bit
+    # `mujoco.mj_step` (tests/test_batched.py). One thread: the ARS workers
+    # are processes already.
+    self._datas = [mujoco.MjData(model) for model in self._models]
+    self._addresses = mujoco_calls.data_addresses(self._models, self._datas)
     self._state_size = mujoco.mj_stateSize(
       physics.model.ptr, mujoco.mjtState.mjSTATE_INTEGRATION
     )
-    self._scratch = mujoco.MjData(physics.model.ptr)
-    self._actuators = self._index.actuator_ids
-    self._all_actuators_are_legs = np.array_equal(
-      self._actuators, np.arange(physics.model.nu)
+    self._state = np.empty(self._state_size)
+    self._actuators = np.ascontiguousarray(
+      self._index.actuator_ids, dtype=np.int64
     )
+    self._nu = physics.model.nu
     b, a = batch_size, self._action_size
     self._step_counts = np.zeros(b, dtype=np.int64)
     self._prev_actions = np.zeros((b, a))
@@ -198,6 +443,64 @@ class BatchedLocomotion(dm_env.Environment):
     self._positions = np.zeros((b, steps + 1, 2))
     self._heights = np.zeros((b, steps + 1))
     self._accelerations = np.zeros((b, steps, 3))
+    self._all_ids64 = self._all_ids.astype(np.int64)
+    self._fused = self._fused_step_settings()
+
+  def _fused_step_settings(self) -> _FusedStep | None:
+    """The one-call step's arguments, or None for settings it leaves to the
+    general path (controller memory, timed servos, sensor noise, body
+    contacts: per-rat Python, or state the kernel does not carry)."""
+    task = self._task
+    if (
+      self._memory is not None
+      or self._timed_servos
+      or task.adds_sensor_noise
+      or task.body_contact_is_fall
+    ):
+      return None
+    b = self._batch_size
+    curve = task.controller.compiled_step()
+    rule = (
+      np.ascontiguousarray(self._index.reading, dtype=np.intp),
+    ) + task.outcome_numbers()
+    scratch = dict(
+      targets=np.zeros((b, len(self._actuators))),
+      clamped=np.zeros((b, len(self._actuators) // 2), dtype=np.bool_),
+      readings=np.zeros((b, step_rule.READING_SIZE)),
+      velocity=np.zeros(b),
+      fallen=np.zeros(b, dtype=np.bool_),
+      new_low_steps=np.zeros(b, dtype=np.int64),
+      candidates=np.zeros(b, dtype=np.bool_),
+      sensors=np.zeros((b, _SENSOR_BLOCK)),
+    )
+    # Every array below is the environment's own, allocated once: the tuple
+    # stays valid for its life.
+    arguments = (
+      (task.control_timestep_s, curve is not None)
+      + (curve or _NO_CURVE)
+      + (
+        scratch['targets'],
+        scratch['clamped'],
+        mujoco_calls.MJ_STEP_ADDRESS,
+        self._addresses,
+        self._all_ids64,
+        self._actuators,
+        self._nu,
+        self._n_substeps,
+        self._raw,
+        rule,
+      )
+      + (
+        scratch['readings'],
+        scratch['velocity'],
+        scratch['fallen'],
+        scratch['new_low_steps'],
+        scratch['candidates'],
+        scratch['sensors'],
+      )
+      + self._episode_arrays()
+    )
+    return _FusedStep(curve=curve, rule=rule, arguments=arguments, **scratch)
 
   # ------------------------------------------------------------------ specs --
   @property
@@ -274,9 +577,9 @@ class BatchedLocomotion(dm_env.Environment):
       self._reset_one(i, None if seeds is None else seeds[k])
     return self._time_step(
       ids,
-      first=np.ones(len(ids), dtype=bool),
-      rewards=np.zeros(len(ids)),
-      last=np.zeros(len(ids), dtype=bool),
+      np.full(len(ids), int(dm_env.StepType.FIRST), dtype=np.int32),
+      np.zeros(len(ids)),
+      np.ones(len(ids)),
     )
 
   def _reset_one(self, i: int, seed: int | None) -> None:
@@ -292,10 +595,11 @@ class BatchedLocomotion(dm_env.Environment):
     # A fresh MjData for the rat (mj_resetData), then the composer reset's
     # whole integration state, warm start included: its next step is the
     # composer environment's next step.
-    self._batch.reset(np.array([i], dtype=np.int32))
-    mujoco.mj_getState(
-      model, data, self._batch.state[i], mujoco.mjtState.mjSTATE_INTEGRATION
-    )
+    mine = self._datas[i]
+    mujoco.mj_resetData(model, mine)
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    mujoco.mj_getState(model, data, self._state, spec)
+    mujoco.mj_setState(model, mine, self._state, spec)
     self._raw[i] = data.sensordata
     self._readings[i] = self._raw[i, self._index.reading]
     self._step_counts[i] = 0
@@ -325,6 +629,11 @@ class BatchedLocomotion(dm_env.Environment):
     is ignored) and return FIRST.
     """
     ids = self._ids(env_id)
+    if self._fused is not None and ids is self._all_ids:
+      if not self._needs_reset.any():
+        time_step = self._fused_step(action)
+        if time_step is not None:
+          return time_step
     actions = self._validate(action, len(ids))
     restart = self._needs_reset[ids]
     if restart.any():
@@ -333,90 +642,177 @@ class BatchedLocomotion(dm_env.Environment):
       go, actions_go = ids[~restart], actions[~restart]
     else:
       go, actions_go = ids, actions
+    step_type = np.full(len(ids), int(dm_env.StepType.FIRST), dtype=np.int32)
+    rewards, discount = np.zeros(len(ids)), np.ones(len(ids))
+    if len(go):
+      outcome, sensors = self._physics_and_rule(go, actions_go)
+      stepped = ~restart
+      step_type[stepped], discount[stepped], ended = self._record(
+        go, actions_go, outcome, sensors
+      )
+      rewards[stepped] = outcome.reward
+      if ended or not np.isfinite(outcome.reward).all():
+        self._check_divergence(go, outcome.reward)
+    return self._time_step(ids, step_type, rewards, discount)
+
+  def _physics_and_rule(self, go: np.ndarray, actions: np.ndarray):
+    """Controller, servos, physics and the step rule of rats `go` (any
+    settings): the outcome and the sensor block the policy sees."""
+    task = self._task
     # Every rat at once (training runs whole epochs in lockstep): plain
     # slices, several times cheaper than fancy indexing.
     sel = slice(None) if go is self._all_ids else go
-    rewards = np.zeros(len(ids))
-    last = np.zeros(len(ids), dtype=bool)
-    if len(go):
-      task = self._task
-      steps_go = self._step_counts[sel]
-      if self._memory is None:
-        targets = task.joint_targets_batch(actions_go, steps_go)
-      else:
-        memory = self._memory.take(sel)
-        targets = task.joint_targets_batch(actions_go, steps_go, memory)
-        if not isinstance(sel, slice):  # A slice's views are updated already.
-          self._memory.put(sel, memory)
-      if self._timed_servos:
-        history = self._servo_history[sel]
-        targets = task.servo_commands(
-          targets, history, steps_go, self._latency_steps[sel]
-        )
-        self._servo_history[sel] = history
-      touching = None
-      if task.body_contact_is_fall:
-        touching = np.zeros(len(go), dtype=bool)
-      if self._all_actuators_are_legs:
-        self._ctrl[sel] = targets
-      else:
-        self._ctrl[np.ix_(go, self._actuators)] = targets
-      self._batch.step(
-        None if isinstance(sel, slice) else go.astype(np.int32),
-        self._n_substeps,
+    steps_go = self._step_counts[sel]
+    if self._memory is None:
+      targets = task.joint_targets_batch(actions, steps_go)
+    else:
+      memory = self._memory.take(sel)
+      targets = task.joint_targets_batch(actions, steps_go, memory)
+      if not isinstance(sel, slice):  # A slice's views are updated already.
+        self._memory.put(sel, memory)
+    if self._timed_servos:
+      history = self._servo_history[sel]
+      targets = task.servo_commands(
+        targets, history, steps_go, self._latency_steps[sel]
       )
-      raw = self._sensordata[sel]
-      if touching is not None:
-        for k, i in enumerate(go.tolist()):
-          self._batch.get_data(i, self._scratch)
-          touching[k] = task.body_touching(self._scratch)
-      outcome = task.step_outcome(raw, self._low_steps[sel], touching)
-      readings = outcome.readings
-      self._readings[sel] = readings
-      self._low_steps[sel] = outcome.low_steps
-      if task.adds_sensor_noise:
-        self._sensors[sel] = task.noisy_state_sensors(
-          readings,
-          [self._draws[i] for i in go],
-          [self._random_states[i] for i in go],
+      self._servo_history[sel] = history
+    raw = np.empty((len(go), self._raw.shape[1]))
+    mujoco_calls.physics_kernel(
+      mujoco_calls.MJ_STEP_ADDRESS,
+      self._addresses,
+      np.ascontiguousarray(go, dtype=np.int64),
+      np.ascontiguousarray(targets, dtype=np.float64),
+      self._actuators,
+      self._nu,
+      self._n_substeps,
+      raw.shape[1],
+      raw,
+    )
+    touching = None
+    if task.body_contact_is_fall:
+      touching = np.array([task.body_touching(self._datas[i]) for i in go])
+    outcome = task.step_outcome(raw, self._low_steps[sel], touching)
+    if task.adds_sensor_noise:
+      sensors = task.noisy_state_sensors(
+        outcome.readings,
+        [self._draws[i] for i in go],
+        [self._random_states[i] for i in go],
+      )
+    else:
+      sensors = step_rule.state_sensors(outcome.readings)
+    return outcome, sensors
+
+  def _record(self, go, actions, outcome, sensors):
+    """Writes a step of rats `go` into their episodes (`_record_kernel`):
+    (step types, discounts, whether any episode ended)."""
+    step_type = np.empty(len(go), dtype=np.int32)
+    discount = np.empty(len(go))
+    ended = _record_kernel(
+      np.ascontiguousarray(go, dtype=np.int64),
+      np.ascontiguousarray(actions, dtype=np.float64),
+      outcome.readings,
+      outcome.reward,
+      outcome.fallen,
+      outcome.low_steps,
+      np.ascontiguousarray(sensors, dtype=np.float64),
+      *self._episode_arrays(),
+      step_type,
+      discount,
+    )
+    return step_type, discount, ended
+
+  def _episode_arrays(self) -> tuple:
+    """What `_record_kernel` updates, in its argument order."""
+    return (
+      self._episode_steps,
+      self._terminate_on_fall,
+      self._gait is not None,
+      self._readings,
+      self._low_steps,
+      self._sensors,
+      self._prev_actions,
+      self._prev_rewards,
+      self._step_counts,
+      self._positions,
+      self._heights,
+      self._accelerations,
+      self._gait if self._gait is not None else _NO_GAIT,
+      self._fell,
+      self._needs_reset,
+    )
+
+  def _fused_step(self, action) -> dm_env.TimeStep | None:
+    """Every rat, none restarting, plain settings: the whole step in one
+    compiled call (`_lockstep_kernel`). None for actions to reject (the
+    general path then names what is wrong)."""
+    actions = action
+    if not (
+      isinstance(actions, np.ndarray)
+      and actions.dtype == np.float64
+      and actions.flags.c_contiguous
+    ):
+      try:
+        actions = np.ascontiguousarray(action, dtype=np.float64)
+      except (TypeError, ValueError):
+        return None
+    if actions.shape != (self._batch_size, self._action_size):
+      return None
+    fused = self._fused
+    if fused is None:
+      return None
+    if fused.curve is None:
+      if not np.all((actions >= -1.0) & (actions <= 1.0)):
+        return None
+      fused.targets[...] = self._task.joint_targets_batch(
+        actions, self._step_counts
+      )
+    b = self._batch_size
+    reward = np.empty(b)
+    step_type = np.empty(b, dtype=np.int32)
+    discount = np.empty(b)
+    state: np.ndarray | None = np.empty(
+      (b, self._action_size + 1 + _SENSOR_BLOCK)
+    )
+    status = _lockstep_kernel(
+      actions, reward, step_type, discount, state, *fused.arguments
+    )
+    if status == _REJECTED:
+      return None
+    if status == _CANDIDATES:
+      # Some torso is low enough to be low above the scene's ground: the
+      # fall test asks the ground height (Python), then the step is recorded.
+      up_z, height, _, stuck = fused.rule[-4:]  # See outcome_numbers.
+      step_rule.fix_low_candidates(
+        fused.candidates,
+        fused.readings,
+        self._low_steps,
+        fused.fallen,
+        fused.new_low_steps,
+        up_z,
+        height,
+        stuck,
+        self._task.arena.ground_height,
+      )
+      status = (
+        _ENDED
+        if _record_kernel(
+          self._all_ids64,
+          actions,
+          fused.readings,
+          reward,
+          fused.fallen,
+          fused.new_low_steps,
+          fused.sensors,
+          *self._episode_arrays(),
+          step_type,
+          discount,
         )
-      else:
-        self._sensors[sel] = step_rule.state_sensors(readings)
-      self._prev_actions[sel] = actions_go
-      self._prev_rewards[sel] = outcome.reward
-      counts = steps_go + 1
-      self._step_counts[sel] = counts
-      position = readings[:, step_rule.READING['torso_position']]
-      acceleration = readings[:, step_rule.READING['accelerometer']]
-      t = int(counts[0])
-      if sel is not go or (counts == t).all():
-        # Lockstep: one time index for the whole batch.
-        rows = sel
-        self._positions[rows, t] = position[:, :2]
-        self._heights[rows, t] = position[:, 2]
-        self._accelerations[rows, t - 1] = acceleration
-        if self._gait is not None:
-          self._gait[rows, t - 1] = readings
-      else:
-        self._positions[go, counts] = position[:, :2]
-        self._heights[go, counts] = position[:, 2]
-        self._accelerations[go, counts - 1] = acceleration
-        if self._gait is not None:
-          self._gait[go, counts - 1] = readings
-      fell = outcome.fallen
-      self._fell[sel] |= fell
-      ended = counts >= self._episode_steps
-      if self._terminate_on_fall:
-        ended = ended | fell
-      self._needs_reset[sel] = ended
-      if ended.any() or not np.isfinite(outcome.reward).all():
-        self._check_divergence(go, outcome.reward)
-      if len(go) == len(ids):
-        rewards, last = outcome.reward.copy(), ended.copy()
-      else:
-        rewards[~restart] = outcome.reward
-        last[~restart] = ended
-    return self._time_step(ids, first=restart, rewards=rewards, last=last)
+        else _STEPPED
+      )
+      state = None  # Not written: the record was Python's.
+    if status == _ENDED:
+      self._check_divergence(self._all_ids, reward)
+    return self._time_step(self._all_ids, step_type, reward, discount, state)
 
   def _validate(self, action, n: int) -> np.ndarray:
     try:
@@ -442,9 +838,11 @@ class BatchedLocomotion(dm_env.Environment):
   def _check_divergence(self, ids: np.ndarray, rewards: np.ndarray) -> None:
     # MuJoCo resets a diverged simulation by itself and carries on; composer
     # raises instead, and so does this environment.
-    counts = self._batch.warning[:, :, 0]  # (rats, warnings): how many.
     for k, i in enumerate(ids.tolist()):
-      diverged = [w.name for w in _DIVERGENCE_WARNINGS if counts[i, int(w)] > 0]
+      warning = self._datas[i].warning
+      diverged = [
+        w.name for w in _DIVERGENCE_WARNINGS if warning[int(w)].number > 0
+      ]
       if diverged or not np.isfinite(rewards[k]):
         raise PhysicsDivergedError(
           f'The physics of rat {i} diverged '
@@ -453,28 +851,27 @@ class BatchedLocomotion(dm_env.Environment):
           'settings.'
         )
 
-  def _time_step(self, ids, first, rewards, last) -> dm_env.TimeStep:
+  def _time_step(
+    self, ids, step_type, rewards, discount, state=None
+  ) -> dm_env.TimeStep:
+    """The TimeStep of rats `ids`; `state`: their flat state, when the
+    fused step wrote it already."""
     sel = slice(None) if ids is self._all_ids else ids
-    step_type = np.full(len(ids), int(dm_env.StepType.MID), dtype=np.int32)
-    discount = np.ones(len(ids))
-    if last.any():
-      step_type[last] = dm_env.StepType.LAST
-      if self._terminate_on_fall:
-        discount[last & self._fell[sel]] = 0.0
-    if first.any():
-      step_type[first] = dm_env.StepType.FIRST
     phases = (
       self._task.leg_phases_batch(self._step_counts[sel])
       if self._include_phases
       else None
     )
-    # Copies: a TimeStep must not change when the environment steps on.
-    observation = step_rule.observations(
-      self._prev_actions[sel],
-      self._prev_rewards[sel],
-      self._sensors[sel].copy(),
-      phases,
-    )
+    # Fresh arrays: a TimeStep must not change when the environment steps on.
+    if state is None:
+      observation = step_rule.observations(
+        self._prev_actions[sel],
+        self._prev_rewards[sel],
+        self._sensors[sel],
+        phases,
+      )
+    else:
+      observation = step_rule.observations_of_state(state, phases)
     # As EnvPool: a FIRST step carries reward 0 and discount 1 (dm_env's
     # single environments give None, which an array cannot hold).
     return dm_env.TimeStep(

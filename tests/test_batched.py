@@ -41,6 +41,9 @@ def _composer_episode(env, theta, mean, inv_std, seed):
     ('random', 'bezier', False, dict(control_timestep=0.01), 0.2),
     ('random', 'foot_position', False, {}, 0.3),
     ('logs', 'rahme', False, {}, 0.2),
+    # Ground higher than a torso's fall height: the one-call step stops for
+    # the scene's ground height below the low rats, then records.
+    ('hills', 'bezier', False, {}, 0.5),
     ('planks', 'bezier', False, dict(fall_rule='body_contact'), 0.5),
     # Randomised models and noisy sensors, drawn from each rat's stream.
     ('random', 'bezier', False, dict(randomisation='sim2real'), 0.2),
@@ -269,3 +272,51 @@ def test_a_time_step_does_not_change_when_the_environment_steps_on():
     second.observation['rat/sensors_gyro'],
   )
   del first
+
+
+@pytest.mark.parametrize(
+  'task, extra, fused',
+  [
+    ('flat', {}, True),
+    ('random', dict(controller='rahme'), True),
+    ('random', dict(controller='joint'), True),
+    ('flat', dict(controller_config=dict(convention='authors_clipped')), True),
+    ('flat', dict(action_filter=0.7, controller='rahme'), False),
+    ('planks', dict(fall_rule='body_contact'), False),
+    ('random', dict(randomisation='sim2real'), False),
+  ],
+)
+def test_plain_settings_step_in_one_compiled_call(
+  monkeypatch, task, extra, fused
+):
+  """Training's settings take the one-call step (its speed is the point);
+  the ones it does not carry take the general path. Both match the composer
+  environment (test above)."""
+  calls = []
+  kernel = batched._lockstep_kernel  # pylint: disable=protected-access
+
+  def counted(*args):
+    calls.append(1)
+    return kernel(*args)
+
+  monkeypatch.setattr(batched, '_lockstep_kernel', counted)
+  benv = batched.BatchedLocomotion(lambda: rat_suite.load(task, **extra), 2)
+  benv.reset(seeds=[1, 2])
+  benv.step(np.zeros((2, benv.action_spec().shape[1])))
+  assert bool(calls) == fused
+
+
+def test_an_action_out_of_bounds_is_clipped_by_the_general_checks():
+  # The one-call step leaves such an action to `validate_action`, which
+  # clips a finite overshoot (and names a NaN: test_bad_input_is_named).
+  def stepped(value):
+    benv = batched.BatchedLocomotion(lambda: rat_suite.load('flat'), 2)
+    benv.reset(seeds=[1, 2])
+    benv.step(np.zeros((2, 12)))
+    actions = np.zeros((2, 12))
+    actions[1, 3] = value
+    return benv.step(actions).observation
+
+  over, at_bound = stepped(1.5), stepped(1.0)
+  for name in over:
+    np.testing.assert_array_equal(over[name], at_bound[name], err_msg=name)

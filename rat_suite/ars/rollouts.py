@@ -64,6 +64,9 @@ class RolloutResult:
   observation_stats: normalizer.ObservationStats | None
 
 
+_LAST = int(dm_env.StepType.LAST)
+
+
 def sizes(env, hooks: EnvironmentHooks) -> tuple[int, int]:
   """(obs_size, action_size) of a batched environment."""
   action_size = int(env.action_spec().shape[-1])
@@ -105,10 +108,13 @@ def run_rollouts(
     time_step = hooks.reset_with_seeds(env, ids, [seeds[int(j)] for j in chunk])
     chunk_thetas = thetas[chunk]
     returns = np.zeros(len(chunk))
-    steps = np.zeros(len(chunk), dtype=np.int64)
+    # Every rollout of the chunk starts at step 0, so a rollout that ends
+    # at loop step t has taken t steps.
+    t = 0
     # trace[t][i]: rat i's state at step t. A rat is active from step 0 to
     # its end, so its states are the first steps[i] rows of its column.
     trace: list[np.ndarray] = []
+    steps = np.zeros(len(chunk), dtype=np.int64)  # Each one's, at its end.
     collect = any(collect_stats[int(j)] for j in chunk)
     active = ids
     while len(active):
@@ -129,8 +135,8 @@ def run_rollouts(
       # Every rat of the environment: no ids (its cheaper whole-batch path).
       time_step = env.step(actions, None if len(active) == batch else active)
       returns[rows] += np.asarray(time_step.reward, dtype=np.float64)
-      steps[rows] += 1
-      done = np.asarray(time_step.step_type) == dm_env.StepType.LAST
+      t += 1
+      done = np.asarray(time_step.step_type) == _LAST
       if not done.any():
         continue
       terminal = np.asarray(time_step.discount) == 0.0
@@ -141,9 +147,10 @@ def run_rollouts(
           if hooks.episode_metric
           else float(returns[i])
         )
+        steps[i] = t
         results[chunk[i]] = RolloutResult(
           total_reward=float(returns[i]),
-          steps=int(steps[i]),
+          steps=t,
           metric=metric,
           terminated=bool(terminal[k]),
           observation_stats=None,

@@ -147,6 +147,21 @@ def joint_targets_batch(feet: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
   return joints, clamped
 
 
+def curve_kernel_arguments(curve_map: AffineMap, clock) -> tuple:
+  """`kernels.curve_joint_targets_kernel`'s arguments between the times and
+  the latch flag: the curve map, the clock and the leg geometry."""
+  return (
+    curve_map.matrix,
+    curve_map.offset,
+    float(clock.period_s),
+    float(clock.duty_factor),
+    clock.cycle_shifts,
+    _KNEE_SIGNS,
+    rat_constants.THIGH_LENGTH,
+    rat_constants.SHANK_LENGTH,
+  )
+
+
 def curve_joint_targets_batch(
   actions: np.ndarray,
   times_s: np.ndarray,
@@ -176,14 +191,7 @@ def curve_joint_targets_batch(
   kernels.curve_joint_targets_kernel(
     np.ascontiguousarray(actions, np.float64),
     np.ascontiguousarray(times_s, np.float64),
-    curve_map.matrix,
-    curve_map.offset,
-    clock.period_s,
-    clock.duty_factor,
-    clock.cycle_shifts,
-    _KNEE_SIGNS,
-    rat_constants.THIGH_LENGTH,
-    rat_constants.SHANK_LENGTH,
+    *curve_kernel_arguments(curve_map, clock),
     swing_memory is not None,
     swing_actions,
     in_swing,

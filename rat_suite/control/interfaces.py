@@ -119,6 +119,11 @@ class ActionInterface(abc.ABC):
   def clock(self) -> phase.GaitClock:
     return self._clock
 
+  def compiled_step(self) -> tuple | None:
+    """The compiled curve step's arguments (`_CurveInterface`); None where
+    the batch path computes the targets itself."""
+    return None
+
   def leg_phases(self, time_s: float) -> np.ndarray:
     """Phases (4,) in [0, 2) of the gait clock (every interface has one)."""
     return self._clock.phases(time_s)
@@ -208,6 +213,13 @@ class _CurveInterface(ActionInterface):
       actions, times_s, self._curve_map, self._clock
     )
 
+  def compiled_step(self) -> tuple | None:
+    """`fast_path.curve_kernel_arguments` when the whole step is the curve
+    kernel on the action as given (no clip, no held swing), else None."""
+    if self.latches_swing:
+      return None
+    return fast_path.curve_kernel_arguments(self._curve_map, self._clock)
+
   latches_swing = False
   """Whether a leg's swing curve is held from its lift-off (needs the
   per-rat memory of `joint_targets_latched_batch`; the task keeps it)."""
@@ -260,6 +272,9 @@ class BezierInterface(_CurveInterface):
     if self._clip is None:
       return actions
     return np.clip(actions, self._clip[0], self._clip[1])
+
+  def compiled_step(self) -> tuple | None:
+    return None if self._clip is not None else super().compiled_step()
 
   def curve(self, action) -> generators.FootCurve:
     """The foot curve an action sets (direct evaluation)."""

@@ -569,6 +569,16 @@ class Locomotion(composer.Task):
       self._arena.ground_height,
     )
 
+  def outcome_numbers(self) -> tuple:
+    """`step_rule.outcome_numbers` of this task (what `step_outcome` uses)."""
+    return step_rule.outcome_numbers(
+      self._goal_direction,
+      self._reward_config,
+      self._fall_rule,
+      self._control_timestep_s,
+      self._arena.max_ground_height,
+    )
+
   def body_touching(self, data) -> bool:
     """Whether a trunk or head geom of the rat touches anything now."""
     if not self._body_contact_is_fall or data.ncon == 0:

@@ -258,6 +258,13 @@ def flat_state(
   """
   if include_phases is None:
     include_phases = PHASE_OBSERVABLE in observation
+  state = getattr(observation, 'state', None)
+  if state is not None and not include_phases:
+    # The batched environment's observation: its entries are views of this
+    # very state, so it is the concatenation (read-only: it is shared).
+    view = state.view()
+    view.flags.writeable = False
+    return view
   keys = state_keys(include_phases)
   missing = [k for k in keys if k not in observation]
   if missing:
@@ -339,7 +346,7 @@ _TORSO_Z = READING['torso_position'].start + 2
 
 
 @kernels.jit
-def _outcome_kernel(
+def outcome_kernel(
   raw,
   reading_index,
   goal_x,
@@ -394,6 +401,31 @@ def _fall_kernel(
     )
 
 
+def outcome_numbers(
+  goal_direction: np.ndarray,
+  reward_config: rewards.RewardConfig,
+  fall_rule: falls.FallRule,
+  control_timestep: float,
+  max_ground_height: float,
+) -> tuple:
+  """`outcome_kernel`'s numbers between the reading index and the low
+  counts: goal x, y, Eq. 7's weights, min_up_z, min_height_m (NaN: none),
+  the height below which a torso may be low above some ground, stuck steps."""
+  min_up_z, min_height, stuck = falls.rule_numbers(fall_rule, control_timestep)
+  low_limit = min_height + max_ground_height  # NaN: never a candidate.
+  return (
+    float(goal_direction[0]),
+    float(goal_direction[1]),
+    reward_config.velocity_weight,
+    reward_config.velocity_threshold,
+    reward_config.overspeed_penalty,
+    min_up_z,
+    min_height,
+    low_limit,
+    stuck,
+  )
+
+
 def step_outcome(
   raw_sensordata: np.ndarray,
   reading_index: np.ndarray,
@@ -431,21 +463,19 @@ def step_outcome(
   fallen = np.empty(n, dtype=np.bool_)
   new_low_steps = np.empty(n, dtype=np.int64)
   candidates = np.empty(n, dtype=np.bool_)
-  min_up_z, min_height, stuck = falls.rule_numbers(fall_rule, control_timestep)
-  low_limit = min_height + max_ground_height  # NaN: never a candidate.
+  numbers = outcome_numbers(
+    goal_direction,
+    reward_config,
+    fall_rule,
+    control_timestep,
+    max_ground_height,
+  )
+  min_up_z, min_height, _, stuck = numbers[-4:]
   low_steps = np.ascontiguousarray(low_steps, dtype=np.int64)
-  _outcome_kernel(
+  outcome_kernel(
     np.ascontiguousarray(raw_sensordata, np.float64),
     reading_index,
-    float(goal_direction[0]),
-    float(goal_direction[1]),
-    reward_config.velocity_weight,
-    reward_config.velocity_threshold,
-    reward_config.overspeed_penalty,
-    min_up_z,
-    min_height,
-    low_limit,
-    stuck,
+    *numbers,
     low_steps,
     readings,
     velocity,
@@ -455,29 +485,56 @@ def step_outcome(
     candidates,
   )
   if candidates.any():
-    rows = np.flatnonzero(candidates)
-    position = readings[rows][:, READING['torso_position']]
-    heights = np.array(
-      [z - ground_height(float(x), float(y)) for x, y, z in position]
-    )
-    some_fallen = np.empty(len(rows), dtype=np.bool_)
-    some_low = np.empty(len(rows), dtype=np.int64)
-    _fall_kernel(
-      readings[rows, _UP_Z],
-      heights,
-      low_steps[rows],
+    fix_low_candidates(
+      candidates,
+      readings,
+      low_steps,
+      fallen,
+      new_low_steps,
       min_up_z,
       min_height,
       stuck,
-      some_fallen,
-      some_low,
+      ground_height,
     )
-    fallen[rows], new_low_steps[rows] = some_fallen, some_low
   if fall_rule.body_contact:
     if body_touching is None:
       raise ValueError('This rule counts body contacts: give body_touching.')
     fallen |= np.asarray(body_touching, dtype=bool)
   return StepOutcome(readings, velocity, reward, fallen, new_low_steps)
+
+
+def fix_low_candidates(
+  candidates: np.ndarray,
+  readings: np.ndarray,
+  low_steps: np.ndarray,
+  fallen: np.ndarray,
+  new_low_steps: np.ndarray,
+  min_up_z: float,
+  min_height: float,
+  stuck_steps: int,
+  ground_height: Callable[[float, float], float],
+) -> None:
+  """Redoes the fall test of the rats `outcome_kernel` marked as candidates
+  (torso low enough to be low above some ground) with the scene's ground
+  height below each: `fallen` and `new_low_steps` are updated in place."""
+  rows = np.flatnonzero(candidates)
+  position = readings[rows][:, READING['torso_position']]
+  heights = np.array(
+    [z - ground_height(float(x), float(y)) for x, y, z in position]
+  )
+  some_fallen = np.empty(len(rows), dtype=np.bool_)
+  some_low = np.empty(len(rows), dtype=np.int64)
+  _fall_kernel(
+    readings[rows, _UP_Z],
+    heights,
+    np.ascontiguousarray(low_steps[rows], dtype=np.int64),
+    min_up_z,
+    min_height,
+    stuck_steps,
+    some_fallen,
+    some_low,
+  )
+  fallen[rows], new_low_steps[rows] = some_fallen, some_low
 
 
 def state_sensors(readings: np.ndarray) -> np.ndarray:
@@ -490,7 +547,7 @@ def observations(
   prev_rewards: np.ndarray,
   sensors: np.ndarray,
   phases: np.ndarray | None = None,
-) -> dict[str, np.ndarray]:
+) -> 'StateObservation':
   """The task's observation dict for a batch: entries (B, k).
 
   Args:
@@ -500,15 +557,72 @@ def observations(
       when the task adds it).
     phases: (B, 4) or None.
   """
+  state = np.concatenate([prev_actions, prev_rewards[:, None], sensors], axis=1)
+  return observations_of_state(state, phases)
+
+
+class StateObservation(dict):
+  """An observation dict whose entries (phases aside) are views of one flat
+  state, kept as `state`: `flat_state` then needs no concatenation. Any
+  change of its keys forgets `state` (the entries may no longer be its
+  views); otherwise a plain dict, as dm_env consumers expect."""
+
+  state: np.ndarray | None = None
+
+  def _forget(self) -> None:
+    self.state = None
+
+  def __setitem__(self, key, value):
+    self._forget()
+    super().__setitem__(key, value)
+
+  def __delitem__(self, key):
+    self._forget()
+    super().__delitem__(key)
+
+  def update(self, *args, **kwargs):
+    self._forget()
+    super().update(*args, **kwargs)
+
+  def __ior__(self, other):  # type: ignore[misc]  # dict's own signature.
+    self._forget()
+    return super().__ior__(other)
+
+  def pop(self, *args):
+    self._forget()
+    return super().pop(*args)
+
+  def popitem(self):
+    self._forget()
+    return super().popitem()
+
+  def setdefault(self, key, default=None):
+    self._forget()
+    return super().setdefault(key, default)
+
+  def clear(self):
+    self._forget()
+    super().clear()
+
+
+def observations_of_state(
+  state: np.ndarray, phases: np.ndarray | None = None
+) -> StateObservation:
+  """The observation dict whose entries are views of the flat state (B, k)
+  (`STATE_LAYOUT` order, without phases), a fresh array the caller hands
+  over: one allocation for the whole observation."""
+  sensors_start = state.shape[1] - _STATE_SENSORS.stop
   out = {
-    'prev_action': prev_actions.copy(),
-    'prev_reward': prev_rewards[:, None].copy(),
+    'prev_action': state[:, : sensors_start - 1],
+    'prev_reward': state[:, sensors_start - 1 : sensors_start],
   }
   for name, part in STATE_SENSOR_OBSERVABLES.items():
-    out[name] = sensors[:, part]
+    out[name] = state[:, sensors_start + part.start : sensors_start + part.stop]
   if phases is not None:
     out[PHASE_OBSERVABLE] = phases
-  return out
+  observation = StateObservation(out)
+  observation.state = state
+  return observation
 
 
 def observation_sizes(
