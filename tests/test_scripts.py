@@ -15,8 +15,11 @@ import rat_suite
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 
-def _run(*args, timeout=300):
+def _run(*args, timeout=300, headless=False):
   env = dict(os.environ, MUJOCO_GL='egl')
+  if headless:  # A machine with no display, and MUJOCO_GL not set.
+    for name in ('MUJOCO_GL', 'DISPLAY', 'PYTHONWARNINGS'):
+      env.pop(name, None)
   return subprocess.run(
     [sys.executable, '-m', *args],
     cwd=ROOT,
@@ -97,6 +100,43 @@ def test_train_rejects_a_broken_config(tmp_path):
   )
   assert result.returncode != 0
   assert 'top_directions' in result.stderr
+
+
+def test_scripts_are_quiet_on_a_headless_machine(tmp_path):
+  # No GLFW error about a missing display, no deprecation warning.
+  workdir = tmp_path / 'run'
+  runs = [
+    _run(
+      'rat_suite.scripts.train',
+      '--config=configs/quick.py',
+      f'--workdir={workdir}',
+      '--config.ars.num_epochs=1',
+      '--config.env.episode_steps=20',
+      '--config.backend=serial',
+      headless=True,
+    )
+  ]
+  runs.append(
+    _run(
+      'rat_suite.scripts.evaluate',
+      f'--checkpoint={workdir}/checkpoint.npz',
+      '--episodes=1',
+      headless=True,
+    )
+  )
+  runs.append(
+    _run(
+      'rat_suite.scripts.benchmark',
+      '--steps=50',
+      '--repeats=1',
+      '--noepoch',
+      headless=True,
+    )
+  )
+  for result in runs:
+    assert result.returncode == 0, result.stderr
+    for noise in ('GLFW', 'DISPLAY', 'Warning'):
+      assert noise not in result.stderr, result.stderr
 
 
 def test_benchmark_prints_its_figures():
