@@ -44,6 +44,12 @@ _DIRECTIONS = flags.DEFINE_integer(
 _EPISODE_STEPS = flags.DEFINE_integer(
   'episode_steps', 5000, 'Steps per episode of the timed epoch.'
 )
+_COMPARE = flags.DEFINE_string(
+  'compare_task',
+  'flat',
+  'Also time raw mj_step on this task in the same run, interleaved with the '
+  "task's, and print the ratio ('' to skip; skipped when it is the task).",
+)
 _WORKERS = flags.DEFINE_integer(
   'num_workers', 0, 'Workers of the parallel epoch (0: all cores).'
 )
@@ -140,6 +146,18 @@ def main(argv):
   n_substeps = round(env.control_timestep() / env.physics.model.opt.timestep)
   reset_s = reset_time(env)
   raw = raw_physics_rate(env, steps, repeats)
+  compare = None
+  if _COMPARE.value and _COMPARE.value != _TASK.value:
+    other = rat_suite.load(
+      _COMPARE.value, controller=_CONTROLLER.value, episode_steps=steps
+    )
+    # Interleaved, best of each: the machine's noise hits both alike.
+    rates = {_TASK.value: [raw], _COMPARE.value: []}
+    for _ in range(repeats):
+      rates[_COMPARE.value].append(raw_physics_rate(other, steps, 1))
+      rates[_TASK.value].append(raw_physics_rate(env, steps, 1))
+    raw = max(rates[_TASK.value])
+    compare = max(rates[_COMPARE.value])
   composer = composer_rate(env, steps, repeats)
   config = training.default_config(_CONTROLLER.value, _TASK.value)
   config.env.episode_steps = steps
@@ -159,6 +177,11 @@ def main(argv):
     f'includes {env.task.settle_steps} settling steps)'
   )
   print(f'raw mujoco.mj_step:           {raw:10.0f} physics steps/s')
+  if compare is not None:
+    print(
+      f'raw mujoco.mj_step on {_COMPARE.value!r}: {compare:6.0f} physics '
+      f'steps/s (measured beside it: {compare / raw:.2f}x this task)'
+    )
   print(
     f'composer env.step:            {composer:10.0f} control steps/s = '
     f'{composer * n_substeps:8.0f} physics steps/s '
