@@ -15,15 +15,18 @@ its `MjData` are taken from there. Every step runs the task's own step rule
 here gives the composer environment's observations, rewards and discounts
 bit for bit (`tests/test_batched.py`).
 
-Each rat has its own model copy and MjData. With the settings training uses
-(no controller memory, instant servos, no sensor noise, no body-contact fall
-rule) a step of every rat is one compiled call (`_lockstep_kernel`): the
-controller kernel, `mj_step` on each rat's MjData (`rat_suite.mujoco_calls`:
-the library's own function, so the same bits), the task's outcome kernel and
-the record of the step, with no Python in between; what a step costs beyond
-the physics is then that call and the TimeStep. Other settings, and steps of
-a subset of the rats, take the general path: the task's step-rule methods in
-turn, the same compiled rules with numpy between them.
+Physics runs in MuJoCo's own batch (`mujoco.batch.Batch`, persistent: one
+model copy and one MjData per rat), one call a step for the rats stepped:
+bit for bit a loop of `mj_step`, and an error in a simulation is raised, not
+fatal. With the settings training uses (no controller memory, instant
+servos, no sensor noise, no body-contact fall rule) the rest of a step is two
+compiled calls around it: `_controls_kernel` (the bounds check, the
+controller kernel, the servo targets into the batch's ctrl) and
+`_outcome_and_record_kernel` (the task's `step_rule.outcome_kernel`, the
+record of the step, the observation's flat state), for every rat or any
+subset of them; what a step costs beyond the physics is then those calls and
+the TimeStep. Other settings take the general path: the task's step-rule
+methods in turn, the same compiled rules with numpy between them.
 """
 
 from collections.abc import Callable
@@ -35,10 +38,10 @@ from dm_control import composer
 import dm_env
 from dm_env import specs
 import mujoco
+from mujoco import batch as mujoco_batch
 import numpy as np
 
 from rat_suite import metrics as metrics_lib
-from rat_suite import mujoco_calls
 from rat_suite.control import interfaces
 from rat_suite.control import kernels
 from rat_suite.tasks import locomotion
@@ -105,8 +108,8 @@ _SENSOR_BLOCK = step_rule.state_sensors(
 )[0].size
 _MID = int(dm_env.StepType.MID)
 _LAST = int(dm_env.StepType.LAST)
-# `_lockstep_kernel`'s answers.
-_REJECTED, _STEPPED, _ENDED, _CANDIDATES = 0, 1, 2, 3
+# `_outcome_and_record_kernel`'s answers.
+_STEPPED, _ENDED, _CANDIDATES = 1, 2, 3
 _NO_GAIT = np.zeros((0, 0, step_rule.READING_SIZE))
 # The curve arguments' types, for controllers that compute their own targets.
 _NO_CURVE = (
@@ -180,12 +183,10 @@ def _record_kernel(
 
 
 @kernels.jit
-def _lockstep_kernel(
+def _controls_kernel(
   actions,
-  reward,
-  step_type,
-  discount,
-  state,
+  rows,
+  step_counts,
   control_timestep,
   curve,
   matrix,
@@ -198,14 +199,57 @@ def _lockstep_kernel(
   shank_length,
   targets,
   clamped,
-  step_address,
-  addresses,
-  rows,
   actuator_ids,
-  nu,
-  n_substeps,
-  raw,
+  ctrl,
+):
+  """Before the physics, rats `rows` (action row k is rat rows[k]): False
+  and nothing written if an action is outside [-1, 1] (or NaN); else the
+  controller kernel's servo targets (`curve`; otherwise `targets` holds the
+  controller's already) into the rats' ctrl."""
+  m = rows.shape[0]
+  for k in range(m):
+    for j in range(actions.shape[1]):
+      if not (actions[k, j] >= -1.0 and actions[k, j] <= 1.0):
+        return False
+  if curve:
+    times = np.empty(m)
+    for k in range(m):
+      times[k] = step_counts[rows[k]] * control_timestep
+    kernels.curve_joint_targets_kernel(
+      actions,
+      times,
+      matrix,
+      offset,
+      period_s,
+      duty_factor,
+      cycle_shifts,
+      knee_signs,
+      thigh_length,
+      shank_length,
+      False,
+      np.empty((0, cycle_shifts.shape[0], actions.shape[1])),
+      np.empty((0, cycle_shifts.shape[0]), dtype=np.bool_),
+      targets[:m],
+      clamped[:m],
+    )
+  for k in range(m):
+    for j in range(actuator_ids.shape[0]):
+      ctrl[rows[k], actuator_ids[j]] = targets[k, j]
+  return True
+
+
+@kernels.jit
+def _outcome_and_record_kernel(
+  actions,
+  reward,
+  step_type,
+  discount,
+  state,
+  rows,
+  sensordata,
   rule,
+  raw,
+  rat_low_steps,
   readings,
   velocity,
   fallen,
@@ -228,70 +272,40 @@ def _lockstep_kernel(
   fell,
   needs_reset,
 ):
-  """One step of every rat in one call: the same kernels as the general
-  path (controller, physics, `step_rule.outcome_kernel`, `_record_kernel`)
-  in the same order, so the same bits. Nothing is changed when an action is
-  outside [-1, 1] (or NaN); a torso low enough to be low above the scene's
-  ground stops before the record (the ground height is Python's)."""
-  for b in range(actions.shape[0]):
-    for j in range(actions.shape[1]):
-      if not (actions[b, j] >= -1.0 and actions[b, j] <= 1.0):
-        return _REJECTED
-  if curve:
-    times = step_counts * control_timestep
-    kernels.curve_joint_targets_kernel(
-      actions,
-      times,
-      matrix,
-      offset,
-      period_s,
-      duty_factor,
-      cycle_shifts,
-      knee_signs,
-      thigh_length,
-      shank_length,
-      False,
-      np.empty((0, cycle_shifts.shape[0], actions.shape[1])),
-      np.empty((0, cycle_shifts.shape[0]), dtype=np.bool_),
-      targets,
-      clamped,
-    )
-  mujoco_calls.physics_kernel(
-    step_address,
-    addresses,
-    rows,
-    targets,
-    actuator_ids,
-    nu,
-    n_substeps,
-    raw.shape[1],
-    raw,
-  )
+  """After the physics, rats `rows`: `step_rule.outcome_kernel`, then
+  `_record_kernel` and the observation's flat state; the general path's
+  kernels in its order, so the same bits. A torso low enough to be low
+  above the scene's ground stops it before the record (the ground height
+  is Python's): `_CANDIDATES`."""
+  m = rows.shape[0]
+  for k in range(m):
+    raw[k] = sensordata[rows[k]]
+    rat_low_steps[k] = low_steps[rows[k]]
   step_rule.outcome_kernel(
-    raw,
+    raw[:m],
     *rule,
-    low_steps,
-    readings,
-    velocity,
+    rat_low_steps[:m],
+    readings[:m],
+    velocity[:m],
     reward,
-    fallen,
-    new_low_steps,
-    candidates,
+    fallen[:m],
+    new_low_steps[:m],
+    candidates[:m],
   )
-  for b in range(readings.shape[0]):
+  for k in range(m):
     for j in range(sensors_in.shape[1]):
-      sensors_in[b, j] = readings[b, j]
-  for b in range(candidates.shape[0]):
-    if candidates[b]:
+      sensors_in[k, j] = readings[k, j]
+  for k in range(m):
+    if candidates[k]:
       return _CANDIDATES
   check = _record_kernel(
     rows,
     actions,
-    readings,
+    readings[:m],
     reward,
-    fallen,
-    new_low_steps,
-    sensors_in,
+    fallen[:m],
+    new_low_steps[:m],
+    sensors_in[:m],
     episode_steps,
     terminate_on_fall,
     record_gait,
@@ -312,33 +326,35 @@ def _lockstep_kernel(
   )
   # The observation's flat state: previous action, reward, sensor block.
   n = actions.shape[1]
-  for b in range(actions.shape[0]):
+  for k in range(m):
     for j in range(n):
-      state[b, j] = actions[b, j]
-    state[b, n] = reward[b]
+      state[k, j] = actions[k, j]
+    state[k, n] = reward[k]
     for j in range(sensors_in.shape[1]):
-      state[b, n + 1 + j] = sensors_in[b, j]
+      state[k, n + 1 + j] = sensors_in[k, j]
   return _ENDED if check else _STEPPED
 
 
 @dataclasses.dataclass(frozen=True)
 class _FusedStep:
-  """What `_lockstep_kernel` needs beyond the rats' state: the controller's
-  compiled arguments (None: the controller computes the targets), the rule's
-  numbers, and scratch arrays."""
+  """What the compiled step needs beyond the rats' state, built once: the
+  controller's compiled arguments (None: the controller computes the
+  targets), the rule's numbers, scratch arrays, and each kernel's arguments
+  after its per-step ones (every array in them is the environment's own, so
+  the tuples stay valid for its life)."""
 
   curve: tuple | None
   rule: tuple
   targets: np.ndarray
-  clamped: np.ndarray
   readings: np.ndarray
-  velocity: np.ndarray
   fallen: np.ndarray
   new_low_steps: np.ndarray
   candidates: np.ndarray
   sensors: np.ndarray
-  arguments: tuple
-  """`_lockstep_kernel`'s arguments after the per-step ones."""
+  controls_arguments: tuple
+  """`_controls_kernel`'s, after the actions and rows."""
+  outcome_arguments: tuple
+  """`_outcome_and_record_kernel`'s, after the rows."""
 
 
 class BatchedLocomotion(dm_env.Environment):
@@ -399,20 +415,21 @@ class BatchedLocomotion(dm_env.Environment):
       for child in sequence.spawn(batch_size)
     ]
     self._models = [copy.copy(physics.model.ptr) for _ in range(batch_size)]
-    # Each rat its own model and MjData, stepped rat by rat in compiled code
-    # by the library's own mj_step (`mujoco_calls`): bit for bit
-    # `mujoco.mj_step` (tests/test_batched.py). One thread: the ARS workers
-    # are processes already.
-    self._datas = [mujoco.MjData(model) for model in self._models]
-    self._addresses = mujoco_calls.data_addresses(self._models, self._datas)
-    self._state_size = mujoco.mj_stateSize(
-      physics.model.ptr, mujoco.mjtState.mjSTATE_INTEGRATION
+    # MuJoCo's own batch steps every rat in one call, each rat on its own
+    # model and, being persistent, its own MjData: bit for bit a loop of
+    # mj_step (tests/test_batched.py), and an error in one simulation is
+    # raised, not fatal. One thread: the ARS workers are processes already.
+    self._batch = mujoco_batch.Batch(
+      physics.model.ptr, batch_size, nthread=1, persistent=True
     )
-    self._state = np.empty(self._state_size)
+    self._batch.set_models(self._models)
+    self._batch.reset()
+    self._ctrl = self._batch.bind('ctrl')
+    self._sensordata = self._batch.bind('sensordata')
+    self._scratch = mujoco.MjData(physics.model.ptr)
     self._actuators = np.ascontiguousarray(
       self._index.actuator_ids, dtype=np.int64
     )
-    self._nu = physics.model.nu
     b, a = batch_size, self._action_size
     self._step_counts = np.zeros(b, dtype=np.int64)
     self._prev_actions = np.zeros((b, a))
@@ -463,44 +480,46 @@ class BatchedLocomotion(dm_env.Environment):
     rule = (
       np.ascontiguousarray(self._index.reading, dtype=np.intp),
     ) + task.outcome_numbers()
-    scratch = dict(
-      targets=np.zeros((b, len(self._actuators))),
-      clamped=np.zeros((b, len(self._actuators) // 2), dtype=np.bool_),
-      readings=np.zeros((b, step_rule.READING_SIZE)),
-      velocity=np.zeros(b),
-      fallen=np.zeros(b, dtype=np.bool_),
-      new_low_steps=np.zeros(b, dtype=np.int64),
-      candidates=np.zeros(b, dtype=np.bool_),
-      sensors=np.zeros((b, _SENSOR_BLOCK)),
-    )
-    # Every array below is the environment's own, allocated once: the tuple
-    # stays valid for its life.
-    arguments = (
-      (task.control_timestep_s, curve is not None)
+    targets = np.zeros((b, len(self._actuators)))
+    readings = np.zeros((b, step_rule.READING_SIZE))
+    fallen = np.zeros(b, dtype=np.bool_)
+    new_low_steps = np.zeros(b, dtype=np.int64)
+    candidates = np.zeros(b, dtype=np.bool_)
+    sensors = np.zeros((b, _SENSOR_BLOCK))
+    controls = (
+      (self._step_counts, task.control_timestep_s, curve is not None)
       + (curve or _NO_CURVE)
       + (
-        scratch['targets'],
-        scratch['clamped'],
-        mujoco_calls.MJ_STEP_ADDRESS,
-        self._addresses,
-        self._all_ids64,
+        targets,
+        np.zeros((b, len(self._actuators) // 2), dtype=np.bool_),
         self._actuators,
-        self._nu,
-        self._n_substeps,
-        self._raw,
-        rule,
+        self._ctrl,
       )
-      + (
-        scratch['readings'],
-        scratch['velocity'],
-        scratch['fallen'],
-        scratch['new_low_steps'],
-        scratch['candidates'],
-        scratch['sensors'],
-      )
-      + self._episode_arrays()
     )
-    return _FusedStep(curve=curve, rule=rule, arguments=arguments, **scratch)
+    outcome = (
+      self._sensordata,
+      rule,
+      np.zeros_like(self._raw),
+      np.zeros(b, dtype=np.int64),
+      readings,
+      np.zeros(b),
+      fallen,
+      new_low_steps,
+      candidates,
+      sensors,
+    ) + self._episode_arrays()
+    return _FusedStep(
+      curve=curve,
+      rule=rule,
+      targets=targets,
+      readings=readings,
+      fallen=fallen,
+      new_low_steps=new_low_steps,
+      candidates=candidates,
+      sensors=sensors,
+      controls_arguments=controls,
+      outcome_arguments=outcome,
+    )
 
   # ------------------------------------------------------------------ specs --
   @property
@@ -595,11 +614,10 @@ class BatchedLocomotion(dm_env.Environment):
     # A fresh MjData for the rat (mj_resetData), then the composer reset's
     # whole integration state, warm start included: its next step is the
     # composer environment's next step.
-    mine = self._datas[i]
-    mujoco.mj_resetData(model, mine)
-    spec = mujoco.mjtState.mjSTATE_INTEGRATION
-    mujoco.mj_getState(model, data, self._state, spec)
-    mujoco.mj_setState(model, mine, self._state, spec)
+    self._batch.reset(np.array([i], dtype=np.int32))
+    mujoco.mj_getState(
+      model, data, self._batch.state[i], mujoco.mjtState.mjSTATE_INTEGRATION
+    )
     self._raw[i] = data.sensordata
     self._readings[i] = self._raw[i, self._index.reading]
     self._step_counts[i] = 0
@@ -629,9 +647,11 @@ class BatchedLocomotion(dm_env.Environment):
     is ignored) and return FIRST.
     """
     ids = self._ids(env_id)
-    if self._fused is not None and ids is self._all_ids:
-      if not self._needs_reset.any():
-        time_step = self._fused_step(action)
+    if self._fused is not None and len(ids):
+      every = ids is self._all_ids
+      restarting = self._needs_reset if every else self._needs_reset[ids]
+      if not restarting.any():
+        time_step = self._fused_step(action, ids)
         if time_step is not None:
           return time_step
     actions = self._validate(action, len(ids))
@@ -676,21 +696,15 @@ class BatchedLocomotion(dm_env.Environment):
         targets, history, steps_go, self._latency_steps[sel]
       )
       self._servo_history[sel] = history
-    raw = np.empty((len(go), self._raw.shape[1]))
-    mujoco_calls.physics_kernel(
-      mujoco_calls.MJ_STEP_ADDRESS,
-      self._addresses,
-      np.ascontiguousarray(go, dtype=np.int64),
-      np.ascontiguousarray(targets, dtype=np.float64),
-      self._actuators,
-      self._nu,
-      self._n_substeps,
-      raw.shape[1],
-      raw,
-    )
+    self._ctrl[np.ix_(go, self._actuators)] = targets
+    self._batch.step(go.astype(np.int32), self._n_substeps)
+    raw = self._sensordata[go]
     touching = None
     if task.body_contact_is_fall:
-      touching = np.array([task.body_touching(self._datas[i]) for i in go])
+      touching = np.zeros(len(go), dtype=bool)
+      for k, i in enumerate(go.tolist()):
+        self._batch.get_data(i, self._scratch)
+        touching[k] = task.body_touching(self._scratch)
     outcome = task.step_outcome(raw, self._low_steps[sel], touching)
     if task.adds_sensor_noise:
       sensors = task.noisy_state_sensors(
@@ -741,10 +755,13 @@ class BatchedLocomotion(dm_env.Environment):
       self._needs_reset,
     )
 
-  def _fused_step(self, action) -> dm_env.TimeStep | None:
-    """Every rat, none restarting, plain settings: the whole step in one
-    compiled call (`_lockstep_kernel`). None for actions to reject (the
-    general path then names what is wrong)."""
+  def _fused_step(self, action, ids: np.ndarray) -> dm_env.TimeStep | None:
+    """Rats `ids`, none restarting, plain settings: the whole step in two
+    compiled calls around MuJoCo's batch step. None for actions to leave to
+    the general path's checks (it names what is wrong, or clips)."""
+    fused = self._fused
+    if fused is None:
+      return None
     actions = action
     if not (
       isinstance(actions, np.ndarray)
@@ -755,39 +772,45 @@ class BatchedLocomotion(dm_env.Environment):
         actions = np.ascontiguousarray(action, dtype=np.float64)
       except (TypeError, ValueError):
         return None
-    if actions.shape != (self._batch_size, self._action_size):
+    m = len(ids)
+    if actions.shape != (m, self._action_size):
       return None
-    fused = self._fused
-    if fused is None:
-      return None
+    every = ids is self._all_ids
+    rows = self._all_ids64 if every else np.ascontiguousarray(ids, np.int64)
     if fused.curve is None:
       if not np.all((actions >= -1.0) & (actions <= 1.0)):
         return None
-      fused.targets[...] = self._task.joint_targets_batch(
-        actions, self._step_counts
+      fused.targets[:m] = self._task.joint_targets_batch(
+        actions, self._step_counts[rows]
       )
-    b = self._batch_size
-    reward = np.empty(b)
-    step_type = np.empty(b, dtype=np.int32)
-    discount = np.empty(b)
-    state: np.ndarray | None = np.empty(
-      (b, self._action_size + 1 + _SENSOR_BLOCK)
-    )
-    status = _lockstep_kernel(
-      actions, reward, step_type, discount, state, *fused.arguments
-    )
-    if status == _REJECTED:
+    if not _controls_kernel(actions, rows, *fused.controls_arguments):
       return None
+    self._batch.step(None if every else rows.astype(np.int32), self._n_substeps)
+    reward = np.empty(m)
+    step_type = np.empty(m, dtype=np.int32)
+    discount = np.empty(m)
+    state: np.ndarray | None = np.empty(
+      (m, self._action_size + 1 + _SENSOR_BLOCK)
+    )
+    status = _outcome_and_record_kernel(
+      actions,
+      reward,
+      step_type,
+      discount,
+      state,
+      rows,
+      *fused.outcome_arguments,
+    )
     if status == _CANDIDATES:
       # Some torso is low enough to be low above the scene's ground: the
       # fall test asks the ground height (Python), then the step is recorded.
       up_z, height, _, stuck = fused.rule[-4:]  # See outcome_numbers.
       step_rule.fix_low_candidates(
-        fused.candidates,
-        fused.readings,
-        self._low_steps,
-        fused.fallen,
-        fused.new_low_steps,
+        fused.candidates[:m],
+        fused.readings[:m],
+        self._low_steps[rows],
+        fused.fallen[:m],
+        fused.new_low_steps[:m],
         up_z,
         height,
         stuck,
@@ -796,13 +819,13 @@ class BatchedLocomotion(dm_env.Environment):
       status = (
         _ENDED
         if _record_kernel(
-          self._all_ids64,
+          rows,
           actions,
-          fused.readings,
+          fused.readings[:m],
           reward,
-          fused.fallen,
-          fused.new_low_steps,
-          fused.sensors,
+          fused.fallen[:m],
+          fused.new_low_steps[:m],
+          fused.sensors[:m],
           *self._episode_arrays(),
           step_type,
           discount,
@@ -811,8 +834,8 @@ class BatchedLocomotion(dm_env.Environment):
       )
       state = None  # Not written: the record was Python's.
     if status == _ENDED:
-      self._check_divergence(self._all_ids, reward)
-    return self._time_step(self._all_ids, step_type, reward, discount, state)
+      self._check_divergence(ids, reward)
+    return self._time_step(ids, step_type, reward, discount, state)
 
   def _validate(self, action, n: int) -> np.ndarray:
     try:
@@ -838,11 +861,9 @@ class BatchedLocomotion(dm_env.Environment):
   def _check_divergence(self, ids: np.ndarray, rewards: np.ndarray) -> None:
     # MuJoCo resets a diverged simulation by itself and carries on; composer
     # raises instead, and so does this environment.
+    counts = self._batch.warning[:, :, 0]  # (rats, warnings): how many.
     for k, i in enumerate(ids.tolist()):
-      warning = self._datas[i].warning
-      diverged = [
-        w.name for w in _DIVERGENCE_WARNINGS if warning[int(w)].number > 0
-      ]
+      diverged = [w.name for w in _DIVERGENCE_WARNINGS if counts[i, int(w)] > 0]
       if diverged or not np.isfinite(rewards[k]):
         raise PhysicsDivergedError(
           f'The physics of rat {i} diverged '

@@ -286,24 +286,24 @@ def test_a_time_step_does_not_change_when_the_environment_steps_on():
     ('random', dict(randomisation='sim2real'), False),
   ],
 )
-def test_plain_settings_step_in_one_compiled_call(
-  monkeypatch, task, extra, fused
-):
-  """Training's settings take the one-call step (its speed is the point);
-  the ones it does not carry take the general path. Both match the composer
-  environment (test above)."""
+def test_plain_settings_take_the_compiled_step(monkeypatch, task, extra, fused):
+  """Training's settings take the compiled step (its speed is the point),
+  for every rat and for a subset; the settings it does not carry take the
+  general path. Both match the composer environment (test above)."""
   calls = []
-  kernel = batched._lockstep_kernel  # pylint: disable=protected-access
+  kernel = batched._outcome_and_record_kernel  # pylint: disable=protected-access
 
   def counted(*args):
     calls.append(1)
     return kernel(*args)
 
-  monkeypatch.setattr(batched, '_lockstep_kernel', counted)
+  monkeypatch.setattr(batched, '_outcome_and_record_kernel', counted)
   benv = batched.BatchedLocomotion(lambda: rat_suite.load(task, **extra), 2)
   benv.reset(seeds=[1, 2])
-  benv.step(np.zeros((2, benv.action_spec().shape[1])))
-  assert bool(calls) == fused
+  size = benv.action_spec().shape[1]
+  benv.step(np.zeros((2, size)))
+  benv.step(np.zeros((1, size)), [1])
+  assert len(calls) == (2 if fused else 0)
 
 
 def test_an_action_out_of_bounds_is_clipped_by_the_general_checks():

@@ -47,7 +47,7 @@ def test_the_fast_path_and_the_hooks_share_one_step_rule():
     assert f'task.{rule}(' in source, rule
   for restated in ('velocity_threshold', 'min_up_z', 'cos(', 'arccos'):
     assert restated not in source, restated
-  # The one-call step composes the same compiled rules, with the numbers
+  # The compiled step composes the same compiled rules, with the numbers
   # the task's own step_outcome uses.
   for kernel in (
     'kernels.curve_joint_targets_kernel(',
