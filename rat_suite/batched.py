@@ -103,9 +103,13 @@ def _copy_episode_model(destination, source) -> None:
 
 _POSITION = step_rule.READING['torso_position'].start
 _ACCELERATION = step_rule.READING['accelerometer'].start
-_SENSOR_BLOCK = step_rule.state_sensors(
+_SENSOR_INDICES = step_rule.state_sensors(
   np.arange(step_rule.READING_SIZE)[None]
-)[0].size
+)[0]
+# The kernels copy the block as the reading's first values.
+if not np.array_equal(_SENSOR_INDICES, np.arange(len(_SENSOR_INDICES))):
+  raise ImportError('The state sensor block must open the reading.')
+_SENSOR_BLOCK = len(_SENSOR_INDICES)
 _MID = int(dm_env.StepType.MID)
 _LAST = int(dm_env.StepType.LAST)
 # `_outcome_and_record_kernel`'s answers.
@@ -443,6 +447,11 @@ class BatchedLocomotion(dm_env.Environment):
     self._low_steps = np.zeros(b, dtype=np.int64)
     self._sensors = np.zeros((b, 14))
     self._draws: list[randomisation.SensorDraw | None] = [None] * b
+    # Each rat's own terrain for the fall test: the rats share one arena,
+    # which holds only the last reset's.
+    self._grounds: list[Callable[[float, float], float]] = [
+      task.arena.episode_ground()
+    ] * b
     hold, latency = task.servo_timing
     self._servo_history = np.zeros((b, hold + latency, len(self._actuators)))
     self._timed_servos = (hold, latency) != (1, 0)
@@ -631,6 +640,7 @@ class BatchedLocomotion(dm_env.Environment):
       self._memory.clear(i)
     self._latency_steps[i] = self._task.episode_latency_steps
     self._draws[i] = self._task.sensor_draw
+    self._grounds[i] = self._task.arena.episode_ground()
     self._sensors[i] = (
       self._task.state_sensors[0]
       if self._task.adds_sensor_noise
@@ -705,7 +715,9 @@ class BatchedLocomotion(dm_env.Environment):
       for k, i in enumerate(go.tolist()):
         self._batch.get_data(i, self._scratch)
         touching[k] = task.body_touching(self._scratch)
-    outcome = task.step_outcome(raw, self._low_steps[sel], touching)
+    outcome = task.step_outcome(
+      raw, self._low_steps[sel], touching, [self._grounds[i] for i in go]
+    )
     if task.adds_sensor_noise:
       sensors = task.noisy_state_sensors(
         outcome.readings,
@@ -814,7 +826,7 @@ class BatchedLocomotion(dm_env.Environment):
         up_z,
         height,
         stuck,
-        self._task.arena.ground_height,
+        [self._grounds[i] for i in rows],
       )
       status = (
         _ENDED
@@ -903,6 +915,10 @@ class BatchedLocomotion(dm_env.Environment):
     )
 
   # ---------------------------------------------------------------- metrics --
+  def ground_height(self, i: int, x: float, y: float) -> float:
+    """Height of rat i's own episode terrain at (x, y), in metres."""
+    return float(self._grounds[i](x, y))
+
   def episode_steps_taken(self, i: int) -> int:
     """Steps of rat i's current (or just ended) episode."""
     return int(self._step_counts[i])

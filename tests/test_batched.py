@@ -320,3 +320,36 @@ def test_an_action_out_of_bounds_is_clipped_by_the_general_checks():
   over, at_bound = stepped(1.5), stepped(1.0)
   for name in over:
     np.testing.assert_array_equal(over[name], at_bound[name], err_msg=name)
+
+
+def test_each_rat_keeps_its_own_terrain_for_the_fall_test():
+  # The rats share one arena, which holds only the last reset's terrain:
+  # each rat's ground must stay its own episode's (the review found the fall
+  # test read the last reset's for every rat).
+  benv = batched.BatchedLocomotion(lambda: rat_suite.load('random'), 2)
+  benv.reset(seeds=[1, 2])
+  single = rat_suite.load('random')
+  points = [(x, y) for x in np.linspace(0.05, 1.0, 12) for y in (-0.1, 0.1)]
+  grounds = []
+  for seed in (1, 2):
+    single.random_state.seed(seed)
+    single.reset()
+    grounds.append([single.task.arena.ground_height(x, y) for x, y in points])
+  assert grounds[0] != grounds[1]
+  for i in range(2):
+    assert [benv.ground_height(i, x, y) for x, y in points] == grounds[i]
+
+
+def test_an_observation_pickles_as_a_plain_dict():
+  import pickle  # pylint: disable=g-import-not-at-top
+
+  benv = batched.BatchedLocomotion(lambda: rat_suite.load('flat'), 2)
+  benv.reset(seeds=[1, 2])
+  observation = benv.step(np.zeros((2, 12))).observation
+  copied = pickle.loads(pickle.dumps(observation))
+  assert type(copied) is dict
+  for name, value in observation.items():
+    np.testing.assert_array_equal(copied[name], value)
+  # Its entries are its own now: the flat state follows an edit of them.
+  copied['prev_reward'][:] = 7.0
+  np.testing.assert_array_equal(step_rule.flat_state(copied)[:, 12], 7.0)

@@ -77,7 +77,7 @@ def test_step_outcome_reward_is_eq7_of_the_goal_velocity(velocity, expected):
     falls.DEFAULT_RULE,
     0.002,
     0.0,
-    lambda x, y: 0.0,
+    [lambda x, y: 0.0],
   )
   assert outcome.reward[0] == pytest.approx(expected, abs=1e-12)
   assert outcome.forward_velocity[0] == velocity
@@ -102,7 +102,7 @@ def test_step_outcome_falls_when_tipped_past_the_limit(tilt_deg, fallen):
     falls.DEFAULT_RULE,
     0.002,
     0.0,
-    lambda x, y: 0.0,
+    [lambda x, y: 0.0],
   )
   assert outcome.fallen[0] == fallen
 
@@ -125,7 +125,7 @@ def test_step_outcome_falls_after_one_second_low(low_before, fallen):
     falls.DEFAULT_RULE,
     0.002,
     0.0,
-    lambda x, y: 0.0,
+    [lambda x, y: 0.0],
   )
   assert outcome.low_steps[0] == low_before + 1
   assert outcome.fallen[0] == fallen
@@ -172,10 +172,32 @@ def test_step_outcome_measures_height_above_the_ground_under_the_torso():
     rule,
     0.002,
   )
-  on_floor = step_rule.step_outcome(reading, *args, 0.0, lambda x, y: 0.0)
-  on_plank = step_rule.step_outcome(reading, *args, 0.02, lambda x, y: 0.02)
+  on_floor = step_rule.step_outcome(reading, *args, 0.0, [lambda x, y: 0.0])
+  on_plank = step_rule.step_outcome(reading, *args, 0.02, [lambda x, y: 0.02])
   assert not on_floor.fallen[0] and on_floor.low_steps[0] == 0
   assert on_plank.fallen[0] and on_plank.low_steps[0] == 1
+
+
+def test_step_outcome_asks_each_rat_its_own_ground():
+  # Two rats at 4 cm, one over its 2 cm plank, one over bare floor (the
+  # batched environment's rats each have their own terrain): only the first
+  # is low.
+  reading = np.concatenate([_reading(z=0.04), _reading(z=0.04)])
+  rule = falls.FallRule(min_height_m=0.03, stuck_time_s=0.002)
+  outcome = step_rule.step_outcome(
+    reading,
+    np.arange(step_rule.READING_SIZE),
+    np.zeros(2, np.int64),
+    None,
+    np.array([1.0, 0.0]),
+    rewards.RewardConfig(),
+    rule,
+    0.002,
+    0.02,
+    [lambda x, y: 0.02, lambda x, y: 0.0],
+  )
+  assert outcome.fallen.tolist() == [True, False]
+  assert outcome.low_steps.tolist() == [1, 0]
 
 
 def test_randomisation_changes_the_model_per_episode_and_repeats_by_seed():

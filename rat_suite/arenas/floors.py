@@ -6,6 +6,7 @@ and add their geoms in `_build` (and move them in `regenerate_terrain` when
 the terrain varies, so that no episode needs an MJCF recompile).
 """
 
+from collections.abc import Callable
 from collections.abc import Sequence
 
 from dm_control import composer
@@ -171,6 +172,13 @@ class RatArena(composer.Arena):
     """The highest the ground gets anywhere, in any episode (metres): above
     it plus the fall rule's height no torso can be low (`step_rule`)."""
     return 0.0
+
+  def episode_ground(self) -> Callable[[float, float], float]:
+    """The current episode's `ground_height`, still answering for this
+    episode after the arena moves on to others (the batched environment
+    keeps one per rat: its rats share the arena). A static scene's ground
+    never changes."""
+    return self.ground_height
 
   def ground_height(self, x: float, y: float) -> float:
     """Height of the ground surface at (x, y) in the current episode.

@@ -28,6 +28,7 @@ volume, so every contact above the floor is still found. (One body per tile
 would avoid the issue but made `mj_step` 4x slower than world geoms.)
 """
 
+from collections.abc import Callable
 from collections.abc import Sequence
 import dataclasses
 
@@ -402,6 +403,10 @@ class RandomPrisms(floors.RatArena):
 
   def ground_height(self, x: float, y: float) -> float:
     return self._layout.height_at(x, y)
+
+  def episode_ground(self) -> Callable[[float, float], float]:
+    # The layout is frozen and replaced, never changed, at a new episode.
+    return self._layout.height_at
 
   def draw_layout(self, random_state) -> PrismLayout:
     """A terrain drawn from `random_state`: h_max (when it varies), then the

@@ -11,6 +11,7 @@ rats: the hooks here run it on a batch of one, and the batched environment
 (`rat_suite.batched`) on B rats, so both give the same bits.
 """
 
+from collections.abc import Callable
 from collections.abc import Mapping
 from collections.abc import Sequence
 import dataclasses
@@ -554,8 +555,15 @@ class Locomotion(composer.Task):
     raw_sensordata: np.ndarray,
     low_steps: np.ndarray,
     body_touching: np.ndarray | None,
+    ground_heights: Sequence[Callable[[float, float], float]] | None = None,
   ) -> step_rule.StepOutcome:
-    """Reading, reward and fall test of a batch after a step (`step_rule`)."""
+    """Reading, reward and fall test of a batch after a step (`step_rule`).
+
+    `ground_heights`: each rat's episode ground (`RatArena.episode_ground`);
+    None: the arena's current one for every row (the composer task's rat).
+    """
+    if ground_heights is None:
+      ground_heights = [self._arena.ground_height] * len(raw_sensordata)
     return step_rule.step_outcome(
       raw_sensordata,
       self.index.reading,
@@ -566,7 +574,7 @@ class Locomotion(composer.Task):
       self._fall_rule,
       self._control_timestep_s,
       self._arena.max_ground_height,
-      self._arena.ground_height,
+      ground_heights,
     )
 
   def outcome_numbers(self) -> tuple:

@@ -436,12 +436,12 @@ def step_outcome(
   fall_rule: falls.FallRule,
   control_timestep: float,
   max_ground_height: float,
-  ground_height: Callable[[float, float], float],
+  ground_heights: Sequence[Callable[[float, float], float]],
 ) -> StepOutcome:
   """The sensor reading, reward (Eq. 7) and fall test of a batch after a step.
 
   One compiled call for the batch (`rewards.eq7_terms`, `falls.fall_update`
-  row by row); the scene's `ground_height` is asked only for rats whose
+  row by row); a rat's ground height is asked only for rats whose
   torso is low enough to be low above some ground (a Python call each).
 
   Args:
@@ -455,7 +455,8 @@ def step_outcome(
     fall_rule: When the rat counts as fallen.
     control_timestep: Seconds per step.
     max_ground_height: The scene's highest ground.
-    ground_height: The scene's ground height at (x, y).
+    ground_heights: Each rat's ground height at (x, y) (its episode's
+      terrain: `RatArena.episode_ground`).
   """
   n = len(raw_sensordata)
   readings = np.empty((n, READING_SIZE))
@@ -494,7 +495,7 @@ def step_outcome(
       min_up_z,
       min_height,
       stuck,
-      ground_height,
+      ground_heights,
     )
   if fall_rule.body_contact:
     if body_touching is None:
@@ -512,15 +513,19 @@ def fix_low_candidates(
   min_up_z: float,
   min_height: float,
   stuck_steps: int,
-  ground_height: Callable[[float, float], float],
+  ground_heights: Sequence[Callable[[float, float], float]],
 ) -> None:
   """Redoes the fall test of the rats `outcome_kernel` marked as candidates
-  (torso low enough to be low above some ground) with the scene's ground
-  height below each: `fallen` and `new_low_steps` are updated in place."""
+  (torso low enough to be low above some ground) with each one's ground
+  height below it (`ground_heights[k]`: row k's terrain): `fallen` and
+  `new_low_steps` are updated in place."""
   rows = np.flatnonzero(candidates)
   position = readings[rows][:, READING['torso_position']]
   heights = np.array(
-    [z - ground_height(float(x), float(y)) for x, y, z in position]
+    [
+      z - ground_heights[k](float(x), float(y))
+      for k, (x, y, z) in zip(rows.tolist(), position)
+    ]
   )
   some_fallen = np.empty(len(rows), dtype=np.bool_)
   some_low = np.empty(len(rows), dtype=np.int64)
@@ -603,6 +608,11 @@ class StateObservation(dict):
   def clear(self):
     self._forget()
     super().clear()
+
+  def __reduce__(self):
+    # Pickled as a plain dict: unpickled entries are copies, not views of
+    # one state, so `state` must not come back.
+    return (dict, (dict(self),))
 
 
 def observations_of_state(
