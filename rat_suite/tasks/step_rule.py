@@ -254,7 +254,9 @@ def flat_state(
     include_phases: Append the leg phases; None appends them when present.
 
   Returns:
-    (state_size,) or (B, state_size) float64.
+    (state_size,) or (B, state_size) float64: a new array, or, for the
+    batched environment's observation (a `StateObservation`), a read-only
+    view of the state its entries are views of.
   """
   if include_phases is None:
     include_phases = PHASE_OBSERVABLE in observation
