@@ -13,8 +13,12 @@ Figures (all on one core unless said otherwise):
 4. each path's rate as a fraction of the raw physics rate, and the mean
    time of `env.reset()`;
 5. the wall time of one ARS epoch (N directions x 2 + 1 evaluation episodes)
-   with 1 worker and with every core, the speed-up, and the floor that raw
-   physics sets (the epoch's steps / (workers x raw rate)).
+   with 1 worker (one batch of them all) and with every core (a batch of its
+   share each), the best of --epoch_repeats interleaved, the speed-up, and
+   the floor that raw physics sets (the epoch's steps / (workers x raw rate)).
+
+Rates are measured in interleaved rounds, the best of each kept, so that the
+ratios compare figures taken side by side.
 """
 
 import time
@@ -43,6 +47,9 @@ _DIRECTIONS = flags.DEFINE_integer(
 )
 _EPISODE_STEPS = flags.DEFINE_integer(
   'episode_steps', 5000, 'Steps per episode of the timed epoch.'
+)
+_EPOCH_REPEATS = flags.DEFINE_integer(
+  'epoch_repeats', 3, 'Timed epochs of each kind, interleaved; the best.'
 )
 _COMPARE = flags.DEFINE_string(
   'compare_task',
@@ -145,42 +152,54 @@ def main(argv):
   env.reset()
   n_substeps = round(env.control_timestep() / env.physics.model.opt.timestep)
   reset_s = reset_time(env)
-  raw = raw_physics_rate(env, steps, repeats)
-  compare = None
-  if _COMPARE.value and _COMPARE.value != _TASK.value:
-    other = rat_suite.load(
-      _COMPARE.value, controller=_CONTROLLER.value, episode_steps=steps
-    )
-    # Interleaved, best of each: the machine's noise hits both alike.
-    rates = {_TASK.value: [raw], _COMPARE.value: []}
-    for _ in range(repeats):
-      rates[_COMPARE.value].append(raw_physics_rate(other, steps, 1))
-      rates[_TASK.value].append(raw_physics_rate(env, steps, 1))
-    raw = max(rates[_TASK.value])
-    compare = max(rates[_COMPARE.value])
-  composer = composer_rate(env, steps, repeats)
   config = training.default_config(_CONTROLLER.value, _TASK.value)
   config.env.episode_steps = steps
   config.ars.num_directions = _DIRECTIONS.value
   config.ars.top_directions = min(config.ars.top_directions, _DIRECTIONS.value)
   workers = _WORKERS.value or backends.default_num_workers()
   batch = -(-(2 * _DIRECTIONS.value + 1) // workers)
-  engine = batched_rate(config, batch, steps, repeats)
+  other = None
+  if _COMPARE.value and _COMPARE.value != _TASK.value:
+    other = rat_suite.load(
+      _COMPARE.value, controller=_CONTROLLER.value, episode_steps=steps
+    )
+  # Every rate is measured once per round, the rounds interleaved, and the
+  # best of each kept: a burst of the machine's noise then hits one round of
+  # every figure rather than every round of one.
+  rates: dict[str, list[float]] = {
+    'raw': [],
+    'compare': [],
+    'composer': [],
+    'batched': [],
+  }
+  for _ in range(repeats):
+    rates['raw'].append(raw_physics_rate(env, steps, 1))
+    if other is not None:
+      rates['compare'].append(raw_physics_rate(other, steps, 1))
+    rates['composer'].append(composer_rate(env, steps, 1))
+    rates['batched'].append(batched_rate(config, batch, steps, 1))
+  raw, composer, engine = (
+    max(rates['raw']),
+    max(rates['composer']),
+    max(rates['batched']),
+  )
   model = env.physics.model
   print(
     f'task {_TASK.value!r}, controller {_CONTROLLER.value!r}: '
     f'{model.nbody} bodies, {model.ngeom} geoms, {model.nv} dofs, '
-    f'{n_substeps} physics step(s) per control step'
+    f'{n_substeps} physics step(s) per control step; best of {repeats} '
+    'interleaved rounds'
   )
   print(
     f'env.reset():                  {reset_s * 1e3:10.2f} ms (mean of 20; '
     f'includes {env.task.settle_steps} settling steps)'
   )
   print(f'raw mujoco.mj_step:           {raw:10.0f} physics steps/s')
-  if compare is not None:
+  if other is not None:
+    compare = max(rates['compare'])
     print(
       f'raw mujoco.mj_step on {_COMPARE.value!r}: {compare:6.0f} physics '
-      f'steps/s (measured beside it: {compare / raw:.2f}x this task)'
+      f'steps/s ({compare / raw:.2f}x this task)'
     )
   print(
     f'composer env.step:            {composer:10.0f} control steps/s = '
@@ -197,17 +216,23 @@ def main(argv):
     return
   config.env.episode_steps = _EPISODE_STEPS.value
   episodes = 2 * _DIRECTIONS.value + 1
-  with backends.SerialBackend(training.make_hooks(config, batch)) as serial:
-    one = epoch_time(config, serial, training.make_hooks(config, batch))
   hooks = training.make_hooks(config, batch)
-  with backends.ProcessPoolBackend(hooks, workers) as pool:
-    epoch_time(config, pool, hooks)  # Warm-up: workers build environments.
-    many = epoch_time(config, pool, hooks)
+  # Each with the batch its training run would use: one worker runs the
+  # whole epoch as one batch, each of W workers its share.
+  serial_hooks = training.make_hooks(config, episodes)
+  ones, manys = [], []
+  with backends.SerialBackend(serial_hooks) as serial:
+    with backends.ProcessPoolBackend(hooks, workers) as pool:
+      epoch_time(config, pool, hooks)  # Warm-up: workers build environments.
+      for _ in range(_EPOCH_REPEATS.value):
+        ones.append(epoch_time(config, serial, serial_hooks))
+        manys.append(epoch_time(config, pool, hooks))
+  one, many = min(ones), min(manys)
   floor = episodes * _EPISODE_STEPS.value * n_substeps / (workers * raw)
   print(
-    f'ARS epoch ({episodes} episodes x {_EPISODE_STEPS.value} steps): '
-    f'{one:6.2f} s with 1 worker, {many:6.2f} s with {workers} workers '
-    f'({one / many:.2f}x); raw physics floor {floor:.2f} s '
+    f'ARS epoch ({episodes} episodes x {_EPISODE_STEPS.value} steps, best of '
+    f'{_EPOCH_REPEATS.value}): {one:6.2f} s with 1 worker, {many:6.2f} s with '
+    f'{workers} workers ({one / many:.2f}x); raw physics floor {floor:.2f} s '
     f'({floor / many:.2f} of it reached); 500 epochs: '
     f'{500 * many / 60:.1f} min'
   )
