@@ -141,13 +141,22 @@ def test_scripts_are_quiet_on_a_headless_machine(tmp_path):
 
 def test_benchmark_prints_its_figures():
   result = _run(
-    'rat_suite.scripts.benchmark', '--steps=200', '--repeats=1', '--noepoch'
+    'rat_suite.scripts.benchmark',
+    '--steps=200',
+    '--repeats=1',
+    '--noepoch',
+    '--breakdown',
+    '--compare_task=logs',
   )
   assert result.returncode == 0, result.stderr
   for text in (
     'raw mujoco.mj_step',
+    "raw mujoco.mj_step on 'logs'",
     'composer env.step',
     'batched ARS rollouts',
+    'MuJoCo batch step (physics)',
+    'controls kernel',
+    'total',
   ):
     assert text in result.stdout
 

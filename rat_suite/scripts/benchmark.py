@@ -48,6 +48,9 @@ _DIRECTIONS = flags.DEFINE_integer(
 _EPISODE_STEPS = flags.DEFINE_integer(
   'episode_steps', 5000, 'Steps per episode of the timed epoch.'
 )
+_BREAKDOWN = flags.DEFINE_bool(
+  'breakdown', False, "Also time each part of a batched step (rollouts' loop)."
+)
 _EPOCH_REPEATS = flags.DEFINE_integer(
   'epoch_repeats', 3, 'Timed epochs of each kind, interleaved; the best.'
 )
@@ -122,6 +125,79 @@ def batched_rate(config, batch_size: int, steps: int, repeats: int) -> float:
   )
   env.close()
   return rate
+
+
+def step_breakdown(config, batch_size: int, steps: int) -> list[tuple]:
+  """(part, us per batch step, share) of a batched rollout's step, each
+  call timed in the loop: where the time beyond the physics goes."""
+  import collections  # pylint: disable=g-import-not-at-top
+
+  from rat_suite import batched  # pylint: disable=g-import-not-at-top
+  from rat_suite.ars import policy as policy_lib  # pylint: disable=g-import-not-at-top
+
+  config = config.copy_and_resolve_references()
+  config.env.episode_steps = steps + 1
+  hooks = training.make_hooks(config, batch_size=batch_size)
+  env = hooks.make_env()
+  seconds: collections.defaultdict[str, float] = collections.defaultdict(float)
+
+  def timed(owner, name, part):
+    function = getattr(owner, name)
+
+    def wrapper(*args, **kwargs):
+      start = time.perf_counter()
+      out = function(*args, **kwargs)
+      seconds[part] += time.perf_counter() - start
+      return out
+
+    setattr(owner, name, wrapper)
+    return function
+
+  # The environment's private parts, wrapped for this measurement only.
+  kernels = [
+    ('_controls_kernel', 'controls kernel (bounds, controller, ctrl)'),
+    ('_outcome_and_record_kernel', 'outcome and record kernel'),
+  ]
+  originals = [timed(batched, name, part) for name, part in kernels]
+  try:
+    timed(env._batch, 'step', 'MuJoCo batch step (physics)')  # pylint: disable=protected-access
+    timed(env, '_time_step', 'TimeStep and observation dict')
+    obs_size, action_size = rollouts.sizes(env, hooks)
+    thetas = np.zeros((batch_size, obs_size, action_size))
+    mean, inv_std = normalizer.normalization_arrays(
+      normalizer.empty_stats(obs_size), 1e-7
+    )
+    time_step = hooks.reset_with_seeds(
+      env, np.arange(batch_size), list(range(batch_size))
+    )
+    seconds.clear()
+    begin = time.perf_counter()
+    for _ in range(steps):
+      start = time.perf_counter()
+      states = hooks.flatten(time_step.observation)
+      seconds["the agent's flatten"] += time.perf_counter() - start
+      start = time.perf_counter()
+      actions = policy_lib.policy_actions(
+        thetas, mean[None], inv_std[None], states
+      )
+      seconds["the agent's policy (Eq. 8)"] += time.perf_counter() - start
+      start = time.perf_counter()
+      time_step = env.step(actions)
+      seconds['env.step'] += time.perf_counter() - start
+    total = time.perf_counter() - begin
+  finally:
+    for (name, _), function in zip(kernels, originals):
+      setattr(batched, name, function)
+  inside = sum(
+    v for k, v in seconds.items() if k != 'env.step' and ('agent' not in k)
+  )
+  seconds["env.step's own Python"] = seconds.pop('env.step') - inside
+  seconds['the loop'] = total - sum(seconds.values())
+  rows = sorted(seconds.items(), key=lambda item: -item[1])
+  env.close()
+  return [(part, 1e6 * s / steps, s / total) for part, s in rows] + [
+    ('total', 1e6 * total / steps, 1.0)
+  ]
 
 
 def reset_time(env, repeats: int = 20) -> float:
@@ -212,6 +288,10 @@ def main(argv):
     f'({engine * n_substeps / raw:.2f} of raw, '
     f'{engine / composer:.1f}x composer)'
   )
+  if _BREAKDOWN.value:
+    print(f'one batched step (B={batch}), each part timed in the loop:')
+    for part, micros, share in step_breakdown(config, batch, steps):
+      print(f'  {part:44s} {micros:7.1f} us  {share:4.2f}')
   if not _EPOCH.value:
     return
   config.env.episode_steps = _EPISODE_STEPS.value
