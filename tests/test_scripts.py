@@ -164,6 +164,11 @@ def test_benchmark_prints_its_figures():
 @pytest.mark.parametrize(
   'config_file', sorted(p.name for p in (ROOT / 'configs').glob('*.py'))
 )
+# ml_collections' loader uses the deprecated load_module(); the scripts
+# silence it the same way (rat_suite/scripts/__init__.py).
+@pytest.mark.filterwarnings(
+  r'ignore:the load_module\(\) method is deprecated:DeprecationWarning'
+)
 def test_every_config_file_is_valid(config_file):
   from ml_collections import config_flags  # pylint: disable=g-import-not-at-top
 

@@ -237,7 +237,11 @@ def outcome(
     if values:
       means.append(float(np.mean(values)))
   mean = float(np.mean(means)) if means else None
-  std = float(np.std(means)) if means else None
+  std: float | None = None
+  if means:
+    # An infinite mean (a cost of transport with no advance) has no spread.
+    finite = all(math.isfinite(m) for m in means)
+    std = float(np.std(means)) if finite else math.nan
   label: str | float | None
   if 2 * falls > len(episodes):
     label = FALL
