@@ -242,3 +242,243 @@ def test_a_latency_variation_is_drawn_per_episode_and_repeats_by_seed():
   assert drawn[0] == drawn[-1] and len(set(drawn)) > 1
   with pytest.raises(ValueError, match='max_latency_steps'):
     rat_suite.load('flat', latency_steps=distributions.Uniform(0, 4))
+
+
+def test_servo_hold_two_without_latency():
+  # A pulse every 2 steps, acted on at once: the commands of 0, 2, 4, 6.
+  assert _servo_sequence(2, 0) == [1, 1, 3, 3, 5, 5, 7, 7]
+
+
+def test_servo_pass_through_hands_back_the_targets():
+  targets = np.array([[1.0, 2.0]])
+  history = np.zeros((1, 1, 2))
+  applied = step_rule.servo_commands(
+    targets, history, np.array([0]), 1, np.array([0]), np.zeros(2)
+  )
+  assert applied is targets
+
+
+def test_servo_counts_given_as_floats_index_whole_steps():
+  # A drawn latency or a step count may come as a float of a whole number:
+  # latency 2.0 at steps 0 ... 3 acts on the targets of steps -2 ... 1, so
+  # standing (-1) twice, then the targets 1 and 2 of steps 0 and 1.
+  history = np.zeros((1, 3, 1))
+  out = []
+  for t in range(4):
+    applied = step_rule.servo_commands(
+      np.array([[t + 1.0]]),
+      history,
+      np.array([float(t)]),
+      1,
+      np.array([2.0]),
+      np.array([-1.0]),
+    )
+    out.append(float(applied[0, 0]))
+  assert out == [-1, -1, 1, 2]
+
+
+def _outcome(reading, rule, body_touching=None, low=None, ground=None):
+  n = len(reading)
+  return step_rule.step_outcome(
+    reading,
+    np.arange(step_rule.READING_SIZE),
+    np.zeros(n, np.int64) if low is None else low,
+    body_touching,
+    np.array([1.0, 0.0]),
+    rewards.RewardConfig(),
+    rule,
+    0.002,
+    0.05,
+    [ground or (lambda x, y: 0.0)] * n,
+  )
+
+
+def test_step_outcome_arrays_have_the_contract_dtypes():
+  outcome = _outcome(_reading(), falls.DEFAULT_RULE)
+  assert outcome.fallen.dtype == np.bool_
+  assert outcome.low_steps.dtype == np.int64
+  assert outcome.readings.shape == (1, 59)
+
+
+def test_body_contact_rule_needs_and_adds_the_touches():
+  rule = falls.FallRule(body_contact=True)
+  with pytest.raises(
+    ValueError, match=r'^This rule counts body contacts: give body_touching\.$'
+  ):
+    _outcome(_reading(), rule)
+  # Upright and high, so only a touch makes a fall; the third rat is tipped
+  # over (up_z -1) and has fallen with or without a touch.
+  reading = np.concatenate([_reading(), _reading(), _reading(up=(0, 0, -1))])
+  outcome = _outcome(reading, rule, body_touching=[1, 0, 0])
+  assert outcome.fallen.tolist() == [True, False, True]
+  assert outcome.fallen.dtype == np.bool_
+  # The default rule does not read the touches.
+  outcome = _outcome(reading, falls.DEFAULT_RULE, body_touching=[1, 0, 0])
+  assert outcome.fallen.tolist() == [False, False, True]
+
+
+def test_low_candidates_ask_the_ground_at_the_torso_x_and_y():
+  # A 2 cm step for x > 1 and y > 2 only. Torso 4 cm above z = 0 at
+  # (1.5, 2.5) is 2 cm above it: low; at (0.5, 2.5) or (1.5, 1.5) it is
+  # 4 cm above the floor: not low.
+  def ground(x, y):
+    return 0.02 if x > 1.0 and y > 2.0 else 0.0
+
+  reading = np.concatenate([_reading(z=0.04)] * 3)
+  position = step_rule.READING['torso_position']
+  reading[:, position.start] = [1.5, 0.5, 1.5]
+  reading[:, position.start + 1] = [2.5, 2.5, 1.5]
+  rule = falls.FallRule(min_height_m=0.03, stuck_time_s=0.004)
+  outcome = _outcome(reading, rule, low=np.array([1, 1, 1]), ground=ground)
+  # Stuck after 0.004 / 0.002 = 2 steps: the low one's second step falls.
+  assert outcome.low_steps.tolist() == [2, 0, 0]
+  assert outcome.fallen.tolist() == [True, False, False]
+
+
+def test_outcome_numbers_hand_worked():
+  # Table III's weights; 60 deg: up_z 0.5; 3 cm low plus a 5 cm ground: a
+  # torso under 8 cm may be low; 1 s at 2 ms: 500 steps.
+  numbers = step_rule.outcome_numbers(
+    np.array([0.6, 0.8]),
+    rewards.RewardConfig(),
+    falls.DEFAULT_RULE,
+    0.002,
+    0.05,
+  )
+  assert numbers[:5] == (0.6, 0.8, 4.0, 0.35, 0.1)
+  assert numbers[5] == pytest.approx(0.5, abs=1e-12)
+  assert numbers[6] == 0.03
+  assert numbers[7] == pytest.approx(0.08, abs=1e-15)
+  assert numbers[8] == 500
+  assert all(type(value) is float for value in numbers[:2])
+
+
+def test_noisy_state_sensors_adds_each_rats_own_bias():
+  from rat_suite.tasks import randomisation  # pylint: disable=g-import-not-at-top
+
+  readings = np.zeros((2, step_rule.READING_SIZE))
+  readings[:, step_rule.READING['framequat']] = (1.0, 0.0, 0.0, 0.0)
+  readings[:, step_rule.READING['gyro']] = (1.0, 2.0, 3.0)
+  # No noise, a gyro bias of 0.5 on rat 0 and -1 on rat 1: gyro 1.5, 2.5,
+  # 3.5 and 0, 1, 2; the rest is the clean reading (no bias, no noise).
+  draws = []
+  for gyro_bias in (0.5, -1.0):
+    bias = np.zeros(14)
+    bias[3:6] = gyro_bias
+    draws.append(
+      randomisation.SensorDraw(randomisation.STATE_SENSORS, bias, np.zeros(14))
+    )
+  states = [np.random.RandomState(0), np.random.RandomState(1)]
+  noisy = step_rule.noisy_state_sensors(readings, draws, states)
+  expected = readings[:, :14].copy()
+  expected[0, 3:6] = (1.5, 2.5, 3.5)
+  expected[1, 3:6] = (0.0, 1.0, 2.0)
+  np.testing.assert_array_equal(noisy, expected)
+  # With noise only (std 1 on the linvel x value) the values are finite
+  # and only that one moves.
+  draws = [
+    randomisation.SensorDraw(
+      randomisation.STATE_SENSORS, np.zeros(14), np.eye(14)[0]
+    )
+  ] * 2
+  noisy = step_rule.noisy_state_sensors(readings, draws, states)
+  np.testing.assert_array_equal(noisy[:, 1:], readings[:, 1:14])
+  assert np.all(np.isfinite(noisy[:, 0])) and np.all(noisy[:, 0] != 0.0)
+
+
+class _Binding:
+  def __init__(self, adr=None, dim=None, element_id=None):
+    self.adr, self.dim, self.element_id = adr, dim, element_id
+
+
+class _FakeModel:
+  ngeom = 5
+
+
+class _FakePhysics:
+  """`bind` by name (a tuple for a list of elements)."""
+
+  model = _FakeModel()
+
+  def __init__(self, table):
+    self.table = table
+
+  def bind(self, thing):
+    return self.table[thing if isinstance(thing, str) else tuple(thing)]
+
+
+class _FakeWalker:
+  world_linvel_sensor = 'linvel'
+  gyro_sensor = 'gyro'
+  framequat_sensor = 'quat'
+  foot_touch_sensors = ('t0', 't1', 't2', 't3')
+  accelerometer_sensor = 'accel'
+  body_geoms = ('trunk', 'head')
+  actuators = ('a0', 'a1')
+
+
+def _fake_physics():
+  return _FakePhysics(
+    {
+      'linvel': _Binding(adr=0, dim=3),
+      'gyro': _Binding(adr=10, dim=3),
+      'quat': _Binding(adr=3, dim=4),
+      ('t0', 't1', 't2', 't3'): _Binding(adr=[40, 42, 44, 46]),
+      'accel': _Binding(adr=7, dim=3),
+      'position': _Binding(adr=13, dim=3),
+      'zaxis': _Binding(adr=16, dim=3),
+      'angles': _Binding(adr=19, dim=8),
+      'speeds': _Binding(adr=27, dim=8),
+      'forces': _Binding(adr=47, dim=8),
+      'feet': _Binding(adr=55, dim=12),
+      ('trunk', 'head'): _Binding(element_id=[1, 3]),
+      ('a0', 'a1'): _Binding(element_id=[6, 2]),
+    }
+  )
+
+
+def test_sensor_index_gathers_the_addresses_in_reading_order():
+  index = step_rule.SensorIndex.build(
+    _fake_physics(),
+    _FakeWalker(),
+    'position',
+    'zaxis',
+    ['angles', 'speeds', 'forces', 'feet'],
+  )
+  # Each sensor's adr .. adr + dim - 1, in READING_LAYOUT order; the touch
+  # sensors are 1 value each at their own addresses.
+  expected = [
+    *range(0, 3),
+    *range(10, 13),
+    *range(3, 7),
+    40,
+    42,
+    44,
+    46,
+    *range(7, 10),
+    *range(13, 16),
+    *range(16, 19),
+    *range(19, 27),
+    *range(27, 35),
+    *range(47, 55),
+    *range(55, 67),
+  ]
+  assert index.reading.tolist() == expected
+  assert index.reading.dtype == np.intp
+  assert index.body_geom_mask.tolist() == [False, True, False, True, False]
+  assert index.actuator_ids.tolist() == [6, 2]
+
+
+def test_sensor_index_refuses_a_reading_of_another_size():
+  # Without the 12 foot positions: 59 - 12 = 47 values.
+  with pytest.raises(
+    ValueError,
+    match=r"^The rat's sensors give 47 values, the reading layout 59\.$",
+  ):
+    step_rule.SensorIndex.build(
+      _fake_physics(),
+      _FakeWalker(),
+      'position',
+      'zaxis',
+      ['angles', 'speeds', 'forces'],
+    )
