@@ -110,16 +110,21 @@ def test_foot_targets_of_float32_inputs_are_computed_in_float64():
 
 
 def test_joint_targets_of_float32_feet_are_computed_in_float64():
-  feet = np.tile(_NEUTRAL, (3, 1, 1)) + np.linspace(-0.01, 0.01, 24).reshape(
-    3, 4, 2
-  )
-  feet = feet.astype(np.float32)
+  # Row 0 near the neutral points; row 1 out of reach (1.5 times the
+  # stretched leg), where the IK scales the target back, in float32 it
+  # would round differently.
+  reach = consts.THIGH_LENGTH + consts.SHANK_LENGTH
+  angles = np.linspace(-2.5, 0.5, 4)
+  far = 1.5 * reach * np.stack([np.sin(angles), -np.cos(angles)], axis=-1)
+  near = _NEUTRAL + np.linspace(-0.01, 0.01, 8).reshape(4, 2)
+  feet = np.stack([near, far]).astype(np.float32)
   joints, clamped = fast_path.joint_targets_batch(feet)
   expected, expected_clamped = fast_path.joint_targets_batch(
     feet.astype(np.float64)
   )
   np.testing.assert_array_equal(joints, expected)
-  assert clamped.dtype == np.bool_ and clamped.shape == (3, 4)
+  assert clamped.dtype == np.bool_
+  assert clamped.tolist() == [[False] * 4, [True] * 4]
   np.testing.assert_array_equal(clamped, expected_clamped)
 
 

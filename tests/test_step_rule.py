@@ -465,6 +465,7 @@ def test_sensor_index_gathers_the_addresses_in_reading_order():
   ]
   assert index.reading.tolist() == expected
   assert index.reading.dtype == np.intp
+  assert index.body_geom_mask.dtype == np.bool_
   assert index.body_geom_mask.tolist() == [False, True, False, True, False]
   assert index.actuator_ids.tolist() == [6, 2]
 

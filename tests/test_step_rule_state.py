@@ -262,6 +262,7 @@ def test_state_observation_changes_as_a_dict_does():
   assert observation.pop('missing', 5) == 5
   assert observation.setdefault('d') is None and observation['d'] is None
   assert observation.setdefault('a', 9) == 2
+  assert observation.setdefault('e', 9) == 9 and observation.pop('e') == 9
   assert observation.popitem() == ('d', None)
   observation.clear()
   assert observation == {}
@@ -320,9 +321,10 @@ def test_controller_memory_take_and_put():
   assert part.commands.shape == (1, 2) and part.swing_actions.shape == (1, 4, 2)
   part.commands[:] = 7.0
   part.swing_actions[:] = 8.0
-  part.in_swing[:] = False
+  part.in_swing[:] = [[True, False, True, False]]
   assert memory.commands[2, 0] == 1.0
   memory.put([2], part)
   assert memory.commands[:, 0].tolist() == [5.0, 1.0, 7.0]
   assert memory.swing_actions[:, 0, 0].tolist() == [6.0, 2.0, 8.0]
-  assert memory.in_swing[:, 0].tolist() == [False, True, False]
+  assert memory.in_swing[2].tolist() == [True, False, True, False]
+  assert memory.in_swing[:, 1].tolist() == [False, True, False]
