@@ -55,8 +55,7 @@ _DEPTH = _HALF_STRIDE + 1
 _BASES = _DEPTH + 1
 
 
-@_jit
-def _foot_target(vector, phase, leg):
+def _foot_target_py(vector, phase, leg):
   if phase < 1.0:
     along = 1.0 - 2.0 * phase
     x = vector[_HALF_STRIDE] * along
@@ -71,8 +70,10 @@ def _foot_target(vector, phase, leg):
   return vector[_BASES + 2 * leg] + x, vector[_BASES + 2 * leg + 1] + y
 
 
-@_jit
-def phases_kernel(times_s, period_s, duty_factor, cycle_shifts, out):
+_foot_target = _jit(_foot_target_py)
+
+
+def _phases_kernel_py(times_s, period_s, duty_factor, cycle_shifts, out):
   """out[b, leg] = phase of `leg` at times_s[b]."""
   for b in range(times_s.shape[0]):
     for leg in range(cycle_shifts.shape[0]):
@@ -81,8 +82,10 @@ def phases_kernel(times_s, period_s, duty_factor, cycle_shifts, out):
       )
 
 
-@_jit
-def _affine(matrix, offset, action, out):
+phases_kernel = _jit(_phases_kernel_py)
+
+
+def _affine_py(matrix, offset, action, out):
   """out = matrix @ action + offset, each row summed in column order."""
   for r in range(matrix.shape[0]):
     total = 0.0
@@ -91,15 +94,19 @@ def _affine(matrix, offset, action, out):
     out[r] = total + offset[r]
 
 
-@_jit
-def curve_vectors_kernel(actions, matrix, offset, out):
+_affine = _jit(_affine_py)
+
+
+def _curve_vectors_kernel_py(actions, matrix, offset, out):
   """out[b] = matrix @ actions[b] + offset."""
   for b in range(actions.shape[0]):
     _affine(matrix, offset, actions[b], out[b])
 
 
-@_jit
-def foot_targets_kernel(vectors, phases, out):
+curve_vectors_kernel = _jit(_curve_vectors_kernel_py)
+
+
+def _foot_targets_kernel_py(vectors, phases, out):
   """out[b, leg] = (x, y) foot target relative to the hip."""
   for b in range(vectors.shape[0]):
     for leg in range(phases.shape[1]):
@@ -108,8 +115,10 @@ def foot_targets_kernel(vectors, phases, out):
       out[b, leg, 1] = y
 
 
-@_jit
-def joint_targets_kernel(
+foot_targets_kernel = _jit(_foot_targets_kernel_py)
+
+
+def _joint_targets_kernel_py(
   feet, knee_signs, thigh_length, shank_length, joints_out, clamped_out
 ):
   """IK of feet (B, legs, 2): joints_out (B, 2 legs), clamped_out (B, legs)."""
@@ -127,8 +136,10 @@ def joint_targets_kernel(
       clamped_out[b, leg] = clamped
 
 
-@_jit
-def curve_joint_targets_kernel(
+joint_targets_kernel = _jit(_joint_targets_kernel_py)
+
+
+def _curve_joint_targets_kernel_py(
   actions,
   times_s,
   matrix,
@@ -177,3 +188,6 @@ def curve_joint_targets_kernel(
       joints_out[b, 2 * leg] = hip
       joints_out[b, 2 * leg + 1] = knee
       clamped_out[b, leg] = clamped
+
+
+curve_joint_targets_kernel = _jit(_curve_joint_targets_kernel_py)

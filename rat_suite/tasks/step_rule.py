@@ -121,8 +121,7 @@ def noisy_state_sensors(
   )
 
 
-@kernels.jit
-def _servo_kernel(
+def _servo_kernel_py(
   targets, history, step_counts, hold_steps, latency_steps, standing, applied
 ):
   size = history.shape[1]
@@ -136,6 +135,9 @@ def _servo_kernel(
       applied[b] = standing
     else:
       applied[b] = history[b, ((late // hold_steps) * hold_steps) % size]
+
+
+_servo_kernel = kernels.jit(_servo_kernel_py)
 
 
 def servo_commands(
@@ -347,8 +349,7 @@ _UP_Z = READING['torso_zaxis'].start + 2
 _TORSO_Z = READING['torso_position'].start + 2
 
 
-@kernels.jit
-def outcome_kernel(
+def _outcome_kernel_py(
   raw,
   reading_index,
   goal_x,
@@ -386,8 +387,10 @@ def outcome_kernel(
     )
 
 
-@kernels.jit
-def _fall_kernel(
+outcome_kernel = kernels.jit(_outcome_kernel_py)
+
+
+def _fall_kernel_py(
   up_z,
   heights,
   low_steps,
@@ -401,6 +404,9 @@ def _fall_kernel(
     fallen[b], new_low_steps[b] = _fall_update(
       up_z[b], heights[b], low_steps[b], min_up_z, min_height_m, stuck_steps
     )
+
+
+_fall_kernel = kernels.jit(_fall_kernel_py)
 
 
 def outcome_numbers(
