@@ -237,3 +237,74 @@ def test_leg_phase_just_before_zero_wraps_to_the_start_of_stance():
   # not the end of swing.
   assert (-1e-20) % 1.0 == 1.0
   assert kernels.leg_phase(-1e-20, 1.0, 0.5, 0.0) == 0.0
+
+
+def _kernel_step(offset, times_s, actions, latch, swing_actions, in_swing):
+  """curve_joint_targets_kernel for one leg (shift 0, knee sign +1) with a
+  zero curve matrix, a 1 s period, duty factor 0.5, thigh 1 m, shank 2 m."""
+  joints = np.empty((len(times_s), 2))
+  clamped = np.empty((len(times_s), 1), dtype=bool)
+  kernels.curve_joint_targets_kernel(
+    actions,
+    times_s,
+    np.zeros((offset.size, actions.shape[1])),
+    offset,
+    1.0,
+    0.5,
+    np.array([0.0]),
+    np.array([1.0]),
+    1.0,
+    2.0,
+    latch,
+    swing_actions,
+    in_swing,
+    joints,
+    clamped,
+  )
+  return joints, clamped
+
+
+def test_kernels_use_the_given_link_lengths():
+  # Thigh 1 m, shank 2 m (not the rat's): a foot 3 m straight below the hip
+  # is the stretched leg, in reach (hip and knee 0, not clamped); the rat's
+  # own shank could not reach it.
+  feet = np.array([[[0.0, -3.0]]])
+  joints = np.empty((1, 2))
+  clamped = np.empty((1, 1), dtype=bool)
+  kernels.joint_targets_kernel(feet, np.array([1.0]), 1.0, 2.0, joints, clamped)
+  assert clamped.tolist() == [[False]]
+  np.testing.assert_allclose(joints, 0.0, atol=1e-12)
+  # The curve step: a zero matrix and a zero stride and depth leave the foot
+  # at its base, here (0, -3), at phase 0 (t = 0).
+  offset = np.zeros(kernels._BASES + 2)  # pylint: disable=protected-access
+  offset[-1] = -3.0
+  joints, clamped = _kernel_step(
+    offset,
+    np.array([0.0]),
+    np.zeros((1, 1)),
+    False,
+    np.zeros((1, 1, 1)),
+    np.zeros((1, 1), dtype=bool),
+  )
+  assert clamped.tolist() == [[False]]
+  np.testing.assert_allclose(joints, 0.0, atol=1e-12)
+
+
+def test_curve_kernel_latches_a_leg_at_its_lift_off_step():
+  # t = 0.5 s of a 1 s period, duty factor 0.5: phase exactly 1.0, the first
+  # step of swing (see test_leg_phase_at_lift_off_is_the_start_of_swing);
+  # the leg stores this step's action and counts as in swing.
+  offset = np.zeros(kernels._BASES + 2)  # pylint: disable=protected-access
+  offset[-1] = -2.0
+  swing_actions = np.zeros((1, 1, 1))
+  in_swing = np.zeros((1, 1), dtype=bool)
+  _kernel_step(
+    offset,
+    np.array([0.5]),
+    np.full((1, 1), 0.25),
+    True,
+    swing_actions,
+    in_swing,
+  )
+  assert in_swing.tolist() == [[True]]
+  assert swing_actions.tolist() == [[[0.25]]]

@@ -483,3 +483,63 @@ def test_sensor_index_refuses_a_reading_of_another_size():
       'zaxis',
       ['angles', 'speeds', 'forces'],
     )
+
+
+def test_servo_kernel_steps_every_rat_of_the_batch():
+  # Two rats, three servos (a batch wider than it is long): rat 0 with one
+  # step of latency still holds the standing pose at step 0, rat 1 without
+  # latency acts on its own step-0 targets at once.
+  targets = np.array([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]])
+  applied = step_rule.servo_commands(
+    targets,
+    np.zeros((2, 2, 3)),
+    np.array([0, 0]),
+    1,
+    np.array([1, 0]),
+    np.array([-1.0, -2.0, -3.0]),
+  )
+  assert applied.tolist() == [[-1.0, -2.0, -3.0], [4.0, 5.0, 6.0]]
+
+
+def test_step_outcome_velocity_along_a_diagonal_goal():
+  # Goal (0.6, 0.8), velocity (0.1, 0.2): 0.6 * 0.1 + 0.8 * 0.2 = 0.22 m/s,
+  # under T_vel, so the reward is W_vel * 0.22 = 0.88.
+  outcome = step_rule.step_outcome(
+    _reading(linvel=(0.1, 0.2, 0.0)),
+    np.arange(step_rule.READING_SIZE),
+    np.zeros(1, np.int64),
+    None,
+    np.array([0.6, 0.8]),
+    rewards.RewardConfig(),
+    falls.DEFAULT_RULE,
+    0.002,
+    0.0,
+    [lambda x, y: 0.0],
+  )
+  assert outcome.forward_velocity[0] == pytest.approx(0.22, abs=1e-15)
+  assert outcome.reward[0] == pytest.approx(0.88, abs=1e-12)
+
+
+def test_a_torso_at_the_low_limit_is_not_low_and_asks_no_ground():
+  # 3 cm low, no ground above z = 0: a torso at exactly 3 cm is not under
+  # 3 cm above any ground, so its ground is not asked.
+  asked = []
+
+  def ground(x, y):
+    asked.append((x, y))
+    return 0.0
+
+  outcome = step_rule.step_outcome(
+    _reading(z=0.03),
+    np.arange(step_rule.READING_SIZE),
+    np.zeros(1, np.int64),
+    None,
+    np.array([1.0, 0.0]),
+    rewards.RewardConfig(),
+    falls.FallRule(min_height_m=0.03),
+    0.002,
+    0.0,
+    [ground],
+  )
+  assert not asked
+  assert outcome.low_steps.tolist() == [0]
