@@ -828,22 +828,17 @@ class BatchedLocomotion(dm_env.Environment):
         stuck,
         [self._grounds[i] for i in rows],
       )
-      status = (
-        _ENDED
-        if _record_kernel(
-          rows,
-          actions,
-          fused.readings[:m],
-          reward,
-          fused.fallen[:m],
-          fused.new_low_steps[:m],
-          fused.sensors[:m],
-          *self._episode_arrays(),
-          step_type,
-          discount,
-        )
-        else _STEPPED
+      outcome = step_rule.StepOutcome(
+        fused.readings[:m],
+        np.empty(0),  # The record does not read the velocity.
+        reward,
+        fused.fallen[:m],
+        fused.new_low_steps[:m],
       )
+      step_type, discount, ended = self._record(
+        rows, actions, outcome, fused.sensors[:m]
+      )
+      status = _ENDED if ended else _STEPPED
       state = None  # Not written: the record was Python's.
     if status == _ENDED:
       self._check_divergence(ids, reward)
