@@ -54,6 +54,36 @@ def _reading(linvel=(0.0, 0.0, 0.0), up=(0.0, 0.0, 1.0), z=0.05):
   return reading
 
 
+def _outcome(
+  reading,
+  rule=falls.DEFAULT_RULE,
+  body_touching=None,
+  low=None,
+  ground=None,
+  goal=(1.0, 0.0),
+  max_ground=0.0,
+  grounds=None,
+):
+  """step_rule.step_outcome with Eq. 7's default weights at 2 ms a step;
+  the ground at 0 under every rat unless `ground` (all rats) or `grounds`
+  (one each) say otherwise."""
+  n = len(reading)
+  if grounds is None:
+    grounds = [ground or (lambda x, y: 0.0)] * n
+  return step_rule.step_outcome(
+    reading,
+    np.arange(step_rule.READING_SIZE),
+    np.zeros(n, np.int64) if low is None else low,
+    body_touching,
+    np.array(goal),
+    rewards.RewardConfig(),
+    rule,
+    0.002,
+    max_ground,
+    grounds,
+  )
+
+
 @pytest.mark.parametrize(
   'velocity, expected',
   [
@@ -67,18 +97,7 @@ def _reading(linvel=(0.0, 0.0, 0.0), up=(0.0, 0.0, 1.0), z=0.05):
 def test_step_outcome_reward_is_eq7_of_the_goal_velocity(velocity, expected):
   # Goal along +y: the x velocity does not count.
   reading = _reading(linvel=(5.0, velocity, 0.0))
-  outcome = step_rule.step_outcome(
-    reading,
-    np.arange(step_rule.READING_SIZE),
-    np.zeros(1, np.int64),
-    None,
-    np.array([0.0, 1.0]),
-    rewards.RewardConfig(),
-    falls.DEFAULT_RULE,
-    0.002,
-    0.0,
-    [lambda x, y: 0.0],
-  )
+  outcome = _outcome(reading, goal=(0.0, 1.0))
   assert outcome.reward[0] == pytest.approx(expected, abs=1e-12)
   assert outcome.forward_velocity[0] == velocity
 
@@ -92,18 +111,7 @@ def test_step_outcome_reward_is_eq7_of_the_goal_velocity(velocity, expected):
 def test_step_outcome_falls_when_tipped_past_the_limit(tilt_deg, fallen):
   tilt = np.radians(tilt_deg)
   reading = _reading(up=(np.sin(tilt), 0.0, np.cos(tilt)))
-  outcome = step_rule.step_outcome(
-    reading,
-    np.arange(step_rule.READING_SIZE),
-    np.zeros(1, np.int64),
-    None,
-    np.array([1.0, 0.0]),
-    rewards.RewardConfig(),
-    falls.DEFAULT_RULE,
-    0.002,
-    0.0,
-    [lambda x, y: 0.0],
-  )
+  outcome = _outcome(reading)
   assert outcome.fallen[0] == fallen
 
 
@@ -115,18 +123,7 @@ def test_step_outcome_falls_when_tipped_past_the_limit(tilt_deg, fallen):
 )
 def test_step_outcome_falls_after_one_second_low(low_before, fallen):
   reading = _reading(z=0.02)  # 2 cm: under the default 3 cm.
-  outcome = step_rule.step_outcome(
-    reading,
-    np.arange(step_rule.READING_SIZE),
-    np.array([low_before], np.int64),
-    None,
-    np.array([1.0, 0.0]),
-    rewards.RewardConfig(),
-    falls.DEFAULT_RULE,
-    0.002,
-    0.0,
-    [lambda x, y: 0.0],
-  )
+  outcome = _outcome(reading, low=np.array([low_before], np.int64))
   assert outcome.low_steps[0] == low_before + 1
   assert outcome.fallen[0] == fallen
 
@@ -163,17 +160,8 @@ def test_step_outcome_measures_height_above_the_ground_under_the_torso():
   # 4 cm above z = 0 is not low, but it is 2 cm above a 2 cm plank: low.
   reading = _reading(z=0.04)
   rule = falls.FallRule(min_height_m=0.03, stuck_time_s=0.002)
-  args = (
-    np.arange(step_rule.READING_SIZE),
-    np.zeros(1, np.int64),
-    None,
-    np.array([1.0, 0.0]),
-    rewards.RewardConfig(),
-    rule,
-    0.002,
-  )
-  on_floor = step_rule.step_outcome(reading, *args, 0.0, [lambda x, y: 0.0])
-  on_plank = step_rule.step_outcome(reading, *args, 0.02, [lambda x, y: 0.02])
+  on_floor = _outcome(reading, rule)
+  on_plank = _outcome(reading, rule, ground=lambda x, y: 0.02, max_ground=0.02)
   assert not on_floor.fallen[0] and on_floor.low_steps[0] == 0
   assert on_plank.fallen[0] and on_plank.low_steps[0] == 1
 
@@ -184,17 +172,11 @@ def test_step_outcome_asks_each_rat_its_own_ground():
   # is low.
   reading = np.concatenate([_reading(z=0.04), _reading(z=0.04)])
   rule = falls.FallRule(min_height_m=0.03, stuck_time_s=0.002)
-  outcome = step_rule.step_outcome(
+  outcome = _outcome(
     reading,
-    np.arange(step_rule.READING_SIZE),
-    np.zeros(2, np.int64),
-    None,
-    np.array([1.0, 0.0]),
-    rewards.RewardConfig(),
     rule,
-    0.002,
-    0.02,
-    [lambda x, y: 0.02, lambda x, y: 0.0],
+    max_ground=0.02,
+    grounds=[lambda x, y: 0.02, lambda x, y: 0.0],
   )
   assert outcome.fallen.tolist() == [True, False]
   assert outcome.low_steps.tolist() == [1, 0]
@@ -277,22 +259,6 @@ def test_servo_counts_given_as_floats_index_whole_steps():
   assert out == [-1, -1, 1, 2]
 
 
-def _outcome(reading, rule, body_touching=None, low=None, ground=None):
-  n = len(reading)
-  return step_rule.step_outcome(
-    reading,
-    np.arange(step_rule.READING_SIZE),
-    np.zeros(n, np.int64) if low is None else low,
-    body_touching,
-    np.array([1.0, 0.0]),
-    rewards.RewardConfig(),
-    rule,
-    0.002,
-    0.05,
-    [ground or (lambda x, y: 0.0)] * n,
-  )
-
-
 def test_step_outcome_arrays_have_the_contract_dtypes():
   outcome = _outcome(_reading(), falls.DEFAULT_RULE)
   assert outcome.fallen.dtype == np.bool_
@@ -329,7 +295,9 @@ def test_low_candidates_ask_the_ground_at_the_torso_x_and_y():
   reading[:, position.start] = [1.5, 0.5, 1.5]
   reading[:, position.start + 1] = [2.5, 2.5, 1.5]
   rule = falls.FallRule(min_height_m=0.03, stuck_time_s=0.004)
-  outcome = _outcome(reading, rule, low=np.array([1, 1, 1]), ground=ground)
+  outcome = _outcome(
+    reading, rule, low=np.array([1, 1, 1]), ground=ground, max_ground=0.05
+  )
   # Stuck after 0.004 / 0.002 = 2 steps: the low one's second step falls.
   assert outcome.low_steps.tolist() == [2, 0, 0]
   assert outcome.fallen.tolist() == [True, False, False]
@@ -504,18 +472,7 @@ def test_servo_kernel_steps_every_rat_of_the_batch():
 def test_step_outcome_velocity_along_a_diagonal_goal():
   # Goal (0.6, 0.8), velocity (0.1, 0.2): 0.6 * 0.1 + 0.8 * 0.2 = 0.22 m/s,
   # under T_vel, so the reward is W_vel * 0.22 = 0.88.
-  outcome = step_rule.step_outcome(
-    _reading(linvel=(0.1, 0.2, 0.0)),
-    np.arange(step_rule.READING_SIZE),
-    np.zeros(1, np.int64),
-    None,
-    np.array([0.6, 0.8]),
-    rewards.RewardConfig(),
-    falls.DEFAULT_RULE,
-    0.002,
-    0.0,
-    [lambda x, y: 0.0],
-  )
+  outcome = _outcome(_reading(linvel=(0.1, 0.2, 0.0)), goal=(0.6, 0.8))
   assert outcome.forward_velocity[0] == pytest.approx(0.22, abs=1e-15)
   assert outcome.reward[0] == pytest.approx(0.88, abs=1e-12)
 
@@ -529,17 +486,8 @@ def test_a_torso_at_the_low_limit_is_not_low_and_asks_no_ground():
     asked.append((x, y))
     return 0.0
 
-  outcome = step_rule.step_outcome(
-    _reading(z=0.03),
-    np.arange(step_rule.READING_SIZE),
-    np.zeros(1, np.int64),
-    None,
-    np.array([1.0, 0.0]),
-    rewards.RewardConfig(),
-    falls.FallRule(min_height_m=0.03),
-    0.002,
-    0.0,
-    [ground],
+  outcome = _outcome(
+    _reading(z=0.03), falls.FallRule(min_height_m=0.03), ground=ground
   )
   assert not asked
   assert outcome.low_steps.tolist() == [0]
