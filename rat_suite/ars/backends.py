@@ -326,14 +326,13 @@ class ProcessPoolBackend(Backend):
     self._executor = self._start()
 
   def _start(self) -> concurrent.futures.ProcessPoolExecutor:
-    with _single_threaded_math():
-      executor = concurrent.futures.ProcessPoolExecutor(
-        self._num_workers,
-        mp_context=multiprocessing.get_context('spawn'),
-        initializer=_init_pool_worker,
-        initargs=(self._hooks, os.getpid()),
-      )
-    return executor
+    # Starts no process: the executor starts its workers at a submit.
+    return concurrent.futures.ProcessPoolExecutor(
+      self._num_workers,
+      mp_context=multiprocessing.get_context('spawn'),
+      initializer=_init_pool_worker,
+      initargs=(self._hooks, os.getpid()),
+    )
 
   @property
   def num_workers(self) -> int:
@@ -352,8 +351,9 @@ class ProcessPoolBackend(Backend):
       # dropped, at once) and after it (the first submit starts them).
       processes = dict(getattr(self._executor, '_processes', None) or {})
       try:
-        # A submit starts a worker while the pool has fewer than it needs.
-        with _sigint_blocked():
+        # A submit starts a worker while the pool has fewer than it needs:
+        # the worker inherits the blocked SIGINT and one BLAS thread.
+        with _sigint_blocked(), _single_threaded_math():
           futures = [
             self._executor.submit(_run_in_pool_worker, payload, share)
             for share in shares
