@@ -86,6 +86,11 @@ class Context:
     log: Receives progress lines.
     camera: The view of Fig. 6.
     montage_frames: Pictures per row of Fig. 6.
+    cache_root: Where the test measurements are cached
+      (`<cache_root>/runs/<method>/<task>/seed_<n>/test/<scene>.json`, and
+      `<cache_root>/fixed/<method>/`); None: beside the runs in `root`. A
+      report on runs that another process owns (the campaign's) caches
+      elsewhere, so that it never writes into their folders.
   """
 
   protocol: protocol_lib.Protocol
@@ -95,6 +100,7 @@ class Context:
   log: Callable[[str], None] = print
   camera: measure.Camera = measure.Camera()
   montage_frames: int = 6
+  cache_root: str | None = None
 
   def command(self, experiment: str) -> str:
     return (
@@ -120,17 +126,18 @@ def _trainer(spec: runs_lib.RunSpec) -> methods_lib.Trainer:
 
 def _policy(ctx: Context, method: str, spec: runs_lib.RunSpec | None):
   """(policy, policy id, cache folder) of a run, or of a fixed method."""
+  cache_root = ctx.cache_root or ctx.root
   if spec is None:
     fixed = methods_lib.get(method)
     return (
       fixed.fixed(),
       f'fixed:{method}',
-      os.path.join(ctx.root, 'fixed', method),
+      os.path.join(cache_root, 'fixed', method),
     )
   run = _dir(ctx, spec)
   trainer = _trainer(spec)
   policy_id = json.dumps(trainer.summary(run), sort_keys=True)
-  return trainer.policy(run), policy_id, run
+  return trainer.policy(run), policy_id, runs_lib.run_dir(cache_root, spec)
 
 
 def measured(
@@ -169,7 +176,12 @@ def _chosen_run(ctx: Context, method: str, task: str) -> runs_lib.RunSpec:
 
 # ----------------------------------------------------------- experiments --
 def fig5(ctx: Context, specs: Runs) -> dict[str, Any]:
-  """Training curves per scene and method (max advance per epoch)."""
+  """Training curves per scene and method (max advance per epoch).
+
+  A (method, scene) without runs in `specs` is left out (a report on part
+  of the runs: `campaign_report`); the curve of one with fewer seeds is the
+  mean over those it has, and says how many.
+  """
   curves, rows, end_points = [], [], []
   baselines = {}
   for task in SCENES:
@@ -179,6 +191,8 @@ def fig5(ctx: Context, specs: Runs) -> dict[str, Any]:
     baselines[task] = baseline
     for method in FIG5_METHODS:
       seeds = [s for s in specs if s.method == method and s.task == task]
+      if not seeds:
+        continue
       progress = [_trainer(s).progress(_dir(ctx, s)) for s in seeds]
       length = min(len(p['max_advance']) for p in progress)
       mean, std = statistics.over_seeds(
@@ -215,6 +229,7 @@ def fig5(ctx: Context, specs: Runs) -> dict[str, Any]:
           'final_max_advance_mean': float(mean[-1]),
           'final_max_advance_std': float(std[-1]),
           'test_advance': tests,
+          'seeds': len(seeds),
         }
       )
   return {
@@ -424,7 +439,8 @@ def ppo(ctx: Context, specs: Runs) -> dict[str, Any]:
   a common grid of steps (`statistics.on_step_grid`). Tests: each run's
   policy (ARS: the validation-best; PPO: the last) on the protocol's test
   episodes of the task it trained on. Cost: each run's training wall time
-  and steps per second.
+  and steps per second. A (method, task) without runs in `specs` is left
+  out.
   """
   budget = methods_lib.ars_budget_steps(ctx.protocol)
   grid = np.linspace(0, budget, 51)[1:]
@@ -432,6 +448,8 @@ def ppo(ctx: Context, specs: Runs) -> dict[str, Any]:
   for task in PPO_TASKS:
     for method in PPO_METHODS:
       seeds = [s for s in specs if s.method == method and s.task == task]
+      if not seeds:
+        continue
       seed_curves = []
       for spec in seeds:
         progress = _trainer(spec).progress(_dir(ctx, spec))

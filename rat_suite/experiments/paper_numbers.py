@@ -9,7 +9,8 @@ the paper prints one of two words, which our tables use too (`FALL`,
 FALL = 'fall down'
 DEVIATION = 'deviation'
 
-TABLE4 = {  # trained on: {tested on: final advance}
+# trained on: {tested on: final advance}
+TABLE4: dict[str, dict[str, float | str]] = {
   'flat': {'flat': 2.637, 'planks': 0.435, 'hills': DEVIATION, 'logs': FALL},
   'planks': {'flat': 1.614, 'planks': 2.113, 'hills': DEVIATION, 'logs': FALL},
   'hills': {'flat': 0.882, 'planks': DEVIATION, 'hills': 2.026, 'logs': FALL},

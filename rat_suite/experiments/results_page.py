@@ -10,13 +10,16 @@ and `fill_blocks` rewrites what lies between the two comments from
 `<results_root>/short/table4/table4.json`, with the experiment's table
 (`paper.EXPERIMENTS`). The names after 'results:' are
 `<protocol>/<experiment>`, and `<protocol>/paper_vs_ours` for the
-side-by-side table of the paper's numbers and ours (Tables IV-VI). Every
+side-by-side table of the paper's numbers and ours (Tables IV-VI), and
+`<folder>/report` for the campaign's report (`campaign_report`: its
+`<results_root>/<folder>/summary.md`, e.g. `paper_report/report`). Every
 block says which command and protocol made it.
 """
 
 import os
 import re
 
+from rat_suite.experiments import campaign_report
 from rat_suite.experiments import paper
 from rat_suite.experiments import tables
 
@@ -27,6 +30,7 @@ _BLOCK = re.compile(
 )
 
 COMPARISON = 'paper_vs_ours'
+REPORT = 'report'
 
 
 def render(results_root: str, name: str) -> str:
@@ -34,10 +38,19 @@ def render(results_root: str, name: str) -> str:
   protocol, _, experiment = name.partition('/')
   if experiment == COMPARISON:
     return tables.paper_vs_ours(results_root, protocol)
+  if experiment == REPORT:
+    path = os.path.join(results_root, protocol, campaign_report.SUMMARY_NAME)
+    if not os.path.exists(path):
+      return (
+        '_No report yet: `python -m rat_suite.scripts.campaign '
+        f'--report --report_dir=results/{protocol}`._'
+      )
+    with open(path) as f:
+      return f.read().rstrip('\n')
   if experiment not in paper.EXPERIMENTS:
     raise ValueError(
       f'Unknown results block {name!r}; experiments: '
-      f'{", ".join(list(paper.EXPERIMENTS) + [COMPARISON])}.'
+      f'{", ".join(list(paper.EXPERIMENTS) + [COMPARISON, REPORT])}.'
     )
   data = tables.load(results_root, protocol, experiment)
   if data is None:

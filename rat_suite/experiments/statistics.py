@@ -28,6 +28,21 @@ def _value(episode: dict[str, Any], key: str):
   return episode[key]
 
 
+def seed_mean(episodes: Sequence[dict[str, Any]], key: str) -> float | None:
+  """One run seed's mean of measure `key` over its test episodes; None when
+  no episode has it.
+
+  Missing (None) and undefined (NaN, e.g. a cost of transport without any
+  advance) values are left out, not averaged in.
+  """
+  values = [
+    v
+    for v in (_value(e, key) for e in episodes)
+    if v is not None and not (isinstance(v, float) and math.isnan(v))
+  ]
+  return float(np.mean(values)) if values else None
+
+
 def outcome(
   per_seed: Sequence[Sequence[dict[str, Any]]], key: str
 ) -> dict[str, Any]:
@@ -48,17 +63,9 @@ def outcome(
   episodes = [e for seed in per_seed for e in seed]
   falls = sum(bool(e.get('fell')) for e in episodes)
   deviations = sum(bool(e.get('deviated')) for e in episodes)
-  means = []
-  for seed in per_seed:
-    # Missing (None) and undefined (NaN, e.g. a cost of transport without
-    # any advance) values are left out, not averaged in.
-    values = [
-      v
-      for v in (_value(e, key) for e in seed)
-      if v is not None and not (isinstance(v, float) and math.isnan(v))
-    ]
-    if values:
-      means.append(float(np.mean(values)))
+  means = [
+    m for m in (seed_mean(seed, key) for seed in per_seed) if m is not None
+  ]
   mean = float(np.mean(means)) if means else None
   std: float | None = None
   if means:

@@ -99,10 +99,16 @@ def fig5(data: dict[str, Any]) -> str:
     row = [labels.get(method, method)]
     for scene in scenes:
       e = next(
-        e
-        for e in data['end_points']
-        if e['method'] == method and e['task'] == scene
+        (
+          e
+          for e in data['end_points']
+          if e['method'] == method and e['task'] == scene
+        ),
+        None,
       )
+      if e is None:  # No run of it (a report on part of the runs).
+        row.append('-')
+        continue
       row.append(
         f'{_number(e["final_max_advance_mean"])} ± '
         f'{_number(e["final_max_advance_std"])} / '
@@ -207,11 +213,25 @@ def ppo(data: dict[str, Any]) -> str:
         f'{c["steps_per_second"]:,.0f}',
       ]
     )
+  budget = (data.get('protocol') or {}).get('ppo_episodes')
+  if budget is None:  # PPO gets the ARS runs' environment steps.
+    caption = (
+      'PPO against ours at equal environment steps: final advance (m) of '
+      "each run's policy (ARS: the validation-best; PPO: the last) on test "
+      'episodes of the scene it trained on, and the cost of a run (PPO in '
+      "one process; ARS with the runner's serial backend, one core)."
+    )
+  else:  # The paper's budgets: PPO's in episodes, ARS's in epochs.
+    caption = (
+      f'PPO ({budget} episodes a run) against ours (ARS, '
+      f'{data["protocol"]["num_epochs"]} epochs a run): final advance (m) '
+      "of each run's policy (ARS: the validation-best; PPO: the last) on "
+      'test episodes of the scene it trained on, and the cost of a run as '
+      'it was trained (PPO in one process; ARS on the workers of its run).'
+    )
   return (
-    'PPO against ours at equal environment steps: final advance (m) of each '
-    "run's policy (ARS: the validation-best; PPO: the last) on test "
-    'episodes of the scene it trained on, and the cost of a run (PPO in one '
-    "process; ARS with the runner's serial backend, one core).\n\n"
+    caption
+    + '\n\n'
     + _table(
       [
         'method',

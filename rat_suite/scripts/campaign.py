@@ -2,6 +2,8 @@ r"""Runs the paper-length campaign, cell by cell, resumably.
 
     python -m rat_suite.scripts.campaign --workdir=results --protocol=paper
     python -m rat_suite.scripts.campaign --workdir=results --dry_run
+    python -m rat_suite.scripts.campaign --workdir=results --protocol=paper \
+        --report --report_dir=results/paper_report
 
 The cells (`rat_suite.experiments.campaign`): ours and Rahme et al. on
 'random' and flat; ours on planks, hills and logs; PPO-end and PPO-pos on
@@ -12,6 +14,12 @@ layout of `reproduce`, whose experiments then find them finished), and
 stands and the hours left. Rerun the same command to resume: finished runs
 are skipped, an unfinished one resumes from its last checkpoint. SIGTERM
 or Ctrl-C stops it cleanly, as `reproduce` (docs/stops.md).
+
+--report trains nothing: it measures the finished runs on the test episodes
+and writes the tables, curves and the verdict on each claim that they give
+to --report_dir (`rat_suite.experiments.campaign_report`), naming in each
+table the runs pooled and the runs still pending. It writes nothing into the
+runs' folders, so it may run while the campaign trains.
 """
 
 from absl import app
@@ -20,8 +28,10 @@ from absl import flags
 from rat_suite.ars import backends
 from rat_suite.common import stops
 from rat_suite.experiments import campaign
+from rat_suite.experiments import campaign_report
 from rat_suite.experiments import methods
 from rat_suite.experiments import protocol as protocol_lib
+from rat_suite.experiments import verdicts
 
 _WORKDIR = flags.DEFINE_string(
   'workdir',
@@ -39,6 +49,29 @@ _WORKERS = flags.DEFINE_integer(
 )
 _DRY_RUN = flags.DEFINE_bool(
   'dry_run', False, 'Print where the campaign stands; train nothing.'
+)
+_REPORT = flags.DEFINE_bool(
+  'report',
+  False,
+  'Train nothing: measure the finished runs and write the report of what '
+  'they show to --report_dir.',
+)
+_REPORT_DIR = flags.DEFINE_string(
+  'report_dir',
+  None,
+  'Where --report writes; default <workdir>/<protocol>_report.',
+)
+_MARGIN = flags.DEFINE_float(
+  'verdict_margin',
+  verdicts.Rule.margin,
+  'A claim is confirmed (refuted) when the difference of means over seeds '
+  'is more than this many standard errors of the difference in (against) '
+  'its favour.',
+)
+_MIN_DIFFERENCE = flags.DEFINE_float(
+  'verdict_min_difference',
+  verdicts.Rule.min_difference,
+  "The smallest difference (in the measure's unit) a verdict counts.",
 )
 
 
@@ -70,6 +103,20 @@ def main(argv):
 def _campaign():
   protocol = protocol_lib.get(_PROTOCOL.value)
   print(protocol.summary_line())
+  if _REPORT.value:
+    report_dir = _REPORT_DIR.value or f'{_WORKDIR.value}/{protocol.name}_report'
+    campaign_report.write_report(
+      f'{_WORKDIR.value}/{protocol.name}',
+      protocol,
+      report_dir,
+      campaign_report.command(_WORKDIR.value, protocol, report_dir),
+      verdicts.Rule(
+        seeds=len(protocol.seeds),
+        margin=_MARGIN.value,
+        min_difference=_MIN_DIFFERENCE.value,
+      ),
+    )
+    return
   if _DRY_RUN.value:
     root = f'{_WORKDIR.value}/{protocol.name}'
     print(_report(campaign.progress(root, protocol, _WORKDIR.value)))

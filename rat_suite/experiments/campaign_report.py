@@ -1,0 +1,776 @@
+"""The campaign's results so far: its finished runs measured, nothing trained.
+
+The campaign (`campaign`) trains for many hours across sessions; this module
+reads what it has made and writes, for each experiment its cells feed, the
+tables, figures and verdicts that the finished runs give:
+
+  fig5    Fig. 5 restricted to the campaign's runs: ours on the four scenes,
+          Rahme et al. on flat (the paper's Fig. 5 has ARS-end and ARS-pos
+          too, which the campaign does not train);
+  table4  ours trained on each scene, tested on each;
+  table5  ours and Rahme et al. trained on 'random', tested on every scene;
+  table6  both trained on flat and on 'random', tested on flat;
+  ppo     PPO-end and PPO-pos against ours on flat and 'random';
+  curves  the training curves of every ARS run of the campaign, 'random'
+          included (Fig. 5 has no 'random' panel);
+  claims  a verdict on each claim these runs test (`CLAIMS`, `verdicts`).
+
+Honest about partial cells: a run counts only when it is finished (its
+checkpoint holds the protocol's epochs and no live process holds its lock);
+every table lists the runs it pooled and the runs still pending, and a table
+none of whose runs is finished is not computed at all. Selection and test
+never meet: each run's policy is its validation-best (chosen on the
+validation stream by the trainer, `paper._policy`), measured on the test
+stream (`measure.measure_test_episodes`), as `reproduce` does.
+
+Test measurements are cached under `<report_dir>/cache/` (keyed by the
+policy and the protocol, `measure`), never in the runs' folders, which
+belong to the campaign; a rerun measures only the runs finished since.
+"""
+
+from collections.abc import Callable
+from collections.abc import Sequence
+import dataclasses
+import datetime
+import os
+from typing import Any
+
+from rat_suite.experiments import campaign as campaign_lib
+from rat_suite.experiments import figures
+from rat_suite.experiments import methods as methods_lib
+from rat_suite.experiments import paper
+from rat_suite.experiments import paper_numbers
+from rat_suite.experiments import protocol as protocol_lib
+from rat_suite.experiments import runs as runs_lib
+from rat_suite.experiments import statistics
+from rat_suite.experiments import tables
+from rat_suite.experiments import verdicts
+from rat_suite.experiments import writers
+
+SCENES = protocol_lib.SCENES
+RANDOM = protocol_lib.RANDOM
+REPORT_NAME = 'report.md'
+"""The whole report, with a title."""
+SUMMARY_NAME = 'summary.md'
+"""The report without its title: the block of docs/results.md
+(`results_page`)."""
+CURVE_METHODS = ('ours', 'rahme')
+"""The campaign's ARS methods, whose curves share an axis of epochs."""
+
+
+# ------------------------------------------------------------ the runs --
+@dataclasses.dataclass(frozen=True)
+class RunState:
+  """Where one run of the campaign stands, read from its folder.
+
+  Attributes:
+    spec: The run.
+    epochs_done: Epochs its checkpoint holds (0: not started).
+    num_epochs: The protocol's epochs.
+    trained_by: The live process that holds its lock, or None.
+  """
+
+  spec: runs_lib.RunSpec
+  epochs_done: int
+  num_epochs: int
+  trained_by: int | None = None
+
+  @property
+  def finished(self) -> bool:
+    """All epochs done and let go by its trainer: a lock still held means
+    the runner may not have written its last files yet."""
+    return self.epochs_done >= self.num_epochs and self.trained_by is None
+
+  def describe(self) -> str:
+    """E.g. 'ours/random/seed_1 (173/500 epochs, in training)'."""
+    if self.finished:
+      return f'{self.spec.name} ({self.epochs_done} epochs)'
+    if not self.epochs_done:
+      where = 'not started'
+    else:
+      where = f'{self.epochs_done}/{self.num_epochs} epochs'
+    if self.trained_by is not None:
+      where += ', in training'
+    return f'{self.spec.name} ({where})'
+
+
+def run_state(
+  root: str, spec: runs_lib.RunSpec, protocol: protocol_lib.Protocol
+) -> RunState:
+  status = runs_lib.status(root, spec, protocol)
+  return RunState(
+    spec,
+    status.epochs_done,
+    status.num_epochs,
+    runs_lib.lock_holder(runs_lib.run_dir(root, spec)),
+  )
+
+
+def campaign_specs(seeds: Sequence[int]) -> list[runs_lib.RunSpec]:
+  """Every run of the campaign's cells, in their order."""
+  return [s for cell in campaign_lib.CELLS for s in cell.specs(seeds)]
+
+
+def split(
+  specs: Sequence[runs_lib.RunSpec], states: dict[runs_lib.RunSpec, RunState]
+) -> tuple[list[runs_lib.RunSpec], list[RunState]]:
+  """(finished runs, states of the pending ones) of `specs`."""
+  finished = [s for s in specs if states[s].finished]
+  pending = [states[s] for s in specs if not states[s].finished]
+  return finished, pending
+
+
+# ---------------------------------------------------------- the tables --
+def fig5_specs(seeds: Sequence[int]) -> list[runs_lib.RunSpec]:
+  """Fig. 5's runs that the campaign trains: ours on the four scenes, Rahme
+  et al. on flat."""
+  return runs_lib.specs_for(('ours',), SCENES, seeds) + runs_lib.specs_for(
+    ('rahme',), ('flat',), seeds
+  )
+
+
+@dataclasses.dataclass(frozen=True)
+class Table:
+  """One experiment of `paper` on the campaign's runs.
+
+  Attributes:
+    name: The experiment's name (`paper.EXPERIMENTS`), and its folder here.
+    title: Its heading in the report.
+    specs: The runs it needs, from the protocol's seeds.
+  """
+
+  name: str
+  title: str
+  specs: Callable[[Sequence[int]], list[runs_lib.RunSpec]]
+
+
+def _experiment_specs(
+  name: str,
+) -> Callable[[Sequence[int]], list[runs_lib.RunSpec]]:
+  return lambda seeds: paper.required_runs(name, seeds)
+
+
+TABLES = (
+  Table(
+    'table5',
+    "Table V: trained on 'random', tested on every scene",
+    _experiment_specs('table5'),
+  ),
+  Table('table6', 'Table VI: stability on flat', _experiment_specs('table6')),
+  Table(
+    'fig5',
+    "Fig. 5, the campaign's runs (ours on the four scenes, Rahme et al. on "
+    'flat)',
+    fig5_specs,
+  ),
+  Table(
+    'table4',
+    'Table IV: ours trained on one scene, tested on each',
+    _experiment_specs('table4'),
+  ),
+  Table('ppo', 'PPO against ours', _experiment_specs('ppo')),
+)
+"""The report's tables, in the order of the cells that feed them."""
+
+
+def runs_text(specs: Sequence[runs_lib.RunSpec]) -> str:
+  """Runs named compactly, seeds grouped: 'ours/flat/seed_{0,1,2}'."""
+  seeds: dict[tuple[str, str], list[int]] = {}
+  for spec in specs:
+    seeds.setdefault((spec.method, spec.task), []).append(spec.seed)
+  return ', '.join(
+    f'{method}/{task}/seed_{s[0]}'
+    if len(s) == 1
+    else f'{method}/{task}/seed_{{{",".join(str(n) for n in s)}}}'
+    for (method, task), s in seeds.items()
+  )
+
+
+def _status_line(
+  finished: Sequence[runs_lib.RunSpec], pending: Sequence[RunState]
+) -> str:
+  """Which runs a table pools and which are pending: started ones with
+  their epochs, the others grouped."""
+  total = len(finished) + len(pending)
+  parts = [f'**{len(finished)} of {total} runs finished.**']
+  if finished:
+    parts.append(f'Pooled: {runs_text(finished)}.')
+  started = [p.describe() for p in pending if p.epochs_done or p.trained_by]
+  waiting = [p.spec for p in pending if not (p.epochs_done or p.trained_by)]
+  if started:
+    parts.append(f'Under way (not in the numbers): {", ".join(started)}.')
+  if waiting:
+    parts.append(f'Not started: {runs_text(waiting)}.')
+  return ' '.join(parts)
+
+
+def _run_facts(ctx: paper.Context, specs) -> list[dict[str, Any]]:
+  out = []
+  for spec in specs:
+    trainer = methods_lib.get(spec.method).trainer
+    assert trainer is not None  # Campaign runs are trained.
+    out.append(
+      dict(run=spec.name, **trainer.summary(runs_lib.run_dir(ctx.root, spec)))
+    )
+  return out
+
+
+def table_result(
+  ctx: paper.Context,
+  table: Table,
+  states: dict[runs_lib.RunSpec, RunState],
+  command: str,
+) -> dict[str, Any] | None:
+  """Experiment `table.name` on the finished runs alone (None when none is
+  finished), with the runs it pooled and those pending; its figure still
+  to draw ('figure')."""
+  finished, pending = split(table.specs(ctx.protocol.seeds), states)
+  if not finished:
+    return None
+  result = paper.get(table.name).run(ctx, finished)
+  facts = _run_facts(ctx, finished)
+  result.update(
+    experiment=table.name,
+    command=command,
+    protocol=ctx.protocol.describe(),
+    runs=facts,
+    runs_finished=[s.name for s in finished],
+    runs_pending=[p.describe() for p in pending],
+    training_wall_time_s=float(sum(f['wall_time_s'] for f in facts)),
+    measures='rat_suite/metrics.py; docs/reproduce.md',
+    versions=writers.versions(),
+  )
+  return result
+
+
+def write_result(folder: str, name: str, result: dict[str, Any]) -> None:
+  """`<folder>/<name>.{json,csv,png}`, as `paper.run_experiment` writes
+  them (no policies copied: the runs keep theirs)."""
+  os.makedirs(folder, exist_ok=True)
+  draw = result.pop('figure', None)
+  if draw is not None:
+    draw(os.path.join(folder, f'{name}.png'))
+  writers.write_csv(os.path.join(folder, f'{name}.csv'), result['rows'])
+  writers.write_json(os.path.join(folder, f'{name}.json'), result)
+
+
+# ---------------------------------------------------------- the curves --
+def curves_result(
+  ctx: paper.Context, states: dict[runs_lib.RunSpec, RunState]
+) -> dict[str, Any] | None:
+  """Max advance per epoch of every finished ARS run of the campaign, mean
+  and std over its finished seeds, per training task; None when no ARS run
+  is finished."""
+  tasks = (RANDOM,) + SCENES
+  specs = [s for s in states if s.method in CURVE_METHODS]
+  curves, rows = [], []
+  for task in tasks:
+    for method in CURVE_METHODS:
+      chosen = [s for s in specs if s.method == method and s.task == task]
+      finished, _ = split(chosen, states)
+      if not finished:
+        continue
+      trainer = methods_lib.get(method).trainer
+      assert trainer is not None
+      progress = [
+        trainer.progress(runs_lib.run_dir(ctx.root, s))['max_advance']
+        for s in finished
+      ]
+      length = min(len(p) for p in progress)
+      mean, std = statistics.over_seeds([p[:length] for p in progress])
+      curves.append(
+        {
+          'method': method,
+          'task': task,
+          'epochs': list(range(1, length + 1)),
+          'mean': mean.tolist(),
+          'std': std.tolist(),
+          'seeds': len(finished),
+        }
+      )
+      rows += [
+        {
+          'method': method,
+          'task': task,
+          'epoch': e + 1,
+          'max_advance_mean': mean[e],
+          'max_advance_std': std[e],
+          'seeds': len(finished),
+        }
+        for e in range(length)
+      ]
+  if not curves:
+    return None
+  labels = {name: f'{m.label}' for name, m in methods_lib.METHODS.items()}
+  colors = {name: m.color for name, m in methods_lib.METHODS.items()}
+  return {
+    'curves': curves,
+    'rows': rows,
+    'figure': lambda path: figures.training_curves(
+      curves, {}, path, labels=labels, colors=colors
+    ),
+  }
+
+
+def curves_table(data: dict[str, Any], num_epochs: int) -> str:
+  """Each curve's seeds and its maximum advance at the first epoch, a tenth,
+  half and all of `num_epochs` (m, mean ± std over finished seeds; the
+  curves of finished runs are all `num_epochs` long)."""
+  labels = {name: m.label for name, m in methods_lib.METHODS.items()}
+  marks = sorted({1, max(1, num_epochs // 10), max(1, num_epochs // 2)})
+  marks += [num_epochs] if marks[-1] != num_epochs else []
+  out = []
+  for c in data['curves']:
+    out.append(
+      [labels.get(c['method'], c['method']), c['task'], str(c['seeds'])]
+      + [
+        f'{c["mean"][e - 1]:.3f} ± {c["std"][e - 1]:.3f}'
+        if e <= len(c['mean'])
+        else '-'
+        for e in marks
+      ]
+    )
+  header = ['method', 'trained on', 'seeds'] + [f'epoch {e}' for e in marks]
+  return tables._table(header, out)  # pylint: disable=protected-access
+
+
+# ---------------------------------------------------------- the claims --
+@dataclasses.dataclass(frozen=True)
+class Side:
+  """One side of a claim: a method trained on a task, tested on a scene."""
+
+  method: str
+  trained_on: str
+  tested_on: str
+
+  def describe(self) -> str:
+    label = methods_lib.get(self.method).label
+    return f'{label} ({self.trained_on} -> {self.tested_on})'
+
+
+@dataclasses.dataclass(frozen=True)
+class Claim:
+  """A claim of the paper that two sides of the campaign's runs test.
+
+  Attributes:
+    group: The claim, as the report groups it.
+    measure: The measure compared (a key of `statistics.outcome`).
+    ours: The side the paper says is better.
+    theirs: The other side.
+    higher_is_better: False for the stability measures.
+    paper: The paper's values for (ours, theirs), as printed (None where
+      it prints none).
+    source: Where in the paper.
+  """
+
+  group: str
+  measure: str
+  ours: Side
+  theirs: Side
+  higher_is_better: bool = True
+  paper: tuple[float | str | None, float | str | None] = (None, None)
+  source: str = ''
+
+
+RAHME_RANDOM = 'ours ahead of Rahme et al. on random terrain'
+RAHME_FLAT = 'ours ahead of Rahme et al. on flat'
+PPO = 'ours ahead of PPO'
+TRANSFER = 'randomisation transfers'
+STABILITY = 'stability: ours steadier than Rahme et al. on flat'
+
+
+def _claims() -> tuple[Claim, ...]:
+  t5, t6 = paper_numbers.TABLE5, paper_numbers.TABLE6
+  claims = [
+    Claim(
+      RAHME_RANDOM,
+      'max_advance',
+      Side('ours', RANDOM, RANDOM),
+      Side('rahme', RANDOM, RANDOM),
+      paper=(t5[RANDOM]['ours'][0], t5[RANDOM]['rahme'][0]),
+      source='Table V',
+    ),
+    Claim(
+      RAHME_FLAT,
+      'max_advance',
+      Side('ours', RANDOM, 'flat'),
+      Side('rahme', RANDOM, 'flat'),
+      paper=(t5['flat']['ours'][0], t5['flat']['rahme'][0]),
+      source='Table V',
+    ),
+    Claim(
+      RAHME_FLAT,
+      'advance_distance',
+      Side('ours', 'flat', 'flat'),
+      Side('rahme', 'flat', 'flat'),
+      paper=(paper_numbers.TABLE4['flat']['flat'], None),
+      source='Fig. 5 flat panel; Table IV',
+    ),
+  ]
+  # The paper's Table IV: a policy trained on flat falls or strays on the
+  # obstacle scenes; Table V: ours trained on 'random' crosses them all.
+  for scene in ('planks', 'hills', 'logs'):
+    claims.append(
+      Claim(
+        TRANSFER,
+        'advance_distance',
+        Side('ours', RANDOM, scene),
+        Side('ours', 'flat', scene),
+        paper=(None, paper_numbers.TABLE4['flat'][scene]),
+        source='Tables IV and V',
+      )
+    )
+  for trained in paper.TABLE6_TRAINED_ON:
+    for k, measure in enumerate(paper_numbers.TABLE6_MEASURES):
+      claims.append(
+        Claim(
+          STABILITY,
+          measure,
+          Side('ours', trained, 'flat'),
+          Side('rahme', trained, 'flat'),
+          higher_is_better=False,
+          paper=(t6[trained]['ours'][k], t6[trained]['rahme'][k]),
+          source='Table VI',
+        )
+      )
+  for task in paper.PPO_TASKS:
+    for ppo in ('ppo_end', 'ppo_pos'):
+      claims.append(
+        Claim(
+          PPO,
+          'advance_distance',
+          Side('ours', task, task),
+          Side(ppo, task, task),
+          source='Fig. 5 (curves only)',
+        )
+      )
+  return tuple(claims)
+
+
+CLAIMS = _claims()
+"""Every claim the campaign's cells test, in the order of the cells."""
+
+
+def side_values(
+  ctx: paper.Context,
+  side: Side,
+  measure: str,
+  states: dict[runs_lib.RunSpec, RunState],
+) -> tuple[list[float], list[RunState]]:
+  """(each finished seed's mean of `measure` on its test episodes, the
+  pending runs) of one side of a claim."""
+  specs = runs_lib.specs_for(
+    (side.method,), (side.trained_on,), ctx.protocol.seeds
+  )
+  finished, pending = split(specs, states)
+  values = []
+  for spec in finished:
+    value = statistics.seed_mean(
+      paper.measured(ctx, side.method, spec, side.tested_on), measure
+    )
+    if value is not None:
+      values.append(value)
+  return values, pending
+
+
+def claim_rows(
+  ctx: paper.Context,
+  states: dict[runs_lib.RunSpec, RunState],
+  rule: verdicts.Rule,
+) -> list[dict[str, Any]]:
+  """Every claim's verdict, with both sides' spreads and the paper's."""
+  rows = []
+  for claim in CLAIMS:
+    ours, ours_pending = side_values(ctx, claim.ours, claim.measure, states)
+    theirs, theirs_pending = side_values(
+      ctx, claim.theirs, claim.measure, states
+    )
+    verdict = verdicts.ahead(ours, theirs, claim.higher_is_better, rule)
+    rows.append(
+      {
+        'claim': claim.group,
+        'measure': claim.measure,
+        'higher_is_better': claim.higher_is_better,
+        'ours_side': claim.ours.describe(),
+        'theirs_side': claim.theirs.describe(),
+        'ours_values': ours,
+        'theirs_values': theirs,
+        'pending': [p.describe() for p in ours_pending + theirs_pending],
+        'paper_ours': claim.paper[0],
+        'paper_theirs': claim.paper[1],
+        'source': claim.source,
+        **verdict,
+      }
+    )
+  return rows
+
+
+def _value(value, digits: int = 3) -> str:
+  return tables._number(value, digits)  # pylint: disable=protected-access
+
+
+def _spread_text(s: dict[str, Any]) -> str:
+  if not s['n']:
+    return '- (0 seeds)'
+  text = _value(s['mean'])
+  if s['n'] > 1:
+    text += f' [{_value(s["min"])}, {_value(s["max"])}]'
+  return text + f' ({s["n"]} seed{"s" if s["n"] > 1 else ""})'
+
+
+def claims_table(rows: Sequence[dict[str, Any]]) -> str:
+  """The verdicts: each side's mean [min, max] over seeds, the difference
+  in the claim's favour ± its standard error, the paper's values."""
+  out = []
+  for r in rows:
+    difference = _value(r['difference'])
+    if r['standard_error'] is not None:
+      difference += f' ± {_value(r["standard_error"])}'
+    better = 'higher' if r['higher_is_better'] else 'lower'
+    out.append(
+      [
+        r['claim'],
+        f'{r["measure"].replace("_", " ")} ({better} is better)',
+        f'{r["ours_side"]}: {_spread_text(r["ours"])}',
+        f'{r["theirs_side"]}: {_spread_text(r["theirs"])}',
+        difference,
+        f'{_value(r["paper_ours"])} / {_value(r["paper_theirs"])} '
+        f'({r["source"]})',
+        f'**{r["text"]}**',
+      ]
+    )
+  return tables._table(  # pylint: disable=protected-access
+    [
+      'claim',
+      'measure',
+      'ours: mean [min, max] over seeds',
+      'theirs',
+      "difference in the claim's favour ± se",
+      'paper: ours / theirs',
+      'verdict',
+    ],
+    out,
+  )
+
+
+def verdict_counts(rows: Sequence[dict[str, Any]]) -> dict[str, int]:
+  out = {
+    v: 0
+    for v in (
+      verdicts.CONFIRMED,
+      verdicts.REFUTED,
+      verdicts.NOT_SEPARABLE,
+      verdicts.PENDING,
+    )
+  }
+  for r in rows:
+    out[r['verdict']] += 1
+  return out
+
+
+# ---------------------------------------------------------- the report --
+def twin_fingerprints(
+  ctx: paper.Context, finished: Sequence[runs_lib.RunSpec]
+) -> list[str]:
+  """The distinct twin fingerprints of the finished runs: one, or the
+  report pools runs of different physics."""
+  found = set()
+  for spec in finished:
+    trainer = methods_lib.get(spec.method).trainer
+    assert trainer is not None  # Campaign runs are trained.
+    summary = trainer.summary(runs_lib.run_dir(ctx.root, spec))
+    found.add(summary.get('twin_fingerprint') or 'unknown')
+  return sorted(found)
+
+
+def _twins_text(twins: Sequence[str]) -> str:
+  if not twins:
+    return 'no run finished yet'
+  if len(twins) == 1:
+    return f'every finished run on twin `{twins[0]}`'
+  return (
+    '**WARNING: the finished runs are of different twins, '
+    + ', '.join(f'`{t}`' for t in twins)
+    + '; the tables mix them**'
+  )
+
+
+def command(workdir: str, protocol: protocol_lib.Protocol, report_dir: str):
+  """The command that writes the report."""
+  return (
+    'python -m rat_suite.scripts.campaign '
+    f'--workdir={workdir} --protocol={protocol.name} --report '
+    f'--report_dir={report_dir}'
+  )
+
+
+def _cells_lines(
+  states: dict[runs_lib.RunSpec, RunState], seeds: Sequence[int]
+) -> list[str]:
+  lines = []
+  for cell in campaign_lib.CELLS:
+    finished, pending = split(cell.specs(seeds), states)
+    total = len(finished) + len(pending)
+    line = (
+      f'- `{cell.name}` ({cell.claims}): {len(finished)} of {total} runs '
+      'finished'
+    )
+    started = [p.describe() for p in pending if p.epochs_done]
+    if started:
+      line += '; under way: ' + ', '.join(started)
+    lines.append(line + '.')
+  return lines
+
+
+def write_report(
+  root: str,
+  protocol: protocol_lib.Protocol,
+  report_dir: str,
+  report_command: str,
+  rule: verdicts.Rule,
+  log: Callable[[str], None] = print,
+) -> dict[str, Any]:
+  """Measures the campaign's finished runs in `root` and writes the report
+  to `report_dir`; trains nothing, writes nothing in `root`.
+
+  Returns:
+    What `<report_dir>/report.json` holds: the runs' states, each table's
+    finished and pending runs, the claims' verdicts.
+  """
+  ctx = paper.Context(
+    protocol=protocol,
+    root=root,
+    results_dir=report_dir,
+    log=log,
+    cache_root=os.path.join(report_dir, 'cache'),
+  )
+  specs = campaign_specs(protocol.seeds)
+  states = {s: run_state(root, s, protocol) for s in specs}
+  os.makedirs(report_dir, exist_ok=True)
+  blocks = []
+  made: dict[str, Any] = {}
+  for table in TABLES:
+    finished, pending = split(table.specs(protocol.seeds), states)
+    log(
+      f'{table.name}: {len(finished)} of {len(finished) + len(pending)} '
+      'runs finished.'
+    )
+    result = table_result(ctx, table, states, report_command)
+    status = _status_line(finished, pending)
+    if result is None:
+      blocks.append(f'**{table.title}.** {status} Not computed yet.')
+      made[table.name] = None
+      continue
+    folder = os.path.join(report_dir, table.name)
+    write_result(folder, table.name, result)
+    made[table.name] = {
+      'finished': result['runs_finished'],
+      'pending': result['runs_pending'],
+    }
+    blocks.append(
+      f'**{table.title}.** {status}\n\n{paper.get(table.name).table(result)}'
+      f'\n\nFiles: `{table.name}/{table.name}.{{json,csv,png}}`.'
+    )
+  curves = curves_result(ctx, states)
+  if curves is not None:
+    write_result(os.path.join(report_dir, 'curves'), 'curves', curves)
+    blocks.insert(
+      0,
+      "**Training curves of the campaign's ARS runs** (max advance per "
+      'epoch, m, mean ± std over the finished seeds; pending runs not '
+      'drawn).\n\n'
+      + curves_table(curves, protocol.num_epochs)
+      + '\n\nFigure: `curves/curves.png`.',
+    )
+  claims = claim_rows(ctx, states, rule)
+  writers.write_csv(
+    os.path.join(report_dir, 'claims.csv'),
+    [
+      {k: v for k, v in r.items() if k not in ('ours', 'theirs')}
+      | {'ours_mean': r['ours']['mean'], 'theirs_mean': r['theirs']['mean']}
+      for r in claims
+    ],
+  )
+  counts = verdict_counts(claims)
+  twins = twin_fingerprints(ctx, [s for s in specs if states[s].finished])
+  summary = '\n'.join(
+    [
+      f'_Provisional: made by `{report_command}` on '
+      f'{datetime.datetime.now(datetime.UTC):%Y-%m-%d} '
+      f'from the finished runs of `{root}`; {protocol.summary_line()}. '
+      'A run counts only when all its epochs are done; every table names '
+      'the runs it pools and those pending. Each run is tested with its '
+      'validation-best policy on the test episodes; means over seeds '
+      "(± std over seeds) of each seed's mean over its test episodes._",
+      '',
+      f'Where the campaign stands ({_twins_text(twins)}):',
+      '',
+      *_cells_lines(states, protocol.seeds),
+      '',
+      f'**Claims** ({counts[verdicts.CONFIRMED]} confirmed, '
+      f'{counts[verdicts.REFUTED]} refuted, '
+      f'{counts[verdicts.NOT_SEPARABLE]} not separable, '
+      f'{counts[verdicts.PENDING]} pending). Rule: {rule.describe()} '
+      '(docs/results.md, "Paper-length campaign").',
+      '',
+      claims_table(claims),
+      '',
+      '\n\n'.join(blocks),
+    ]
+  )
+  with open(os.path.join(report_dir, SUMMARY_NAME), 'w') as f:
+    f.write(summary + '\n')
+  with open(os.path.join(report_dir, REPORT_NAME), 'w') as f:
+    f.write(
+      '# The paper-length campaign: what its finished runs show\n\n'
+      + summary
+      + '\n'
+    )
+  data = {
+    'command': report_command,
+    'protocol': protocol.describe(),
+    'rule': dataclasses.asdict(rule),
+    'runs': [
+      {
+        'run': s.name,
+        'epochs_done': states[s].epochs_done,
+        'num_epochs': states[s].num_epochs,
+        'finished': states[s].finished,
+        'in_training': states[s].trained_by is not None,
+      }
+      for s in specs
+    ],
+    'tables': made,
+    'curves': curves is not None,
+    'twin_fingerprints': twins,
+    'claims': claims,
+    'verdicts': counts,
+    'versions': writers.versions(),
+  }
+  writers.write_json(os.path.join(report_dir, 'report.json'), data)
+  with open(os.path.join(report_dir, 'README.md'), 'w') as f:
+    f.write(_readme(report_command))
+  log(f'report in {report_dir}: {counts}')
+  return data
+
+
+def _readme(report_command: str) -> str:
+  return f"""# The paper-length campaign's report (provisional)
+
+Made by, from the repository root (it trains nothing; rerun it as cells
+finish, then `python -m rat_suite.scripts.results_tables` for
+docs/results.md):
+
+```bash
+{report_command}
+```
+
+`{REPORT_NAME}`: where the campaign stands, the verdict on each claim and
+the tables, each naming the finished runs it pools and the pending ones.
+`report.json` and `claims.csv`: the same as data. `<table>/<table>.{{json,csv,
+png}}`: each experiment on the finished runs (as `reproduce` writes them).
+`cache/`: the test episodes measured, keyed by policy and protocol, so that
+a rerun measures only the runs finished since. How it is made:
+`rat_suite/experiments/campaign_report.py`; the rule of the verdicts:
+`rat_suite/experiments/verdicts.py` and docs/results.md.
+"""

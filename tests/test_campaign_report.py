@@ -1,0 +1,338 @@
+"""The campaign's report: verdicts by hand, and a report on tiny runs, some
+finished and some not, that pools the finished ones only."""
+
+import dataclasses
+import json
+import math
+import os
+import pathlib
+
+import pytest
+import test_reproduce
+
+from rat_suite import evaluation
+from rat_suite import training
+from rat_suite.experiments import campaign_report
+from rat_suite.experiments import methods
+from rat_suite.experiments import results_page
+from rat_suite.experiments import runs
+from rat_suite.experiments import verdicts
+
+# The runner tests' tiny protocol: 2 epochs, seeds 0 and 1, 30-step episodes.
+TINY = test_reproduce.TINY
+SERIAL = methods.Execution(backend='serial')
+RULE = verdicts.Rule(seeds=2)
+
+
+# ------------------------------------------------------------ verdicts --
+def test_spread_by_hand():
+  s = verdicts.spread([1.0, 2.0, 4.0])
+  # Mean 7/3; deviations -4/3, -1/3, 5/3; squares sum 42/9; / 2 = 7/3.
+  assert s['n'] == 3 and s['mean'] == pytest.approx(7 / 3)
+  assert s['std'] == pytest.approx(math.sqrt(7 / 3))
+  assert (s['min'], s['max']) == (1.0, 4.0)
+  assert verdicts.spread([2.0])['std'] is None
+  assert verdicts.spread([])['mean'] is None
+
+
+def test_ahead_confirmed_by_hand():
+  # Ours 1.3, 1.4, 1.5 (std 0.1); theirs 1.0, 1.1, 1.2 (std 0.1): d = 0.3,
+  # se = sqrt(0.01 / 3 + 0.01 / 3) = 0.0816, 2 se = 0.163 < 0.3.
+  v = verdicts.ahead([1.3, 1.4, 1.5], [1.0, 1.1, 1.2])
+  assert v['verdict'] == verdicts.CONFIRMED and v['text'] == 'confirmed'
+  assert v['difference'] == pytest.approx(0.3)
+  assert v['standard_error'] == pytest.approx(math.sqrt(0.02 / 3))
+  assert v['ours']['mean'] == pytest.approx(1.4)
+
+
+def test_ahead_not_separable_by_hand():
+  # d = 0.15 < 2 se = 0.163: within the seeds' spread.
+  v = verdicts.ahead([1.15, 1.25, 1.35], [1.0, 1.1, 1.2])
+  assert v['verdict'] == verdicts.NOT_SEPARABLE
+  assert v['text'] == 'not separable by 3 seeds'
+  # A margin of 1 se (0.0816) separates it.
+  loose = verdicts.ahead(
+    [1.15, 1.25, 1.35], [1.0, 1.1, 1.2], rule=verdicts.Rule(margin=1.0)
+  )
+  assert loose['verdict'] == verdicts.CONFIRMED
+  # ...but not with a minimum difference of 0.2 m.
+  small = verdicts.ahead(
+    [1.15, 1.25, 1.35],
+    [1.0, 1.1, 1.2],
+    rule=verdicts.Rule(margin=1.0, min_difference=0.2),
+  )
+  assert small['verdict'] == verdicts.NOT_SEPARABLE
+
+
+def test_ahead_refuted_by_hand_and_lower_is_better():
+  v = verdicts.ahead([1.0, 1.1, 1.2], [1.3, 1.4, 1.5])
+  assert v['verdict'] == verdicts.REFUTED
+  assert v['difference'] == pytest.approx(-0.3)
+  # Lower is better (accelerometer std): ours 6, 6.1, 6.2 against 8, 8.1,
+  # 8.2 is confirmed, d = 8.1 - 6.1 = 2.
+  calm = verdicts.ahead(
+    [6.0, 6.1, 6.2], [8.0, 8.1, 8.2], higher_is_better=False
+  )
+  assert calm['verdict'] == verdicts.CONFIRMED
+  assert calm['difference'] == pytest.approx(2.0)
+
+
+def test_ahead_pending_and_degenerate_spreads():
+  v = verdicts.ahead([1.5], [])
+  assert v['verdict'] == verdicts.PENDING
+  assert v['text'] == 'pending (0 of 3 seeds)'
+  assert v['difference'] is None and v['ours']['mean'] == 1.5
+  two = verdicts.ahead([1.5, 1.6], [1.0, 1.1, 1.2])
+  assert two['text'] == 'pending (2 of 3 seeds)'
+  assert two['difference'] == pytest.approx(0.45)  # Shown, not judged.
+  # Identical seeds: no spread, any difference separates, none does not.
+  assert verdicts.ahead([1.0] * 3, [0.9] * 3)['verdict'] == verdicts.CONFIRMED
+  assert verdicts.ahead([1.0] * 3, [1.0] * 3)['verdict'] == (
+    verdicts.NOT_SEPARABLE
+  )
+  with pytest.raises(ValueError, match='at least 2'):
+    verdicts.Rule(seeds=1)
+  with pytest.raises(ValueError, match='>= 0'):
+    verdicts.Rule(margin=-1.0)
+
+
+def test_the_claims_use_campaign_runs_and_the_paper_s_numbers():
+  specs = set(campaign_report.campaign_specs((0, 1, 2)))
+  for claim in campaign_report.CLAIMS:
+    for side in (claim.ours, claim.theirs):
+      assert runs.RunSpec(side.method, side.trained_on, 0) in specs
+  for table in campaign_report.TABLES:
+    assert set(table.specs((0, 1, 2))) <= specs, table.name
+  groups = {c.group for c in campaign_report.CLAIMS}
+  assert groups == {
+    campaign_report.RAHME_RANDOM,
+    campaign_report.RAHME_FLAT,
+    campaign_report.PPO,
+    campaign_report.TRANSFER,
+    campaign_report.STABILITY,
+  }
+  (random,) = [
+    c for c in campaign_report.CLAIMS if c.group == campaign_report.RAHME_RANDOM
+  ]
+  assert random.paper == (1.344, 1.116) and random.measure == 'max_advance'
+  stability = [
+    c for c in campaign_report.CLAIMS if c.group == campaign_report.STABILITY
+  ]
+  assert len(stability) == 8 and not any(c.higher_is_better for c in stability)
+  assert stability[0].paper == (0.181, 0.252)  # Trained on flat, offset.
+
+
+def test_runs_text_groups_seeds():
+  specs = [runs.RunSpec('ours', 'flat', s) for s in (0, 1, 2)]
+  specs.append(runs.RunSpec('rahme', 'random', 2))
+  assert campaign_report.runs_text(specs) == (
+    'ours/flat/seed_{0,1,2}, rahme/random/seed_2'
+  )
+
+
+def test_a_run_counts_when_all_epochs_are_done_and_its_lock_is_free():
+  spec = runs.RunSpec('ours', 'flat', 0)
+  assert campaign_report.RunState(spec, 500, 500).finished
+  assert not campaign_report.RunState(spec, 499, 500).finished
+  held = campaign_report.RunState(spec, 500, 500, trained_by=123)
+  assert not held.finished
+  assert held.describe() == 'ours/flat/seed_0 (500/500 epochs, in training)'
+  assert campaign_report.RunState(spec, 0, 500).describe() == (
+    'ours/flat/seed_0 (not started)'
+  )
+
+
+# ------------------------------------------- a report on tiny runs --
+def _train(root, spec, epochs=None):
+  method = methods.get(spec.method)
+  config = method.trainer.config(method, spec.task, spec.seed, TINY, SERIAL)
+  training.train(
+    config,
+    runs.run_dir(root, spec),
+    log=lambda _: None,
+    max_epochs_this_call=epochs,
+  )
+
+
+def _files(folder):
+  return {
+    p.relative_to(folder).as_posix(): p.stat().st_mtime_ns
+    for p in pathlib.Path(folder).rglob('*')
+    if p.is_file()
+  }
+
+
+@pytest.fixture(scope='module')
+def tiny_report(tmp_path_factory):
+  """Ours and Rahme et al. on 'random', both seeds, finished; ours on flat
+  seed 0 finished, seed 1 cut off after epoch 1; ours on planks seed 0
+  finished but still locked by a live process; nothing else."""
+  base = tmp_path_factory.mktemp('campaign_report')
+  root = str(base / 'work' / 'tiny')
+  for spec in (
+    runs.RunSpec('ours', 'random', 0),
+    runs.RunSpec('ours', 'random', 1),
+    runs.RunSpec('rahme', 'random', 0),
+    runs.RunSpec('rahme', 'random', 1),
+    runs.RunSpec('ours', 'flat', 0),
+    runs.RunSpec('ours', 'planks', 0),
+  ):
+    _train(root, spec)
+  _train(root, runs.RunSpec('ours', 'flat', 1), epochs=1)
+  locked = runs.run_dir(root, runs.RunSpec('ours', 'planks', 0))
+  with open(os.path.join(locked, runs.LOCK_NAME), 'w') as f:
+    f.write(str(os.getppid()))  # A live process that is not this one.
+  before = _files(root)
+  report_dir = str(base / 'report')
+  data = campaign_report.write_report(
+    root, TINY, report_dir, 'the command', RULE, log=lambda _: None
+  )
+  return root, report_dir, data, before
+
+
+def test_the_report_pools_finished_runs_only(tiny_report):
+  root, report_dir, data, before = tiny_report
+  # Nothing written into the runs' folders: the caches are the report's.
+  assert _files(root) == before
+  assert os.path.isdir(os.path.join(report_dir, 'cache', 'runs'))
+  states = {r['run']: r for r in data['runs']}
+  assert states['ours/flat/seed_1']['epochs_done'] == 1
+  assert not states['ours/flat/seed_1']['finished']
+  assert states['ours/planks/seed_0']['in_training']
+  assert not states['ours/planks/seed_0']['finished']
+  # Table V: all four runs; Table VI: three of eight; Table IV: one of
+  # eight (the locked planks run is pending).
+  assert data['tables']['table5']['finished'] == [
+    'ours/random/seed_0',
+    'ours/random/seed_1',
+    'rahme/random/seed_0',
+    'rahme/random/seed_1',
+  ]
+  table6 = data['tables']['table6']
+  assert table6['finished'] == [
+    'ours/flat/seed_0',
+    'ours/random/seed_0',
+    'ours/random/seed_1',
+    'rahme/random/seed_0',
+    'rahme/random/seed_1',
+  ]
+  assert 'ours/flat/seed_1 (1/2 epochs)' in table6['pending']
+  assert data['tables']['table4']['finished'] == ['ours/flat/seed_0']
+  assert (
+    'ours/planks/seed_0 (2/2 epochs, in training)'
+    in (data['tables']['table4']['pending'])
+  )
+  with open(os.path.join(report_dir, 'table6', 'table6.json')) as f:
+    t6 = json.load(f)
+  (flat,) = [
+    r for r in t6['rows'] if r['trained_on'] == 'flat' and r['method'] == 'ours'
+  ]
+  assert flat['max_lateral_offset']['seeds'] == 1
+  assert flat['max_lateral_offset']['episodes'] == TINY.test_episodes
+  (rahme_flat,) = [
+    r
+    for r in t6['rows']
+    if r['trained_on'] == 'flat' and r['method'] == 'rahme'
+  ]
+  assert rahme_flat['max_lateral_offset']['episodes'] == 0
+  assert t6['command'] == 'the command'
+  # Fig. 5: only ours on flat has a finished run.
+  with open(os.path.join(report_dir, 'fig5', 'fig5.json')) as f:
+    fig5 = json.load(f)
+  assert [(c['method'], c['task']) for c in fig5['curves']] == [
+    ('ours', 'flat')
+  ]
+  assert fig5['end_points'][0]['seeds'] == 1
+  assert len(fig5['curves'][0]['mean']) == TINY.num_epochs
+  # PPO: ours only so far (the PPO runs are pending).
+  with open(os.path.join(report_dir, 'ppo', 'ppo.json')) as f:
+    ppo = json.load(f)
+  assert {c['method'] for c in ppo['cells']} == {'ours'}
+  for name in ('table5', 'table6', 'fig5', 'table4', 'ppo', 'curves'):
+    assert os.path.getsize(os.path.join(report_dir, name, f'{name}.png')) > 0
+
+
+def test_the_claims_of_the_tiny_report(tiny_report):
+  _, report_dir, data, _ = tiny_report
+  by_case = {(c['claim'], c['ours_side']): c for c in data['claims']}
+  on_random = by_case[
+    (campaign_report.RAHME_RANDOM, 'Ours (ARS + Bezier) (random -> random)')
+  ]
+  # Both seeds of both sides: a verdict by the 2-seed rule, from the seeds'
+  # own test means.
+  assert on_random['verdict'] != verdicts.PENDING
+  assert len(on_random['ours_values']) == 2
+  assert on_random['paper_ours'] == 1.344
+  with open(
+    os.path.join(report_dir, 'cache/runs/ours/random/seed_0/test/random.json')
+  ) as f:
+    episodes = json.load(f)['value']
+  assert on_random['ours_values'][0] == pytest.approx(
+    sum(e['max_advance'] for e in episodes) / len(episodes)
+  )
+  flat = by_case[
+    (campaign_report.RAHME_FLAT, 'Ours (ARS + Bezier) (flat -> flat)')
+  ]
+  assert flat['verdict'] == verdicts.PENDING
+  assert flat['text'] == 'pending (0 of 2 seeds)'
+  assert flat['ours']['n'] == 1  # Seed 1 is cut off: not pooled.
+  assert 'ours/flat/seed_1 (1/2 epochs)' in flat['pending']
+  assert sum(data['verdicts'].values()) == len(campaign_report.CLAIMS)
+  text = pathlib.Path(report_dir, campaign_report.REPORT_NAME).read_text()
+  assert text.startswith('# The paper-length campaign')
+  assert '**4 of 4 runs finished.**' in text
+  assert 'Under way (not in the numbers): ours/flat/seed_1 (1/2 epochs)' in (
+    text
+  )
+  assert 'ours/planks/seed_0 (2/2 epochs, in training)' in text
+  assert 'Not started: rahme/flat/seed_{0,1}' in text
+  assert 'pending (0 of 2 seeds)' in text
+  assert '`compared` (Tables V and VI; Fig. 5, flat panel): 5 of 8' in text
+  assert 'the command' in pathlib.Path(report_dir, 'README.md').read_text()
+  (twin,) = data['twin_fingerprints']
+  assert f'Where the campaign stands (every finished run on twin `{twin}`)' in (
+    text
+  )
+  (csv,) = [p for p in pathlib.Path(report_dir).glob('claims.csv')]
+  assert csv.read_text().count('\n') == len(campaign_report.CLAIMS) + 1
+
+
+def test_a_rerun_measures_nothing_and_the_results_page_shows_it(
+  tiny_report, monkeypatch, tmp_path
+):
+  root, report_dir, data, _ = tiny_report
+
+  def refuse(*args, **kwargs):
+    raise AssertionError('measured again')
+
+  monkeypatch.setattr(evaluation, 'evaluate', refuse)
+  monkeypatch.setattr(training, 'train', refuse)
+  monkeypatch.setattr(campaign_report.paper.measure, 'trace_episode', refuse)
+  again = campaign_report.write_report(
+    root, TINY, report_dir, 'the command', RULE, log=lambda _: None
+  )
+  assert again['claims'] == data['claims']
+  block = results_page.render(
+    str(pathlib.Path(report_dir).parent), 'report/report'
+  )
+  summary = pathlib.Path(report_dir, campaign_report.SUMMARY_NAME).read_text()
+  assert block == summary.rstrip('\n') and block.startswith('_Provisional')
+  assert results_page.render(str(tmp_path), 'nothing/report').startswith(
+    '_No report yet'
+  )
+
+
+def test_no_finished_run_no_table(tmp_path):
+  data = campaign_report.write_report(
+    str(tmp_path / 'none'),
+    dataclasses.replace(TINY, name='tiny'),
+    str(tmp_path / 'report'),
+    'cmd',
+    RULE,
+    log=lambda _: None,
+  )
+  assert all(v is None for v in data['tables'].values())
+  assert data['verdicts'][verdicts.PENDING] == len(campaign_report.CLAIMS)
+  text = (tmp_path / 'report' / campaign_report.REPORT_NAME).read_text()
+  assert '**0 of 8 runs finished.** Not started: ours/flat/seed_{0,1}' in text
+  assert 'Not computed yet.' in text
