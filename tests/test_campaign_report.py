@@ -253,7 +253,7 @@ def test_the_report_pools_finished_runs_only(tiny_report):
 
 
 def test_the_claims_of_the_tiny_report(tiny_report):
-  _, report_dir, data, _ = tiny_report
+  root, report_dir, data, _ = tiny_report
   by_case = {(c['claim'], c['ours_side']): c for c in data['claims']}
   on_random = by_case[
     (campaign_report.RAHME_RANDOM, 'Ours (ARS + Bezier) (random -> random)')
@@ -266,7 +266,17 @@ def test_the_claims_of_the_tiny_report(tiny_report):
   with open(
     os.path.join(report_dir, 'cache/runs/ours/random/seed_0/test/random.json')
   ) as f:
-    episodes = json.load(f)['value']
+    cached = json.load(f)
+  episodes = cached['value']
+  # Chosen on the validation stream, reported on the test stream: the
+  # policy measured is the checkpoint's validation-best, on the protocol's
+  # test episodes.
+  summary = methods.get('ours').trainer.summary(
+    runs.run_dir(root, runs.RunSpec('ours', 'random', 0))
+  )
+  assert json.loads(cached['key']['policy']) == summary
+  assert cached['key']['evaluation_seed'] == TINY.evaluation_seed
+  assert cached['key']['episodes'] == TINY.test_episodes
   assert on_random['ours_values'][0] == pytest.approx(
     sum(e['max_advance'] for e in episodes) / len(episodes)
   )
