@@ -669,7 +669,7 @@ def write_report(
     }
     blocks.append(
       f'**{table.title}.** {status}\n\n{paper.get(table.name).table(result)}'
-      f'\n\nFiles: `{table.name}/{table.name}.{{json,csv,png}}`.'
+      f'\n\nFiles: `{folder}/{table.name}.{{json,csv,png}}`.'
     )
   curves = curves_result(ctx, states)
   if curves is not None:
@@ -680,7 +680,7 @@ def write_report(
       'epoch, m, mean ± std over the finished seeds; pending runs not '
       'drawn).\n\n'
       + curves_table(curves, protocol.num_epochs)
-      + '\n\nFigure: `curves/curves.png`.',
+      + f'\n\nFigure: `{os.path.join(report_dir, "curves", "curves.png")}`.',
     )
   claims = claim_rows(ctx, states, rule)
   writers.write_csv(
