@@ -5,6 +5,7 @@ choice of best or last, and the validation of a TrainerState field by field.
 import errno
 import json
 import math
+import os
 import zipfile
 
 import numpy as np
@@ -400,6 +401,8 @@ def test_the_fields_at_their_limits_and_their_stored_types():
   assert state.twin_fingerprint == '1'
   assert (state.obs_size, state.action_size) == (3, 2)
   assert type(state.obs_size) is int and type(state.action_size) is int
+  assert type(_state(best_distance=1).best_distance) is float
+  assert type(_state(best_distance=np.float32(0.5)).best_distance) is float
   # A finite negative best distance is a distance like any other.
   assert _state(best_distance=-3.0).best_distance == -3.0
   assert _state(epoch=2.0).epoch == 2
@@ -420,3 +423,37 @@ def test_config_json_is_canonical_strict_json():
   assert state.config == {'b': 1, 'a': {'c': [1, 2.5]}}
   with pytest.raises(ValueError):
     _state(config_json='{"x": NaN}')
+
+
+def test_missing_arrays_are_named_with_the_path(tmp_path):
+  path = tmp_path / 'c.npz'
+  checkpoint.save_checkpoint(path, _state())
+  arrays = _archive(path)
+  del arrays['best_stats_count'], arrays['theta']
+  _write(path, arrays)
+  with pytest.raises(checkpoint.CheckpointError) as caught:
+    checkpoint.load_checkpoint(path)
+  assert str(caught.value) == (
+    f'{str(path)!r} is corrupt or incomplete: missing arrays theta, '
+    'best_stats_count.'
+  )
+
+
+def test_the_temporary_file_is_hidden_beside_the_target(tmp_path, monkeypatch):
+  replaced = []
+  real_replace = checkpoint.os.replace
+
+  def spy(source, target):
+    replaced.append((source, target))
+    real_replace(source, target)
+
+  monkeypatch.setattr(checkpoint.os, 'replace', spy)
+  path = tmp_path / 'c.npz'
+  checkpoint.save_checkpoint(path, _state())
+  monkeypatch.undo()
+  [(source, target)] = replaced
+  assert target == str(path)
+  assert os.path.dirname(source) == str(tmp_path)
+  name = os.path.basename(source)
+  assert name.startswith('.c.npz.') and name.endswith('.tmp')
+  assert len(name) > len('.c.npz..tmp')

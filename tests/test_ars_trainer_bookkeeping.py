@@ -90,7 +90,7 @@ def _flatten(observation):
 
 
 def _twin_a(env):
-  del env
+  assert isinstance(env, rollouts.SerialBatch)  # The probe environment.
   return 'twin-test-a'
 
 
@@ -684,7 +684,7 @@ def test_the_console_line_of_an_epoch():
     epoch_time_s=12.34,
     wall_time_s=0.0,
   )
-  # 7 epochs left of 12.34 s: 86.38 s, 1.4 min.
+  # 7 epochs left of 12.34 s: 86.38 s, 1.4 min; 57,499 steps are 57k.
   assert trainer.format_log(log, 10) == (
     'epoch    3/10 | return mean     12.3 max     -3.2 | max advance '
     ' 1.23 m | eval  0.88 m (fell) |     57k steps in  12.3 s | left 1.4 min'
@@ -708,3 +708,61 @@ def test_validation_episodes_of_a_config_from_before_the_setting():
   assert trainer.validation_episodes(config) == 2
   del config.ars['validation_episodes']
   assert trainer.validation_episodes(config) == 1
+
+
+def test_the_console_line_rounds_hours_and_thousands():
+  log = trainer.EpochLog(
+    epoch=0,
+    mean_return=0.0,
+    max_return=0.0,
+    max_advance=0.0,
+    eval_return=0.0,
+    eval_advance=0.0,
+    eval_fell=False,
+    sigma_r=1.0,
+    steps=999_600,
+    total_steps=0,
+    epoch_time_s=4861.0,
+    wall_time_s=0.0,
+  )
+  # One epoch left of 4861 s: 1.3503 h; 999,600 steps are 999.6k.
+  assert trainer.format_log(log, 2).endswith(
+    '|   1000k steps in 4861.0 s | left 1.4 h'
+  )
+
+
+def test_the_initial_state():
+  config = config_lib.ars_config()
+  state = trainer.initial_state(config, 3, 2)
+  assert state.epoch == 0 and state.best_epoch == -1
+  assert state.best_distance == -math.inf
+  np.testing.assert_array_equal(state.theta, np.zeros((3, 2)))
+  np.testing.assert_array_equal(state.best_theta, np.zeros((3, 2)))
+  assert state.stats.count == 0 and state.best_stats.count == 0
+  np.testing.assert_array_equal(state.stats.mean, np.zeros(3))
+  # A config without a task or controller names none.
+  assert (state.task_name, state.controller_name) == ('', '')
+  assert state.twin_fingerprint == ''
+  assert state.wall_time_s == 0.0
+  assert state.config == config.to_dict()
+  named = trainer.initial_state(_config(), 3, 2, 'twin-x')
+  assert (named.task_name, named.controller_name) == ('task-x', 'controller-y')
+  assert named.twin_fingerprint == 'twin-x'
+
+
+def test_run_epoch_alone_counts_its_own_steps():
+  config = _config()
+  state = trainer.initial_state(config, OBS, ACT)
+  new_state, log = trainer.run_epoch(state, config, ScriptedBackend())
+  assert new_state.epoch == 1
+  assert log.steps == log.total_steps == STEPS_PER_EPOCH
+  assert log.epoch == 0 and log.wall_time_s == new_state.wall_time_s == 2.0
+
+
+def test_a_work_directory_that_cannot_be_made_names_it(tmp_path):
+  blocker = tmp_path / 'file'
+  blocker.write_text('')
+  workdir = str(blocker / 'run')
+  with pytest.raises(run_files.WriteError) as caught:
+    trainer.train(_config(), workdir, HOOKS, backend=ScriptedBackend())
+  assert str(caught.value) == f'cannot write {workdir}: Not a directory'
