@@ -28,7 +28,7 @@ from rat_suite.ars import policy as policy_lib
 from rat_suite.common import seeding
 from rat_suite.control import fixed_policies
 from rat_suite.ppo import checkpoint as ppo_checkpoint
-from rat_suite.tasks import step_rule
+from rat_suite.tasks import layout
 
 FIXED_POLICIES = ('pure_bezier', 'zero')
 
@@ -292,7 +292,7 @@ def evaluate(
   results: list = [None] * episodes
   while len(active):
     actions = policy.actions(
-      step_rule.flat_state(time_step.observation, include_phases), action_size
+      layout.flat_state(time_step.observation, include_phases), action_size
     )
     time_step = env.step(actions, active)
     done = np.asarray(time_step.step_type) == dm_env.StepType.LAST
@@ -387,7 +387,7 @@ def dm_env_policy(
   action_size = action_spec.shape[-1]
 
   def act(time_step: dm_env.TimeStep) -> np.ndarray:
-    state = step_rule.flat_state(time_step.observation, include_phases)
+    state = layout.flat_state(time_step.observation, include_phases)
     return policy.actions(state[None], action_size)[0]
 
   return act

@@ -34,8 +34,8 @@ from rat_suite.ars import rollouts
 from rat_suite.ars import trainer
 from rat_suite.common import run_files
 from rat_suite.control import interfaces
+from rat_suite.tasks import layout
 from rat_suite.tasks import rewards
-from rat_suite.tasks import step_rule
 
 
 def _arena_classes() -> dict[str, type]:
@@ -115,7 +115,7 @@ def default_config(
       terminate_on_fall=False,
       settle_steps=50,
       # 'tipped_or_stuck' (tipped past 60 deg, or the torso below 3 cm for
-      # 1 s) or 'body_contact' (the first rule: any trunk or head contact).
+      # 1 s) or 'body_contact' (any trunk or head contact, for comparison).
       fall_rule='tipped_or_stuck',
       # 'off' or 'sim2real' (masses, friction, servos, sensor noise).
       randomisation='off',
@@ -263,9 +263,7 @@ def hooks_for(
 
   return rollouts.EnvironmentHooks(
     make_env=factory,
-    flatten=functools.partial(
-      step_rule.flat_state, include_phases=include_phases
-    ),
+    flatten=functools.partial(layout.flat_state, include_phases=include_phases),
     reset_with_seeds=reset_rats,
     episode_metric=advance_distance,
     fingerprint=twin.fingerprint_of_env,

@@ -9,6 +9,7 @@ import rat_suite
 from rat_suite import batched
 from rat_suite.ars import normalizer
 from rat_suite.ars import policy
+from rat_suite.tasks import layout
 from rat_suite.tasks import step_rule
 
 STEPS = 150
@@ -132,7 +133,7 @@ def test_each_rat_matches_composer_environment(
   benv = batched.BatchedLocomotion(
     lambda: rat_suite.load(task, **kwargs), len(seeds)
   )
-  size = step_rule.state_size(env.action_spec().shape[0], include_phases)
+  size = layout.state_size(env.action_spec().shape[0], include_phases)
   theta, (mean, inv_std) = _policy_inputs(
     size, env.action_spec().shape[0], scale
   )
@@ -141,7 +142,7 @@ def test_each_rat_matches_composer_environment(
   batch_steps = [time_step]
   active = np.arange(len(seeds))
   for _ in range(STEPS):
-    states = step_rule.flat_state(time_step.observation)
+    states = layout.flat_state(time_step.observation)
     actions = policy.policy_actions(
       thetas[active], mean[None], inv_std[None], states
     )
@@ -210,7 +211,7 @@ def test_specs_have_a_batch_dimension_and_steps_match_them():
   benv = batched.BatchedLocomotion(lambda: rat_suite.load('flat'), 3)
   assert benv.action_spec().shape == (3, 12)
   spec = benv.observation_spec()
-  assert [name for name in spec] == list(step_rule.STATE_OBSERVABLES)
+  assert [name for name in spec] == list(layout.STATE_OBSERVABLES)
   time_step = benv.reset()
   for name, array_spec in spec.items():
     assert time_step.observation[name].shape == array_spec.shape
@@ -275,35 +276,62 @@ def test_a_time_step_does_not_change_when_the_environment_steps_on():
 
 
 @pytest.mark.parametrize(
-  'task, extra, fused',
+  'task, extra',
   [
-    ('flat', {}, True),
-    ('random', dict(controller='rahme'), True),
-    ('random', dict(controller='joint'), True),
-    ('flat', dict(controller_config=dict(convention='authors_clipped')), True),
-    ('flat', dict(action_filter=0.7, controller='rahme'), False),
-    ('planks', dict(fall_rule='body_contact'), False),
-    ('random', dict(randomisation='sim2real'), False),
+    ('flat', {}),
+    ('random', dict(controller='joint')),
+    ('flat', dict(controller_config=dict(convention='authors_clipped'))),
+    ('flat', dict(action_filter=0.7, controller='rahme')),
+    ('planks', dict(fall_rule='body_contact')),
+    ('random', dict(randomisation='sim2real')),
   ],
 )
-def test_plain_settings_take_the_compiled_step(monkeypatch, task, extra, fused):
-  """Training's settings take the compiled step (its speed is the point),
-  for every rat and for a subset; the settings it does not carry take the
-  general path. Both match the composer environment (test above)."""
+def test_every_setting_steps_through_the_one_rule(monkeypatch, task, extra):
+  """One step path whatever the settings: each step of the batched
+  environment, for every rat or a subset, is one call of each half of the
+  task's step rule (the composer hooks make the same calls, batch of one)."""
   calls = []
-  kernel = batched._outcome_and_record_kernel  # pylint: disable=protected-access
+  for name in ('before_physics', 'after_physics'):
+    method = getattr(step_rule.StepRule, name)
 
-  def counted(*args):
-    calls.append(1)
-    return kernel(*args)
+    def counted(self, rows, *args, _name=name, _method=method):
+      calls.append((_name, rows.tolist()))
+      return _method(self, rows, *args)
 
-  monkeypatch.setattr(batched, '_outcome_and_record_kernel', counted)
+    monkeypatch.setattr(step_rule.StepRule, name, counted)
   benv = batched.BatchedLocomotion(lambda: rat_suite.load(task, **extra), 2)
   benv.reset(seeds=[1, 2])
   size = benv.action_spec().shape[1]
+  calls.clear()
   benv.step(np.zeros((2, size)))
   benv.step(np.zeros((1, size)), [1])
-  assert len(calls) == (2 if fused else 0)
+  assert calls == [
+    ('before_physics', [0, 1]),
+    ('after_physics', [0, 1]),
+    ('before_physics', [1]),
+    ('after_physics', [1]),
+  ]
+
+
+def test_rats_may_be_addressed_in_any_order():
+  # MuJoCo's batch takes its simulations in order; the environment takes
+  # env_id as given: rows of actions and of the TimeStep follow env_id.
+  def run(order):
+    benv = batched.BatchedLocomotion(lambda: rat_suite.load('flat'), 3)
+    benv.reset(seeds=[1, 2, 3])
+    actions = {0: np.full(12, 0.3), 2: np.full(12, -0.4)}
+    out = None
+    for _ in range(3):
+      out = benv.step(np.stack([actions[i] for i in order]), order)
+    return {
+      i: (out.reward[k], layout.flat_state(out.observation)[k])
+      for k, i in enumerate(order)
+    }
+
+  forward, backward = run([0, 2]), run([2, 0])
+  for i in (0, 2):
+    assert forward[i][0] == backward[i][0]
+    np.testing.assert_array_equal(forward[i][1], backward[i][1])
 
 
 def test_an_action_out_of_bounds_is_clipped_by_the_general_checks():
@@ -352,4 +380,4 @@ def test_an_observation_pickles_as_a_plain_dict():
     np.testing.assert_array_equal(copied[name], value)
   # Its entries are its own now: the flat state follows an edit of them.
   copied['prev_reward'][:] = 7.0
-  np.testing.assert_array_equal(step_rule.flat_state(copied)[:, 12], 7.0)
+  np.testing.assert_array_equal(layout.flat_state(copied)[:, 12], 7.0)

@@ -12,29 +12,27 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 # Which package may import which: tests/test_import_boundaries.py.
 
 
-def test_the_fast_path_and_the_hooks_share_one_step_rule():
-  # No second copy of the task's rules: the batched environment reaches the
-  # physics only through the task's step-rule methods.
-  source = (ROOT / 'rat_suite' / 'batched.py').read_text()
-  for rule in (
-    'joint_targets_batch',
-    'step_outcome',
-    'servo_commands',
-    'noisy_state_sensors',
-  ):
-    assert f'task.{rule}(' in source, rule
-  for restated in ('velocity_threshold', 'min_up_z', 'cos(', 'arccos'):
-    assert restated not in source, restated
-  # The compiled step composes the same compiled rules, with the numbers
-  # the task's own step_outcome uses.
-  for kernel in (
-    'kernels.curve_joint_targets_kernel(',
-    'step_rule.outcome_kernel(',
-    'task.outcome_numbers()',
-    'task.controller.compiled_step()',
-    'step_rule.fix_low_candidates(',
-  ):
-    assert kernel in source, kernel
+def test_both_drivers_run_the_tasks_one_step_rule():
+  # No second copy of the task's rules: the batched environment and the
+  # composer task's hooks both drive a `StepRule` the task builds, through
+  # its two halves, and neither restates a rule's numbers.
+  for path in ('batched.py', 'tasks/locomotion.py'):
+    source = (ROOT / 'rat_suite' / path).read_text()
+    for call in ('.before_physics(', '.after_physics(', '.begin_episode('):
+      assert call in source, (path, call)
+    for restated in (
+      'velocity_threshold',
+      'min_up_z',
+      'cos(',
+      'arccos',
+      'filter_commands',
+      'servo_commands',
+      'joint_targets_batch(',
+    ):
+      assert restated not in source, (path, restated)
+  batched_source = (ROOT / 'rat_suite' / 'batched.py').read_text()
+  assert 'task.make_step_rule(' in batched_source
+  assert 'kernels.' not in batched_source
   assert not (ROOT / 'rat_suite' / 'rollout.py').exists()
 
 

@@ -13,13 +13,59 @@ _DT = 0.002
 _RULE = falls.FallRule(max_tilt_deg=60.0, min_height_m=0.03, stuck_time_s=1.0)
 
 
+def _fall_step(
+  rule: falls.FallRule,
+  torso_up_z: np.ndarray,
+  height_above_ground: np.ndarray,
+  low_steps: np.ndarray,
+  control_timestep: float,
+  body_touches: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+  """Whether each rat has fallen after this step, and its new low count:
+  the rule on rows of rats, as the step rule's kernels apply it.
+
+  `fall_update` row by row: row i depends only on row i, whatever the batch
+  size. Call once per control step, after the physics has stepped, with the
+  counts this returned at the previous step (zeros at an episode's start).
+
+  Args:
+    rule: The rule.
+    torso_up_z: (B,) world z component of each torso's up axis (1 upright,
+      0 on its side, -1 on its back).
+    height_above_ground: (B,) height of each torso origin above the terrain
+      below it, in metres (see `height_above_terrain`).
+    low_steps: (B,) integer count of consecutive steps each torso has been
+      low, up to the previous step.
+    control_timestep: Seconds per step.
+    body_touches: (B,) bool, a trunk or head geom in contact; needed only
+      when `rule.body_contact`.
+
+  Returns:
+    (fallen, low_steps): (B,) bool and the (B,) counts including this step.
+  """
+  min_up_z, min_height, stuck = falls.rule_numbers(rule, control_timestep)
+  pairs = [
+    falls.fall_update(float(z), float(h), int(n), min_up_z, min_height, stuck)
+    for z, h, n in zip(
+      np.ravel(torso_up_z), np.ravel(height_above_ground), np.ravel(low_steps)
+    )
+  ]
+  fallen = np.array([p[0] for p in pairs], dtype=bool)
+  new_low_steps = np.array([p[1] for p in pairs], dtype=np.int64)
+  if rule.body_contact:
+    if body_touches is None:
+      raise ValueError('This rule counts body contacts: give body_touches.')
+    fallen = fallen | np.asarray(body_touches, dtype=bool)
+  return fallen, new_low_steps
+
+
 def _up_z(tilt_deg):
   return math.cos(math.radians(tilt_deg))
 
 
 def _one(rule, up_z, height, low_steps=0, body_touches=None, dt=_DT):
   touches = None if body_touches is None else np.array([body_touches])
-  fallen, count = falls.fall_step(
+  fallen, count = _fall_step(
     rule,
     np.array([up_z]),
     np.array([height]),
@@ -75,9 +121,7 @@ def test_stuck_counted_over_an_episode():
   low = np.zeros(1, dtype=np.int64)
   fallen_at = None
   for i, height in enumerate(heights):
-    fallen, low = falls.fall_step(
-      _RULE, np.ones(1), np.array([height]), low, _DT
-    )
+    fallen, low = _fall_step(_RULE, np.ones(1), np.array([height]), low, _DT)
     if fallen[0] and fallen_at is None:
       fallen_at = i
   # Down for good from step 500: the 500th low step (index 999) is the fall.
@@ -113,9 +157,9 @@ def test_rows_do_not_depend_on_the_batch():
   low = rng.integers(0, 600, size)
   touches = rng.random(size) < 0.5
   for rule in (_RULE, falls.CONTACT_RULE):
-    fallen, count = falls.fall_step(rule, up_z, height, low, _DT, touches)
+    fallen, count = _fall_step(rule, up_z, height, low, _DT, touches)
     for i in (0, 17, 63):
-      alone = falls.fall_step(
+      alone = _fall_step(
         rule,
         up_z[i : i + 1],
         height[i : i + 1],
@@ -243,7 +287,7 @@ def test_exactly_at_the_height_limit_is_not_low():
 
 
 def test_body_touches_given_as_numbers_still_give_bool_falls():
-  fallen, count = falls.fall_step(
+  fallen, count = _fall_step(
     falls.CONTACT_RULE,
     np.ones(3),
     np.full(3, 0.05),

@@ -293,8 +293,8 @@ def test_action_filter_gives_rahmes_exponential_command_by_hand():
   action = np.full(8, 0.4)
   for expected_fraction in (0.3, 0.51, 0.657):
     time_step = env.step(action)
-    command = plain.task.joint_targets_batch(
-      expected_fraction * action[None], np.array([0])
+    command = plain.task.controller.joint_targets_batch(
+      expected_fraction * action[None], np.array([0.0])
     )[0]
     np.testing.assert_allclose(
       env.physics.data.ctrl[:8], command, rtol=0, atol=1e-12
@@ -305,7 +305,9 @@ def test_action_filter_gives_rahmes_exponential_command_by_hand():
   env.step(action)
   np.testing.assert_allclose(
     env.physics.data.ctrl[:8],
-    plain.task.joint_targets_batch(0.3 * action[None], np.array([0]))[0],
+    plain.task.controller.joint_targets_batch(
+      0.3 * action[None], np.array([0.0])
+    )[0],
     atol=1e-12,
   )
   with pytest.raises(ValueError, match=r'action_filter.*\[0, 1\)'):

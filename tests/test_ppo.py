@@ -24,7 +24,7 @@ from rat_suite.ppo import checkpoint as checkpoint_lib  # noqa: E402
 from rat_suite.ppo import rat_env  # noqa: E402
 from rat_suite.ppo import trainer  # noqa: E402
 from rat_suite.ppo import vec_env  # noqa: E402
-from rat_suite.tasks import step_rule  # noqa: E402
+from rat_suite.tasks import layout  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
@@ -52,7 +52,7 @@ def test_wrapper_spaces_match_the_specs(controller):
   np.testing.assert_array_equal(venv.action_space.low, -1.0)
   np.testing.assert_array_equal(venv.action_space.high, 1.0)
   # The flat Eq. 6 state: 8 previous actions + 15 sensor values.
-  assert venv.observation_space.shape == (step_rule.state_size(8),) == (23,)
+  assert venv.observation_space.shape == (layout.state_size(8),) == (23,)
   observation = venv.reset()
   assert observation.shape == (2, 23) and observation.dtype == np.float32
   assert venv.observation_space.contains(observation[0])
@@ -68,14 +68,14 @@ def test_wrapper_steps_match_the_dm_env():
   states = venv.reset()
   time_step = twin.reset(seeds=seeds)
   np.testing.assert_array_equal(
-    states, step_rule.flat_state(time_step.observation).astype(np.float32)
+    states, layout.flat_state(time_step.observation).astype(np.float32)
   )
   rng = np.random.default_rng(0)
   for t in range(10):
     actions = rng.uniform(-1, 1, (2, 8))
     states, rewards, dones, infos = venv.step(actions.astype(np.float32))
     time_step = twin.step(actions.astype(np.float32).astype(np.float64))
-    expected = step_rule.flat_state(time_step.observation).astype(np.float32)
+    expected = layout.flat_state(time_step.observation).astype(np.float32)
     np.testing.assert_array_equal(rewards, time_step.reward.astype(np.float32))
     last = time_step.step_type == dm_env.StepType.LAST
     np.testing.assert_array_equal(dones, last)
@@ -97,7 +97,7 @@ def test_wrapper_steps_match_the_dm_env():
     restart = twin.step(np.zeros((2, 8)))
     assert (restart.step_type == dm_env.StepType.FIRST).all()
     np.testing.assert_array_equal(
-      states, step_rule.flat_state(restart.observation).astype(np.float32)
+      states, layout.flat_state(restart.observation).astype(np.float32)
     )
   venv.close()
   twin.close()

@@ -1,10 +1,14 @@
 """The step rule's pieces against hand-worked cases."""
 
+import types
+
 import numpy as np
 import pytest
+import step_rule_fakes
 
 import rat_suite
 from rat_suite.tasks import falls
+from rat_suite.tasks import layout
 from rat_suite.tasks import rewards
 from rat_suite.tasks import step_rule
 
@@ -47,40 +51,63 @@ def test_servo_hold_and_latency_together():
 
 
 def _reading(linvel=(0.0, 0.0, 0.0), up=(0.0, 0.0, 1.0), z=0.05):
-  reading = np.zeros((1, step_rule.READING_SIZE))
-  reading[0, step_rule.READING['world_linvel']] = linvel
-  reading[0, step_rule.READING['torso_zaxis']] = up
-  reading[0, step_rule.READING['torso_position']] = (0.0, 0.0, z)
+  reading = np.zeros((1, layout.READING_SIZE))
+  reading[0, layout.READING['world_linvel']] = linvel
+  reading[0, layout.READING['torso_zaxis']] = up
+  reading[0, layout.READING['torso_position']] = (0.0, 0.0, z)
   return reading
 
 
 def _outcome(
   reading,
   rule=falls.DEFAULT_RULE,
-  body_touching=None,
+  touching=None,
   low=None,
   ground=None,
   goal=(1.0, 0.0),
   max_ground=0.0,
   grounds=None,
 ):
-  """step_rule.step_outcome with Eq. 7's default weights at 2 ms a step;
-  the ground at 0 under every rat unless `ground` (all rats) or `grounds`
-  (one each) say otherwise."""
+  """One step of a `StepRule` whose rats read `reading` after the physics:
+  its outcome per rat. The ground at 0 under every rat unless `ground` (all
+  rats) or `grounds` (one each) say otherwise; `touching[i]`: rat i's trunk
+  touches something."""
   n = len(reading)
   if grounds is None:
     grounds = [ground or (lambda x, y: 0.0)] * n
-  return step_rule.step_outcome(
-    reading,
-    np.arange(step_rule.READING_SIZE),
-    np.zeros(n, np.int64) if low is None else low,
-    body_touching,
-    np.array(goal),
-    rewards.RewardConfig(),
-    rule,
-    0.002,
-    max_ground,
-    grounds,
+  rule_object = step_rule.StepRule(
+    step_rule_fakes.rule_settings(rule, goal, max_ground),
+    n,
+    record_traces=False,
+  )
+  for i in range(n):
+    rule_object.begin_episode(
+      i,
+      np.zeros(layout.READING_SIZE),
+      latency_steps=0,
+      draw=None,
+      ground=grounds[i],
+      random_state=np.random.RandomState(i),
+    )
+  if low is not None:
+    rule_object.episode.low_steps[:] = low
+  rows = np.arange(n, dtype=np.int64)
+  rule_object.before_physics(rows, np.zeros((n, 8)), np.zeros((n, 8)))
+  contacts = None
+  if touching is not None:
+
+    def contacts(i):
+      return np.array([[1, 0]] if touching[i] else [], int)
+
+  result = rule_object.after_physics(rows, np.asarray(reading), contacts)
+  episode = rule_object.episode
+  return types.SimpleNamespace(
+    reward=result.reward,
+    forward_velocity=episode.velocity,
+    fallen=episode.fallen,
+    low_steps=episode.low_steps,
+    readings=episode.readings,
+    result=result,
   )
 
 
@@ -147,13 +174,13 @@ def test_filter_commands_hand_worked():
 
 def test_state_size_hand_worked():
   # Eq. 6: action + reward 1 + linvel 3 + gyro 3 + quaternion 4 + touch 4.
-  assert step_rule.state_size(12) == 12 + 15 == 27
-  assert step_rule.state_size(12, include_phases=True) == 31
-  assert step_rule.state_size(10) == 25
+  assert layout.state_size(12) == 12 + 15 == 27
+  assert layout.state_size(12, include_phases=True) == 31
+  assert layout.state_size(10) == 25
   # A reading: linvel, gyro, quaternion, touch, accelerometer, torso position
   # and z axis (3 + 3 + 4 + 4 + 3 + 3 + 3 = 23), then 8 joint angles, 8
   # speeds, 8 forces and 4 feet x 3 coordinates (36): 59.
-  assert step_rule.READING_SIZE == 59
+  assert layout.READING_SIZE == 59
 
 
 def test_step_outcome_measures_height_above_the_ground_under_the_torso():
@@ -231,13 +258,13 @@ def test_servo_hold_two_without_latency():
   assert _servo_sequence(2, 0) == [1, 1, 3, 3, 5, 5, 7, 7]
 
 
-def test_servo_pass_through_hands_back_the_targets():
+def test_servo_pass_through_acts_on_the_targets_at_once():
   targets = np.array([[1.0, 2.0]])
   history = np.zeros((1, 1, 2))
   applied = step_rule.servo_commands(
-    targets, history, np.array([0]), 1, np.array([0]), np.zeros(2)
+    targets, history, np.array([7]), 1, np.array([0]), np.zeros(2)
   )
-  assert applied is targets
+  np.testing.assert_array_equal(applied, targets)
 
 
 def test_servo_counts_given_as_floats_index_whole_steps():
@@ -269,17 +296,17 @@ def test_step_outcome_arrays_have_the_contract_dtypes():
 def test_body_contact_rule_needs_and_adds_the_touches():
   rule = falls.FallRule(body_contact=True)
   with pytest.raises(
-    ValueError, match=r'^This rule counts body contacts: give body_touching\.$'
+    ValueError, match=r'^This rule counts body contacts: give contacts\.$'
   ):
     _outcome(_reading(), rule)
   # Upright and high, so only a touch makes a fall; the third rat is tipped
   # over (up_z -1) and has fallen with or without a touch.
   reading = np.concatenate([_reading(), _reading(), _reading(up=(0, 0, -1))])
-  outcome = _outcome(reading, rule, body_touching=[1, 0, 0])
+  outcome = _outcome(reading, rule, touching=[1, 0, 0])
   assert outcome.fallen.tolist() == [True, False, True]
   assert outcome.fallen.dtype == np.bool_
   # The default rule does not read the touches.
-  outcome = _outcome(reading, falls.DEFAULT_RULE, body_touching=[1, 0, 0])
+  outcome = _outcome(reading, falls.DEFAULT_RULE, touching=[1, 0, 0])
   assert outcome.fallen.tolist() == [False, False, True]
 
 
@@ -291,7 +318,7 @@ def test_low_candidates_ask_the_ground_at_the_torso_x_and_y():
     return 0.02 if x > 1.0 and y > 2.0 else 0.0
 
   reading = np.concatenate([_reading(z=0.04)] * 3)
-  position = step_rule.READING['torso_position']
+  position = layout.READING['torso_position']
   reading[:, position.start] = [1.5, 0.5, 1.5]
   reading[:, position.start + 1] = [2.5, 2.5, 1.5]
   rule = falls.FallRule(min_height_m=0.03, stuck_time_s=0.004)
@@ -313,20 +340,25 @@ def test_outcome_numbers_hand_worked():
     0.002,
     0.05,
   )
-  assert numbers[:5] == (0.6, 0.8, 4.0, 0.35, 0.1)
-  assert numbers[5] == pytest.approx(0.5, abs=1e-12)
-  assert numbers[6] == 0.03
-  assert numbers[7] == pytest.approx(0.08, abs=1e-15)
-  assert numbers[8] == 500
+  assert (numbers.goal_x, numbers.goal_y) == (0.6, 0.8)
+  assert (
+    numbers.velocity_weight,
+    numbers.velocity_threshold,
+    numbers.overspeed_penalty,
+  ) == (4.0, 0.35, 0.1)
+  assert numbers.min_up_z == pytest.approx(0.5, abs=1e-12)
+  assert numbers.min_height_m == 0.03
+  assert numbers.low_limit == pytest.approx(0.08, abs=1e-15)
+  assert numbers.stuck_steps == 500
   assert all(type(value) is float for value in numbers[:2])
 
 
 def test_noisy_state_sensors_adds_each_rats_own_bias():
   from rat_suite.tasks import randomisation  # pylint: disable=g-import-not-at-top
 
-  readings = np.zeros((2, step_rule.READING_SIZE))
-  readings[:, step_rule.READING['framequat']] = (1.0, 0.0, 0.0, 0.0)
-  readings[:, step_rule.READING['gyro']] = (1.0, 2.0, 3.0)
+  readings = np.zeros((2, layout.READING_SIZE))
+  readings[:, layout.READING['framequat']] = (1.0, 0.0, 0.0, 0.0)
+  readings[:, layout.READING['gyro']] = (1.0, 2.0, 3.0)
   # No noise, a gyro bias of 0.5 on rat 0 and -1 on rat 1: gyro 1.5, 2.5,
   # 3.5 and 0, 1, 2; the rest is the clean reading (no bias, no noise).
   draws = []
@@ -406,7 +438,7 @@ def _fake_physics():
 
 
 def test_sensor_index_gathers_the_addresses_in_reading_order():
-  index = step_rule.SensorIndex.build(
+  index = layout.SensorIndex.build(
     _fake_physics(),
     _FakeWalker(),
     'position',
@@ -444,7 +476,7 @@ def test_sensor_index_refuses_a_reading_of_another_size():
     ValueError,
     match=r"^The rat's sensors give 47 values, the reading layout 59\.$",
   ):
-    step_rule.SensorIndex.build(
+    layout.SensorIndex.build(
       _fake_physics(),
       _FakeWalker(),
       'position',

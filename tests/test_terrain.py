@@ -17,8 +17,8 @@ import rat_suite
 from rat_suite.arenas import random_prisms
 from rat_suite.arenas import scenes
 from rat_suite.scripts import render_scenes
+from rat_suite.tasks import layout
 from rat_suite.tasks import locomotion
-from rat_suite.tasks import step_rule
 from rat_suite.walkers import rat_constants
 
 _SCENES = ('flat', 'planks', 'hills', 'logs', 'random')
@@ -229,7 +229,7 @@ class SceneEnvironmentTest(parameterized.TestCase):
       data = env.physics.data
       start_x, start_y = arena.start_position
       torso_z = data.sensordata[index.reading][
-        step_rule.READING['torso_position']
+        layout.READING['torso_position']
       ][2]
       self.assertAlmostEqual(
         torso_z - arena.ground_height(start_x, start_y),
@@ -237,9 +237,7 @@ class SceneEnvironmentTest(parameterized.TestCase):
         delta=3e-3,
       )
       self.assertTrue(
-        np.all(
-          data.sensordata[index.reading][step_rule.READING['foot_touch']] > 0
-        )
+        np.all(data.sensordata[index.reading][layout.READING['foot_touch']] > 0)
       )
       self.assertGreater(data.ncon, 0)
       self.assertGreater(data.contact.dist[: data.ncon].min(), -2e-3)

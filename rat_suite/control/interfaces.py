@@ -239,9 +239,8 @@ class _CurveInterface(ActionInterface):
 
   def compiled_step(self) -> fast_path.CurveStep | None:
     """`fast_path.curve_kernel_arguments` when the whole step is the curve
-    kernel on the action as given (no clip, no held swing), else None."""
-    if self.latches_swing:
-      return None
+    kernel on the action as given (no clip), else None. A held swing
+    (`latches_swing`) is the same kernel with the caller's swing memory."""
     return self._curve_step
 
   latches_swing = False

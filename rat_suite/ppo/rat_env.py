@@ -30,7 +30,7 @@ import ml_collections
 from rat_suite import training
 from rat_suite.common import seeding
 from rat_suite.ppo import config as config_lib
-from rat_suite.tasks import step_rule
+from rat_suite.tasks import layout
 
 ENV_SECTIONS = (
   'task',
@@ -116,7 +116,7 @@ def make_vec_env(config: ml_collections.ConfigDict, updates_done: int = 0):
   venv = vec_env.BatchedVecEnv(
     env,
     functools.partial(
-      step_rule.flat_state, include_phases=config.env.include_phases
+      layout.flat_state, include_phases=config.env.include_phases
     ),
     episode_info=_episode_info,
   )

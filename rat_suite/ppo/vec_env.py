@@ -48,7 +48,7 @@ class BatchedVecEnv(vec_env.VecEnv):
       env: A batched dm_env (EnvPool's API, see the module doc); the wrapper
         owns it and closes it.
       flatten: Observation dict with a leading batch dim -> (B, d) states,
-        e.g. `rat_suite.tasks.step_rule.flat_state`.
+        e.g. `rat_suite.tasks.layout.flat_state`.
       episode_info: Called as `episode_info(env, i)` when episode i ends,
         before it is reset; its dict joins `infos[i]['episode']` (the rat's
         advance distance, say).

@@ -273,7 +273,6 @@ def step_breakdown(config, batch_size: int, steps: int) -> list[tuple]:
   call timed in the loop: where the time beyond the physics goes."""
   import collections  # pylint: disable=g-import-not-at-top
 
-  from rat_suite import batched  # pylint: disable=g-import-not-at-top
   from rat_suite.ars import policy as policy_lib  # pylint: disable=g-import-not-at-top
 
   config = config.copy_and_resolve_references()
@@ -294,12 +293,15 @@ def step_breakdown(config, batch_size: int, steps: int) -> list[tuple]:
     setattr(owner, name, wrapper)
     return function
 
-  # The environment's private parts, wrapped for this measurement only.
-  kernels = [
-    ('_controls_kernel', 'controls kernel (bounds, controller, ctrl)'),
-    ('_outcome_and_record_kernel', 'outcome and record kernel'),
+  # The step rule's two halves and the physics, wrapped for this
+  # measurement only.
+  rule = env.rule
+  halves = [
+    ('before_physics', 'step rule before physics (check, controller, ctrl)'),
+    ('after_physics', 'step rule after physics (outcome, record)'),
   ]
-  originals = [timed(batched, name, part) for name, part in kernels]
+  for name, part in halves:
+    timed(rule, name, part)
   try:
     timed(env.physics_batch, 'step', 'MuJoCo batch step (physics)')
     timed(env, '_time_step', 'TimeStep and observation dict')
@@ -327,8 +329,8 @@ def step_breakdown(config, batch_size: int, steps: int) -> list[tuple]:
       seconds['env.step'] += time.perf_counter() - start
     total = time.perf_counter() - begin
   finally:
-    for (name, _), function in zip(kernels, originals):
-      setattr(batched, name, function)
+    for name, _ in halves:
+      del rule.__dict__[name]  # The instance's wrapper; the class's again.
   inside = sum(
     v for k, v in seconds.items() if k != 'env.step' and ('agent' not in k)
   )

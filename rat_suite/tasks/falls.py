@@ -1,9 +1,9 @@
 """When the rat counts as fallen: pure tests on quantities the task reads.
 
 A fall is the rat tipped over or lying stuck, not a belly that brushes an
-obstacle while the feet still carry the rat (`FallRule`, `fall_step`). The
-first rule, where any trunk or head contact is a fall, stays available for
-comparison (`CONTACT_RULE`, with `contacts_touch_any`). The figures behind the defaults
+obstacle while the feet still carry the rat (`FallRule`, `fall_update`). A
+rule where any trunk or head contact is a fall is available for comparison
+(`CONTACT_RULE`, with `contacts_touch_any`). The figures behind the defaults
 and the calls a task makes are in `docs/twin.md`.
 """
 
@@ -22,7 +22,7 @@ class FallRule:
   vertical (on its side is 90 degrees, on its back 180). Stuck: the torso
   origin less than `min_height_m` above the terrain below it for at least
   `stuck_time_s`. With `body_contact`, any trunk or head contact is a fall
-  as well: the first rule, kept for comparison.
+  as well (`CONTACT_RULE`, for comparison).
 
   Attributes:
     max_tilt_deg: Largest tilt still upright, in (0, 180].
@@ -70,7 +70,7 @@ DEFAULT_RULE = FallRule()
 """Tipped past 60 degrees, or the torso origin below 3 cm for 1 s."""
 
 CONTACT_RULE = FallRule(min_height_m=None, body_contact=True)
-"""The first rule: tipped past 60 degrees, or any trunk or head contact."""
+"""Tipped past 60 degrees, or any trunk or head contact (for comparison)."""
 
 RULES = {'tipped_or_stuck': DEFAULT_RULE, 'body_contact': CONTACT_RULE}
 """Named rules, for settings given as strings."""
@@ -106,51 +106,6 @@ def rule_numbers(
     math.nan if rule.min_height_m is None else float(rule.min_height_m),
     rule.stuck_steps(control_timestep),
   )
-
-
-def fall_step(
-  rule: FallRule,
-  torso_up_z: np.ndarray,
-  height_above_ground: np.ndarray,
-  low_steps: np.ndarray,
-  control_timestep: float,
-  body_touches: np.ndarray | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
-  """Whether each rat has fallen after this step, and its new low count.
-
-  `fall_update` row by row: row i depends only on row i, whatever the batch
-  size. Call once per control step, after the physics has stepped, with the
-  counts this returned at the previous step (zeros at an episode's start).
-
-  Args:
-    rule: The rule.
-    torso_up_z: (B,) world z component of each torso's up axis (1 upright,
-      0 on its side, -1 on its back).
-    height_above_ground: (B,) height of each torso origin above the terrain
-      below it, in metres (see `height_above_terrain`).
-    low_steps: (B,) integer count of consecutive steps each torso has been
-      low, up to the previous step.
-    control_timestep: Seconds per step.
-    body_touches: (B,) bool, a trunk or head geom in contact; needed only
-      when `rule.body_contact`.
-
-  Returns:
-    (fallen, low_steps): (B,) bool and the (B,) counts including this step.
-  """
-  min_up_z, min_height, stuck = rule_numbers(rule, control_timestep)
-  pairs = [
-    fall_update(float(z), float(h), int(n), min_up_z, min_height, stuck)
-    for z, h, n in zip(
-      np.ravel(torso_up_z), np.ravel(height_above_ground), np.ravel(low_steps)
-    )
-  ]
-  fallen = np.array([p[0] for p in pairs], dtype=bool)
-  new_low_steps = np.array([p[1] for p in pairs], dtype=np.int64)
-  if rule.body_contact:
-    if body_touches is None:
-      raise ValueError('This rule counts body contacts: give body_touches.')
-    fallen = fallen | np.asarray(body_touches, dtype=bool)
-  return fallen, new_low_steps
 
 
 def height_above_terrain(

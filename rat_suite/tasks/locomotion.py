@@ -6,15 +6,14 @@ lives in the composer hooks. The action goes through a pluggable action
 interface (`rat_suite.control.interfaces`): the task never cares whether the
 policy chose Bezier parameters, foot positions or joint angles.
 
-Per-step work is `rat_suite.tasks.step_rule`, written once for a batch of
-rats: the hooks here run it on a batch of one, and the batched environment
-(`rat_suite.batched`) on B rats, so both give the same bits.
+Per-step work is a `step_rule.StepRule`, built from this task's settings:
+the hooks here drive it with a batch of one, the batched environment
+(`rat_suite.batched`) with B rats, so both give the same bits.
 """
 
-from collections.abc import Callable
 from collections.abc import Mapping
 from collections.abc import Sequence
-from typing import Any, cast
+from typing import Any
 
 from dm_control import composer
 from dm_control.composer import variation
@@ -29,6 +28,7 @@ from rat_suite.arenas import floors
 from rat_suite.control import interfaces
 from rat_suite.control import kinematics
 from rat_suite.tasks import falls
+from rat_suite.tasks import layout
 from rat_suite.tasks import randomisation as randomisation_lib
 from rat_suite.tasks import rewards
 from rat_suite.tasks import step_rule
@@ -39,11 +39,12 @@ DEFAULT_PHYSICS_TIMESTEP = 0.002
 DEFAULT_CONTROL_TIMESTEP = 0.002
 DEFAULT_EPISODE_STEPS = 5000
 
-# The state's layout lives in the step rule; these names are the task's API.
-STATE_OBSERVABLES = step_rule.STATE_OBSERVABLES
-PHASE_OBSERVABLE = step_rule.PHASE_OBSERVABLE
-state_size = step_rule.state_size
-flat_state = step_rule.flat_state
+# The state's layout lives in `layout`; these names are the task's API.
+STATE_OBSERVABLES = layout.STATE_OBSERVABLES
+PHASE_OBSERVABLE = layout.PHASE_OBSERVABLE
+state_size = layout.state_size
+flat_state = layout.flat_state
+_ROW = np.zeros(1, dtype=np.int64)  # The composer task's one rat.
 
 
 def standing_joint_angles() -> np.ndarray:
@@ -183,8 +184,6 @@ class Locomotion(composer.Task):
       if isinstance(latency_steps, variation_base.Variation)
       else int(latency_steps)
     )
-    self._body_contact_is_fall = fall_rule.body_contact
-    self._low_steps = np.zeros(1, dtype=np.int64)
     self._include_phases = bool(include_phases)
     self._settle_steps = int(settle_steps)
     self._initial_joint_noise = float(initial_joint_noise)
@@ -196,7 +195,6 @@ class Locomotion(composer.Task):
         f'must be in [0, 1), got {action_filter!r}.'
       )
     self._action_filter = float(action_filter)
-    self._latches_swing = bool(getattr(controller, 'latches_swing', False))
 
     start_x, start_y = arena.start_position
     frame = arena.add_free_entity(walker)
@@ -207,17 +205,12 @@ class Locomotion(composer.Task):
     self._control_timestep_s = float(control_timestep)
 
     self._action_size = controller.action_size
-    self._memory = step_rule.ControllerMemory.zeros(1, self._action_size)
-    self._prev_action = np.zeros(self._action_size)
-    self._prev_reward = np.zeros(1)
-    self._reward_terms = {'forward_velocity': 0.0, 'overspeed_penalty': 0.0}
-    self._step_count = 0
-    self._fallen = False
-    self._index: step_rule.SensorIndex | None = None
+    self._index: layout.SensorIndex | None = None
+    self._rule: step_rule.StepRule | None = None
     self._action_spec = controller.action_spec()
     self._sleep = bool(sleep)
     # Two frame sensors of the torso, so that one `sensordata` gather gives
-    # everything the step rule reads (see `step_rule.READING_LAYOUT`).
+    # everything the step rule reads (see `layout.READING_LAYOUT`).
     self._torso_position_sensor = walker.mjcf_model.sensor.add(
       'framepos',
       name='torso_position',
@@ -254,16 +247,11 @@ class Locomotion(composer.Task):
       ]
     )
     self._sensor_draw: randomisation_lib.SensorDraw | None = None
-    self._physics_for_first_state = None
     self._noisy = not randomisation_lib.sensor_noise_is_off(randomisation)
-    self._sensors = np.zeros((1, 14))
-    self._servo_history = np.zeros(
-      (1, self._hold_steps + self._max_latency_steps, len(walker.actuators))
-    )
     if self._noisy:
-      # The policy sees this episode's noisy sensors: the task draws them in
-      # its step rule, the observables show them.
-      for name, part in step_rule.STATE_SENSOR_OBSERVABLES.items():
+      # The policy sees this episode's noisy sensors: the step rule draws
+      # them into the state, the observables show them.
+      for name, part in layout.STATE_SENSOR_OBSERVABLES.items():
         getattr(
           walker.observables, name.split('/', 1)[1]
         ).corruptor = self._shown_sensors(part)
@@ -275,9 +263,14 @@ class Locomotion(composer.Task):
       'sensors_foot_touch',
     ):
       getattr(walker.observables, name).enabled = True
+    n = self._action_size
     self._task_observables = {
-      'prev_action': observable.Generic(lambda _: self._prev_action.copy()),
-      'prev_reward': observable.Generic(lambda _: self._prev_reward.copy()),
+      'prev_action': observable.Generic(
+        lambda _: self.rule.episode.state[0, :n].copy()
+      ),
+      'prev_reward': observable.Generic(
+        lambda _: self.rule.episode.state[0, n : n + 1].copy()
+      ),
       PHASE_OBSERVABLE: observable.Generic(
         lambda _: self._controller.leg_phases(self._elapsed_time())
       ),
@@ -352,7 +345,7 @@ class Locomotion(composer.Task):
     return state_size(self._action_size, self._include_phases)
 
   @property
-  def index(self) -> step_rule.SensorIndex:
+  def index(self) -> layout.SensorIndex:
     if self._index is None:
       raise RuntimeError(
         'The sensor index exists once the environment has '
@@ -365,68 +358,70 @@ class Locomotion(composer.Task):
     return self._control_timestep_s
 
   @property
-  def body_contact_is_fall(self) -> bool:
-    return self._body_contact_is_fall
+  def rule(self) -> step_rule.StepRule:
+    """The step rule the hooks drive (one rat), once compiled."""
+    if self._rule is None:
+      raise RuntimeError(
+        'The step rule exists once the environment has '
+        'compiled the model: call env.reset() first.'
+      )
+    return self._rule
+
+  def rule_settings(self) -> step_rule.RuleSettings:
+    """What this task's step rule is made of (after compiling)."""
+    return step_rule.RuleSettings(
+      controller=self._controller,
+      index=self.index,
+      control_timestep=self._control_timestep_s,
+      episode_steps=self._episode_steps,
+      terminate_on_fall=self._terminate_on_fall,
+      numbers=step_rule.outcome_numbers(
+        self._goal_direction,
+        self._reward_config,
+        self._fall_rule,
+        self._control_timestep_s,
+        self._arena.max_ground_height,
+      ),
+      body_contact=self._fall_rule.body_contact,
+      action_filter=self._action_filter,
+      hold_steps=self._hold_steps,
+      max_latency_steps=self._max_latency_steps,
+      standing=self._standing_angles,
+      noisy=self._noisy,
+    )
+
+  def make_step_rule(
+    self,
+    batch_size: int,
+    record_traces: bool = True,
+    record_gait: bool = False,
+  ) -> step_rule.StepRule:
+    """A step rule of this task for `batch_size` rats (after compiling)."""
+    return step_rule.StepRule(
+      self.rule_settings(), batch_size, record_traces, record_gait
+    )
 
   @property
   def reward_terms(self) -> Mapping[str, float]:
     """The named terms of the last reward, for logging."""
-    return dict(self._reward_terms)
+    velocity = 0.0 if self._rule is None else self._rule.episode.velocity[0]
+    return dict(rewards.reward_terms(float(velocity), self._reward_config))
 
   @property
   def step_count(self) -> int:
-    return self._step_count
+    return 0 if self._rule is None else int(self._rule.episode.step_counts[0])
 
   @property
   def fallen(self) -> bool:
-    return self._fallen
+    """Whether the last step was a fall."""
+    return self._rule is not None and bool(self._rule.episode.fallen[0])
 
   def _elapsed_time(self) -> float:
-    return self._step_count * self._control_timestep_s
+    return self.step_count * self._control_timestep_s
 
   def action_spec(self, physics) -> specs.BoundedArray:
     del physics
     return self._action_spec
-
-  # The step rule with this task's settings: the hooks below and the batched
-  # environment both call these.
-  @property
-  def has_controller_memory(self) -> bool:
-    """Whether the controller step remembers anything between steps (the
-    action filter, or swing curves held from lift-off)."""
-    return self._action_filter > 0 or self._latches_swing
-
-  def joint_targets_batch(
-    self,
-    actions: np.ndarray,
-    step_counts: np.ndarray,
-    memory: step_rule.ControllerMemory | None = None,
-  ) -> np.ndarray:
-    """Servo targets (B, 8) of valid actions (B, n) at step indices (B,).
-
-    `memory` (the rats' `step_rule.ControllerMemory`, updated) is needed when
-    `has_controller_memory`.
-    """
-    times = step_counts * self._control_timestep_s
-    if not self.has_controller_memory:
-      return self._controller.joint_targets_batch(actions, times)
-    if memory is None:
-      raise ValueError(
-        "This task's controller step has memory (action "
-        'filter or swing held from lift-off): pass it.'
-      )
-    if self._action_filter > 0:
-      actions = step_rule.filter_commands(
-        actions, memory.commands, self._action_filter
-      )
-      memory.commands[...] = actions
-    if self._latches_swing:
-      # Only an interface that has the latched step sets `latches_swing`.
-      latching = cast(interfaces.SwingLatching, self._controller)
-      return latching.joint_targets_latched_batch(
-        actions, times, memory.swing_actions, memory.in_swing
-      )
-    return self._controller.joint_targets_batch(actions, times)
 
   def leg_phases_batch(self, step_counts: np.ndarray) -> np.ndarray:
     """Leg phases (B, 4) at step indices (B,)."""
@@ -453,22 +448,8 @@ class Locomotion(composer.Task):
     return self._sensor_draw
 
   @property
-  def state_sensors(self) -> np.ndarray:
-    """(1, 14) the noisy state sensors the policy last saw (with noise on)."""
-    return self._sensors.copy()
-
-  @property
-  def adds_sensor_noise(self) -> bool:
-    return self._noisy
-
-  @property
   def standing_angles(self) -> np.ndarray:
     return self._standing_angles.copy()
-
-  @property
-  def servo_timing(self) -> tuple[int, int]:
-    """(command_period_steps, the largest latency_steps)."""
-    return self._hold_steps, self._max_latency_steps
 
   @property
   def episode_latency_steps(self) -> int:
@@ -476,94 +457,19 @@ class Locomotion(composer.Task):
     return self._latency_steps
 
   def _shown_sensors(self, part: slice):
+    start = self._action_size + 1 + part.start
+    stop = self._action_size + 1 + part.stop
+
     def corrupt(value, random_state=None):
-      del value  # Drawn in the step rule, once per step for all 14.
-      physics = self._physics_for_first_state
-      if physics is not None:
-        self._physics_for_first_state = None
-        reading = physics.data.sensordata[self.index.reading][None]
-        self._sensors = self.noisy_state_sensors(
-          reading, [self._sensor_draw], [random_state]
-        )
-      return self._sensors[0, part].copy()
+      del value, random_state  # The step rule drew all 14 already.
+      return self.rule.episode.state[0, start:stop].copy()
 
     return corrupt
-
-  def servo_commands(
-    self,
-    targets: np.ndarray,
-    history: np.ndarray,
-    step_counts: np.ndarray,
-    latency_steps: np.ndarray,
-  ) -> np.ndarray:
-    """What the servos act on (`step_rule.servo_commands`), each rat with
-    its episode's latency."""
-    return step_rule.servo_commands(
-      targets,
-      history,
-      step_counts,
-      self._hold_steps,
-      latency_steps,
-      self._standing_angles,
-    )
-
-  def noisy_state_sensors(
-    self, readings: np.ndarray, draws, random_states
-  ) -> np.ndarray:
-    """The state's sensor block as the policy sees it (`step_rule`)."""
-    return step_rule.noisy_state_sensors(
-      readings, draws if self._noisy else None, random_states
-    )
-
-  def step_outcome(
-    self,
-    raw_sensordata: np.ndarray,
-    low_steps: np.ndarray,
-    body_touching: np.ndarray | None,
-    ground_heights: Sequence[Callable[[float, float], float]] | None = None,
-  ) -> step_rule.StepOutcome:
-    """Reading, reward and fall test of a batch after a step (`step_rule`).
-
-    `ground_heights`: each rat's episode ground (`RatArena.episode_ground`);
-    None: the arena's current one for every row (the composer task's rat).
-    """
-    if ground_heights is None:
-      ground_heights = [self._arena.ground_height] * len(raw_sensordata)
-    return step_rule.step_outcome(
-      raw_sensordata,
-      self.index.reading,
-      low_steps,
-      body_touching,
-      self._goal_direction,
-      self._reward_config,
-      self._fall_rule,
-      self._control_timestep_s,
-      self._arena.max_ground_height,
-      ground_heights,
-    )
-
-  def outcome_numbers(self) -> tuple:
-    """`step_rule.outcome_numbers` of this task (what `step_outcome` uses)."""
-    return step_rule.outcome_numbers(
-      self._goal_direction,
-      self._reward_config,
-      self._fall_rule,
-      self._control_timestep_s,
-      self._arena.max_ground_height,
-    )
-
-  def body_touching(self, data) -> bool:
-    """Whether a trunk or head geom of the rat touches anything now."""
-    if not self._body_contact_is_fall or data.ncon == 0:
-      return False
-    return falls.contacts_touch_any(
-      data.contact.geom[: data.ncon], self.index.body_geom_mask
-    )
 
   # Episode logic.
   def after_compile(self, physics, random_state) -> None:
     del random_state
-    self._index = step_rule.SensorIndex.build(
+    self._index = layout.SensorIndex.build(
       physics,
       self._walker,
       self._torso_position_sensor,
@@ -571,6 +477,13 @@ class Locomotion(composer.Task):
       self._gait_sensors,
     )
     self._nominal = randomisation_lib.Nominal.capture(physics, self._walker)
+    # The composer environment has no use for the metric traces.
+    self._rule = self.make_step_rule(1, record_traces=False)
+    # The rule's batch of one: views of this MjData's arrays, valid until
+    # the next compile (which comes back here).
+    data = physics.data
+    self._ctrl = data.ctrl[None]
+    self._sensordata = data.sensordata[None]
     if self._sleep:
       # Sleeping skips the pose updates of bodies at rest, here the world
       # body's terrain geoms, and leaves the rat's trajectory bit for bit
@@ -616,61 +529,50 @@ class Locomotion(composer.Task):
     physics.data.ctrl[self.index.actuator_ids] = self._standing_angles
     for _ in range(self._settle_steps):
       physics.step()
-    self._prev_action = np.zeros(self._action_size)
-    self._prev_reward = np.zeros(1)
-    self._reward_terms = {'forward_velocity': 0.0, 'overspeed_penalty': 0.0}
-    self._step_count = 0
-    self._fallen = False
-    self._low_steps = np.zeros(1, dtype=np.int64)
-    self._servo_history[:] = 0.0
-    self._memory.clear()
-    # The first noisy state is drawn when composer first reads it, after
-    # its mj_forward of the settled physics (see `_shown_sensors`).
-    self._physics_for_first_state = physics
+    # The state the policy first sees is of the settled physics as the
+    # environment's reset leaves it: dm_control's `Physics.after_reset`,
+    # mj_forward with actuation disabled. The same call here (mj_forward
+    # changes no state) gives that reading now.
+    with physics.model.disable('actuation'):
+      physics.forward()
+    self.rule.begin_episode(
+      0,
+      physics.data.sensordata,
+      latency_steps=self._latency_steps,
+      draw=self._sensor_draw,
+      ground=self._arena.episode_ground(),
+      random_state=random_state,
+    )
 
   def before_step(self, physics, action, random_state) -> None:
     del random_state
-    action = interfaces.validate_action(action, self._action_spec)
-    steps = np.array([self._step_count])
-    targets = self.servo_commands(
-      self.joint_targets_batch(action[None], steps, self._memory),
-      self._servo_history,
-      steps,
-      np.array([self._latency_steps]),
-    )
-    physics.data.ctrl[self.index.actuator_ids] = targets[0]
-    self._prev_action = action
+    try:
+      actions = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+      actions = np.empty(0)
+    if actions.shape != self._action_spec.shape:
+      interfaces.validate_action(action, self._action_spec)  # Names it.
+    del physics  # Its ctrl: `self._ctrl`.
+    self.rule.before_physics(_ROW, actions[None], self._ctrl)
 
   def after_step(self, physics, random_state) -> None:
-    data = physics.data
-    outcome = self.step_outcome(
-      data.sensordata[None],
-      self._low_steps,
-      np.array([self.body_touching(data)]),
-    )
-    self._low_steps = outcome.low_steps
-    self._reward_terms = dict(
-      rewards.reward_terms(
-        float(outcome.forward_velocity[0]), self._reward_config
-      )
-    )
-    self._prev_reward[0] = outcome.reward[0]
-    self._sensors = self.noisy_state_sensors(
-      outcome.readings, [self._sensor_draw], [random_state]
-    )
-    self._step_count += 1
-    self._fallen = bool(outcome.fallen[0])
+    del random_state  # The rule's (the environment's, as of the episode).
+
+    def contacts(i: int) -> np.ndarray:
+      del i  # The one rat.
+      data = physics.data
+      return data.contact.geom[: data.ncon]
+
+    self.rule.after_physics(_ROW, self._sensordata, contacts)
 
   def get_reward(self, physics) -> float:
     del physics
-    return float(self._prev_reward[0])
+    return float(self.rule.episode.state[0, self._action_size])
 
   def should_terminate_episode(self, physics) -> bool:
     del physics
-    return (
-      self._terminate_on_fall and self._fallen
-    ) or self._step_count >= self._episode_steps
+    return bool(self.rule.episode.ended[0])
 
   def get_discount(self, physics) -> float:
     del physics
-    return 0.0 if (self._terminate_on_fall and self._fallen) else 1.0
+    return float(self.rule.episode.discount[0])

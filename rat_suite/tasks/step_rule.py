@@ -1,140 +1,176 @@
-"""The locomotion task's per-step rule, written once for a batch of rats.
+"""The locomotion task's per-step rule, one object for a batch of rats.
 
-Every path that steps a rat calls these functions: the composer task's hooks
-(a batch of one) and the batched environment (`rat_suite.batched`, B rats in
-lockstep). So the state layout, the sensor reading, the reward and the fall
-test cannot drift apart between evaluation and training.
+`StepRule` is built once from the task's settings (`Locomotion.step_rule`)
+and owns everything a step does besides the physics: the action check, the
+controller (with its memory: Rahme et al.'s action filter, swing curves held
+from lift-off) and the servo timing before the physics; the sensor reading,
+the reward (Eq. 7), the fall test, the episode's end and discount, the flat
+state and the episode record after it. Two drivers call it the same way:
 
-Each function works on arrays with a leading batch dimension and is
-elementwise along it: row i never depends on the other rows, so a rat gives
-the same bits alone and in a batch of any size.
+    rule.before_physics(rows, actions, ctrl)      # writes the servo targets
+    ...                                            # the driver steps physics
+    result = rule.after_physics(rows, sensordata, contacts)
 
-One reading per rat and step: the task adds two sensors of the torso frame
-(position and z axis) to the rat's own, and `SensorIndex` lists the
-`sensordata` addresses of everything the rule needs, in `READING_LAYOUT`
-order. A rat's reading is then a single gather from its `sensordata`.
+The composer task's hooks with a batch of one (`rows` = [0], its MjData's
+arrays), the batched environment (`rat_suite.batched`) with B rats or any
+subset. One path whatever the settings: optional parts (filter, held swing,
+timed servos, sensor noise, body contacts, a controller that is not
+compiled) are flags or a Python call in the same sequence, so a rat gives
+the same bits alone, in a batch of any size and through either driver.
+
+Every kernel is elementwise along the rows: row k never depends on the
+others. Numbers that cross module lines travel as NamedTuples
+(`OutcomeNumbers`, `EpisodeArrays`, `ControllerArrays`), splatted into the
+kernels, whose last parameters are their fields in order
+(`tests/test_step_rule_object.py` checks the names).
 """
 
 from collections.abc import Callable
-from collections.abc import Mapping
 from collections.abc import Sequence
 import dataclasses
+import enum
+from typing import NamedTuple, cast
 
 import numpy as np
 
+from rat_suite.control import interfaces
 from rat_suite.control import kernels
 from rat_suite.tasks import falls
+from rat_suite.tasks import layout
 from rat_suite.tasks import rewards
 
-STATE_LAYOUT: tuple[tuple[str, int | None], ...] = (
-  ('prev_action', None),  # The action's size.
-  ('prev_reward', 1),
-  ('rat/sensors_world_linvel', 3),
-  ('rat/sensors_gyro', 3),
-  ('rat/sensors_framequat', 4),
-  ('rat/sensors_foot_touch', 4),
-)
-"""The paper's state (Eq. 6), in order: observable name and size. 12 + 1 + 3 +
-3 + 4 + 4 = 27 values with the 12-D Bezier action. The one table of the
-layout: the observables, the flat state and the batched environment's
-observations all follow it."""
+GroundHeight = Callable[[float, float], float]
+"""A rat's ground height at (x, y) in its episode (`RatArena.episode_ground`)."""
 
-PHASE_OBSERVABLE = 'leg_phases'
-"""The 4 leg phases, which the paper's code also fed the policy (31 values)."""
-
-NUM_PHASES = 4
-
-STATE_OBSERVABLES = tuple(name for name, _ in STATE_LAYOUT)
-
-READING_LAYOUT: tuple[tuple[str, int], ...] = (
-  ('world_linvel', 3),
-  ('gyro', 3),
-  ('framequat', 4),
-  ('foot_touch', 4),
-  ('accelerometer', 3),
-  ('torso_position', 3),
-  ('torso_zaxis', 3),
-  ('joint_angles', 8),
-  ('joint_velocities', 8),
-  ('actuator_forces', 8),
-  ('foot_positions', 12),
-)
-"""What one sensor reading of a rat holds, in order (see `SensorIndex`)."""
+ContactGeoms = Callable[[int], np.ndarray]
+"""Row i -> its simulation's active contacts' geom pairs (ncon, 2)."""
 
 
-def _slices(layout) -> dict[str, slice]:
-  out, start = {}, 0
-  for name, size in layout:
-    out[name] = slice(start, start + size)
-    start += size
-  return out
+class StepStatus(enum.IntEnum):
+  """What the record of a step asks of its driver."""
+
+  STEPPED = 0
+  CHECK = 1
+  """Some episode ended or a reward is not finite: check the physics."""
 
 
-READING = _slices(READING_LAYOUT)
-"""Slices of a reading by name, e.g. `reading[:, READING['gyro']]`."""
-
-READING_SIZE = sum(size for _, size in READING_LAYOUT)
-
-# The state's sensor block is the reading's first 14 values, in the same order.
-_STATE_SENSORS = slice(
-  READING['world_linvel'].start, READING['foot_touch'].stop
-)
-STATE_SENSOR_OBSERVABLES = dict(
-  zip(
-    STATE_OBSERVABLES[2:],
-    (
-      READING['world_linvel'],
-      READING['gyro'],
-      READING['framequat'],
-      READING['foot_touch'],
-    ),
-  )
-)
-"""Observable name -> its slice of the reading, and of the state's sensor
-block (the block is the reading's first 14 values)."""
-
-
-def noisy_state_sensors(
-  readings: np.ndarray, draws, random_states
+def filter_commands(
+  actions: np.ndarray, previous: np.ndarray, weight: float
 ) -> np.ndarray:
-  """The state's sensor block with each rat's episode noise (B, 14).
+  """Rahme et al.'s action filter: weight * previous + (1 - weight) * new
+  (their 0.7 and 0.3 is weight 0.7). The state's previous action stays the
+  policy's own output; the filtered command is what the controller gets.
+  (`_commands_kernel` computes the same expression, element by element.)"""
+  return weight * previous + (1.0 - weight) * actions
 
-  Args:
-    readings: (B, READING_SIZE).
-    draws: B `randomisation.SensorDraw`s (this episode's bias and std of
-      each rat), or None when the task adds no noise.
-    random_states: B random states, rat i's own, so that its noise never
-      depends on the batch (the composer task passes its environment's).
-  """
-  clean = readings[:, _STATE_SENSORS]
-  if draws is None:
-    return clean
-  from rat_suite.tasks import randomisation  # pylint: disable=g-import-not-at-top
 
-  return np.stack(
-    [
-      randomisation.noisy_sensors(
-        clean[b : b + 1], draw.bias, draw.std, random_state
-      )[0]
-      for b, (draw, random_state) in enumerate(zip(draws, random_states))
-    ]
-  )
+def _commands_kernel(rows, actions, filter_weight, previous, commands):
+  """False, nothing written, if an action is outside [-1, 1] (or NaN);
+  else the commands of rats `rows` (row k: rat rows[k]), filtered when the
+  weight is positive, the filter's memory updated."""
+  m, n = actions.shape
+  for k in range(m):
+    for j in range(n):
+      if not (actions[k, j] >= -1.0 and actions[k, j] <= 1.0):
+        return False
+  for k in range(m):
+    i = rows[k]
+    for j in range(n):
+      if filter_weight > 0.0:
+        command = (
+          filter_weight * previous[i, j] + (1.0 - filter_weight) * actions[k, j]
+        )
+        previous[i, j] = command
+        commands[k, j] = command
+      else:
+        commands[k, j] = actions[k, j]
+  return True
+
+
+_commands_kernel = kernels.jit(_commands_kernel)
+
+
+def _curve_targets_kernel(
+  rows,
+  commands,
+  step_counts,
+  control_timestep,
+  matrix,
+  offset,
+  period_s,
+  duty_factor,
+  cycle_shifts,
+  knee_signs,
+  thigh_length,
+  shank_length,
+  latch,
+  swing_actions,
+  in_swing,
+  targets,
+  clamped,
+):
+  """The compiled controller for rats `rows`: each row's curve kernel call
+  at its own time, on its own swing memory (`kernels`)."""
+  times = np.empty(1)
+  for k in range(rows.shape[0]):
+    i = rows[k]
+    times[0] = step_counts[i] * control_timestep
+    kernels.curve_joint_targets_kernel(
+      commands[k : k + 1],
+      times,
+      matrix,
+      offset,
+      period_s,
+      duty_factor,
+      cycle_shifts,
+      knee_signs,
+      thigh_length,
+      shank_length,
+      latch,
+      swing_actions[i : i + 1],
+      in_swing[i : i + 1],
+      targets[k : k + 1],
+      clamped[k : k + 1],
+    )
+
+
+_curve_targets_kernel = kernels.jit(_curve_targets_kernel)
 
 
 def _servo_kernel(
-  targets, history, step_counts, hold_steps, latency_steps, standing, applied
+  rows,
+  targets,
+  history,
+  step_counts,
+  hold_steps,
+  latency_steps,
+  standing,
+  timed,
+  actuator_ids,
+  ctrl,
 ):
+  """What each servo of rats `rows` acts on, into their ctrl.
+
+  Timed servos take a new command every `hold_steps` control steps and act
+  on it `latency_steps[i]` steps later, the standing pose until the first
+  arrives (`history[i]` holds the recent targets); untimed ones act on the
+  targets at once."""
   size = history.shape[1]
-  for b in range(targets.shape[0]):
-    t = step_counts[b]
-    history[b, t % size] = targets[b]
-    # The servo holds the pulse sent at the last multiple of hold_steps, and
-    # acts on it latency_steps later.
-    late = t - latency_steps[b]
-    if late < 0:
-      applied[b] = standing
-    else:
-      applied[b] = history[b, ((late // hold_steps) * hold_steps) % size]
+  for k in range(rows.shape[0]):
+    i = rows[k]
+    if not timed:
+      for j in range(actuator_ids.shape[0]):
+        ctrl[i, actuator_ids[j]] = targets[k, j]
+      continue
+    t = step_counts[i]
+    history[i, t % size] = targets[k]
+    late = t - latency_steps[i]
+    for j in range(actuator_ids.shape[0]):
+      if late < 0:
+        applied = standing[j]
+      else:
+        applied = history[i, ((late // hold_steps) * hold_steps) % size, j]
+      ctrl[i, actuator_ids[j]] = applied
 
 
 _servo_kernel = kernels.jit(_servo_kernel)
@@ -148,210 +184,106 @@ def servo_commands(
   latency_steps: np.ndarray,
   standing: np.ndarray,
 ) -> np.ndarray:
-  """What each servo acts on this step, given the controller's targets.
+  """What each servo acts on this step, given the controller's targets
+  (`_servo_kernel` on its own, for rats 0 .. B-1).
 
   A servo takes a new command every `hold_steps` control steps (zero-order
   hold: a 20 ms analogue pulse is 10 steps of 2 ms) and acts on it
   `latency_steps` steps later; before its first command arrives it holds the
-  standing pose it settled in. With 1 and 0 the targets pass through.
+  standing pose it settled in.
 
   Args:
-    targets: (B, 8) the controller's targets at this step.
-    history: (B, hold_steps + the largest latency, 8) each rat's recent
+    targets: (B, joints) the controller's targets at this step.
+    history: (B, hold_steps + the largest latency, joints) each rat's recent
       targets, updated in place (zeros at an episode's start).
     step_counts: (B,) the steps taken so far this episode.
     hold_steps: Control steps per command pulse, >= 1.
     latency_steps: (B,) each rat's latency this episode, in control steps.
-    standing: (8,) the settled pose's servo targets.
+    standing: (joints,) the settled pose's servo targets.
   """
-  latency_steps = np.ascontiguousarray(latency_steps, dtype=np.int64)
-  if hold_steps == 1 and not latency_steps.any():
-    return targets
+  targets = np.ascontiguousarray(targets, dtype=np.float64)
   applied = np.empty_like(targets)
+  rows = np.arange(len(targets), dtype=np.int64)
   _servo_kernel(
-    np.ascontiguousarray(targets),
+    rows,
+    targets,
     history,
     np.ascontiguousarray(step_counts, np.int64),
-    hold_steps,
-    latency_steps,
-    standing,
+    int(hold_steps),
+    np.ascontiguousarray(latency_steps, np.int64),
+    np.ascontiguousarray(standing, np.float64),
+    True,
+    np.arange(targets.shape[1], dtype=np.int64),
     applied,
   )
   return applied
 
 
-@dataclasses.dataclass
-class ControllerMemory:
-  """What the controller step remembers per rat between steps.
+class OutcomeNumbers(NamedTuple):
+  """The outcome kernel's settings, as plain numbers."""
 
-  Attributes:
-    commands: (B, n) the last filtered command (`filter_commands`).
-    swing_actions: (B, legs, n) each leg's action at its last lift-off
-      (continuity 'at_lift_off').
-    in_swing: (B, legs) whether each leg was in swing at the last step.
-  """
-
-  commands: np.ndarray
-  swing_actions: np.ndarray
-  in_swing: np.ndarray
-
-  @classmethod
-  def zeros(
-    cls, batch_size: int, action_size: int, legs: int = 4
-  ) -> 'ControllerMemory':
-    return cls(
-      np.zeros((batch_size, action_size)),
-      np.zeros((batch_size, legs, action_size)),
-      np.zeros((batch_size, legs), dtype=bool),
-    )
-
-  def clear(self, rows=slice(None)) -> None:
-    """A new episode for `rows`: a zero command, every leg out of swing."""
-    self.commands[rows] = 0.0
-    self.swing_actions[rows] = 0.0
-    self.in_swing[rows] = False
-
-  def take(self, rows) -> 'ControllerMemory':
-    """The memory of `rows`: views for a slice, copies for indices (write
-    them back with `put`)."""
-    return ControllerMemory(
-      self.commands[rows], self.swing_actions[rows], self.in_swing[rows]
-    )
-
-  def put(self, rows, part: 'ControllerMemory') -> None:
-    self.commands[rows] = part.commands
-    self.swing_actions[rows] = part.swing_actions
-    self.in_swing[rows] = part.in_swing
+  goal_x: float
+  goal_y: float
+  velocity_weight: float
+  velocity_threshold: float
+  overspeed_penalty: float
+  min_up_z: float
+  min_height_m: float
+  """NaN: never low."""
+  low_limit: float
+  """Torso heights above z = 0 under which it may be low above some ground
+  (the scene's highest ground plus min_height_m; NaN: none)."""
+  stuck_steps: int
 
 
-def filter_commands(
-  actions: np.ndarray, previous: np.ndarray, weight: float
-) -> np.ndarray:
-  """Rahme et al.'s action filter: weight * previous + (1 - weight) * new
-  (their 0.7 and 0.3 is weight 0.7). The state's previous action stays the
-  policy's own output; the filtered command is what the controller gets."""
-  return weight * previous + (1.0 - weight) * actions
-
-
-def state_size(action_size: int, include_phases: bool = False) -> int:
-  """Length of the flat state for an action of `action_size` values."""
-  # Only prev_action's size is None (the action's); the sensors' are fixed.
-  sensors = sum(size for _, size in STATE_LAYOUT[1:] if size is not None)
-  return action_size + sensors + (NUM_PHASES if include_phases else 0)
-
-
-def state_keys(include_phases: bool) -> tuple[str, ...]:
-  """Observation keys of the flat state, in order."""
-  return STATE_OBSERVABLES + ((PHASE_OBSERVABLE,) if include_phases else ())
-
-
-def flat_state(
-  observation: Mapping[str, np.ndarray], include_phases: bool | None = None
-) -> np.ndarray:
-  """The flat state (Eq. 6) from an observation, single or batched.
-
-  Args:
-    observation: An observation dict of a rat_suite environment: each entry
-      of shape (k,), or (B, k) from the batched environment.
-    include_phases: Append the leg phases; None appends them when present.
-
-  Returns:
-    (state_size,) or (B, state_size) float64: a new array, or, for the
-    batched environment's observation (a `StateObservation`), a read-only
-    view of the state its entries are views of.
-  """
-  if include_phases is None:
-    include_phases = PHASE_OBSERVABLE in observation
-  state = getattr(observation, 'state', None)
-  if state is not None and not include_phases:
-    # The batched environment's observation: its entries are views of this
-    # very state, so it is the concatenation (read-only: it is shared).
-    view = state.view()
-    view.flags.writeable = False
-    return view
-  keys = state_keys(include_phases)
-  missing = [k for k in keys if k not in observation]
-  if missing:
-    raise KeyError(
-      f'Observation lacks {missing}; it has {sorted(observation)}.'
-    )
-  parts = [np.asarray(observation[k], dtype=np.float64) for k in keys]
-  batch_shape = parts[0].shape[:-1]
-  return np.concatenate([p.reshape(*batch_shape, -1) for p in parts], axis=-1)
-
-
-@dataclasses.dataclass(frozen=True)
-class SensorIndex:
-  """Addresses, built once per compile, of what the rule reads and writes."""
-
-  actuator_ids: np.ndarray
-  reading: np.ndarray
-  """(READING_SIZE,) `sensordata` addresses in `READING_LAYOUT` order."""
-  body_geom_mask: np.ndarray
-  """(ngeom,) True for the rat's trunk and head geoms."""
-
-  @classmethod
-  def build(
-    cls,
-    physics,
-    walker,
-    torso_position_sensor,
-    torso_zaxis_sensor,
-    gait_sensors,
-  ) -> 'SensorIndex':
-    def addresses(sensor) -> np.ndarray:
-      binding = physics.bind(sensor)
-      start = int(binding.adr)
-      return np.arange(start, start + int(binding.dim))
-
-    touch = np.asarray(physics.bind(walker.foot_touch_sensors).adr)
-    reading = np.concatenate(
-      [
-        addresses(walker.world_linvel_sensor),
-        addresses(walker.gyro_sensor),
-        addresses(walker.framequat_sensor),
-        touch,
-        addresses(walker.accelerometer_sensor),
-        addresses(torso_position_sensor),
-        addresses(torso_zaxis_sensor),
-      ]
-      + [addresses(sensor) for sensor in gait_sensors]
-    )
-    if len(reading) != READING_SIZE:
-      raise ValueError(
-        f"The rat's sensors give {len(reading)} values, the "
-        f'reading layout {READING_SIZE}.'
-      )
-    mask = np.zeros(physics.model.ngeom, dtype=bool)
-    mask[np.asarray(physics.bind(walker.body_geoms).element_id)] = True
-    return cls(
-      actuator_ids=np.asarray(physics.bind(walker.actuators).element_id),
-      reading=reading.astype(np.intp),
-      body_geom_mask=mask,
-    )
-
-
-@dataclasses.dataclass(frozen=True)
-class StepOutcome:
-  """What one step gave each rat of a batch."""
-
-  readings: np.ndarray
-  forward_velocity: np.ndarray
-  reward: np.ndarray
-  fallen: np.ndarray
-  low_steps: np.ndarray
+def outcome_numbers(
+  goal_direction: np.ndarray,
+  reward_config: rewards.RewardConfig,
+  fall_rule: falls.FallRule,
+  control_timestep: float,
+  max_ground_height: float,
+) -> OutcomeNumbers:
+  """The numbers of a task's reward and fall rule (Eq. 7, `falls`)."""
+  min_up_z, min_height, stuck = falls.rule_numbers(fall_rule, control_timestep)
+  return OutcomeNumbers(
+    goal_x=float(goal_direction[0]),
+    goal_y=float(goal_direction[1]),
+    velocity_weight=reward_config.velocity_weight,
+    velocity_threshold=reward_config.velocity_threshold,
+    overspeed_penalty=reward_config.overspeed_penalty,
+    min_up_z=min_up_z,
+    min_height_m=min_height,
+    low_limit=min_height + max_ground_height,  # NaN stays NaN.
+    stuck_steps=stuck,
+  )
 
 
 _eq7_terms = kernels.jit(rewards.eq7_terms)
 _fall_update = kernels.jit(falls.fall_update)
-_LINVEL = READING['world_linvel'].start
-_UP_Z = READING['torso_zaxis'].start + 2
-_TORSO_Z = READING['torso_position'].start + 2
+_LINVEL = layout.READING['world_linvel'].start
+_UP_Z = layout.READING['torso_zaxis'].start + 2
+_POSITION = layout.READING['torso_position'].start
+_TORSO_Z = _POSITION + 2
+_ACCELERATION = layout.READING['accelerometer'].start
+_SENSOR_BLOCK = layout.SENSOR_BLOCK_SIZE
+# The kernels copy the state's sensor block as the reading's first values.
+if layout.STATE_SENSORS.start != 0:
+  raise ImportError('The state sensor block must open the reading.')
 
 
-def outcome_kernel(
-  raw,
+def _outcome_kernel(
+  rows,
+  sensordata,
   reading_index,
+  low_steps,
+  readings,
+  velocity,
+  reward,
+  fallen,
+  new_low_steps,
+  candidates,
+  # `OutcomeNumbers`, in its order (callers splat it: numba types a
+  # NamedTuple argument in Python at every call, plain ones at C speed).
   goal_x,
   goal_y,
   velocity_weight,
@@ -361,33 +293,32 @@ def outcome_kernel(
   min_height_m,
   low_limit,
   stuck_steps,
-  low_steps,
-  readings,
-  velocity,
-  reward,
-  fallen,
-  new_low_steps,
-  candidates,
 ):
-  for b in range(raw.shape[0]):
+  """Reading, reward and fall test of rats `rows` after the physics (row k:
+  rat rows[k]); True if some torso is low enough to be low above some
+  ground (its height above z = 0 stands in for that until the caller asks
+  the ground: `fix_low_candidates`)."""
+  any_candidate = False
+  for k in range(rows.shape[0]):
+    i = rows[k]
     for j in range(reading_index.shape[0]):
-      readings[b, j] = raw[b, reading_index[j]]
-    v = readings[b, _LINVEL] * goal_x + readings[b, _LINVEL + 1] * goal_y
-    velocity[b] = v
+      readings[k, j] = sensordata[i, reading_index[j]]
+    v = readings[k, _LINVEL] * goal_x + readings[k, _LINVEL + 1] * goal_y
+    velocity[k] = v
     forward, penalty = _eq7_terms(
       v, velocity_weight, velocity_threshold, overspeed_penalty
     )
-    reward[b] = forward + penalty
-    z = readings[b, _TORSO_Z]
-    # Height above z = 0 stands in for the height above the ground where
-    # no ground can be that high; the caller fixes the candidates up.
-    candidates[b] = z < low_limit
-    fallen[b], new_low_steps[b] = _fall_update(
-      readings[b, _UP_Z], z, low_steps[b], min_up_z, min_height_m, stuck_steps
+    reward[k] = forward + penalty
+    z = readings[k, _TORSO_Z]
+    candidates[k] = z < low_limit
+    any_candidate = any_candidate or candidates[k]
+    fallen[k], new_low_steps[k] = _fall_update(
+      readings[k, _UP_Z], z, low_steps[i], min_up_z, min_height_m, stuck_steps
     )
+  return any_candidate
 
 
-outcome_kernel = kernels.jit(outcome_kernel)
+_outcome_kernel = kernels.jit(_outcome_kernel)
 
 
 def _fall_kernel(
@@ -409,126 +340,22 @@ def _fall_kernel(
 _fall_kernel = kernels.jit(_fall_kernel)
 
 
-def outcome_numbers(
-  goal_direction: np.ndarray,
-  reward_config: rewards.RewardConfig,
-  fall_rule: falls.FallRule,
-  control_timestep: float,
-  max_ground_height: float,
-) -> tuple[float, float, float, float, float, float, float, float, int]:
-  """`outcome_kernel`'s numbers between the reading index and the low
-  counts: goal x, y, Eq. 7's weights, min_up_z, min_height_m (NaN: none),
-  the height below which a torso may be low above some ground, stuck steps."""
-  min_up_z, min_height, stuck = falls.rule_numbers(fall_rule, control_timestep)
-  low_limit = min_height + max_ground_height  # NaN: never a candidate.
-  return (
-    float(goal_direction[0]),
-    float(goal_direction[1]),
-    reward_config.velocity_weight,
-    reward_config.velocity_threshold,
-    reward_config.overspeed_penalty,
-    min_up_z,
-    min_height,
-    low_limit,
-    stuck,
-  )
-
-
-def step_outcome(
-  raw_sensordata: np.ndarray,
-  reading_index: np.ndarray,
-  low_steps: np.ndarray,
-  body_touching: np.ndarray | None,
-  goal_direction: np.ndarray,
-  reward_config: rewards.RewardConfig,
-  fall_rule: falls.FallRule,
-  control_timestep: float,
-  max_ground_height: float,
-  ground_heights: Sequence[Callable[[float, float], float]],
-) -> StepOutcome:
-  """The sensor reading, reward (Eq. 7) and fall test of a batch after a step.
-
-  One compiled call for the batch (`rewards.eq7_terms`, `falls.fall_update`
-  row by row); a rat's ground height is asked only for rats whose
-  torso is low enough to be low above some ground (a Python call each).
-
-  Args:
-    raw_sensordata: (B, nsensordata) each rat's `sensordata` after the step.
-    reading_index: `SensorIndex.reading`.
-    low_steps: (B,) consecutive low steps before this one.
-    body_touching: (B,) bool, a trunk or head geom in contact; read only by
-      a rule that counts contacts.
-    goal_direction: (2,) unit vector u_dir.
-    reward_config: Eq. 7's weights.
-    fall_rule: When the rat counts as fallen.
-    control_timestep: Seconds per step.
-    max_ground_height: The scene's highest ground.
-    ground_heights: Each rat's ground height at (x, y) (its episode's
-      terrain: `RatArena.episode_ground`).
-  """
-  n = len(raw_sensordata)
-  readings = np.empty((n, READING_SIZE))
-  velocity, reward = np.empty(n), np.empty(n)
-  fallen = np.empty(n, dtype=np.bool_)
-  new_low_steps = np.empty(n, dtype=np.int64)
-  candidates = np.empty(n, dtype=np.bool_)
-  numbers = outcome_numbers(
-    goal_direction,
-    reward_config,
-    fall_rule,
-    control_timestep,
-    max_ground_height,
-  )
-  min_up_z, min_height, _, stuck = numbers[-4:]
-  low_steps = np.ascontiguousarray(low_steps, dtype=np.int64)
-  outcome_kernel(
-    np.ascontiguousarray(raw_sensordata, np.float64),
-    reading_index,
-    *numbers,
-    low_steps,
-    readings,
-    velocity,
-    reward,
-    fallen,
-    new_low_steps,
-    candidates,
-  )
-  if candidates.any():
-    fix_low_candidates(
-      candidates,
-      readings,
-      low_steps,
-      fallen,
-      new_low_steps,
-      min_up_z,
-      min_height,
-      stuck,
-      ground_heights,
-    )
-  if fall_rule.body_contact:
-    if body_touching is None:
-      raise ValueError('This rule counts body contacts: give body_touching.')
-    fallen |= np.asarray(body_touching, dtype=bool)
-  return StepOutcome(readings, velocity, reward, fallen, new_low_steps)
-
-
 def fix_low_candidates(
   candidates: np.ndarray,
   readings: np.ndarray,
   low_steps: np.ndarray,
   fallen: np.ndarray,
   new_low_steps: np.ndarray,
-  min_up_z: float,
-  min_height: float,
-  stuck_steps: int,
-  ground_heights: Sequence[Callable[[float, float], float]],
+  numbers: OutcomeNumbers,
+  ground_heights: Sequence[GroundHeight],
 ) -> None:
-  """Redoes the fall test of the rats `outcome_kernel` marked as candidates
+  """Redoes the fall test of the rows `_outcome_kernel` marked as candidates
   (torso low enough to be low above some ground) with each one's ground
-  height below it (`ground_heights[k]`: row k's terrain): `fallen` and
-  `new_low_steps` are updated in place."""
+  height below it (`ground_heights[k]`: row k's terrain); `low_steps[k]`
+  is row k's count before the step. `fallen` and `new_low_steps` are
+  updated in place."""
   rows = np.flatnonzero(candidates)
-  position = readings[rows][:, READING['torso_position']]
+  position = readings[rows][:, layout.READING['torso_position']]
   heights = np.array(
     [
       z - ground_heights[k](float(x), float(y))
@@ -541,115 +368,502 @@ def fix_low_candidates(
     readings[rows, _UP_Z],
     heights,
     np.ascontiguousarray(low_steps[rows], dtype=np.int64),
-    min_up_z,
-    min_height,
-    stuck_steps,
+    numbers.min_up_z,
+    numbers.min_height_m,
+    numbers.stuck_steps,
     some_fallen,
     some_low,
   )
   fallen[rows], new_low_steps[rows] = some_fallen, some_low
 
 
-def state_sensors(readings: np.ndarray) -> np.ndarray:
-  """The state's sensor block (B, 14) of readings, before any noise."""
-  return readings[:, _STATE_SENSORS]
-
-
-def observations(
-  prev_actions: np.ndarray,
-  prev_rewards: np.ndarray,
-  sensors: np.ndarray,
-  phases: np.ndarray | None = None,
-) -> 'StateObservation':
-  """The task's observation dict for a batch: entries (B, k).
+def noisy_state_sensors(
+  readings: np.ndarray, draws, random_states
+) -> np.ndarray:
+  """The state's sensor block with each rat's episode noise (B, 14).
 
   Args:
-    prev_actions: (B, n).
-    prev_rewards: (B,).
-    sensors: (B, 14) the state's sensor block (`state_sensors`, with noise
-      when the task adds it).
-    phases: (B, 4) or None.
+    readings: (B, READING_SIZE).
+    draws: B `randomisation.SensorDraw`s (this episode's bias and std of
+      each rat).
+    random_states: B random states, rat i's own, so that its noise never
+      depends on the batch (the composer task's is its environment's).
   """
-  state = np.concatenate([prev_actions, prev_rewards[:, None], sensors], axis=1)
-  return observations_of_state(state, phases)
+  from rat_suite.tasks import randomisation  # pylint: disable=g-import-not-at-top
+
+  clean = readings[:, layout.STATE_SENSORS]
+  return np.stack(
+    [
+      randomisation.noisy_sensors(
+        clean[b : b + 1], draw.bias, draw.std, random_state
+      )[0]
+      for b, (draw, random_state) in enumerate(zip(draws, random_states))
+    ]
+  )
 
 
-class StateObservation(dict):
-  """An observation dict whose entries (phases aside) are views of one flat
-  state, kept as `state`: `flat_state` then needs no concatenation. Any
-  change of its keys forgets `state` (the entries may no longer be its
-  views); otherwise a plain dict, as dm_env consumers expect."""
+class EpisodeArrays(NamedTuple):
+  """Each rat's episode so far (row i: rat i), updated in place."""
 
-  state: np.ndarray | None = None
-
-  def _forget(self) -> None:
-    self.state = None
-
-  def __setitem__(self, key, value):
-    self._forget()
-    super().__setitem__(key, value)
-
-  def __delitem__(self, key):
-    self._forget()
-    super().__delitem__(key)
-
-  def update(self, *args, **kwargs):
-    self._forget()
-    super().update(*args, **kwargs)
-
-  def __ior__(self, other):  # type: ignore[misc]  # dict's own signature.
-    self._forget()
-    return super().__ior__(other)
-
-  def pop(self, *args):
-    self._forget()
-    return super().pop(*args)
-
-  def popitem(self):
-    self._forget()
-    return super().popitem()
-
-  def setdefault(self, key, default=None):
-    self._forget()
-    return super().setdefault(key, default)
-
-  def clear(self):
-    self._forget()
-    super().clear()
-
-  def __reduce__(self):
-    # Pickled as a plain dict: unpickled entries are copies, not views of
-    # one state, so `state` must not come back.
-    return (dict, (dict(self),))
+  state: np.ndarray
+  """(B, state size) the flat state (Eq. 6) the policy sees next: the last
+  action, the last reward, the sensor block (`layout.STATE_LAYOUT`)."""
+  readings: np.ndarray
+  """(B, READING_SIZE) the last reading."""
+  step_counts: np.ndarray
+  low_steps: np.ndarray
+  """Consecutive steps the torso has been low (the fall rule's count)."""
+  fallen: np.ndarray
+  """Whether the last step was a fall."""
+  fell: np.ndarray
+  """Whether the episode had a fall."""
+  ended: np.ndarray
+  """Whether the last step ended the episode."""
+  discount: np.ndarray
+  """The last step's discount."""
+  velocity: np.ndarray
+  """The last step's velocity along the goal."""
+  positions: np.ndarray
+  """(B, steps + 1, 2) torso x, y after each step (0: the start)."""
+  heights: np.ndarray
+  """(B, steps + 1) torso z above z = 0 after each step."""
+  accelerations: np.ndarray
+  """(B, steps, 3) the accelerometer at each step."""
+  gait: np.ndarray
+  """(B, steps, READING_SIZE) every reading, or (0, 0, READING_SIZE) when
+  the rule does not record the gait."""
 
 
-def observations_of_state(
-  state: np.ndarray, phases: np.ndarray | None = None
-) -> StateObservation:
-  """The observation dict whose entries are views of the flat state (B, k)
-  (`STATE_LAYOUT` order, without phases), a fresh array the caller hands
-  over: one allocation for the whole observation."""
-  sensors_start = state.shape[1] - _STATE_SENSORS.stop
-  out = {
-    'prev_action': state[:, : sensors_start - 1],
-    'prev_reward': state[:, sensors_start - 1 : sensors_start],
-  }
-  for name, part in STATE_SENSOR_OBSERVABLES.items():
-    out[name] = state[:, sensors_start + part.start : sensors_start + part.stop]
-  if phases is not None:
-    out[PHASE_OBSERVABLE] = phases
-  observation = StateObservation(out)
-  observation.state = state
-  return observation
+def _record_kernel(
+  rows,
+  actions,
+  step_readings,
+  step_velocity,
+  step_reward,
+  step_fallen,
+  step_low_steps,
+  sensors,
+  episode_steps,
+  terminate_on_fall,
+  record_traces,
+  step_type,
+  step_discount,
+  # `EpisodeArrays`, in its order (callers splat it; see `_outcome_kernel`).
+  state,
+  readings,
+  step_counts,
+  low_steps,
+  fallen,
+  fell,
+  ended,
+  discount,
+  velocity,
+  positions,
+  heights,
+  accelerations,
+  gait,
+):
+  """Writes a step of rats `rows` (row k: rat rows[k]) into their episodes:
+  the flat state (its sensor block: the first values of `sensors`' rows,
+  the readings themselves or their noisy block), the counts, the traces,
+  the episode's end; fills step_type (1 MID, 2 LAST) and step_discount.
+  True if some episode ended or a reward is not finite (the driver then
+  checks the physics)."""
+  check = False
+  n = actions.shape[1]
+  record_gait = gait.shape[0] > 0
+  for k in range(rows.shape[0]):
+    i = rows[k]
+    readings[i] = step_readings[k]
+    velocity[i] = step_velocity[k]
+    low_steps[i] = step_low_steps[k]
+    for j in range(n):
+      state[i, j] = actions[k, j]
+    state[i, n] = step_reward[k]
+    for j in range(_SENSOR_BLOCK):  # The block opens `sensors`' rows.
+      state[i, n + 1 + j] = sensors[k, j]
+    t = step_counts[i] + 1
+    step_counts[i] = t
+    if record_traces:
+      positions[i, t, 0] = step_readings[k, _POSITION]
+      positions[i, t, 1] = step_readings[k, _POSITION + 1]
+      heights[i, t] = step_readings[k, _TORSO_Z]
+      for j in range(3):
+        accelerations[i, t - 1, j] = step_readings[k, _ACCELERATION + j]
+    if record_gait:
+      gait[i, t - 1] = step_readings[k]
+    fallen[i] = step_fallen[k]
+    fell[i] = fell[i] or step_fallen[k]
+    is_end = t >= episode_steps or (terminate_on_fall and step_fallen[k])
+    ended[i] = is_end
+    step_type[k] = 2 if is_end else 1
+    step_discount[k] = (
+      0.0 if (is_end and terminate_on_fall and fell[i]) else 1.0
+    )
+    discount[i] = step_discount[k]
+    if is_end or not np.isfinite(step_reward[k]):
+      check = True
+  return check
 
 
-def observation_sizes(
-  action_size: int, include_phases: bool
-) -> Sequence[tuple[str, int]]:
-  """(name, size) of each observation entry, in state order."""
-  sizes = [
-    (name, action_size if size is None else size) for name, size in STATE_LAYOUT
-  ]
-  if include_phases:
-    sizes.append((PHASE_OBSERVABLE, NUM_PHASES))
-  return sizes
+_record_kernel = kernels.jit(_record_kernel)
+
+
+class ControllerArrays(NamedTuple):
+  """What the controller and the servos remember per rat (row i: rat i)."""
+
+  commands: np.ndarray
+  """(B, n) the last filtered command (the action filter's memory)."""
+  swing_actions: np.ndarray
+  """(B, legs, n) each leg's action at its last lift-off (held swing)."""
+  in_swing: np.ndarray
+  """(B, legs) whether each leg was in swing at the last step."""
+  servo_history: np.ndarray
+  """(B, hold + largest latency, joints) the recent servo targets."""
+  latency_steps: np.ndarray
+  """(B,) this episode's servo latency, in control steps."""
+
+
+@dataclasses.dataclass(frozen=True)
+class RuleSettings:
+  """What a task's step rule is made of (`Locomotion.rule_settings`)."""
+
+  controller: interfaces.ActionInterface
+  index: layout.SensorIndex
+  control_timestep: float
+  episode_steps: int
+  terminate_on_fall: bool
+  numbers: OutcomeNumbers
+  body_contact: bool
+  """The fall rule counts trunk and head contacts (needs `contacts`)."""
+  action_filter: float
+  """Weight of the previous command, 0: no filter."""
+  hold_steps: int
+  max_latency_steps: int
+  standing: np.ndarray
+  """(joints,) the settled pose's servo targets."""
+  noisy: bool
+  """The state's sensors get each episode's noise."""
+
+
+@dataclasses.dataclass(frozen=True)
+class StepResult:
+  """What a step gave rats `rows` (row k: rat rows[k]); fresh arrays."""
+
+  reward: np.ndarray
+  step_type: np.ndarray
+  """int32, dm_env's MID (1) or LAST (2)."""
+  discount: np.ndarray
+  status: StepStatus
+
+
+class StepRule:
+  """The per-step rule of one task for B rats (see the module doc)."""
+
+  def __init__(
+    self,
+    settings: RuleSettings,
+    batch_size: int,
+    record_traces: bool = True,
+    record_gait: bool = False,
+  ) -> None:
+    """Builds the rule's arrays for `batch_size` rats.
+
+    Args:
+      settings: The task's (`Locomotion.rule_settings()`).
+      batch_size: B.
+      record_traces: Keep each episode's torso positions, heights and
+        accelerations (`rat_suite.metrics`).
+      record_gait: Also keep every reading of each episode (for the
+        gait-realism report; evaluation only).
+    """
+    self._settings = settings
+    controller = settings.controller
+    self._controller = controller
+    b, n = batch_size, controller.action_size
+    steps = settings.episode_steps
+    joints = len(settings.index.actuator_ids)
+    legs = joints // 2
+    self.batch_size = b
+    self.action_size = n
+    self.record_traces = bool(record_traces)
+    self._curve = controller.compiled_step()
+    self._latches = bool(getattr(controller, 'latches_swing', False))
+    # Only an interface that has the latched step sets `latches_swing`.
+    self._latched = cast(interfaces.SwingLatching, controller)
+    self.episode = EpisodeArrays(
+      state=np.zeros((b, layout.state_size(n))),
+      readings=np.zeros((b, layout.READING_SIZE)),
+      step_counts=np.zeros(b, dtype=np.int64),
+      low_steps=np.zeros(b, dtype=np.int64),
+      fallen=np.zeros(b, dtype=np.bool_),
+      fell=np.zeros(b, dtype=np.bool_),
+      ended=np.zeros(b, dtype=np.bool_),
+      discount=np.ones(b),
+      velocity=np.zeros(b),
+      positions=np.zeros((b, steps + 1 if record_traces else 1, 2)),
+      heights=np.zeros((b, steps + 1 if record_traces else 1)),
+      accelerations=np.zeros((b, steps if record_traces else 0, 3)),
+      gait=np.zeros(
+        (b, steps, layout.READING_SIZE)
+        if record_gait
+        else (0, 0, layout.READING_SIZE)
+      ),
+    )
+    self.memory = ControllerArrays(
+      commands=np.zeros((b, n)),
+      swing_actions=np.zeros((b, legs, n)),
+      in_swing=np.zeros((b, legs), dtype=np.bool_),
+      servo_history=np.zeros(
+        (b, settings.hold_steps + settings.max_latency_steps, joints)
+      ),
+      latency_steps=np.zeros(b, dtype=np.int64),
+    )
+    self._timed = (settings.hold_steps, settings.max_latency_steps) != (1, 0)
+    self._actuators = np.ascontiguousarray(
+      settings.index.actuator_ids, dtype=np.int64
+    )
+    self._reading_index = np.ascontiguousarray(
+      settings.index.reading, dtype=np.intp
+    )
+    self._standing = np.ascontiguousarray(settings.standing, dtype=np.float64)
+    self.draws: list = [None] * b
+    """Each rat's episode sensor draw (`randomisation.SensorDraw`; None
+    without noise)."""
+    self.random_states: list = [None] * b
+    """Each rat's random state (its sensor noise draws from it)."""
+    self.grounds: list[GroundHeight] = [lambda x, y: 0.0] * b
+    """Each rat's episode ground, for the fall test."""
+    # Scratch for a step of up to B rats.
+    self._actions = np.zeros((b, n))
+    self._commands = np.zeros((b, n))
+    self._targets = np.zeros((b, joints))
+    self._clamped = np.zeros((b, legs), dtype=np.bool_)
+    self._readings = np.zeros((b, layout.READING_SIZE))
+    self._velocity = np.zeros(b)
+    self._fallen = np.zeros(b, dtype=np.bool_)
+    self._new_low_steps = np.zeros(b, dtype=np.int64)
+    self._candidates = np.zeros(b, dtype=np.bool_)
+
+  @property
+  def settings(self) -> RuleSettings:
+    return self._settings
+
+  # --------------------------------------------------------------- episodes --
+  def begin_episode(
+    self,
+    i: int,
+    sensordata: np.ndarray,
+    *,
+    latency_steps: int,
+    draw,
+    ground: GroundHeight,
+    random_state: np.random.RandomState,
+    sensors: np.ndarray | None = None,
+  ) -> None:
+    """Starts rat i's episode from the settled physics' `sensordata`.
+
+    Args:
+      i: The rat.
+      sensordata: Its simulation's sensordata now.
+      latency_steps: Its servo latency this episode.
+      draw: Its `randomisation.SensorDraw` this episode (None: no noise).
+      ground: Its episode's ground height.
+      random_state: Its random state; the first noisy state draws from it
+        unless `sensors` is given.
+      sensors: (14,) the first sensor block the policy sees, drawn already
+        (None: from this reading, with this episode's noise when noisy).
+    """
+    episode = self.episode
+    reading = np.asarray(sensordata, dtype=np.float64)[self._reading_index]
+    episode.readings[i] = reading
+    if sensors is None:
+      if self._settings.noisy:
+        sensors = noisy_state_sensors(reading[None], [draw], [random_state])[0]
+      else:
+        sensors = reading[layout.STATE_SENSORS]
+    episode.state[i] = 0.0
+    episode.state[i, self.action_size + 1 :] = sensors
+    episode.step_counts[i] = 0
+    episode.low_steps[i] = 0
+    episode.fallen[i] = False
+    episode.fell[i] = False
+    episode.ended[i] = False
+    episode.discount[i] = 1.0
+    episode.velocity[i] = 0.0
+    episode.positions[i, 0] = reading[_POSITION : _POSITION + 2]
+    episode.heights[i, 0] = reading[_TORSO_Z]
+    memory = self.memory
+    memory.commands[i] = 0.0
+    memory.swing_actions[i] = 0.0
+    memory.in_swing[i] = False
+    memory.servo_history[i] = 0.0
+    memory.latency_steps[i] = latency_steps
+    self.draws[i] = draw
+    self.random_states[i] = random_state
+    self.grounds[i] = ground
+
+  # ------------------------------------------------------------------ steps --
+  def before_physics(
+    self, rows: np.ndarray, actions: np.ndarray, ctrl: np.ndarray
+  ) -> None:
+    """The controller and servo step of rats `rows`: their servo targets
+    into `ctrl` (rat i's row i, the actuators' columns).
+
+    Args:
+      rows: (m,) int64 rats, distinct.
+      actions: (m, n) their actions in [-1, 1]; a finite value outside is
+        clipped, a non-finite one (or a wrong shape) is an error naming it.
+      ctrl: (B, nu) the simulations' ctrl, written in place.
+    """
+    m = rows.shape[0]
+    actions = np.ascontiguousarray(actions, dtype=np.float64)
+    if actions.shape != (m, self.action_size):
+      raise ValueError(
+        f'Actions have shape {actions.shape}; {m} rats of the '
+        f'{self._controller.name!r} controller need {(m, self.action_size)}.'
+      )
+    commands = self._commands[:m]
+    weight = self._settings.action_filter
+    memory = self.memory
+    if not _commands_kernel(rows, actions, weight, memory.commands, commands):
+      # Out of range or NaN: `validate_action` names it, or clips.
+      spec = self._controller.action_spec()
+      actions = np.stack(
+        [interfaces.validate_action(row, spec) for row in actions]
+      )
+      _commands_kernel(rows, actions, weight, memory.commands, commands)
+    self._actions[:m] = actions
+    episode = self.episode
+    if self._curve is not None:
+      targets = self._targets[:m]
+      _curve_targets_kernel(
+        rows,
+        commands,
+        episode.step_counts,
+        self._settings.control_timestep,
+        *self._curve,
+        self._latches,
+        memory.swing_actions,
+        memory.in_swing,
+        targets,
+        self._clamped[:m],
+      )
+    else:
+      targets = self._python_targets(rows, commands)
+    _servo_kernel(
+      rows,
+      targets,
+      memory.servo_history,
+      episode.step_counts,
+      self._settings.hold_steps,
+      memory.latency_steps,
+      self._standing,
+      self._timed,
+      self._actuators,
+      ctrl,
+    )
+
+  def _python_targets(self, rows: np.ndarray, commands: np.ndarray):
+    """A controller without a compiled step (clipped actions, joint or foot
+    actions): its own batch call."""
+    times = self.episode.step_counts[rows] * self._settings.control_timestep
+    if not self._latches:
+      return np.ascontiguousarray(
+        self._controller.joint_targets_batch(commands, times)
+      )
+    memory = self.memory
+    swing = np.ascontiguousarray(memory.swing_actions[rows])
+    in_swing = np.ascontiguousarray(memory.in_swing[rows])
+    targets = self._latched.joint_targets_latched_batch(
+      commands, times, swing, in_swing
+    )
+    memory.swing_actions[rows] = swing
+    memory.in_swing[rows] = in_swing
+    return np.ascontiguousarray(targets)
+
+  def after_physics(
+    self,
+    rows: np.ndarray,
+    sensordata: np.ndarray,
+    contacts: ContactGeoms | None = None,
+  ) -> StepResult:
+    """The outcome and record of rats `rows` after the physics stepped.
+
+    Args:
+      rows: The rats of `before_physics`, in its order.
+      sensordata: (B, nsensordata) the simulations' sensordata.
+      contacts: Rat i -> its active contacts' geom pairs; needed when the
+        fall rule counts body contacts.
+    """
+    m = rows.shape[0]
+    settings = self._settings
+    episode = self.episode
+    readings, fallen = self._readings[:m], self._fallen[:m]
+    new_low_steps = self._new_low_steps[:m]
+    reward = np.empty(m)
+    if _outcome_kernel(
+      rows,
+      sensordata,
+      self._reading_index,
+      episode.low_steps,
+      readings,
+      self._velocity[:m],
+      reward,
+      fallen,
+      new_low_steps,
+      self._candidates[:m],
+      *settings.numbers,
+    ):
+      fix_low_candidates(
+        self._candidates[:m],
+        readings,
+        episode.low_steps[rows],
+        fallen,
+        new_low_steps,
+        settings.numbers,
+        [self.grounds[i] for i in rows.tolist()],
+      )
+    if settings.body_contact:
+      if contacts is None:
+        raise ValueError('This rule counts body contacts: give contacts.')
+      mask = settings.index.body_geom_mask
+      for k, i in enumerate(rows.tolist()):
+        fallen[k] |= falls.contacts_touch_any(contacts(i), mask)
+    sensors = readings  # Its rows open with the sensor block.
+    if settings.noisy:
+      ids = rows.tolist()
+      sensors = noisy_state_sensors(
+        readings,
+        [self.draws[i] for i in ids],
+        [self.random_states[i] for i in ids],
+      )
+    step_type = np.empty(m, dtype=np.int32)
+    discount = np.empty(m)
+    check = _record_kernel(
+      rows,
+      self._actions[:m],
+      readings,
+      self._velocity[:m],
+      reward,
+      fallen,
+      new_low_steps,
+      sensors,
+      settings.episode_steps,
+      settings.terminate_on_fall,
+      self.record_traces,
+      step_type,
+      discount,
+      *episode,
+    )
+    return StepResult(
+      reward,
+      step_type,
+      discount,
+      StepStatus.CHECK if check else StepStatus.STEPPED,
+    )
+
+  # ----------------------------------------------------------- observations --
+  def states(self, rows: np.ndarray | slice) -> np.ndarray:
+    """(m, state size) a copy of the flat states of rats `rows`."""
+    return self.episode.state[rows].copy()
