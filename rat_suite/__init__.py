@@ -20,6 +20,7 @@ from dm_control import composer
 import numpy as np
 
 from rat_suite import _registry
+from rat_suite import environment
 from rat_suite import suite as _suite  # Registers the factories.
 from rat_suite import tags
 from rat_suite.tasks.locomotion import STATE_OBSERVABLES
@@ -48,7 +49,7 @@ def load(
   controller: Any = 'bezier',
   seed: int | np.random.RandomState | None = None,
   **task_kwargs: Any,
-) -> composer.Environment:
+) -> environment.Environment:
   """Builds a rat_suite environment, like `dm_control.suite.load`.
 
   Args:
@@ -63,7 +64,8 @@ def load(
       `arena_kwargs={'max_height': 0.02}`.
 
   Returns:
-    A `composer.Environment` (a `dm_env.Environment`).
+    A `composer.Environment` (a `dm_env.Environment`; `environment`
+    says what its subclass changes: the observation updater only).
 
   Raises:
     ValueError: for an unknown task name or a bad setting.
@@ -73,7 +75,7 @@ def load(
       f'Unknown rat_suite task {name!r}; valid names: {", ".join(ALL)}.'
     )
   task = _registry.get_constructor(name)(controller=controller, **task_kwargs)
-  return composer.Environment(
+  return environment.Environment(
     task,
     random_state=seed,
     strip_singleton_obs_buffer_dim=True,
