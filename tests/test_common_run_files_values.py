@@ -1,0 +1,150 @@
+"""A run's files by value: the exact CSV and config text, the write error's
+fields, what an atomic write leaves when it fails, and the whole message of
+a refused resume; and campaign.json's exact text."""
+
+import errno
+import os
+
+import ml_collections
+import pytest
+
+from rat_suite.common import run_files
+from rat_suite.experiments import campaign
+
+
+def test_a_write_error_names_the_file_and_keeps_the_cause():
+  error = run_files.WriteError(
+    '/d/p.csv', OSError(28, 'No space left on device')
+  )
+  assert isinstance(error, OSError)
+  assert error.errno == errno.ENOSPC
+  assert error.strerror == 'No space left on device'
+  assert error.filename == '/d/p.csv'
+  assert str(error) == 'cannot write /d/p.csv: No space left on device'
+  # A cause without an errno or strerror is named by its text.
+  bare = run_files.WriteError('/d/p.csv', OSError('the disk said no'))
+  assert bare.errno is None
+  assert str(bare) == 'cannot write /d/p.csv: the disk said no'
+
+
+def test_writing_turns_an_oserror_into_a_write_error_once():
+  with pytest.raises(run_files.WriteError) as caught:
+    with run_files.writing('outer'):
+      with run_files.writing('inner'):
+        raise PermissionError(13, 'Permission denied', 'inner.tmp')
+  assert caught.value.filename == 'inner'
+  assert caught.value.errno == 13
+  assert isinstance(caught.value.__cause__, PermissionError)
+  with pytest.raises(KeyError):
+    with run_files.writing('x'):
+      raise KeyError('not a file error')
+
+
+def test_write_progress_and_config_exactly(tmp_path):
+  path = str(tmp_path / 'progress.csv')
+  run_files.write_progress(
+    path,
+    ('epoch', 'value'),
+    [{'epoch': 0, 'value': 1.5}, {'epoch': 1, 'value': -2}],
+  )
+  with open(path, newline='') as f:
+    assert f.read() == 'epoch,value\r\n0,1.5\r\n1,-2\r\n'
+  config = ml_collections.ConfigDict({'b': {'y': 1, 'x': 'z'}, 'a': 2.5})
+  run_files.write_config(str(tmp_path / 'config.json'), config)
+  with open(tmp_path / 'config.json') as f:
+    assert f.read() == (
+      '{\n  "a": 2.5,\n  "b": {\n    "x": "z",\n    "y": 1\n  }\n}'
+    )
+  assert sorted(os.listdir(tmp_path)) == ['config.json', 'progress.csv']
+
+
+@pytest.mark.parametrize(
+  'error, raised',
+  [
+    (OSError(28, 'No space left'), run_files.WriteError),
+    (KeyboardInterrupt(), KeyboardInterrupt),  # A signal mid-write.
+  ],
+)
+def test_a_failed_atomic_write_keeps_the_old_file_and_no_temporary(
+  tmp_path, error, raised
+):
+  path = str(tmp_path / 'data.txt')
+  run_files.write_atomically(path, lambda f: f.write('old'))
+
+  def write(f):
+    f.write('half')
+    assert os.path.exists(path + '.tmp')  # The temporary's name.
+    raise error
+
+  with pytest.raises(raised) as caught:
+    run_files.write_atomically(path, write)
+  if raised is run_files.WriteError:
+    assert caught.value.filename == path
+    assert str(caught.value) == f'cannot write {path}: No space left'
+  assert os.listdir(tmp_path) == ['data.txt']
+  with open(path) as f:
+    assert f.read() == 'old'
+
+
+def test_a_refused_resume_lists_five_settings_and_what_may_change():
+  saved = {'a': 1, 'b': 2, 'c': 3, 'd': 4, 'e': 5, 'f': 6, 'n': {'keep': 1}}
+  current = ml_collections.ConfigDict(
+    {'a': 0, 'b': 0, 'c': 0, 'd': 0, 'e': 0, 'f': 0, 'n': {'keep': 2}}
+  )
+  with pytest.raises(RuntimeError) as caught:
+    run_files.check_same_run(
+      saved, current, 'run/ck.npz', ('n.keep', 'seed'), RuntimeError
+    )
+  assert str(caught.value) == (
+    'run/ck.npz belongs to a run with another config (a: checkpoint 1, '
+    'config 0; b: checkpoint 2, config 0; c: checkpoint 3, config 0; d: '
+    'checkpoint 4, config 0; e: checkpoint 5, config 0). Use a new '
+    "--workdir, or the checkpoint's config. A resumed run may change only "
+    'n.keep, seed.'
+  )
+  # The resumable setting alone differs: no error.
+  run_files.check_same_run(
+    {'n': {'keep': 1}},
+    ml_collections.ConfigDict({'n': {'keep': 9}}),
+    'ck',
+    ('n.keep',),
+    RuntimeError,
+  )
+
+
+def test_flatten_with_a_prefix():
+  assert run_files.flatten({'a': {'b': 1, 'c': {'d': 2}}, 'e': 3}, 'x.') == {
+    'x.a.b': 1,
+    'x.a.c.d': 2,
+    'x.e': 3,
+  }
+
+
+def test_read_progress_keeps_rows_below_the_checkpoint(tmp_path):
+  path = str(tmp_path / 'p.csv')
+  with open(path, 'w') as f:
+    f.write('epoch,v\n0,a\n1,b\n2,c\n3,d\n')
+  assert [r['v'] for r in run_files.read_progress(path, 'epoch', 3)] == [
+    'a',
+    'b',
+    'c',
+  ]
+  assert run_files.read_progress(path, 'epoch', 0) == []
+
+
+def test_campaign_json_is_written_sorted_with_one_space_indents(
+  tmp_path, monkeypatch
+):
+  def progress(root, protocol, workdir):
+    assert (root, protocol, workdir) == (str(tmp_path / 'r'), 'proto', 'w')
+    return {'zeta': [1, {'b': 2, 'a': None}], 'alpha': 'x'}
+
+  monkeypatch.setattr(campaign, 'progress', progress)
+  data = campaign.write_progress(str(tmp_path / 'r'), 'proto', 'w')
+  assert data == {'zeta': [1, {'b': 2, 'a': None}], 'alpha': 'x'}
+  with open(tmp_path / 'r' / 'campaign.json') as f:
+    assert f.read() == (
+      '{\n "alpha": "x",\n "zeta": [\n  1,\n  {\n   "a": null,\n'
+      '   "b": 2\n  }\n ]\n}\n'
+    )
+  assert os.listdir(tmp_path / 'r') == ['campaign.json']
