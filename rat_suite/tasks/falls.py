@@ -166,8 +166,8 @@ def contacts_touch_any(
   Args:
     contact_geom_pairs: (ncon, 2) geom ids of the active contacts.
     geom_mask: (ngeom,) bool, True for the geoms of interest. A lookup table
-      rather than a list of ids: it runs every step, and indexing is several
-      times cheaper than `np.isin`.
+      rather than a list of ids: it runs every step, and a table lookup is
+      cheaper than a search (`np.isin`).
   """
   if contact_geom_pairs.size == 0:
     return False
