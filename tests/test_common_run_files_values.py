@@ -148,3 +148,62 @@ def test_campaign_json_is_written_sorted_with_one_space_indents(
       '   "b": 2\n  }\n ]\n}\n'
     )
   assert os.listdir(tmp_path / 'r') == ['campaign.json']
+
+
+def test_the_campaign_writes_its_progress_before_and_after_every_run(
+  tmp_path, monkeypatch
+):
+  from rat_suite.experiments import protocol as protocol_lib  # pylint: disable=g-import-not-at-top
+  from rat_suite.experiments import runs as runs_lib  # pylint: disable=g-import-not-at-top
+
+  events = []
+
+  def progress(root, protocol, workdir):
+    events.append(('progress', root, workdir))
+    return {'n': len(events)}
+
+  def ensure_runs(root, specs, protocol, execution, log):
+    events.append(('run', root, [s.name for s in specs]))
+
+  monkeypatch.setattr(campaign, 'progress', progress)
+  monkeypatch.setattr(runs_lib, 'ensure_runs', ensure_runs)
+  paper = protocol_lib.get('paper')
+  cells = (
+    campaign.Cell('one', ('ours',), ('flat',), 'claim A'),
+    campaign.Cell('two', ('rahme',), ('hills',), 'claim B'),
+  )
+  lines = []
+  workdir = str(tmp_path)
+  data = campaign.run(workdir, paper, log=lines.append, cells=cells)
+  root = os.path.join(workdir, 'paper')
+  names = [s.name for c in cells for s in c.specs(paper.seeds)]
+  expected = [('progress', root, workdir)]
+  for name in names:
+    expected += [('run', root, [name]), ('progress', root, workdir)]
+  expected.append(('progress', root, workdir))
+  assert events == expected
+  assert len(names) == 6
+  assert data == {'n': len(expected)}
+  assert lines == ["cell 'one' (claim A):", "cell 'two' (claim B):"]
+
+
+def test_an_atomic_write_into_a_missing_directory_names_the_file(tmp_path):
+  path = str(tmp_path / 'gone' / 'progress.csv')
+  with pytest.raises(run_files.WriteError) as caught:
+    run_files.write_progress(path, ('epoch',), [])
+  assert caught.value.errno == errno.ENOENT
+  assert str(caught.value) == f'cannot write {path}: No such file or directory'
+
+
+def test_the_campaigns_time_left_is_the_sum_of_its_runs(tmp_path, monkeypatch):
+  from rat_suite.experiments import protocol as protocol_lib  # pylint: disable=g-import-not-at-top
+
+  monkeypatch.setattr(campaign, 'seconds_left', lambda status, protocol: 3600.0)
+  data = campaign.progress(str(tmp_path), protocol_lib.get('paper'), 'w')
+  # 33 runs of an hour each.
+  assert data['seconds_left_estimate'] == 118_800.0
+  assert data['hours_left_estimate'] == 33.0
+  monkeypatch.setattr(campaign, 'seconds_left', lambda status, protocol: 0.0)
+  data = campaign.progress(str(tmp_path), protocol_lib.get('paper'), 'w')
+  assert data['seconds_left_estimate'] == 0.0
+  assert data['hours_left_estimate'] == 0.0
