@@ -17,6 +17,7 @@ import contextlib
 import csv
 import json
 import os
+import shutil
 from typing import IO, Any
 
 import ml_collections
@@ -152,16 +153,19 @@ def writing(path: str) -> Iterator[None]:
     raise WriteError(os.fspath(path), error) from error
 
 
-def write_atomically(path: str, write: Callable[[IO[str]], Any]) -> None:
+def write_atomically(
+  path: str, write: Callable[[IO[Any]], Any], binary: bool = False
+) -> None:
   """Calls write(file) on a temporary file, fsyncs it, renames it to path.
 
   On any failure (a full disk, a signal) the temporary file is removed and
-  path is left as it was; an OSError comes out as a `WriteError`.
+  path is left as it was; an OSError comes out as a `WriteError`. The file
+  is text (newlines as written) unless `binary`.
   """
   tmp = path + '.tmp'
   with writing(path):
     try:
-      with open(tmp, 'w', newline='') as f:
+      with open(tmp, 'wb') if binary else open(tmp, 'w', newline='') as f:
         write(f)
         f.flush()
         os.fsync(f.fileno())
@@ -170,6 +174,22 @@ def write_atomically(path: str, write: Callable[[IO[str]], Any]) -> None:
       with contextlib.suppress(OSError):
         os.remove(tmp)
       raise
+
+
+def write_text_atomically(path: str, text: str) -> None:
+  """`text` as the file at `path`, atomically (`write_atomically`)."""
+  write_atomically(path, lambda f: f.write(text))
+
+
+def copy_atomically(source: str, destination: str) -> None:
+  """A copy of the file `source` at `destination`, atomically, with the
+  source's times and mode. A source that cannot be read is its own error
+  (an OSError naming it); a failing write is a `WriteError`."""
+  with open(source, 'rb') as original:
+    write_atomically(
+      destination, lambda f: shutil.copyfileobj(original, f), binary=True
+    )
+  shutil.copystat(source, destination)
 
 
 def write_progress(

@@ -35,6 +35,7 @@ import datetime
 import os
 from typing import Any
 
+from rat_suite.common import run_files
 from rat_suite.experiments import campaign as campaign_lib
 from rat_suite.experiments import figures
 from rat_suite.experiments import methods as methods_lib
@@ -718,14 +719,15 @@ def write_report(
       '\n\n'.join(blocks),
     ]
   )
-  with open(os.path.join(report_dir, SUMMARY_NAME), 'w') as f:
-    f.write(summary + '\n')
-  with open(os.path.join(report_dir, REPORT_NAME), 'w') as f:
-    f.write(
-      '# The paper-length campaign: what its finished runs show\n\n'
-      + summary
-      + '\n'
-    )
+  run_files.write_text_atomically(
+    os.path.join(report_dir, SUMMARY_NAME), summary + '\n'
+  )
+  run_files.write_text_atomically(
+    os.path.join(report_dir, REPORT_NAME),
+    '# The paper-length campaign: what its finished runs show\n\n'
+    + summary
+    + '\n',
+  )
   data = {
     'command': report_command,
     'protocol': protocol.describe(),
@@ -748,8 +750,9 @@ def write_report(
     'versions': writers.versions(),
   }
   writers.write_json(os.path.join(report_dir, 'report.json'), data)
-  with open(os.path.join(report_dir, 'README.md'), 'w') as f:
-    f.write(_readme(report_command))
+  run_files.write_text_atomically(
+    os.path.join(report_dir, 'README.md'), _readme(report_command)
+  )
   log(f'report in {report_dir}: {counts}')
   return data
 

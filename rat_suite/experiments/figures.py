@@ -6,9 +6,12 @@ drawn again from the results without running anything.
 
 from collections.abc import Mapping
 from collections.abc import Sequence
+import os
 from typing import Any
 
 import numpy as np
+
+from rat_suite.common import run_files
 
 
 def _pyplot():
@@ -25,9 +28,18 @@ def _pyplot():
 
 
 def _save(figure, path: str) -> None:
+  """The figure as the file at `path` (its format by the extension),
+  atomically: a stop or a full disk leaves the last figure whole."""
   figure.tight_layout()
-  figure.savefig(path, dpi=110)
-  _pyplot().close(figure)
+  file_format = os.path.splitext(path)[1].lstrip('.') or 'png'
+  try:
+    run_files.write_atomically(
+      path,
+      lambda f: figure.savefig(f, dpi=110, format=file_format),
+      binary=True,
+    )
+  finally:
+    _pyplot().close(figure)
 
 
 def training_curves(

@@ -11,11 +11,11 @@ import csv
 from importlib import metadata
 import json
 import os
-import shutil
 from typing import Any
 
 import numpy as np
 
+from rat_suite.common import run_files
 from rat_suite.experiments import runs as runs_lib
 
 VERSIONED_PACKAGES = ('mujoco', 'dm-control', 'numpy', 'numba')
@@ -53,7 +53,8 @@ def flat_row(row: dict[str, Any]) -> dict[str, Any]:
 
 
 def write_csv(path: str, rows: Sequence[dict[str, Any]]) -> None:
-  """Rows (nested dicts flattened to 'a.b' columns) as a CSV file."""
+  """Rows (nested dicts flattened to 'a.b' columns) as a CSV file,
+  atomically (`run_files.write_atomically`)."""
   flat = [flat_row(jsonable(r)) for r in rows]
   fields = []
   for row in flat:
@@ -61,7 +62,8 @@ def write_csv(path: str, rows: Sequence[dict[str, Any]]) -> None:
   # A measure that is a cell in some rows and missing (None) in others
   # keeps only the cell's columns.
   fields = [k for k in fields if not any(f.startswith(k + '.') for f in fields)]
-  with open(path, 'w', newline='') as f:
+
+  def write(f) -> None:
     writer = csv.DictWriter(f, fieldnames=fields)
     writer.writeheader()
     for row in flat:
@@ -73,12 +75,14 @@ def write_csv(path: str, rows: Sequence[dict[str, Any]]) -> None:
         }
       )
 
+  run_files.write_atomically(path, write)
+
 
 def write_json(path: str, data: dict[str, Any]) -> None:
-  """`data` (`jsonable`) as indented JSON with sorted keys."""
-  with open(path, 'w') as f:
-    json.dump(jsonable(data), f, indent=1, sort_keys=True)
-    f.write('\n')
+  """`data` (`jsonable`) as indented JSON with sorted keys, atomically."""
+  # Serialised first: a value JSON cannot hold fails before any write.
+  text = json.dumps(jsonable(data), indent=1, sort_keys=True) + '\n'
+  run_files.write_text_atomically(path, text)
 
 
 def copy_policy(
@@ -91,7 +95,9 @@ def copy_policy(
   )
   os.makedirs(destination, exist_ok=True)
   for path in files:
-    shutil.copy2(path, os.path.join(destination, os.path.basename(path)))
+    run_files.copy_atomically(
+      path, os.path.join(destination, os.path.basename(path))
+    )
 
 
 def versions() -> dict[str, str]:

@@ -20,6 +20,7 @@ from absl import flags
 
 import rat_suite
 from rat_suite import evaluation
+from rat_suite.common import run_files
 
 _CHECKPOINT = flags.DEFINE_string(
   'checkpoint', None, 'An ARS checkpoint (checkpoint.npz).'
@@ -112,8 +113,7 @@ def main(argv):
   text = evaluation.to_json(report)
   print(text)
   if _JSON.value:
-    with open(_JSON.value, 'w') as f:
-      f.write(text + '\n')
+    run_files.write_text_atomically(_JSON.value, text + '\n')
 
 
 if __name__ == '__main__':

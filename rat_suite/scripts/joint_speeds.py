@@ -22,6 +22,7 @@ import json
 from absl import app
 from absl import flags
 
+from rat_suite.common import run_files
 from rat_suite.experiments import joint_speeds
 
 _TASKS = flags.DEFINE_list('task', ['flat'], 'Tasks to drive the rat on.')
@@ -63,9 +64,10 @@ def main(argv):
       print(_line(row))
       rows.append(row)
   if _JSON.value:
-    with open(_JSON.value, 'w') as f:
-      json.dump({'walker': walker_kwargs, 'rows': rows}, f, indent=1)
-      f.write('\n')
+    run_files.write_text_atomically(
+      _JSON.value,
+      json.dumps({'walker': walker_kwargs, 'rows': rows}, indent=1) + '\n',
+    )
 
 
 if __name__ == '__main__':

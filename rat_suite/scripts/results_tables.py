@@ -17,6 +17,7 @@ import sys
 from absl import app
 from absl import flags
 
+from rat_suite.common import run_files
 from rat_suite.experiments import results_page
 
 _TARGET = flags.DEFINE_string(
@@ -59,8 +60,7 @@ def main(argv):
     print(f'{_TARGET.value}: {len(names)} blocks up to date.')
     return
   if new_text != text:
-    with open(_TARGET.value, 'w') as f:
-      f.write(new_text)
+    run_files.write_text_atomically(_TARGET.value, new_text)
   print(
     f'{_TARGET.value}: {len(names)} blocks regenerated ({", ".join(names)}).'
   )
