@@ -19,6 +19,8 @@ def rule_settings(
   hold_steps=1,
   max_latency_steps=0,
   controller='joint',
+  controller_config=None,
+  noisy=False,
 ):
   """A step rule's settings over a fake simulation whose sensordata is the
   reading itself and whose ctrl columns are the 8 servos; geoms 1 and 3 are
@@ -27,7 +29,7 @@ def rule_settings(
   mask[[1, 3]] = True
   return step_rule.RuleSettings(
     controller=interfaces.make_interface(
-      controller, geometry=rat_constants.LEG_GEOMETRY
+      controller, controller_config, geometry=rat_constants.LEG_GEOMETRY
     ),
     index=layout.SensorIndex(
       actuator_ids=np.arange(8),
@@ -45,5 +47,5 @@ def rule_settings(
     hold_steps=hold_steps,
     max_latency_steps=max_latency_steps,
     standing=np.full(8, -1.0),
-    noisy=False,
+    noisy=noisy,
   )

@@ -244,3 +244,210 @@ def test_the_kernels_take_the_named_structures_fields_in_order(kernel, fields):
   function = getattr(kernel, 'py_func', kernel)
   names = tuple(inspect.signature(function).parameters)
   assert names[-len(fields) :] == fields
+
+
+def test_the_rules_arrays_have_their_documented_shapes():
+  rule = step_rule.StepRule(
+    step_rule_fakes.rule_settings(
+      episode_steps=5, hold_steps=2, max_latency_steps=3
+    ),
+    3,
+    record_gait=True,
+  )
+  episode, memory = rule.episode, rule.memory
+  size = layout.READING_SIZE
+  assert episode.state.shape == (3, 8 + 1 + 14)
+  assert episode.readings.shape == (3, size)
+  for name in ('step_counts', 'low_steps'):
+    assert getattr(episode, name).shape == (3,)
+    assert getattr(episode, name).dtype == np.int64
+  for name in ('fallen', 'fell', 'ended'):
+    assert getattr(episode, name).dtype == np.bool_
+  assert episode.positions.shape == (3, 6, 2)
+  assert episode.heights.shape == (3, 6)
+  assert episode.accelerations.shape == (3, 5, 3)
+  assert episode.gait.shape == (3, 5, size)
+  assert memory.commands.shape == (3, 8)
+  assert memory.swing_actions.shape == (3, 4, 8)
+  assert memory.in_swing.shape == (3, 4) and memory.in_swing.dtype == np.bool_
+  # hold 2 + the largest latency 3 past targets, 8 servos each.
+  assert memory.servo_history.shape == (3, 5, 8)
+  plain = step_rule.StepRule(
+    step_rule_fakes.rule_settings(episode_steps=5), 2, record_traces=False
+  )
+  assert plain.episode.gait.shape == (0, 0, size)
+  assert plain.episode.accelerations.shape[1] == 0
+
+
+def test_the_traces_and_the_gait_record_every_step():
+  rule = step_rule.StepRule(
+    step_rule_fakes.rule_settings(episode_steps=10), 2, record_gait=True
+  )
+  for i in range(2):
+    _begin(rule, i)
+  readings = []
+  for t in range(3):
+    step = [_reading(x=0.1 * t + i, z=0.05 + 0.001 * t) for i in range(2)]
+    for i in range(2):
+      step[i][layout.READING['accelerometer']] = (t, 10 + t, 20 + t + i)
+    readings.append(step)
+    _step(rule, [0, 1], np.zeros((2, 8)), step)
+  episode = rule.episode
+  for i in range(2):
+    # Index 0 is the start (x 10 i); then one entry per step.
+    np.testing.assert_allclose(
+      episode.positions[i, :4, 0], [10.0 * i, i, 0.1 + i, 0.2 + i]
+    )
+    assert episode.positions[i, :4, 1].tolist() == [0.0] * 4
+    np.testing.assert_allclose(
+      episode.heights[i, :4], [0.05, 0.05, 0.051, 0.052]
+    )
+    np.testing.assert_array_equal(
+      episode.accelerations[i, :3],
+      [[t, 10 + t, 20 + t + i] for t in range(3)],
+    )
+    np.testing.assert_array_equal(
+      episode.gait[i, :3], [readings[t][i] for t in range(3)]
+    )
+    np.testing.assert_array_equal(episode.readings[i], readings[2][i])
+    assert not episode.gait[i, 3:].any()
+
+
+def test_a_new_episode_forgets_everything_of_the_last():
+  rule = _rule(2, action_filter=0.5, hold_steps=2, max_latency_steps=1)
+  # Rat 0: a dirty episode (a fall, a filter memory, servo history, swing).
+  _step(rule, [0, 1], np.full((2, 8), 0.5), [_reading(up_z=0.1, vx=0.2)] * 2)
+  rule.memory.swing_actions[:] = 3.0
+  rule.memory.in_swing[:] = True
+  ground = lambda x, y: 0.25  # noqa: E731
+  state = np.random.RandomState(7)
+  rule.begin_episode(
+    0,
+    _reading(x=2.0, z=0.3),
+    latency_steps=1,
+    draw=None,
+    ground=ground,
+    random_state=state,
+  )
+  episode, memory = rule.episode, rule.memory
+  assert episode.fallen[0] == False and episode.fell[0] == False  # noqa: E712
+  assert episode.ended[0] == False and episode.discount[0] == 1.0  # noqa: E712
+  assert episode.velocity[0] == 0.0 and episode.step_counts[0] == 0
+  np.testing.assert_array_equal(episode.readings[0], _reading(x=2.0, z=0.3))
+  assert episode.positions[0, 0].tolist() == [2.0, 0.0]
+  assert episode.heights[0, 0] == 0.3
+  assert not memory.commands[0].any() and not memory.swing_actions[0].any()
+  assert not memory.in_swing[0].any() and not memory.servo_history[0].any()
+  assert memory.latency_steps[0] == 1
+  assert rule.grounds[0] is ground and rule.random_states[0] is state
+  # Rat 1 keeps its episode.
+  assert episode.fell[1] and episode.step_counts[1] == 1
+  assert memory.commands[1].tolist() == [0.25] * 8
+  assert memory.swing_actions[1].tolist() == [[3.0] * 8] * 4
+
+
+def test_the_first_noisy_state_is_drawn_from_the_rats_own_stream():
+  from rat_suite.tasks import randomisation  # pylint: disable=g-import-not-at-top
+
+  rule = step_rule.StepRule(step_rule_fakes.rule_settings(noisy=True), 1)
+  bias = np.zeros(14)
+  bias[3:6] = 0.5  # The gyro's.
+  draw = randomisation.SensorDraw(
+    randomisation.STATE_SENSORS, bias, np.zeros(14)
+  )
+  rule.begin_episode(
+    0,
+    _reading(),
+    latency_steps=0,
+    draw=draw,
+    ground=lambda x, y: 0.0,
+    random_state=np.random.RandomState(0),
+  )
+  # The gyro (0.1, 0.2, 0.3) plus its bias; the rest as read.
+  state = rule.states(slice(None))[0]
+  np.testing.assert_allclose(state[12:15], [0.6, 0.7, 0.8], atol=1e-15)
+  np.testing.assert_array_equal(state[9:12], [0.0, 0.0, 0.0])
+  # Given sensors (the batched environment copies the composer's) are kept.
+  given = np.arange(14.0)
+  rule.begin_episode(
+    0,
+    _reading(),
+    latency_steps=0,
+    draw=draw,
+    ground=lambda x, y: 0.0,
+    random_state=np.random.RandomState(0),
+    sensors=given,
+  )
+  np.testing.assert_array_equal(rule.states(slice(None))[0, 9:], given)
+
+
+def test_an_action_below_the_range_is_clipped_and_the_filter_remembers_it():
+  rule = _rule(1, action_filter=0.5)
+  under = np.full(8, -1.5)
+  ctrl, _ = _step(rule, [0], [under], [_reading()])
+  # Clipped to -1, then half of it: the filter's memory holds -0.5.
+  np.testing.assert_allclose(ctrl[0], _joint_targets(np.full(8, -0.5)))
+  assert rule.memory.commands[0].tolist() == [-0.5] * 8
+
+
+def _curve_rule(batch_size, **config):
+  rule = step_rule.StepRule(
+    step_rule_fakes.rule_settings(
+      controller='bezier', controller_config=config or None
+    ),
+    batch_size,
+  )
+  for i in range(batch_size):
+    _begin(rule, i)
+  return rule
+
+
+@pytest.mark.parametrize('convention', ['authors', 'authors_clipped'])
+def test_a_curve_controller_gives_its_own_targets_at_each_rats_time(
+  convention,
+):
+  # 'authors' takes the compiled curve step, 'authors_clipped' the
+  # interface's own batch call: the same targets at each rat's own time.
+  rule = _curve_rule(2, convention=convention)
+  controller = rule.settings.controller
+  rng = np.random.default_rng(0)
+  _step(rule, [1], np.zeros((1, 12)), [_reading()])  # Rat 1 a step ahead.
+  for _ in range(5):
+    actions = rng.uniform(-0.3, 0.3, (2, 12))
+    times = rule.episode.step_counts * 0.002
+    ctrl, _ = _step(rule, [0, 1], actions, [_reading()] * 2)
+    np.testing.assert_allclose(
+      ctrl, controller.joint_targets_batch(actions, times), atol=1e-12
+    )
+
+
+@pytest.mark.parametrize('convention', ['authors', 'authors_clipped'])
+def test_a_held_swing_follows_the_action_at_each_legs_lift_off(convention):
+  # By hand: a leg in swing (phase >= 1) follows the action it had when it
+  # lifted off, a leg in stance the current one. The reference targets of
+  # (action, time) are the interface's own, without the latch.
+  rule = _curve_rule(2, convention=convention, continuity='at_lift_off')
+  controller = rule.settings.controller
+  rng = np.random.default_rng(1)
+  lift_off = np.zeros((2, 4, 12))
+  was_swing = np.zeros((2, 4), dtype=bool)
+  for t in range(260):  # More than a gait period (0.4 s at 2 ms).
+    rows = [0, 1] if t % 3 else [1]  # Rat 0 skips every third step.
+    actions = rng.uniform(-0.3, 0.3, (len(rows), 12))
+    times = rule.episode.step_counts[rows] * 0.002
+    phases = controller.clock.phases_batch(times)
+    ctrl, _ = _step(rule, rows, actions, [_reading()] * len(rows))
+    for k, i in enumerate(rows):
+      for leg in range(4):
+        swing = phases[k, leg] >= 1.0
+        if swing and not was_swing[i, leg]:
+          lift_off[i, leg] = actions[k]
+        was_swing[i, leg] = swing
+        used = lift_off[i, leg] if swing else actions[k]
+        expected = controller.joint_targets_batch(used[None], times[k : k + 1])
+        np.testing.assert_allclose(
+          ctrl[i, 2 * leg : 2 * leg + 2],
+          expected[0, 2 * leg : 2 * leg + 2],
+          atol=1e-12,
+          err_msg=f'step {t}, rat {i}, leg {leg}',
+        )
