@@ -182,6 +182,8 @@ def test_a_fall_ends_the_episode_with_discount_zero_and_the_next_starts_clean():
   _, result = _step(rule, [0, 1], [np.zeros(8)] * 2, [tipped, _reading()])
   assert result.step_type.tolist() == [2, 1]
   assert result.discount.tolist() == [0.0, 1.0]
+  # The episode keeps the last step's (the composer task's get_discount).
+  assert rule.episode.discount.tolist() == [0.0, 1.0]
   assert rule.episode.fell.tolist() == [True, False]
   _begin(rule, 0)
   episode = rule.episode
