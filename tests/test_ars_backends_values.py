@@ -274,3 +274,36 @@ def test_terminate_ends_the_workers_at_once():
   for process in processes:
     process.join(timeout=5)
     assert process.exitcode == -signal.SIGTERM
+
+
+def test_every_core_when_the_affinity_is_unknown(monkeypatch):
+  monkeypatch.setattr(backends.os, 'sched_getaffinity', lambda pid: {3})
+  assert backends.default_num_workers() == 1
+  monkeypatch.delattr(backends.os, 'sched_getaffinity')
+  monkeypatch.setattr(backends.os, 'cpu_count', lambda: 3)
+  assert backends.default_num_workers() == 3
+  monkeypatch.setattr(backends.os, 'cpu_count', lambda: None)
+  assert backends.default_num_workers() == 1
+
+
+class _Recorder:
+  def __init__(self, hooks, num_workers=0, address=None, log=print):
+    self.args = (hooks, num_workers, address, log)
+
+
+def test_make_backend_hands_on_its_settings(monkeypatch):
+  lines = []
+  pool = backends.make_backend('process', ledger.HOOKS, 2, log=lines.append)
+  assert isinstance(pool, backends.ProcessPoolBackend)
+  assert pool.num_workers == 2 and pool.worker_pids() == []
+  assert pool._hooks is ledger.HOOKS and pool._log == lines.append
+  pool.close()
+  every_core = backends.make_backend('process', ledger.HOOKS)
+  assert every_core.num_workers == backends.default_num_workers()
+  every_core.close()
+  monkeypatch.setattr(backends, 'RayBackend', _Recorder)
+  ray = backends.make_backend('ray', ledger.HOOKS, 3, '', log=lines.append)
+  assert ray.args == (ledger.HOOKS, 3, None, lines.append)
+  ray = backends.make_backend('ray', ledger.HOOKS, 0, 'ray://head:10001')
+  assert ray.args == (ledger.HOOKS, 0, 'ray://head:10001', print)
+  assert backends.make_backend('ray', ledger.HOOKS).args[1:3] == (0, None)

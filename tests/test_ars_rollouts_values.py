@@ -353,3 +353,13 @@ def test_serial_batch_needs_a_rat(size):
   with pytest.raises(ValueError) as caught:
     rollouts.SerialBatch(_Counter, size, _seed_counter)
   assert str(caught.value) == f'batch_size must be >= 1, got {size}.'
+
+
+def test_a_serial_batch_of_one():
+  _Counter.made = []
+  batch = rollouts.SerialBatch(_Counter, 1, _seed_counter)
+  assert batch.batch_size == 1
+  assert batch.action_spec().shape == (1, 3)
+  first = batch.reset(seeds=[2])
+  np.testing.assert_array_equal(first.observation['n'], [20])
+  np.testing.assert_array_equal(batch.step(np.ones((1, 3))).step_type, [1])
