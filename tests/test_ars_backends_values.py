@@ -6,6 +6,7 @@ The environment is a tiny dm_env; no rat is built.
 
 import os
 import signal
+import time
 
 import numpy as np
 import pytest
@@ -307,3 +308,28 @@ def test_make_backend_hands_on_its_settings(monkeypatch):
   ray = backends.make_backend('ray', ledger.HOOKS, 0, 'ray://head:10001')
   assert ray.args == (ledger.HOOKS, 0, 'ray://head:10001', print)
   assert backends.make_backend('ray', ledger.HOOKS).args[1:3] == (0, None)
+
+
+class _Stubborn(ledger.LedgerBatch):
+  """A ledger env whose worker ignores SIGTERM (a worker stuck in C code)."""
+
+  def __init__(self):
+    super().__init__(2)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+
+def test_terminate_kills_a_worker_that_ignores_sigterm_after_5_s():
+  hooks = rollouts.EnvironmentHooks(
+    make_env=_Stubborn,
+    flatten=ledger._flatten,
+    reset_with_seeds=ledger._reset,
+  )
+  pool = backends.ProcessPoolBackend(hooks, 1)
+  pool.run(PAYLOAD, JOBS)
+  [process] = pool._executor._processes.values()
+  started = time.monotonic()
+  pool.terminate()
+  elapsed = time.monotonic() - started
+  process.join(timeout=5)
+  assert process.exitcode == -signal.SIGKILL
+  assert elapsed >= 4.5  # SIGTERM first, SIGKILL only after the grace.
