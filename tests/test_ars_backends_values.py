@@ -333,3 +333,49 @@ def test_terminate_kills_a_worker_that_ignores_sigterm_after_5_s():
   process.join(timeout=5)
   assert process.exitcode == -signal.SIGKILL
   assert elapsed >= 4.5  # SIGTERM first, SIGKILL only after the grace.
+
+
+class _Tracked(backends.Backend):
+  def __init__(self):
+    self.calls = []
+
+  @property
+  def num_workers(self):
+    return 1
+
+  def run(self, payload, jobs):
+    return []
+
+  def close(self):
+    self.calls.append('close')
+
+
+class _TrackedEnd(_Tracked):
+  def terminate(self):
+    self.calls.append('terminate')
+
+
+def test_a_with_block_closes_on_success_and_ends_on_an_error():
+  with _TrackedEnd() as backend:
+    pass
+  assert backend.calls == ['close']
+  with pytest.raises(KeyError):
+    with _TrackedEnd() as backend:
+      raise KeyError('x')
+  assert backend.calls == ['terminate']
+  # The default terminate is close: a backend without workers keeps it.
+  plain = _Tracked()
+  plain.terminate()
+  assert plain.calls == ['close']
+
+
+def test_close_waits_for_the_workers_to_exit_cleanly():
+  hooks = rollouts.EnvironmentHooks(
+    make_env=_two_batch,
+    flatten=ledger._flatten,
+    reset_with_seeds=ledger._reset,
+  )
+  with backends.ProcessPoolBackend(hooks, 2) as pool:
+    pool.run(PAYLOAD, JOBS)
+    processes = list(pool._executor._processes.values())
+  assert [p.exitcode for p in processes] == [0, 0]  # Joined, not killed.
