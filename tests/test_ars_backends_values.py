@@ -379,3 +379,31 @@ def test_close_waits_for_the_workers_to_exit_cleanly():
     pool.run(PAYLOAD, JOBS)
     processes = list(pool._executor._processes.values())
   assert [p.exitcode for p in processes] == [0, 0]  # Joined, not killed.
+
+
+_SET_IN_THE_PARENT: list = []
+
+
+def _inherited(env, env_id):
+  """1 if this worker inherited the parent's module state (a fork)."""
+  del env, env_id
+  return float(len(_SET_IN_THE_PARENT))
+
+
+def test_workers_are_spawned_not_forked_and_default_to_every_core():
+  every_core = backends.ProcessPoolBackend(ledger.HOOKS)
+  assert every_core.num_workers == backends.default_num_workers()
+  every_core.close()
+  hooks = rollouts.EnvironmentHooks(
+    make_env=_two_batch,
+    flatten=ledger._flatten,
+    reset_with_seeds=ledger._reset,
+    episode_metric=_inherited,
+  )
+  _SET_IN_THE_PARENT.append(1)
+  try:
+    with backends.ProcessPoolBackend(hooks, 1) as pool:
+      results = pool.run(PAYLOAD, JOBS)
+  finally:
+    _SET_IN_THE_PARENT.clear()
+  assert {r.metric for r in results} == {0.0}
