@@ -25,7 +25,7 @@ def test_both_drivers_run_the_tasks_one_step_rule():
       'min_up_z',
       'cos(',
       'arccos',
-      'filter_commands',
+      'filter_command',
       'servo_commands',
       'joint_targets_batch(',
     ):

@@ -155,21 +155,13 @@ def test_step_outcome_falls_after_one_second_low(low_before, fallen):
   assert outcome.fallen[0] == fallen
 
 
-def test_filter_commands_hand_worked():
+def test_filter_command_hand_worked():
   # Rahme's 0.7 / 0.3: 0.7 * 1 + 0.3 * -1 = 0.4; 0.7 * 0 + 0.3 * 1 = 0.3.
-  np.testing.assert_allclose(
-    step_rule.filter_commands(
-      np.array([[-1.0, 1.0]]), np.array([[1.0, 0.0]]), 0.7
-    ),
-    [[0.4, 0.3]],
-  )
+  assert step_rule.filter_command(1.0, -1.0, 0.7) == pytest.approx(0.4)
+  assert step_rule.filter_command(0.0, 1.0, 0.7) == pytest.approx(0.3)
   # Weight 0 passes the new action through, weight 1 keeps the old one.
-  np.testing.assert_array_equal(
-    step_rule.filter_commands(np.array([2.0]), np.array([5.0]), 0.0), [2.0]
-  )
-  np.testing.assert_array_equal(
-    step_rule.filter_commands(np.array([2.0]), np.array([5.0]), 1.0), [5.0]
-  )
+  assert step_rule.filter_command(5.0, 2.0, 0.0) == 2.0
+  assert step_rule.filter_command(5.0, 2.0, 1.0) == 5.0
 
 
 def test_state_size_hand_worked():

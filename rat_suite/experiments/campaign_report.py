@@ -271,35 +271,9 @@ def curves_result(
       finished, _ = split(chosen, states)
       if not finished:
         continue
-      trainer = methods_lib.get(method).trainer
-      assert trainer is not None
-      progress = [
-        trainer.progress(runs_lib.run_dir(ctx.root, s))['max_advance']
-        for s in finished
-      ]
-      length = min(len(p) for p in progress)
-      mean, std = statistics.over_seeds([p[:length] for p in progress])
-      curves.append(
-        {
-          'method': method,
-          'task': task,
-          'epochs': list(range(1, length + 1)),
-          'mean': mean.tolist(),
-          'std': std.tolist(),
-          'seeds': len(finished),
-        }
-      )
-      rows += [
-        {
-          'method': method,
-          'task': task,
-          'epoch': e + 1,
-          'max_advance_mean': mean[e],
-          'max_advance_std': std[e],
-          'seeds': len(finished),
-        }
-        for e in range(length)
-      ]
+      curve, curve_rows = paper.training_curve(ctx, finished)
+      curves.append(curve)
+      rows += curve_rows
   if not curves:
     return None
   labels = {name: f'{m.label}' for name, m in methods_lib.METHODS.items()}

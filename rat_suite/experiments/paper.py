@@ -174,6 +174,39 @@ def _chosen_run(ctx: Context, method: str, task: str) -> runs_lib.RunSpec:
   return runs_lib.RunSpec(method, task, best)
 
 
+def training_curve(
+  ctx: Context, seeds: Sequence[runs_lib.RunSpec]
+) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+  """Max advance per epoch of runs of one method and task, mean and std
+  over their seeds, up to the shortest run: the curve and its CSV rows."""
+  method, task = seeds[0].method, seeds[0].task
+  progress = [_trainer(s).progress(_dir(ctx, s)) for s in seeds]
+  length = min(len(p['max_advance']) for p in progress)
+  mean, std = statistics.over_seeds(
+    [p['max_advance'][:length] for p in progress]
+  )
+  curve = {
+    'method': method,
+    'task': task,
+    'epochs': list(range(1, length + 1)),
+    'mean': mean.tolist(),
+    'std': std.tolist(),
+    'seeds': len(seeds),
+  }
+  rows = [
+    {
+      'method': method,
+      'task': task,
+      'epoch': e + 1,
+      'max_advance_mean': mean[e],
+      'max_advance_std': std[e],
+      'seeds': len(seeds),
+    }
+    for e in range(length)
+  ]
+  return curve, rows
+
+
 # ----------------------------------------------------------- experiments --
 def fig5(ctx: Context, specs: Runs) -> dict[str, Any]:
   """Training curves per scene and method (max advance per epoch).
@@ -193,31 +226,10 @@ def fig5(ctx: Context, specs: Runs) -> dict[str, Any]:
       seeds = [s for s in specs if s.method == method and s.task == task]
       if not seeds:
         continue
-      progress = [_trainer(s).progress(_dir(ctx, s)) for s in seeds]
-      length = min(len(p['max_advance']) for p in progress)
-      mean, std = statistics.over_seeds(
-        [p['max_advance'][:length] for p in progress]
-      )
-      curves.append(
-        {
-          'method': method,
-          'task': task,
-          'epochs': list(range(1, length + 1)),
-          'mean': mean.tolist(),
-          'std': std.tolist(),
-        }
-      )
-      rows += [
-        {
-          'method': method,
-          'task': task,
-          'epoch': e + 1,
-          'max_advance_mean': mean[e],
-          'max_advance_std': std[e],
-          'seeds': len(seeds),
-        }
-        for e in range(length)
-      ]
+      curve, curve_rows = training_curve(ctx, seeds)
+      curves.append(curve)
+      rows += curve_rows
+      length = len(curve['epochs'])
       tests = statistics.outcome(
         [measured(ctx, method, s, task) for s in seeds], 'advance_distance'
       )
@@ -226,8 +238,8 @@ def fig5(ctx: Context, specs: Runs) -> dict[str, Any]:
           'method': method,
           'task': task,
           'epochs': length,
-          'final_max_advance_mean': float(mean[-1]),
-          'final_max_advance_std': float(std[-1]),
+          'final_max_advance_mean': float(curve['mean'][-1]),
+          'final_max_advance_std': float(curve['std'][-1]),
           'test_advance': tests,
           'seeds': len(seeds),
         }

@@ -54,14 +54,15 @@ class StepStatus(enum.IntEnum):
   """Some episode ended or a reward is not finite: check the physics."""
 
 
-def filter_commands(
-  actions: np.ndarray, previous: np.ndarray, weight: float
-) -> np.ndarray:
-  """Rahme et al.'s action filter: weight * previous + (1 - weight) * new
-  (their 0.7 and 0.3 is weight 0.7). The state's previous action stays the
-  policy's own output; the filtered command is what the controller gets.
-  (`_commands_kernel` computes the same expression, element by element.)"""
-  return weight * previous + (1.0 - weight) * actions
+def filter_command(previous: float, action: float, weight: float) -> float:
+  """Rahme et al.'s action filter, one value: weight * previous + (1 -
+  weight) * action (their 0.7 and 0.3 is weight 0.7). The state's previous
+  action stays the policy's own output; the filtered command is what the
+  controller gets. Compiled as it stands for `_commands_kernel`."""
+  return weight * previous + (1.0 - weight) * action
+
+
+_filter_command = kernels.jit(filter_command)
 
 
 def _commands_kernel(rows, actions, filter_weight, previous, commands):
@@ -77,9 +78,7 @@ def _commands_kernel(rows, actions, filter_weight, previous, commands):
     i = rows[k]
     for j in range(n):
       if filter_weight > 0.0:
-        command = (
-          filter_weight * previous[i, j] + (1.0 - filter_weight) * actions[k, j]
-        )
+        command = _filter_command(previous[i, j], actions[k, j], filter_weight)
         previous[i, j] = command
         commands[k, j] = command
       else:
