@@ -5,87 +5,70 @@
     time_step = env.reset()
 
 `ALL` lists the task names; `TAGS` and `names_by_tag` group them.
+
+The names below are resolved on first use (PEP 562): `import rat_suite`
+alone imports neither dm_control nor MuJoCo, so a script (`python -m
+rat_suite.scripts.train`) can set its signal handlers before those slow
+imports run, and a Ctrl-C while it starts stops it in one line.
 """
 
+import importlib
+import importlib.util
 import os
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 # With no display and no MUJOCO_GL, dm_control tries GLFW first and prints a
-# GLFWError at import; headless rendering is EGL's job, so choose it here.
+# GLFWError at import; headless rendering is EGL's job, so choose it here,
+# before anything can import dm_control.
 if 'MUJOCO_GL' not in os.environ and not os.environ.get('DISPLAY'):
   os.environ['MUJOCO_GL'] = 'egl'
 
-# pylint: disable=g-import-not-at-top,wrong-import-position
-from dm_control import composer
-import numpy as np
+if TYPE_CHECKING:
+  from rat_suite import environment
+  from rat_suite.suite import ALL
+  from rat_suite.suite import TAGS
+  from rat_suite.suite import load
+  from rat_suite.suite import names_by_tag
+  from rat_suite.tasks.layout import STATE_OBSERVABLES
+  from rat_suite.tasks.layout import flat_state
+  from rat_suite.tasks.layout import state_size
 
-from rat_suite import _registry
-from rat_suite import environment
-from rat_suite import suite as _suite  # Registers the factories.
-from rat_suite import tags
-from rat_suite.tasks.locomotion import STATE_OBSERVABLES
-from rat_suite.tasks.locomotion import flat_state
-from rat_suite.tasks.locomotion import state_size
+# Public name -> the module that defines it.
+_LAZY = {
+  'ALL': 'rat_suite.suite',
+  'TAGS': 'rat_suite.suite',
+  'load': 'rat_suite.suite',
+  'names_by_tag': 'rat_suite.suite',
+  'STATE_OBSERVABLES': 'rat_suite.tasks.layout',
+  'flat_state': 'rat_suite.tasks.layout',
+  'state_size': 'rat_suite.tasks.layout',
+}
 
-del _suite
-
-ALL = tuple(_registry.get_all_names())
-"""Every task name, for `load`."""
-
-TAGS = tuple(_registry.get_tags())
-"""Every tag; `names_by_tag(tag)` lists the tasks that carry it."""
-
-
-def names_by_tag(tag: str) -> tuple[str, ...]:
-  """The task names carrying `tag`; ValueError for an unknown tag."""
-  if tag not in TAGS:
-    raise ValueError(f'Unknown tag {tag!r}; valid tags: {", ".join(TAGS)}.')
-  return tuple(_registry.get_names_by_tag(tag))
+__all__ = [  # noqa: RUF022  (as listed above)
+  'ALL',
+  'TAGS',
+  'load',
+  'names_by_tag',
+  'STATE_OBSERVABLES',
+  'flat_state',
+  'state_size',
+  'environment',
+]
 
 
-def load(
-  name: str,
-  *,
-  controller: Any = 'bezier',
-  seed: int | np.random.RandomState | None = None,
-  **task_kwargs: Any,
-) -> environment.Environment:
-  """Builds a rat_suite environment, like `dm_control.suite.load`.
+def __getattr__(name: str) -> Any:
+  if name in _LAZY:
+    value = getattr(importlib.import_module(_LAZY[name]), name)
+    globals()[name] = value  # Later uses skip this function.
+    return value
+  # A subpackage or module (`rat_suite.environment`, `rat_suite.assets`),
+  # as if the package had imported it: importing it binds it here.
+  if not name.startswith('_') and importlib.util.find_spec(
+    f'{__name__}.{name}'
+  ):
+    return importlib.import_module(f'{__name__}.{name}')
+  raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
 
-  Args:
-    name: A task name from `ALL`, for example 'flat' or 'random'.
-    controller: The action interface: 'bezier' (the paper's 12-D Bezier
-      parameters), 'rahme' (10-D), 'foot_position' (8-D) or 'joint' (8-D),
-      or an `ActionInterface` instance.
-    seed: Seed (or `np.random.RandomState`) of the environment's random state,
-      which draws the terrain and any initial-state noise. None draws one.
-    **task_kwargs: Settings of the task (see `rat_suite.suite`), for example
-      `control_timestep=0.01`, `episode_steps=1000`, `controller_config=...`,
-      `arena_kwargs={'max_height': 0.02}`.
 
-  Returns:
-    A `composer.Environment` (a `dm_env.Environment`; `environment`
-    says what its subclass changes: the observation updater only).
-
-  Raises:
-    ValueError: for an unknown task name or a bad setting.
-  """
-  if name not in ALL:
-    raise ValueError(
-      f'Unknown rat_suite task {name!r}; valid names: {", ".join(ALL)}.'
-    )
-  task = _registry.get_constructor(name)(controller=controller, **task_kwargs)
-  return environment.Environment(
-    task,
-    random_state=seed,
-    strip_singleton_obs_buffer_dim=True,
-    # The task counts steps itself: the settling steps of a reset advance
-    # physics time, and floating-point time would make the last step flaky.
-    time_limit=float('inf'),
-    # MuJoCo's own mj_step, which the fast training rollout also calls, so
-    # both paths produce the same trajectory.
-    legacy_step=False,
-    # Terrain varies by moving geoms in the compiled model, never by
-    # rewriting the MJCF: reset needs no recompile.
-    recompile_mjcf_every_episode=False,
-  )
+def __dir__() -> list[str]:
+  return sorted({*globals(), *__all__})

@@ -16,7 +16,7 @@ def assets_dir() -> pathlib.Path:
   """The folder that holds `rat/rat.xml` and any other model files."""
   try:
     # Only an installed copy has it (setup.cfg's package data).
-    from rat_suite import third_party_assets  # type: ignore[attr-defined]  # pylint: disable=g-import-not-at-top
+    from rat_suite import third_party_assets  # pylint: disable=g-import-not-at-top
   except ImportError:
     return _SOURCE_TREE_ASSETS
   return pathlib.Path(third_party_assets.__file__).resolve().parent

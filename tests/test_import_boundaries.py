@@ -146,3 +146,38 @@ def test_the_rules_see_a_borrowing(tmp_path):
   names = imports_of(probe)
   assert any(_within(n, 'rat_suite.ars') for n in names)
   assert 'mujoco' in names
+
+
+def test_importing_the_package_imports_no_dm_control():
+  # A script's stop handler is set after `import rat_suite` (docs/stops.md):
+  # the slow imports must come after it.
+  import subprocess  # pylint: disable=g-import-not-at-top
+  import sys  # pylint: disable=g-import-not-at-top
+
+  probe = (
+    'import sys, rat_suite\n'
+    'heavy = sorted(m for m in ("dm_control", "mujoco", "numba") '
+    'if m in sys.modules)\n'
+    'print(heavy)\n'
+    'print(rat_suite.state_size(12), "load" in dir(rat_suite))\n'
+    'print(rat_suite.ALL)\n'
+  )
+  result = subprocess.run(
+    [sys.executable, '-c', probe],
+    capture_output=True,
+    text=True,
+    check=True,
+    cwd=ROOT,
+  )
+  assert result.stdout.splitlines() == [
+    '[]',
+    '27 True',
+    "('flat', 'planks', 'hills', 'logs', 'random')",
+  ]
+  import rat_suite  # pylint: disable=g-import-not-at-top
+
+  with pytest.raises(AttributeError) as caught:
+    rat_suite.no_such_name  # noqa: B018
+  assert (
+    str(caught.value) == "module 'rat_suite' has no attribute 'no_such_name'"
+  )

@@ -428,6 +428,79 @@ def test_sigterm_stops_the_reproduce_runner_and_releases_its_lock(tmp_path):
   assert not (run / 'training.lock').exists()
 
 
+def _catches(pid: int, signum: int) -> bool:
+  """Whether `pid` has a handler of its own for `signum` (/proc's SigCgt)."""
+  try:
+    with open(f'/proc/{pid}/status') as f:
+      for line in f:
+        if line.startswith('SigCgt:'):
+          return bool(int(line.split()[1], 16) >> (signum - 1) & 1)
+  except OSError:
+    pass
+  return False
+
+
+@pytest.mark.parametrize('signum', [signal.SIGTERM, signal.SIGINT])
+def test_a_stop_while_the_script_imports_is_one_line(tmp_path, signum):
+  workdir, started = _start_ars(tmp_path)
+  with started as script:
+    # Python catches SIGINT from the start, SIGTERM only once the scripts'
+    # package has set its handler; the imports after it (dm_control, MuJoCo,
+    # the trainer) take a second or more, the wait here milliseconds.
+    _wait_until(
+      lambda: (
+        _catches(script.pid, signal.SIGTERM)
+        or script.process.poll() is not None
+      ),
+      30,
+      'the start handler',
+    )
+    script.stop(signum)
+  stderr = script.stderr()
+  assert script.process.returncode == 128 + signum, stderr
+  assert 'Traceback' not in stderr, stderr
+  command = stops.resume_command(
+    'rat_suite.scripts.train', [*_ARS_ARGS, f'--workdir={workdir}']
+  )
+  assert stderr.splitlines() == [
+    f'rat_suite: stopped by {signal.Signals(signum).name} while starting; '
+    f'nothing had run. Run again: {command}'
+  ]
+  assert not workdir.exists()
+
+
+def test_the_start_handler_is_only_for_a_script_run_as_main(monkeypatch):
+  for argv0, orig_argv, module in (
+    (
+      '-m',
+      ['python', '-m', 'rat_suite.scripts.train', '-m', 'x'],
+      'rat_suite.scripts.train',
+    ),
+    (
+      '-m',
+      ['python', '-X', 'importtime', '-m', 'rat_suite.scripts.evaluate'],
+      'rat_suite.scripts.evaluate',
+    ),
+    ('-m', ['python', '-m', 'pytest', '-m', 'rat_suite.scripts.train'], None),
+    # Once the module runs, sys.argv[0] is its path.
+    (
+      '/x/rat_suite/scripts/train.py',
+      ['python', '-m', 'rat_suite.scripts.train'],
+      None,
+    ),
+    ('tool.py', ['python', 'tool.py', '-m', 'rat_suite.scripts.train'], None),
+    ('-c', ['python', '-c', 'pass'], None),
+  ):
+    monkeypatch.setattr(sys, 'argv', [argv0])
+    monkeypatch.setattr(sys, 'orig_argv', orig_argv)
+    assert stops.launched_script() == module, orig_argv
+  # This process (pytest) imported the scripts' package: no handler of its
+  # own for SIGTERM came with it.
+  import rat_suite.scripts  # noqa: F401  # pylint: disable=g-import-not-at-top,unused-import
+
+  assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
 # --- The signal handling itself, in this process --------------------------
 
 

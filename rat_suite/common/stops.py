@@ -136,6 +136,55 @@ def handling_signals() -> Iterator[None]:
         signal.signal(s, handler)
 
 
+def launched_script() -> str | None:
+  """The module `python -m rat_suite.scripts.<name>` is starting, else None.
+
+  Python sets `sys.argv[0]` to '-m' while it imports the module's packages
+  (then to the module's path); its own options, '-m' among them, come
+  first in `sys.orig_argv`.
+  """
+  if sys.argv[:1] != ['-m']:
+    return None
+  argv = sys.orig_argv
+  module = argv[argv.index('-m') + 1] if '-m' in argv[:-1] else ''
+  return module if module.startswith('rat_suite.scripts.') else None
+
+
+def handle_signals_while_starting(module: str) -> None:
+  """Until absl calls `module`'s `main`: SIGTERM and SIGINT end it in one line.
+
+  A script's imports (dm_control, MuJoCo, numba) take seconds; a stop then
+  says so in one line and exits with 128 + the signal's number. The
+  previous handlers come back just before `main` runs (absl's
+  `call_after_init`), where `script_exit` takes over.
+  """
+  # Imported here: the rest of this module does not need absl.
+  from absl import app  # pylint: disable=g-import-not-at-top
+
+  command = resume_command(module)
+
+  def stop_while_starting(signum: int, frame) -> None:
+    # Nothing has run yet: no file written, no worker started, so ending
+    # the process here loses nothing; a KeyboardInterrupt would print the
+    # import machinery's traceback instead.
+    del frame
+    print(
+      f'rat_suite: stopped by {signal.Signals(signum).name} while starting; '
+      f'nothing had run. Run again: {command}',
+      file=sys.stderr,
+      flush=True,
+    )
+    os._exit(128 + signum)
+
+  previous = {s: signal.signal(s, stop_while_starting) for s in SIGNALS}
+
+  def restore() -> None:
+    for s, handler in previous.items():
+      signal.signal(s, handler)
+
+  app.call_after_init(restore)
+
+
 def _interpreter() -> str:
   """'python' when that names this interpreter on PATH, else its path."""
   name = os.path.basename(sys.executable)

@@ -17,13 +17,13 @@ naming the file and the cause, and exit status 1.
 
 from absl import app
 from absl import flags
-from ml_collections import config_flags
 
+from rat_suite import scripts
 from rat_suite import training
 from rat_suite.ars import trainer
 from rat_suite.common import stops
 
-_CONFIG = config_flags.DEFINE_config_file(
+_CONFIG = scripts.define_config_file(
   'config',
   'configs/ars_bezier.py',
   'An ARS config file (see configs/); '

@@ -19,13 +19,13 @@ and the cause, and exit status 1.
 
 from absl import app
 from absl import flags
-from ml_collections import config_flags
 
+from rat_suite import scripts
 from rat_suite.common import stops
 from rat_suite.ppo import checkpoint
 from rat_suite.ppo import rat_env
 
-_CONFIG = config_flags.DEFINE_config_file(
+_CONFIG = scripts.define_config_file(
   'config',
   'configs/ppo_joint.py',
   'A PPO config file (configs/ppo_*.py); '
