@@ -383,3 +383,200 @@ def test_a_dm_env_policy_is_a_batch_of_one(monkeypatch):
     act(dm_env.restart({'x': np.array([1.5])})), np.zeros(5)
   )
   assert seen == [True, False]
+
+
+def test_the_summary_averages_each_axis_over_episodes():
+  # Two episodes, so a mean over the wrong axis has the wrong length.
+  summary = evaluation.summary([_episode(1.0), _episode(3.0)])
+  assert summary['accelerometer_std'] == [2.0, 4.0, 6.0]
+
+
+def test_chosen_policy_takes_the_best_policy_by_default(tmp_path):
+  path = _checkpoint(tmp_path)
+  chosen = evaluation.chosen_policy(path, None)
+  assert chosen.label == f'{path} (best)'
+  np.testing.assert_array_equal(chosen.theta, np.full((4, 2), 2.0))
+
+
+def test_evaluate_runs_test_episode_0_of_seed_0_by_default(monkeypatch):
+  factories = []
+
+  def factory(**kwargs):
+    factories.append(kwargs)
+    return lambda: _ScriptedEnv(type('F', (), kwargs))
+
+  monkeypatch.setattr(training, 'RatEnvFactory', factory)
+  monkeypatch.setattr(
+    layout, 'flat_state', lambda observation, _: observation['x']
+  )
+  results = evaluation.evaluate(_Doubling(), 'flat')
+  from rat_suite.common import seeding  # pylint: disable=g-import-not-at-top
+
+  assert factories[-1]['batch_size'] == 1
+  assert _ScriptedEnv.last.calls[0] == ('reset', [seeding.test_seed(0, 0)])
+  assert [r.advance_distance for r in results] == [6.0]  # 2 (0 + 1 + 2).
+
+
+class _LinearOnStates:
+  """Like a trained policy: it needs states of its own size."""
+
+  label = 'sized'
+  controller = 'bezier'
+  controller_config = {}  # noqa: RUF012
+  task_kwargs = {}  # noqa: RUF012
+
+  def actions(self, states, action_size):
+    assert action_size == 2
+    return np.repeat(states.sum(axis=1, keepdims=True), 2, axis=1)
+
+
+def test_no_phases_in_the_state_unless_the_task_asks(monkeypatch):
+  seen = []
+
+  def flat_state(observation, include_phases):
+    seen.append(include_phases)
+    return np.asarray(observation['x'])
+
+  monkeypatch.setattr(
+    training,
+    'RatEnvFactory',
+    lambda **kwargs: lambda: _ScriptedEnv(type('F', (), kwargs)),
+  )
+  monkeypatch.setattr(layout, 'flat_state', flat_state)
+  evaluation.evaluate(_LinearOnStates(), 'flat', episodes=2)
+  assert seen == [False] * 3  # LENGTHS[:2] = 3, 1: three steps.
+  act = evaluation.dm_env_policy(
+    _LinearOnStates(), dm_env.specs.Array((2,), np.float64)
+  )
+  act(dm_env.restart({'x': np.array([1.0])}))
+  assert seen[-1] is False
+
+
+class _FakePpoCheckpoint:
+  def __init__(self, config):
+    self.config = config
+
+
+def _ppo_file(tmp_path):
+  """A file that `ppo.checkpoint.is_checkpoint` takes for a PPO checkpoint."""
+  import zipfile  # pylint: disable=g-import-not-at-top
+
+  from rat_suite.ppo import checkpoint as ppo_checkpoint  # pylint: disable=g-import-not-at-top
+
+  path = str(tmp_path / 'ppo.zip')
+  with zipfile.ZipFile(path, 'w') as archive:
+    archive.writestr(ppo_checkpoint._META, '{}')  # pylint: disable=protected-access
+  assert ppo_checkpoint.is_checkpoint(path)
+  return path
+
+
+def test_a_ppo_checkpoints_policy_and_settings(tmp_path, monkeypatch):
+  pytest.importorskip('stable_baselines3', reason='needs the [ppo] extra')
+  from rat_suite.ppo import trainer as ppo_trainer  # pylint: disable=g-import-not-at-top
+
+  config = training.default_config('joint', 'flat').to_dict()
+  config['env']['episode_steps'] = 55
+  config['controller_config'] = {'gain': 0.5}
+  loaded = []
+
+  def load_policy(path):
+    loaded.append(path)
+    return (lambda states: 3.0 * states[:, :2]), _FakePpoCheckpoint(config)
+
+  monkeypatch.setattr(ppo_trainer, 'load_policy', load_policy)
+  path = _ppo_file(tmp_path)
+  for which in ('best', 'last'):  # A PPO run keeps its last policy only.
+    policy = evaluation.from_checkpoint(path, which)
+    assert isinstance(policy, evaluation.PpoPolicy)
+    assert policy.label == f'{path} (PPO, last)'
+    assert policy.controller == 'joint'
+    assert policy.controller_config == {'gain': 0.5}
+    assert policy.task_kwargs['episode_steps'] == 55
+    assert 'arena_kwargs' not in policy.task_kwargs
+    np.testing.assert_array_equal(
+      policy.actions(np.array([[1.0, 2.0, 7.0]]), 8), [[3.0, 6.0]]
+    )
+  assert loaded == [path, path]
+  with pytest.raises(ValueError) as caught:
+    evaluation.from_checkpoint(path, 'worst')
+  assert str(caught.value) == "which must be 'best' or 'last', got 'worst'."
+
+
+def test_a_ppo_checkpoint_without_a_usable_config_is_named(
+  tmp_path, monkeypatch
+):
+  pytest.importorskip('stable_baselines3', reason='needs the [ppo] extra')
+  from rat_suite.ppo import checkpoint as ppo_checkpoint  # pylint: disable=g-import-not-at-top
+  from rat_suite.ppo import trainer as ppo_trainer  # pylint: disable=g-import-not-at-top
+
+  monkeypatch.setattr(
+    ppo_trainer,
+    'load_policy',
+    lambda path: (None, _FakePpoCheckpoint({'seed': 1})),
+  )
+  path = _ppo_file(tmp_path)
+  with pytest.raises(ppo_checkpoint.CheckpointError) as caught:
+    evaluation.from_ppo_checkpoint(path)
+  message = str(caught.value)
+  assert message.startswith(f'{path} holds no usable training config (')
+  assert 'KeyError("\'env\'")' in message and message.endswith(').')
+
+
+class _FakeLoad:
+  """`rat_suite.load` in the viewer's place: records its calls."""
+
+  def __init__(self):
+    self.calls = []
+
+  def __call__(self, task, **kwargs):
+    self.calls.append((task, kwargs))
+    size = 8 if kwargs.get('controller') == 'joint' else 12
+    return type(
+      'Env',
+      (),
+      {'action_spec': lambda self: dm_env.specs.Array((size,), np.float64)},
+    )()
+
+
+def test_the_viewers_environment_and_policy(tmp_path, monkeypatch):
+  fake = _FakeLoad()
+  monkeypatch.setattr(rat_suite, 'load', fake)
+  monkeypatch.setattr(
+    layout,
+    'flat_state',
+    lambda observation, include_phases: np.asarray(observation['x']),
+  )
+  # Its own sliders: no policy, the chosen controller.
+  loader, agent = evaluation.viewer_inputs('hills', 'joint', 'none', None, 3)
+  assert agent is None
+  loader()
+  assert fake.calls == [('hills', {'controller': 'joint', 'seed': 3})]
+  # The zero action, sized by the environment's action spec.
+  loader, agent = evaluation.viewer_inputs('logs', 'joint', 'zero', None, 4)
+  np.testing.assert_array_equal(
+    agent(dm_env.restart({'x': np.zeros(3)})), np.zeros(8)
+  )
+  fake.calls.clear()
+  loader()
+  assert fake.calls == [
+    ('logs', {'controller': 'joint', 'controller_config': None, 'seed': 4})
+  ]
+  # A checkpoint overrides --policy and --controller: the training run's
+  # controller, its settings and its best policy.
+  config = training.default_config('bezier', 'flat')
+  config.controller_config.convention = 'table_ii'
+  config.env.episode_steps = 66
+  path = _checkpoint(tmp_path, config)
+  fake.calls.clear()
+  loader, agent = evaluation.viewer_inputs('flat', 'joint', 'zero', path, 5)
+  loader()
+  task, kwargs = fake.calls[-1]
+  assert task == 'flat'
+  assert kwargs['controller'] == 'bezier'
+  assert kwargs['controller_config']['convention'] == 'table_ii'
+  assert (kwargs['seed'], kwargs['episode_steps']) == (5, 66)
+  best = evaluation.from_checkpoint(path)
+  state = np.array([0.5, -1.0, 2.0, 0.25])
+  np.testing.assert_array_equal(
+    agent(dm_env.restart({'x': state})), best.actions(state[None], 2)[0]
+  )

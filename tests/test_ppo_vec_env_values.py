@@ -263,3 +263,41 @@ def test_what_sb3_asks_beyond_stepping():
     "The episodes share one batched environment: call 'reset' on it "
     '(batched_env).'
   )
+
+
+class _OneRat:
+  """One rat: an action spec whose batch has a single row."""
+
+  def action_spec(self):
+    return specs.BoundedArray(
+      (1, 2), np.float64, minimum=[-0.5, -2.0], maximum=[0.5, 3.0]
+    )
+
+  def observation_spec(self):
+    return {'x': specs.Array((1, 3), np.float64)}
+
+
+def test_the_spaces_of_one_rat_and_of_three():
+  venv = vec_env.BatchedVecEnv(_OneRat(), _flatten)
+  assert venv.num_envs == 1
+  np.testing.assert_array_equal(venv.action_space.low, [-0.5, -2.0])
+  np.testing.assert_array_equal(venv.action_space.high, [0.5, 3.0])
+  assert venv.observation_space.shape == (3,)
+  np.testing.assert_array_equal(venv.observation_space.low, [-np.inf] * 3)
+  np.testing.assert_array_equal(venv.observation_space.high, [np.inf] * 3)
+  venv = vec_env.BatchedVecEnv(Scripted(), _flatten)
+  assert venv.observation_space.shape == (2,)
+  assert venv.observation_space.dtype == np.float32
+  np.testing.assert_array_equal(venv.observation_space.low, [-np.inf] * 2)
+  assert venv.action_space.dtype == np.float32
+  np.testing.assert_array_equal(venv.action_space.low, [-1.0, -2.0])
+  np.testing.assert_array_equal(venv.action_space.high, [1.0, 3.0])
+
+
+def test_the_wall_time_is_rounded_to_the_microsecond(clock):
+  venv = vec_env.BatchedVecEnv(Scripted(), _flatten)
+  venv.reset()
+  clock.now = 1000.123456789
+  _, _, dones, infos = venv.step(np.ones((B, 2)))
+  assert dones[0]  # Rat 0's first episode is one step long.
+  assert infos[0]['episode']['t'] == 0.123457
