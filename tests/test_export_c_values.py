@@ -294,3 +294,204 @@ def test_write_files_names_and_the_example(tmp_path):
     'rat_policy.h',
     'rat_policy_example.c',
   ]
+
+
+def _lines(text):
+  return text.split('\n')
+
+
+def test_every_field_of_the_header_of_a_curve_policy():
+  policy = _policy(std_floor=0.25, control_timestep_s=0.004)
+  policy = c_policy.PolicyToExport(
+    policy.settings, policy.theta, policy.mean, policy.inv_std, ()
+  )
+  header = _lines(c_policy.render(policy, 'float')['rat_policy.h'])
+  for line in (
+    ' * (source not recorded)',
+    ' *   n = (state - mean) * inv_std          the normaliser (std floor '
+    '0.25)',
+    ' *   a = tanh(theta^T n)                   the policy, 12 values',
+    ' *   foot targets = curve(a, leg phase), 2-link IK -> servo targets',
+    ' * float arithmetic, no heap, only <math.h>; nothing keeps state between',
+    ' * Controller settings (bezier):',
+    ' * continuity = none',
+    ' * convention = authors',
+    ' * duty_factor = 0.5',
+    ' * k = 0.03',
+    ' * period_s = 0.8',
+    ' * phase_offsets = [0.0, 1.0, 1.0, 0.0]',
+    '#define RAT_POLICY_CONTROLLER "bezier"',
+    '#define RAT_POLICY_STATE_SIZE 27',
+    '#define RAT_POLICY_ACTION_SIZE 12',
+    '#define RAT_POLICY_NUM_JOINTS 8',
+    '#define RAT_POLICY_NUM_LEGS 4',
+    '#define RAT_POLICY_CONTROL_TIMESTEP_S 0.004',
+    '#define RAT_POLICY_GAIT_PERIOD_S 0.8',
+    '#define RAT_POLICY_DUTY_FACTOR 0.5',
+  ):
+    assert line in header, line
+  start = header.index('#define RAT_POLICY_JOINT_NAMES \\')
+  assert header[start + 1 : start + 3] == [
+    '  {"fl_hip", "fl_knee", "fr_hip", "fr_knee", \\',
+    '   "rl_hip", "rl_knee", "rr_hip", "rr_knee"}',
+  ]
+  double = _lines(c_policy.render(_policy(), 'double')['rat_policy.h'])
+  assert (
+    ' * double arithmetic, no heap, only <math.h>; nothing keeps state '
+    'between' in double
+  )
+
+
+def test_the_header_of_a_joint_policy_and_of_one_with_phases():
+  joint = c_policy.PolicyToExport(
+    c_policy.ExportSettings(
+      controller='joint',
+      controller_config={},
+      std_floor=1e-7,
+      include_phases=False,
+      control_timestep_s=0.002,
+      velocity_weight=4.0,
+      velocity_threshold=0.35,
+      overspeed_penalty=0.1,
+    ),
+    np.zeros((23, 8)),
+    np.zeros(23),
+    np.ones(23),
+  )
+  header = _lines(c_policy.render(joint, 'float')['rat_policy.h'])
+  assert ' *   servo targets = joint range mid + half range * a' in header
+  assert ' * Controller settings (joint):' in header
+  assert '#define RAT_POLICY_CONTROLLER "joint"' in header
+  assert '#define RAT_POLICY_ACTION_SIZE 8' in header
+  phased = _lines(c_policy.render(_policy(True, 31), 'float')['rat_policy.h'])
+  start = phased.index(
+    ' * With include_phases, fill LEG_PHASES with rat_policy_leg_phases(time_s)'
+  )
+  assert phased[start + 1] == ' * before each step.'
+
+
+def test_the_source_comments_name_the_floor_and_the_curve_layout():
+  source = _lines(
+    c_policy.render(_policy(std_floor=0.25), 'float')['rat_policy.c']
+  )
+  assert (
+    ' * inv_std is 1 where the training statistics had a std below 0.25. */'
+    in source
+  )
+  # SWING_POINTS = 12 control points: x at [0, 12), y at [12, 24).
+  assert (
+    ' *   [0, 12) swing control points x, [12, 24) their y (Table I)' in source
+  )
+  assert ' *   [24] stance half stride L, [25] stance depth (Eq. 5)' in source
+  assert (
+    " *   [26, 34) (x, y) of each leg's base point: neutral point + residuals */"
+    in source
+  )
+
+
+def test_an_array_line_may_reach_column_80_with_its_space():
+  # 4 columns of indent and ten '1.125, ' (7 each) make 74; '2.25,' and its
+  # space end at column 80 exactly: still on the line (79 once the space
+  # is dropped). '3.0,' would end at 85: the next line.
+  text = c_policy._array([1.125] * 10 + [2.25, 3.0], 'double')
+  assert _lines(text) == ['    ' + '1.125, ' * 10 + '2.25,', '    3.0']
+
+
+def test_comment_lines_wrap_at_76_columns_by_default():
+  words = ' '.join(['abcd'] * 15)  # 74 columns; ' xy' would make 77.
+  assert c_policy._comment_lines([f'{words} xy']) == f' * {words}\n * xy'
+  assert c_policy._comment_lines([f'{words} x']) == f' * {words} x'
+
+
+def test_a_state_entry_the_export_does_not_know_is_named(monkeypatch):
+  import rat_suite  # pylint: disable=g-import-not-at-top
+
+  monkeypatch.setattr(
+    rat_suite, 'STATE_OBSERVABLES', (*rat_suite.STATE_OBSERVABLES, 'wind')
+  )
+  with pytest.raises(ValueError) as caught:
+    c_policy._state_layout(12, False)
+  assert str(caught.value) == (
+    "The state holds 'wind', which the C export does not know: describe it "
+    'in _STATE_ENTRIES.'
+  )
+
+
+class _Clock:
+  period_s, duty_factor, offsets = 0.5, 0.25, (0.0, 1.0, 1.0, 0.0)
+
+
+class _FakeJointInterface:
+  """An interface the export knows by name, with joint targets of our own."""
+
+  def __init__(self, name, targets):
+    from rat_suite.export.c_policy import LEGS  # pylint: disable=g-import-not-at-top
+
+    self.name, self.geometry, self.action_size = name, LEGS, 2
+    self.clock = _Clock()
+    self.joint_targets = lambda a, time_s: targets(a)
+
+
+def test_the_tables_of_an_interface_by_hand():
+  tables = c_policy.controller_tables(
+    _FakeJointInterface(
+      'joint', lambda a: np.array([2 * a[0] + 1, a[1], 0, 0, 0, 0, 0, -a[0]])
+    )
+  )
+  assert tables.name == 'joint' and not tables.uses_curve
+  np.testing.assert_array_equal(
+    tables.matrix,
+    [[2, 0], [0, 1], [0, 0], [0, 0], [0, 0], [0, 0], [0, 0], [-1, 0]],
+  )
+  np.testing.assert_array_equal(tables.offset, [1, 0, 0, 0, 0, 0, 0, 0])
+  assert (tables.period_s, tables.duty_factor) == (0.5, 0.25)
+  assert tables.cycle_shifts == (0.0, 0.5, 0.5, 0.0)
+  with pytest.raises(ValueError) as caught:
+    c_policy.controller_tables(
+      _FakeJointInterface('joint', lambda a: np.tanh(a).repeat(4))
+    )
+  assert str(caught.value) == (
+    'The controller is not affine in the action: it cannot be exported as a '
+    'table.'
+  )
+  with pytest.raises(ValueError) as caught:
+    c_policy.controller_tables(_FakeJointInterface('wings', lambda a: a))
+  assert str(caught.value) == "No C export for controller 'wings'."
+
+
+def test_a_curve_with_the_wrong_number_of_points_is_named():
+  curve = type('Curve', (), {'swing_points': np.zeros((5, 2))})()
+  with pytest.raises(ValueError) as caught:
+    c_policy._curve_vector(curve, None)
+  assert str(caught.value) == (
+    'Expected 12 swing control points, got shape (5, 2).'
+  )
+
+
+def test_a_config_from_before_the_action_filter_exports():
+  config = _config()
+  del config['env']['action_filter']
+  assert c_policy.settings_from_config(config).controller == 'bezier'
+  with pytest.raises(ValueError) as caught:
+    c_policy.settings_from_config(
+      _config(**{'controller_config.continuity': 'at_lift_off'})
+    )
+  assert str(caught.value) == (
+    'The C export has no controller_config.continuity=at_lift_off (ablation '
+    'settings); it exports the default controller step (action filter 0, '
+    'continuity none or tie_swing_ends, convention authors or table_ii).'
+  )
+
+
+def test_from_arrays_floors_the_std_at_the_runs_floor():
+  settings = _policy(std_floor=0.5).settings
+  stats = normalizer.ObservationStats(
+    5.0, np.array([1.0, 2.0]), np.array([0.16, 4.0])
+  )
+  policy = c_policy.PolicyToExport.from_arrays(
+    settings, [[1, 2], [3, 4]], stats, ['a']
+  )
+  # Sample variances 0.04 and 1 (n - 1 = 4): std 0.2 is under the floor.
+  np.testing.assert_array_equal(policy.inv_std, [1.0, 1.0])
+  np.testing.assert_array_equal(policy.mean, [1.0, 2.0])
+  assert policy.theta.dtype == np.float64 and policy.source == ('a',)
