@@ -1,0 +1,197 @@
+"""The batched environment's bookkeeping by value: its specs, and the
+metrics and gait report of each rat's own episode, for rats whose episodes
+are at different steps (stepped as subsets) and after an auto-reset.
+
+The metrics are worked out here from the episode's recorded arrays (the
+step rule's, `env.rule.episode`), and the gait report's inputs are read
+from each rat's own model: what must hold for the second episode of a rat
+and for a rat that was stepped less often than its neighbours.
+"""
+
+import dm_env
+import numpy as np
+import pytest
+
+import rat_suite
+from rat_suite import batched
+from rat_suite import metrics as metrics_lib
+from rat_suite.control import fixed_policies
+from rat_suite.tasks import layout
+
+STEPS = 6  # Steps an episode.
+
+
+def _env(batch_size=3, **settings):
+  return batched.BatchedLocomotion(
+    lambda: rat_suite.load(
+      'flat', episode_steps=STEPS, randomisation='sim2real', **settings
+    ),
+    batch_size,
+    seed=5,
+    record_gait=True,
+  )
+
+
+def test_the_specs_of_three_rats():
+  env = _env()
+  assert env.observation_spec() == {
+    name: dm_env.specs.Array((3, size), np.float64, name)
+    for name, size in (
+      ('prev_action', 12),
+      ('prev_reward', 1),
+      ('rat/sensors_world_linvel', 3),
+      ('rat/sensors_gyro', 3),
+      ('rat/sensors_framequat', 4),
+      ('rat/sensors_foot_touch', 4),
+    )
+  }
+  action = env.action_spec()
+  assert (action.shape, action.dtype, action.name) == (
+    (3, 12),
+    np.float64,
+    'action',
+  )
+  np.testing.assert_array_equal(action.minimum, -1.0)
+  np.testing.assert_array_equal(action.maximum, 1.0)
+  assert env.reward_spec() == dm_env.specs.Array((3,), np.float64, 'reward')
+  discount = env.discount_spec()
+  assert (discount.shape, discount.dtype, discount.name) == (
+    (3,),
+    np.float64,
+    'discount',
+  )
+  assert (discount.minimum, discount.maximum) == (0.0, 1.0)
+  joint = batched.BatchedLocomotion(
+    lambda: rat_suite.load('flat', controller='joint', include_phases=True), 2
+  )
+  assert joint.action_spec().shape == (2, 8)
+  assert joint.observation_spec()['leg_phases'].shape == (2, 4)
+
+
+def _by_hand(env, i):
+  """Rat i's metrics, from its episode's arrays."""
+  episode = env.rule.episode
+  t = int(episode.step_counts[i])
+  along = (episode.positions[i, : t + 1] - episode.positions[i, 0]) @ [1, 0]
+  return dict(
+    steps=t,
+    advance_distance=along[-1],
+    max_advance=along.max(),
+    accelerometer_std=tuple(episode.accelerations[i, :t].std(axis=0)),
+    duration_s=t * 0.002,
+    fell=bool(episode.fell[i]),
+  )
+
+
+def _assert_metrics(env, i):
+  got = env.episode_metrics(i)
+  for name, value in _by_hand(env, i).items():
+    np.testing.assert_allclose(getattr(got, name), value, err_msg=name)
+
+
+def test_each_rats_own_episode_at_its_own_step():
+  env = _env()
+  action = fixed_policies.pure_bezier_action('authors')
+  env.reset()
+  # Rat 0 takes 4 steps, rat 1 two, rat 2 one.
+  for ids in ([0, 1, 2], [0, 1], [0], [0]):
+    env.step(np.repeat(action[None], len(ids), axis=0), ids)
+  assert [env.episode_steps_taken(i) for i in range(3)] == [4, 2, 1]
+  for i in range(3):
+    _assert_metrics(env, i)
+  assert env.episode_metrics(0).advance_distance != (
+    env.episode_metrics(1).advance_distance
+  )
+  # Rat 0 ends its episode, then starts the next: its metrics are of the
+  # episode that ended until the first step of the new one.
+  env.step(np.repeat(action[None], 2, axis=0), [0, 2])
+  last = env.step(action[None], [0])
+  assert last.step_type[0] == dm_env.StepType.LAST
+  ended = env.episode_metrics(0)
+  assert ended.steps == STEPS
+  _assert_metrics(env, 0)
+  first = env.step(action[None], [0])
+  assert first.step_type[0] == dm_env.StepType.FIRST
+  env.step(action[None], [0])
+  assert env.episode_steps_taken(0) == 1
+  _assert_metrics(env, 0)
+  assert env.episode_metrics(0).steps == 1
+  for i in (1, 2):
+    _assert_metrics(env, i)
+
+
+def test_the_gait_report_reads_each_rats_own_trace_and_model(monkeypatch):
+  env = _env()
+  action = fixed_policies.pure_bezier_action('authors')
+  env.reset()
+  for ids in ([0, 1, 2], [0, 2], [2]):
+    env.step(np.repeat(action[None], len(ids), axis=0), ids)
+  calls = {}
+
+  def shaft_torques(forces, velocities, damping, gear_slope, gear_limit):
+    calls['torques'] = (forces, velocities, damping, gear_slope, gear_limit)
+    return np.full_like(forces, 7.0)
+
+  def gait_realism(*args):
+    calls['gait'] = args
+    return 'report'
+
+  monkeypatch.setattr(metrics_lib, 'shaft_torques', shaft_torques)
+  monkeypatch.setattr(metrics_lib, 'gait_realism', gait_realism)
+  nominal = env.task.nominal
+  for i, t in ((1, 1), (2, 3), (0, 2)):
+    assert env.gait_realism(i) == 'report'
+    trace = env.rule.episode.gait[i, :t]
+    model = env._models[i]  # pylint: disable=protected-access
+    forces, velocities, damping, slope, limit = calls['torques']
+    np.testing.assert_array_equal(
+      forces, trace[:, layout.READING['actuator_forces']]
+    )
+    np.testing.assert_array_equal(
+      velocities, trace[:, layout.READING['joint_velocities']]
+    )
+    np.testing.assert_array_equal(damping, model.dof_damping[nominal.dof_ids])
+    np.testing.assert_array_equal(
+      slope, model.actuator_biasprm[nominal.gear_ids, 2]
+    )
+    np.testing.assert_array_equal(
+      limit, model.actuator_forcerange[nominal.gear_ids, 1]
+    )
+    angles, speeds, torques, touch, feet, dt, mass, distance, max_speed = calls[
+      'gait'
+    ]
+    np.testing.assert_array_equal(
+      angles, trace[:, layout.READING['joint_angles']]
+    )
+    np.testing.assert_array_equal(speeds, velocities)
+    np.testing.assert_array_equal(torques, np.full((t, 8), 7.0))
+    np.testing.assert_array_equal(touch, trace[:, layout.READING['foot_touch']])
+    np.testing.assert_array_equal(
+      feet, trace[:, layout.READING['foot_positions']].reshape(t, 4, 3)
+    )
+    assert dt == 0.002
+    assert mass == pytest.approx(float(model.body_mass[nominal.body_ids].sum()))
+    assert distance == env.episode_metrics(i).advance_distance
+    assert max_speed == env.task.walker.servo.max_speed
+  # The rats' models differ (sim2real draws each rat's own masses).
+  masses = [float(m.body_mass[nominal.body_ids].sum()) for m in env._models]  # pylint: disable=protected-access
+  assert len(set(masses)) == 3
+
+
+def test_the_gait_report_needs_the_record_and_a_step():
+  env = _env(batch_size=2)
+  env.reset()
+  with pytest.raises(ValueError) as caught:
+    env.gait_realism(1)
+  assert str(caught.value) == (
+    "Rat 1's episode has no step yet: the gait-realism report needs at "
+    'least one.'
+  )
+  plain = batched.BatchedLocomotion(lambda: rat_suite.load('flat'), 1)
+  plain.reset()
+  plain.step(np.zeros((1, 12)))
+  with pytest.raises(ValueError) as caught:
+    plain.gait_realism(0)
+  assert str(caught.value) == (
+    'Build the environment with record_gait=True for the gait-realism report.'
+  )
