@@ -81,3 +81,36 @@ def test_a_copy_keeps_bytes_and_times_and_a_missing_source_names_itself(
   with pytest.raises(FileNotFoundError, match='missing.npz'):
     run_files.copy_atomically(missing, destination)
   assert sorted(os.listdir(tmp_path)) == ['checkpoint.npz', 'copy.npz']
+
+
+def test_a_c_export_that_fails_mid_write_leaves_the_last_files(
+  tmp_path, monkeypatch
+):
+  from test_export_c_values import _policy  # pylint: disable=g-import-not-at-top
+
+  from rat_suite.export import c_policy  # pylint: disable=g-import-not-at-top
+
+  out = str(tmp_path / 'c')
+  c_policy.write_files(_policy(), out, 'double')
+  before = {n: open(os.path.join(out, n)).read() for n in os.listdir(out)}
+  assert sorted(before) == ['rat_policy.c', 'rat_policy.h']
+  real_write = run_files.write_atomically
+
+  def full_at_the_source(path, write, binary=False):
+    if path.endswith('.c'):
+      return real_write(path, lambda f: (f.write('/* half'), _full_disk()))
+    return real_write(path, write, binary)
+
+  monkeypatch.setattr(run_files, 'write_atomically', full_at_the_source)
+  with pytest.raises(
+    run_files.WriteError, match=r'rat_policy\.c: No space left'
+  ):
+    c_policy.write_files(_policy(std_floor=0.5), out, 'float')
+  # The header is the new one; the source is the last complete one.
+  assert sorted(os.listdir(out)) == ['rat_policy.c', 'rat_policy.h']
+  assert (
+    open(os.path.join(out, 'rat_policy.c')).read() == before['rat_policy.c']
+  )
+  assert (
+    open(os.path.join(out, 'rat_policy.h')).read() != before['rat_policy.h']
+  )

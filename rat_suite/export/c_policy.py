@@ -51,6 +51,7 @@ import rat_suite
 from rat_suite import training
 from rat_suite.ars import checkpoint as checkpoint_lib
 from rat_suite.ars import normalizer
+from rat_suite.common import run_files
 from rat_suite.control import curve_layout
 from rat_suite.control import fast_path
 from rat_suite.control import interfaces
@@ -647,8 +648,10 @@ def write_files(
   os.makedirs(output_dir, exist_ok=True)
   paths = []
   for name, text in files.items():
+    text.encode('ascii')  # Plain C: a character beyond ASCII is a bug here.
     path = os.path.join(output_dir, name)
-    with open(path, 'w', encoding='ascii') as handle:
-      handle.write(text)
+    # Atomically: a full disk leaves the last complete file, never half of
+    # one that a robot's build would compile.
+    run_files.write_text_atomically(path, text)
     paths.append(path)
   return paths
