@@ -677,6 +677,31 @@ def test_a_work_directory_that_cannot_be_made_is_one_line(tmp_path):
   _write_failed(_train_once(workdir), workdir, 'Not a directory')
 
 
+def test_an_export_directory_that_cannot_be_made_is_one_line(tmp_path):
+  (tmp_path / 'file').write_text('')
+  out = tmp_path / 'file' / 'c'
+  checkpoint = ROOT / 'results/short/policies/ours/random/seed_0/checkpoint.npz'
+  result = subprocess.run(
+    _module(
+      'rat_suite.scripts.export_c',
+      f'--checkpoint={checkpoint}',
+      f'--output_dir={out}',
+    ),
+    cwd=ROOT,
+    capture_output=True,
+    text=True,
+    check=False,
+    timeout=120,
+  )
+  assert result.returncode == 1, result.stderr
+  assert 'Traceback' not in result.stderr, result.stderr
+  [line] = result.stderr.splitlines()
+  assert line.startswith(f'rat_suite: {out}: Not a directory. '), line
+  assert line.endswith(
+    f'Resume once it can be written: {stops.resume_command("rat_suite.scripts.export_c", [f"--checkpoint={checkpoint}", f"--output_dir={out}"])}'
+  )
+
+
 @contextlib.contextmanager
 def _tmpfs(path: pathlib.Path, size: str):
   path.mkdir()

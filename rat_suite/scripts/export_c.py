@@ -13,6 +13,7 @@ the build, the control loop and the measured footprint.
 from absl import app
 from absl import flags
 
+from rat_suite.common import stops
 from rat_suite.export import c_policy
 
 _CHECKPOINT = flags.DEFINE_string(
@@ -46,6 +47,11 @@ flags.mark_flags_as_required(['checkpoint', 'output_dir'])
 
 def main(argv):
   del argv
+  with stops.script_exit('rat_suite.scripts.export_c'):
+    _export()
+
+
+def _export() -> None:
   policy = c_policy.policy_from_checkpoint(_CHECKPOINT.value, _WHICH.value)
   paths = c_policy.write_files(
     policy, _OUTPUT_DIR.value, _PRECISION.value, _EXAMPLE.value
