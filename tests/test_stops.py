@@ -697,9 +697,11 @@ def test_an_export_directory_that_cannot_be_made_is_one_line(tmp_path):
   assert 'Traceback' not in result.stderr, result.stderr
   [line] = result.stderr.splitlines()
   assert line.startswith(f'rat_suite: {out}: Not a directory. '), line
-  assert line.endswith(
-    f'Resume once it can be written: {stops.resume_command("rat_suite.scripts.export_c", [f"--checkpoint={checkpoint}", f"--output_dir={out}"])}'
+  command = stops.resume_command(
+    'rat_suite.scripts.export_c',
+    [f'--checkpoint={checkpoint}', f'--output_dir={out}'],
   )
+  assert line.endswith(f'Resume once it can be written: {command}'), line
 
 
 @contextlib.contextmanager
