@@ -78,12 +78,6 @@ class PhysicsDivergedError(FloatingPointError):
   """The simulation of a rat blew up during an episode."""
 
 
-def _model_field(model, name: str):
-  if name.startswith('opt.'):
-    return getattr(model.opt, name[4:])
-  return getattr(model, name)
-
-
 def _copy_episode_model(destination, source) -> None:
   for name in EPISODE_MODEL_FIELDS:
     if name.startswith('opt.'):
