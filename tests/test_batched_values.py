@@ -195,3 +195,34 @@ def test_the_gait_report_needs_the_record_and_a_step():
   assert str(caught.value) == (
     'Build the environment with record_gait=True for the gait-realism report.'
   )
+
+
+def test_a_step_where_one_rat_restarts_and_the_other_steps_on():
+  action = fixed_policies.pure_bezier_action('authors')
+  mixed, alone = _env(batch_size=2), _env(batch_size=2)
+  for env in (mixed, alone):
+    env.reset()
+    env.step(np.repeat(action[None], 2, axis=0))
+  # Rat 0 ends its episode alone; rat 1 stays one step in.
+  for env in (mixed, alone):
+    for _ in range(STEPS - 1):
+      env.step(action[None], [0])
+  assert [mixed.episode_steps_taken(i) for i in range(2)] == [STEPS, 1]
+  # One call: rat 0 restarts (its action ignored), rat 1 takes its 2nd step.
+  both = mixed.step(np.stack([np.zeros(12), action]), [0, 1])
+  np.testing.assert_array_equal(
+    both.step_type, [dm_env.StepType.FIRST, dm_env.StepType.MID]
+  )
+  # Rat 1 alone, in the twin environment: the same step, bit for bit.
+  one = alone.step(action[None], [1])
+  assert both.reward[0] == 0.0 and both.discount[0] == 1.0
+  assert both.reward[1] == one.reward[0] and both.reward[1] != 0.0
+  assert both.discount[1] == one.discount[0] == 1.0
+  for name, value in both.observation.items():
+    np.testing.assert_array_equal(value[1], one.observation[name][0])
+  # Rat 0's observation is its new episode's first: no action, no reward.
+  np.testing.assert_array_equal(both.observation['prev_action'][0], 0.0)
+  np.testing.assert_array_equal(both.observation['prev_reward'][0], 0.0)
+  assert both.step_type.dtype == np.int32
+  assert mixed.episode_steps_taken(0) == 0
+  assert mixed.episode_steps_taken(1) == 2
