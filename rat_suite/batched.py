@@ -342,7 +342,8 @@ class BatchedLocomotion(dm_env.Environment):
   def _check_divergence(self, ids: np.ndarray, rewards: np.ndarray) -> None:
     # MuJoCo resets a diverged simulation by itself and carries on; composer
     # raises instead, and so does this environment.
-    counts = self._batch.warning[:, :, 0]  # (rats, warnings): how many.
+    # (rats, warnings, (lastinfo, number)): how many of each warning.
+    counts = self._batch.warning[:, :, 1]
     steps = self._rule.episode.step_counts
     for k, i in enumerate(ids.tolist()):
       diverged = [w.name for w in _DIVERGENCE_WARNINGS if counts[i, int(w)] > 0]

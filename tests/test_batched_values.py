@@ -226,3 +226,21 @@ def test_a_step_where_one_rat_restarts_and_the_other_steps_on():
   assert both.step_type.dtype == np.int32
   assert mixed.episode_steps_taken(0) == 0
   assert mixed.episode_steps_taken(1) == 2
+
+
+def test_a_diverged_simulation_is_an_error_naming_the_rat():
+  env = _env(batch_size=3)
+  env.reset()
+  env.step(np.zeros((3, 12)))
+  # MuJoCo finds the bad velocity (at DOF 0: its warning's lastinfo is 0),
+  # counts a warning and resets that rat's simulation by itself; the
+  # environment looks at the counts when an episode ends (a cheap check).
+  env.physics_batch.bind('qvel')[1, 0] = np.nan
+  for _ in range(STEPS - 2):
+    env.step(np.zeros((3, 12)))
+  with pytest.raises(batched.PhysicsDivergedError) as caught:
+    env.step(np.zeros((3, 12)))
+  assert str(caught.value) == (
+    'The physics of rat 1 diverged (mjWARN_BADQVEL) after 6 steps: check '
+    'the policy and the model settings.'
+  )
