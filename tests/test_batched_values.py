@@ -54,6 +54,12 @@ def test_the_specs_of_three_rats():
   np.testing.assert_array_equal(action.minimum, -1.0)
   np.testing.assert_array_equal(action.maximum, 1.0)
   assert env.reward_spec() == dm_env.specs.Array((3,), np.float64, 'reward')
+  # dm_env's spec equality ignores names: each is checked by itself.
+  assert env.reward_spec().name == 'reward'
+  assert env.reward_spec().dtype == np.float64
+  assert {n: s.name for n, s in env.observation_spec().items()} == {
+    n: n for n in env.observation_spec()
+  }
   discount = env.discount_spec()
   assert (discount.shape, discount.dtype, discount.name) == (
     (3,),
@@ -78,6 +84,9 @@ def _by_hand(env, i):
     advance_distance=along[-1],
     max_advance=along.max(),
     accelerometer_std=tuple(episode.accelerations[i, :t].std(axis=0)),
+    max_climb=max(
+      0.0, (episode.heights[i, : t + 1] - episode.heights[i, 0]).max()
+    ),
     duration_s=t * 0.002,
     fell=bool(episode.fell[i]),
   )
@@ -226,6 +235,26 @@ def test_a_step_where_one_rat_restarts_and_the_other_steps_on():
   assert both.step_type.dtype == np.int32
   assert mixed.episode_steps_taken(0) == 0
   assert mixed.episode_steps_taken(1) == 2
+
+
+def test_a_reset_of_some_rats_leaves_the_others_where_they_are():
+  env = _env(batch_size=3)
+  env.reset()
+  action = fixed_policies.pure_bezier_action('authors')
+  for _ in range(2):
+    env.step(np.repeat(action[None], 3, axis=0))
+  first = env.reset(env_id=[2, 0], seeds=[11, 12])
+  np.testing.assert_array_equal(first.step_type, [dm_env.StepType.FIRST] * 2)
+  np.testing.assert_array_equal(first.reward, [0.0, 0.0])
+  np.testing.assert_array_equal(first.discount, [1.0, 1.0])
+  assert first.step_type.dtype == np.int32
+  assert [env.episode_steps_taken(i) for i in range(3)] == [0, 2, 0]
+  with pytest.raises(ValueError) as caught:
+    env.reset(env_id=[0, 1], seeds=[1])
+  assert str(caught.value) == 'Need one seed per rat: 2 rats, 1 seeds.'
+  with pytest.raises(ValueError) as caught:
+    env.step([['a'] * 12] * 3)
+  assert str(caught.value).startswith("Actions must be numeric, got [['a'")
 
 
 def test_a_diverged_simulation_is_an_error_naming_the_rat():
