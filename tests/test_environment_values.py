@@ -36,7 +36,8 @@ class _Bounded(observable.Generic):
 def _observables():
   out = {
     'count': observable.Generic(lambda p: np.array([p.t * 1.5])),
-    'pair': _Bounded(lambda p: np.array([p.t, -p.t], np.float32)),
+    # Read as float64, declared float32: the spec's dtype wins.
+    'pair': _Bounded(lambda p: np.array([p.t, -p.t], np.float64)),
     'off': observable.Generic(lambda p: np.zeros(4)),
     'scalar': observable.Generic(lambda p: np.int64(p.t)),
   }
@@ -74,6 +75,7 @@ def test_specs_with_their_names_as_dm_controls(strip):
   assert got['count'].name == 'count'
   assert got['pair'].name == 'pair' and got['pair'].shape == lead + (2,)
   assert (got['pair'].minimum, got['pair'].maximum) == (-9.0, 9.0)
+  assert got['pair'].dtype == np.float32
   assert got['scalar'].shape == lead and got['scalar'].dtype == np.int64
 
 
@@ -89,6 +91,7 @@ def test_values_of_three_control_steps_of_three_physics_steps(strip):
       for updater in (ours, theirs):
         updater.update()
       got, want = ours.get_observation(), theirs.get_observation()
+      assert got['pair'].dtype == np.float32
       for name in want:
         assert got[name].dtype == want[name].dtype, name
         np.testing.assert_array_equal(got[name], want[name], err_msg=name)
