@@ -13,6 +13,13 @@ the same physics steps as dm_control's updater calls it (so a corruptor that
 draws noise draws the same numbers). An episode with any other observable,
 or a nested structure of observables, keeps dm_control's updater.
 
+One difference, where dm_control breaks its own spec: an observable that
+declares an `array_spec` whose dtype differs from what it reads (float32
+declared, float64 read) comes out of dm_control's updater in the dtype
+read, and out of this one in the dtype declared, as the spec says. The
+task's observables read what they declare, so both give the same there
+(`tests/test_environment.py`, `tests/test_environment_values.py`).
+
 `Environment` is `composer.Environment` with its updater factory
 (`_make_observation_updater`, the class's own hook for that) choosing
 between them: a standard dm_env environment in every other respect.

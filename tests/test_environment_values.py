@@ -91,9 +91,13 @@ def test_values_of_three_control_steps_of_three_physics_steps(strip):
       for updater in (ours, theirs):
         updater.update()
       got, want = ours.get_observation(), theirs.get_observation()
+      # The spec's dtype; dm_control's updater gives the dtype read
+      # (rat_suite.environment's docstring).
       assert got['pair'].dtype == np.float32
+      assert want['pair'].dtype == np.float64
       for name in want:
-        assert got[name].dtype == want[name].dtype, name
+        if name != 'pair':
+          assert got[name].dtype == want[name].dtype, name
         np.testing.assert_array_equal(got[name], want[name], err_msg=name)
       seen.append(float(np.ravel(got['count'])[0]))
   # Read after the 3rd, 6th and 9th physics step only.
