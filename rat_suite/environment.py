@@ -16,7 +16,8 @@ or a nested structure of observables, keeps dm_control's updater.
 One difference, where dm_control breaks its own spec: an observable that
 declares an `array_spec` whose dtype differs from what it reads (float32
 declared, float64 read) comes out of dm_control's updater in the dtype
-read, and out of this one in the dtype declared, as the spec says. The
+read when it strips the singleton buffer dimension (as `rat_suite.load`
+asks), and out of this one in the dtype declared, as the spec says. The
 task's observables read what they declare, so both give the same there
 (`tests/test_environment.py`, `tests/test_environment_values.py`).
 

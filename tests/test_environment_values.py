@@ -91,10 +91,10 @@ def test_values_of_three_control_steps_of_three_physics_steps(strip):
       for updater in (ours, theirs):
         updater.update()
       got, want = ours.get_observation(), theirs.get_observation()
-      # The spec's dtype; dm_control's updater gives the dtype read
-      # (rat_suite.environment's docstring).
+      # The spec's dtype; dm_control's updater gives the dtype read when
+      # it strips the buffer dimension (rat_suite.environment's docstring).
       assert got['pair'].dtype == np.float32
-      assert want['pair'].dtype == np.float64
+      assert want['pair'].dtype == (np.float64 if strip else np.float32)
       for name in want:
         if name != 'pair':
           assert got[name].dtype == want[name].dtype, name
