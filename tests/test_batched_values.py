@@ -273,3 +273,34 @@ def test_a_diverged_simulation_is_an_error_naming_the_rat():
     'The physics of rat 1 diverged (mjWARN_BADQVEL) after 6 steps: check '
     'the policy and the model settings.'
   )
+
+
+def test_rats_not_stepped_do_not_move():
+  action = fixed_policies.pure_bezier_action('authors')
+  busy, idle = _env(batch_size=2), _env(batch_size=2)
+  for env in (busy, idle):
+    env.reset()
+    env.step(np.repeat(action[None], 2, axis=0))
+  for _ in range(3):  # Rat 0 alone: rat 1's simulation must stand still.
+    busy.step(action[None], [0])
+  got, want = busy.step(action[None], [1]), idle.step(action[None], [1])
+  for name, value in want.observation.items():
+    np.testing.assert_array_equal(got.observation[name], value, err_msg=name)
+  assert got.reward[0] == want.reward[0]
+  # The same with the whole batch named in order: one call for every rat.
+  np.testing.assert_array_equal(
+    busy.step(np.repeat(action[None], 2, axis=0), [0, 1]).step_type, [1, 1]
+  )
+
+
+@pytest.mark.parametrize(
+  'env_id', [[3], [-1], [0, 0], [[0, 1]], [0.0, 1.0], [0, 1, 2, 3]]
+)
+def test_env_ids_outside_the_batch_are_refused(env_id):
+  env = _env(batch_size=3)
+  env.reset()
+  with pytest.raises(ValueError) as caught:
+    env.reset(env_id=env_id)
+  assert str(caught.value) == (
+    f'env_id must be distinct integers in [0, 3), got {env_id!r}.'
+  )
