@@ -52,9 +52,11 @@ def main(argv):
 
 
 def _export() -> None:
-  policy = c_policy.policy_from_checkpoint(_CHECKPOINT.value, _WHICH.value)
+  # Both are required flags: absl refuses a run without them.
+  checkpoint, output_dir = str(_CHECKPOINT.value), str(_OUTPUT_DIR.value)
+  policy = c_policy.policy_from_checkpoint(checkpoint, _WHICH.value)
   paths = c_policy.write_files(
-    policy, _OUTPUT_DIR.value, _PRECISION.value, _EXAMPLE.value
+    policy, output_dir, _PRECISION.value, _EXAMPLE.value
   )
   for line in policy.source:
     print(line)
