@@ -337,7 +337,8 @@ class BatchedLocomotion(dm_env.Environment):
   def _contacts(self, i: int) -> np.ndarray:
     """Rat i's active contacts' geom pairs (the body-contact fall rule)."""
     self._batch.get_data(i, self._scratch)
-    return self._scratch.contact.geom[: self._scratch.ncon]
+    # A copy: the scratch data holds the next rat's contacts after the next call.
+    return self._scratch.contact.geom[: self._scratch.ncon].copy()
 
   def _check_divergence(self, ids: np.ndarray, rewards: np.ndarray) -> None:
     # MuJoCo resets a diverged simulation by itself and carries on; composer

@@ -304,3 +304,59 @@ def test_env_ids_outside_the_batch_are_refused(env_id):
   assert str(caught.value) == (
     f'env_id must be distinct integers in [0, 3), got {env_id!r}.'
   )
+
+
+@pytest.mark.parametrize(
+  'rule, falls_at_once', [('body_contact', True), ('tipped_or_stuck', False)]
+)
+def test_a_rat_lowered_onto_its_chest_falls_by_its_own_contacts(
+  rule, falls_at_once
+):
+  env = batched.BatchedLocomotion(
+    lambda: rat_suite.load('flat', episode_steps=STEPS, fall_rule=rule),
+    2,
+    seed=5,
+  )
+  env.reset()
+  # Rat 1's torso origin 12 mm up (standing: 49 mm): its chest in the floor.
+  env.physics_batch.bind('qpos')[1, 2] = 0.012
+  step = env.step(np.zeros((2, 12)))
+  mask = env.task.rule.settings.index.body_geom_mask
+  own = [env._contacts(i) for i in range(2)]  # pylint: disable=protected-access
+  # Rat 0 stands on its four feet; rat 1 touches the floor with its body too.
+  assert len(own[0]) == 4 and not mask[own[0]].any()
+  assert mask[own[1]].any()
+  if falls_at_once:  # The contact rule: a body contact is a fall at once.
+    np.testing.assert_array_equal(step.step_type, [1, 2])
+    np.testing.assert_array_equal(step.discount, [1.0, 0.0])
+  else:  # Low, but stuck only after 1 s; a body contact alone is no fall.
+    np.testing.assert_array_equal(step.step_type, [1, 1])
+    np.testing.assert_array_equal(step.discount, [1.0, 1.0])
+  np.testing.assert_array_equal(env.rule.episode.fell, [False, falls_at_once])
+  assert [env.episode_metrics(i).fell for i in range(2)] == [
+    False,
+    falls_at_once,
+  ]
+
+
+def test_the_gait_report_of_a_servo_without_gears(monkeypatch):
+  # The ideal servo has no gearbox actuators: no slope, no limit to hand on.
+  env = batched.BatchedLocomotion(
+    lambda: rat_suite.load(
+      'flat', episode_steps=STEPS, walker_kwargs={'servo': 'ideal'}
+    ),
+    1,
+    record_gait=True,
+  )
+  assert len(env.task.nominal.gear_ids) == 0
+  env.reset()
+  env.step(np.zeros((1, 12)))
+  calls = {}
+
+  def shaft_torques(forces, velocities, damping, gear_slope, gear_limit):
+    calls['gear'] = (gear_slope, gear_limit)
+    return np.zeros_like(forces)
+
+  monkeypatch.setattr(metrics_lib, 'shaft_torques', shaft_torques)
+  env.gait_realism(0)
+  assert calls['gear'] == (0.0, 0.0)
