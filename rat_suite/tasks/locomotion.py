@@ -128,7 +128,8 @@ class Locomotion(composer.Task):
         it (0, the default: at once), or a `composer.Variation` drawn (and
         rounded) per episode from the environment's random state.
       max_latency_steps: The largest latency a `latency_steps` variation may
-        draw (required with one; draws are clipped to [0, it]).
+        draw (required with one, refused without: draws are clipped to
+        [0, it]).
       action_filter: Weight w of the previous command in Rahme et al.'s
         action filter, command = w * previous + (1 - w) * action (theirs:
         0.7); 0, the default, passes the action through. In [0, 1).
@@ -156,6 +157,12 @@ class Locomotion(composer.Task):
       max_latency = validation.count(max_latency_steps, 'max_latency_steps')
     else:
       max_latency = validation.count(latency_steps, 'latency_steps')
+      if max_latency_steps is not None:
+        # Silently ignored, it would look like a bound that holds.
+        raise ValueError(
+          'max_latency_steps bounds a latency_steps variation only; '
+          f'latency_steps is fixed at {latency_steps!r}: leave it out.'
+        )
     direction = np.asarray(goal_direction, dtype=np.float64)
     if (
       direction.shape != (2,)

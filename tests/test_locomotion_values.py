@@ -1,0 +1,137 @@
+"""The composer task by value: what it hands the twin fingerprint, the noisy
+sensors its observables show, its refusals of a bad action, and the
+body-contact fall through its own contacts.
+
+The state layout is written out here by hand (the paper's 27-D state: the
+12-D previous action, the previous reward, then world velocity 3, gyro 3,
+quaternion 4 and foot touch 4), not read from `layout`.
+"""
+
+import re
+
+from dm_control.composer.variation import distributions
+import numpy as np
+import pytest
+
+import rat_suite
+from rat_suite.control import fixed_policies
+from rat_suite.tasks import falls
+from rat_suite.tasks import randomisation
+
+SENSOR_COLUMNS = {
+  'rat/sensors_world_linvel': slice(13, 16),
+  'rat/sensors_gyro': slice(16, 19),
+  'rat/sensors_framequat': slice(19, 23),
+  'rat/sensors_foot_touch': slice(23, 27),
+}
+
+
+def test_the_dynamics_settings_are_the_tasks_own():
+  latency = distributions.Uniform(0, 3)
+  env = rat_suite.load(
+    'flat',
+    command_period_steps=2,
+    latency_steps=latency,
+    max_latency_steps=3,
+    fall_rule='body_contact',
+    randomisation='sim2real',
+    action_filter=0.25,
+    settle_steps=7,
+    initial_joint_noise=0.05,
+    sleep=False,
+  )
+  assert env.task.dynamics_settings() == {
+    'command_period_steps': 2,
+    'latency_steps': latency,
+    'max_latency_steps': 3,
+    'fall_rule': falls.CONTACT_RULE,
+    'randomisation': randomisation.SIM2REAL,
+    'action_filter': 0.25,
+    'settle_steps': 7,
+    'initial_joint_noise': 0.05,
+    'sleep': False,
+  }
+  default = rat_suite.load('flat').task.dynamics_settings()
+  assert default['fall_rule'] == falls.DEFAULT_RULE
+  assert default['randomisation'] == randomisation.OFF
+  assert (default['command_period_steps'], default['sleep']) == (1, True)
+  # A fixed latency is its own largest.
+  fixed = rat_suite.load('flat', latency_steps=2).task.dynamics_settings()
+  assert (fixed['latency_steps'], fixed['max_latency_steps']) == (2, 2)
+
+
+def test_a_bound_on_a_fixed_latency_is_refused():
+  with pytest.raises(ValueError) as caught:
+    rat_suite.load('flat', latency_steps=1, max_latency_steps=3)
+  assert str(caught.value) == (
+    'max_latency_steps bounds a latency_steps variation only; '
+    'latency_steps is fixed at 1: leave it out.'
+  )
+
+
+def _true_sensors(env):
+  """The physics' own readings of the state's sensors: each observable
+  called without its corruptor (the task's, which shows the noisy state)."""
+  readings = {}
+  for name in SENSOR_COLUMNS:
+    observable = getattr(env.task.walker.observables, name.split('/', 1)[1])
+    corruptor, observable.corruptor = observable.corruptor, None
+    readings[name] = np.asarray(observable(env.physics)).ravel()
+    observable.corruptor = corruptor
+  return readings
+
+
+def test_the_observables_show_the_noisy_sensors_of_the_state():
+  env = rat_suite.load('flat', randomisation='sim2real', seed=3)
+  action = fixed_policies.pure_bezier_action('authors')
+  for step in range(3):
+    time_step = env.reset() if step == 0 else env.step(action)
+    state = env.task.rule.episode.state[0]
+    true = _true_sensors(env)
+    for name, columns in SENSOR_COLUMNS.items():
+      shown = time_step.observation[name]
+      np.testing.assert_array_equal(shown, state[columns], err_msg=name)
+      # The step rule's noise, not the physics' reading: they differ.
+      assert not np.array_equal(shown, true[name]), name
+  # Without noise the observables read the physics as dm_control does.
+  plain = rat_suite.load('flat', seed=3)
+  plain.reset()
+  time_step = plain.step(action)
+  true = _true_sensors(plain)
+  for name in SENSOR_COLUMNS:
+    np.testing.assert_array_equal(time_step.observation[name], true[name])
+
+
+def test_a_wrong_action_is_refused_with_its_message():
+  env = rat_suite.load('flat', seed=0)
+  env.reset()
+  with pytest.raises(ValueError) as caught:
+    env.step(np.zeros(5))
+  assert str(caught.value) == (
+    "Action has shape (5,), but 'action' expects shape (12,)."
+  )
+  with pytest.raises(ValueError) as caught:
+    env.step(['fast'] * 12)
+  assert str(caught.value) == (
+    "Action must be numeric, got ['fast', 'fast', 'fast', 'fast', 'fast', "
+    "'fast', 'fast', 'fast', 'fast', 'fast', 'fast', 'fast']."
+  )
+  with pytest.raises(ValueError, match=re.escape('non-finite')):
+    env.step(np.full(12, np.nan))
+
+
+@pytest.mark.parametrize(
+  'rule, falls_at_once', [('body_contact', True), ('tipped_or_stuck', False)]
+)
+def test_a_rat_lowered_onto_its_chest_falls_by_its_contacts(
+  rule, falls_at_once
+):
+  env = rat_suite.load('flat', fall_rule=rule, seed=0)
+  env.reset()
+  # The torso origin 12 mm up (standing: 49 mm): the chest in the floor.
+  with env.physics.reset_context():
+    env.physics.data.qpos[2] = 0.012
+  time_step = env.step(np.zeros(12))
+  assert time_step.last() == falls_at_once
+  assert time_step.discount == (0.0 if falls_at_once else 1.0)
+  assert bool(env.task.rule.episode.fell[0]) == falls_at_once
