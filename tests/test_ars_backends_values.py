@@ -293,6 +293,8 @@ class _Recorder:
 
 
 def test_make_backend_hands_on_its_settings(monkeypatch):
+  # Five cores, so that 2 workers asked for are not every core by chance.
+  monkeypatch.setattr(backends, 'default_num_workers', lambda: 5)
   lines = []
   pool = backends.make_backend('process', ledger.HOOKS, 2, log=lines.append)
   assert isinstance(pool, backends.ProcessPoolBackend)
@@ -300,7 +302,7 @@ def test_make_backend_hands_on_its_settings(monkeypatch):
   assert pool._hooks is ledger.HOOKS and pool._log == lines.append
   pool.close()
   every_core = backends.make_backend('process', ledger.HOOKS)
-  assert every_core.num_workers == backends.default_num_workers()
+  assert every_core.num_workers == 5
   every_core.close()
   monkeypatch.setattr(backends, 'RayBackend', _Recorder)
   ray = backends.make_backend('ray', ledger.HOOKS, 3, '', log=lines.append)

@@ -1,5 +1,5 @@
-"""The Ray backend and the pool worker's own functions, by value, in this
-process.
+"""The Ray backend, the pool worker's own functions and the pool's
+`terminate`, by value, in this process.
 
 The Ray backend runs against a stand-in for the part of Ray's API it uses
 (`_FakeRay`: actors are objects here, an object ref a thunk), which records
@@ -12,6 +12,9 @@ real Ray runs in `test_trainer.py::test_ray_backend_runs_and_matches` and
 
 The pool worker's initializer and job function run here too, with the
 kernel call they make (`prctl`) recorded; a subprocess checks the real one.
+The pool's `terminate` runs on stand-in processes and a stand-in clock, so
+that its grace period is checked to the second without waiting for it
+(`test_ars_backends_values.py` ends a real stubborn worker).
 """
 
 import ctypes
@@ -199,6 +202,13 @@ def test_a_cluster_address_sets_no_cpus(fake_ray):
   assert backend.num_workers == 1  # Half a CPU: still one actor.
   backend.close()
   assert _calls(ray, 'shutdown') == [('shutdown',)]
+
+
+def test_ray_without_a_cpu_count_gets_one_actor(fake_ray):
+  ray = fake_ray()
+  ray.available_resources = dict  # No 'CPU' entry (none free right now).
+  backend = backends.RayBackend(values.ledger.HOOKS)
+  assert backend.num_workers == 1 and len(backend.actors) == 1
 
 
 def test_a_ray_actor_that_dies_is_replaced_and_only_its_share_rerun(fake_ray):
@@ -389,3 +399,93 @@ def test_die_with_parent_sets_the_real_death_signal():
     [sys.executable, '-c', code], capture_output=True, text=True, check=True
   )
   assert out.stdout.strip() == str(int(signal.SIGKILL))
+
+
+# ------------------------------------------- the pool's terminate, here --
+class _Clock:
+  def __init__(self):
+    self.now = 100.0
+
+  def __call__(self):
+    return self.now
+
+
+class _Process:
+  """A worker that exits `exits_after` s after SIGTERM (None: never)."""
+
+  def __init__(self, sentinel, exits_after, log):
+    self.sentinel, self.exits_after, self.log = sentinel, exits_after, log
+
+  def terminate(self):
+    self.log.append(('terminate', self.sentinel))
+
+  def kill(self):
+    self.log.append(('kill', self.sentinel))
+
+
+class _Executor:
+  def __init__(self, processes, log):
+    self._processes = processes
+    self.log = log
+
+  def shutdown(self, **kwargs):
+    self.log.append(('shutdown', kwargs))
+
+
+def test_terminate_gives_sigterm_5_s_then_kills_what_is_left(monkeypatch):
+  clock, log, waits = _Clock(), [], []
+  start = clock.now
+  # Worker 11 exits 4.5 s after SIGTERM; worker 12 never does.
+  processes = {
+    pid: _Process(sentinel, after, log)
+    for pid, sentinel, after in ((1, 11, 4.5), (2, 12, None))
+  }
+  exits = {p.sentinel: p.exits_after for p in processes.values()}
+
+  def wait(sentinels, timeout):
+    # Returns the sentinels of workers that exit within `timeout`, at the
+    # first exit; the clock moves on to it (or by the whole timeout).
+    waits.append(timeout)
+    due = sorted(
+      (start + exits[s], s)
+      for s in sentinels
+      if exits[s] is not None and start + exits[s] <= clock.now + timeout
+    )
+    if not due:
+      clock.now += timeout
+      return []
+    clock.now = due[0][0]
+    return [s for at, s in due if at == due[0][0]]
+
+  monkeypatch.setattr(backends.time, 'monotonic', clock)
+  monkeypatch.setattr(backends.multiprocessing.connection, 'wait', wait)
+  pool = backends.ProcessPoolBackend.__new__(backends.ProcessPoolBackend)
+  pool._executor = _Executor(processes, log)
+  pool.terminate()
+  # The whole 5 s grace at first; after the first exit, what is left of it.
+  assert waits == [5.0, pytest.approx(0.5)]
+  assert clock.now == pytest.approx(start + 5.0)
+  assert log == [
+    ('terminate', 11),
+    ('terminate', 12),
+    ('kill', 12),  # Only the one still alive.
+    ('shutdown', {'wait': True, 'cancel_futures': True}),
+  ]
+
+
+def test_terminate_waits_no_more_once_all_have_exited(monkeypatch):
+  clock, log, waits = _Clock(), [], []
+  processes = {1: _Process(11, 0.2, log)}
+
+  def wait(sentinels, timeout):
+    waits.append(timeout)
+    clock.now += 0.2
+    return list(sentinels)
+
+  monkeypatch.setattr(backends.time, 'monotonic', clock)
+  monkeypatch.setattr(backends.multiprocessing.connection, 'wait', wait)
+  pool = backends.ProcessPoolBackend.__new__(backends.ProcessPoolBackend)
+  pool._executor = _Executor(processes, log)
+  pool.terminate()
+  assert waits == [5.0]
+  assert [entry[0] for entry in log] == ['terminate', 'shutdown']
