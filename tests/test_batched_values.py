@@ -9,6 +9,7 @@ and for a rat that was stepped less often than its neighbours.
 """
 
 import dm_env
+import mujoco
 import numpy as np
 import pytest
 
@@ -360,3 +361,67 @@ def test_the_gait_report_of_a_servo_without_gears(monkeypatch):
   monkeypatch.setattr(metrics_lib, 'shaft_torques', shaft_torques)
   env.gait_realism(0)
   assert calls['gear'] == (0.0, 0.0)
+
+
+def test_the_divergence_message_names_every_warning_or_the_reward():
+  env = _env(batch_size=2)
+  env.reset()
+  env.step(np.zeros((2, 12)))
+  ids = np.array([0, 1])
+  check = env._check_divergence  # pylint: disable=protected-access
+  check(ids, np.zeros(2))  # No warning, finite rewards: nothing to say.
+  with pytest.raises(batched.PhysicsDivergedError) as caught:
+    check(ids, np.array([0.0, np.inf]))
+  assert str(caught.value) == (
+    'The physics of rat 1 diverged (non-finite reward) after 1 steps: '
+    'check the policy and the model settings.'
+  )
+  # MuJoCo's counts (rats, warnings, (lastinfo, number)): rat 0 counted a
+  # bad position and a bad acceleration; warnings it does not watch stay out.
+  warnings = env.physics_batch.warning
+  warnings[0, int(mujoco.mjtWarning.mjWARN_BADQPOS), 1] = 1
+  warnings[0, int(mujoco.mjtWarning.mjWARN_BADQACC), 1] = 3
+  warnings[1, int(mujoco.mjtWarning.mjWARN_CONTACTFULL), 1] = 1
+  with pytest.raises(batched.PhysicsDivergedError) as caught:
+    check(ids, np.zeros(2))
+  assert str(caught.value) == (
+    'The physics of rat 0 diverged (mjWARN_BADQACC, mjWARN_BADQPOS) after '
+    '1 steps: check the policy and the model settings.'
+  )
+  check(np.array([1]), np.zeros(1))  # Rat 1's warning is not a divergence.
+
+
+@pytest.mark.parametrize('batch_size', [0, -2, 2.0, True, '2', None])
+def test_a_batch_size_that_is_not_a_positive_integer_is_refused(batch_size):
+  with pytest.raises(ValueError) as caught:
+    batched.BatchedLocomotion(lambda: rat_suite.load('flat'), batch_size)
+  assert str(caught.value) == (
+    f'batch_size must be a positive integer, got {batch_size!r}.'
+  )
+
+
+class _NotARat:
+  task = 'a task of another suite'
+
+
+@pytest.mark.parametrize(
+  'make_env, kind', [(_NotARat, 'str'), (object, 'NoneType')]
+)
+def test_an_environment_without_the_rat_task_is_refused(make_env, kind):
+  with pytest.raises(TypeError) as caught:
+    batched.BatchedLocomotion(make_env, 1)
+  assert str(caught.value) == (
+    'make_env must build a rat_suite environment (a Locomotion task), '
+    f'got {kind}.'
+  )
+
+
+def test_a_step_before_any_reset_starts_every_rats_episode():
+  stepped, reset = _env(batch_size=2), _env(batch_size=2)
+  first = stepped.step(np.ones((2, 12)))  # The actions are ignored.
+  want = reset.reset()
+  np.testing.assert_array_equal(first.step_type, [dm_env.StepType.FIRST] * 2)
+  np.testing.assert_array_equal(first.reward, [0.0, 0.0])
+  for name, value in want.observation.items():
+    np.testing.assert_array_equal(first.observation[name], value, err_msg=name)
+  assert [stepped.episode_steps_taken(i) for i in range(2)] == [0, 0]
