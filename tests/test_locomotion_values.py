@@ -135,3 +135,41 @@ def test_a_rat_lowered_onto_its_chest_falls_by_its_contacts(
   assert time_step.last() == falls_at_once
   assert time_step.discount == (0.0 if falls_at_once else 1.0)
   assert bool(env.task.rule.episode.fell[0]) == falls_at_once
+
+
+def test_a_latency_variation_is_drawn_each_episode_and_clipped():
+  # On flat, with nothing else random, the latency is the episode's only
+  # draw: RandomState(seed).uniform(0, 6) in turn, rounded, clipped to 3.
+  env = rat_suite.load(
+    'flat',
+    latency_steps=distributions.Uniform(0, 6),
+    max_latency_steps=3,
+    seed=4,
+  )
+  stream = np.random.RandomState(4)
+  for _ in range(8):
+    env.reset()
+    want = int(np.clip(np.round(stream.uniform(0, 6)), 0, 3))
+    assert env.task.episode_latency_steps == want
+  assert env.task.sensor_draw is None  # No sensor noise: nothing drawn.
+
+
+def test_the_rat_starts_standing_just_above_the_ground_at_rest():
+  # Standing height 0.045 (neutral foot below the hip) + 0.004 (foot
+  # radius) = 0.049 m, dropped from 1 mm above it; no settling here.
+  env = rat_suite.load('flat', settle_steps=0, initial_joint_noise=0.05, seed=2)
+  env.reset()
+  physics, task = env.physics, env.task
+  free = physics.data.qpos[:7]
+  start_x, start_y = task.arena.start_position
+  np.testing.assert_allclose(free[:3], (start_x, start_y, 0.050), atol=1e-12)
+  np.testing.assert_array_equal(free[3:], (1.0, 0.0, 0.0, 0.0))
+  np.testing.assert_array_equal(physics.data.qvel, 0.0)
+  # The joints: standing angles plus the episode's noise, its only draw.
+  noise = np.random.RandomState(2).normal(0, 0.05, size=8)
+  joints = physics.bind(task.walker.observable_joints).qpos
+  np.testing.assert_allclose(joints, task.standing_angles + noise, atol=1e-12)
+  # The servos hold the standing pose, without the noise.
+  np.testing.assert_array_equal(
+    physics.data.ctrl[task.index.actuator_ids], task.standing_angles
+  )
