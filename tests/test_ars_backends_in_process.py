@@ -17,6 +17,7 @@ that its grace period is checked to the second without waiting for it
 (`test_ars_backends_values.py` ends a real stubborn worker).
 """
 
+import concurrent.futures
 import ctypes
 import os
 import signal
@@ -489,3 +490,105 @@ def test_terminate_waits_no_more_once_all_have_exited(monkeypatch):
   pool.terminate()
   assert waits == [5.0]
   assert [entry[0] for entry in log] == ['terminate', 'shutdown']
+
+
+# ------------------------- the pool's run and close on a stand-in executor --
+class _Worker:
+  def __init__(self, exitcode):
+    self.exitcode = exitcode
+
+  def join(self, timeout):
+    assert timeout == 1.0
+
+
+class _Future:
+  def __init__(self, outcome):
+    self.outcome = outcome
+
+  def result(self):
+    if isinstance(self.outcome, Exception):
+      raise self.outcome
+    return self.outcome
+
+
+class _PoolExecutor:
+  """Workers appear at the first submit, as in a real pool; a broken pool
+  fails every share, a sound one runs it here on one environment."""
+
+  def __init__(self, workers, broken, log):
+    self._workers, self.broken, self.log = workers, broken, log
+    self._processes = {}
+    self.env = ledger.LedgerBatch()
+
+  def submit(self, function, payload, share):
+    assert function is backends._run_in_pool_worker
+    self._processes = dict(self._workers)
+    self.log.append(('submit', id(self), len(share)))
+    if self.broken:
+      return _Future(concurrent.futures.process.BrokenProcessPool('gone'))
+    return _Future(
+      (1, backends.run_jobs(self.env, ledger.HOOKS, payload, share))
+    )
+
+  def shutdown(self, **kwargs):
+    self.log.append(('shutdown', id(self), kwargs))
+
+
+def _stand_in_pool(executors, max_restarts=2):
+  """A ProcessPoolBackend of 2 workers whose executors are `executors`."""
+  lines = []
+  pool = backends.ProcessPoolBackend(
+    ledger.HOOKS, 2, max_restarts=max_restarts, log=lines.append
+  )
+  pool._executor.shutdown()  # The real one started no process yet.
+  started = iter(executors)
+  pool._executor = next(started)
+  pool._start = lambda: next(started)
+  return pool, lines
+
+
+def test_a_broken_pool_is_shut_down_named_and_replaced_once():
+  log = []
+  broken = _PoolExecutor({101: _Worker(-9), 102: _Worker(0)}, True, log)
+  sound = _PoolExecutor({103: _Worker(None), 104: _Worker(None)}, False, log)
+  pool, lines = _stand_in_pool([broken, sound])
+  values._assert_by_hand(pool.run(values.PAYLOAD, values.JOBS))
+  # Only the worker that ended abnormally is named (102 exited cleanly).
+  assert lines == [
+    'Rollout worker(s) pid 101 (exit code -9) died; restarting the pool and '
+    "re-running the epoch's rollouts (exact: every rollout is seeded)."
+  ]
+  assert log == [
+    ('submit', id(broken), 2),
+    ('submit', id(broken), 3),
+    ('shutdown', id(broken), {'wait': True, 'cancel_futures': True}),
+    ('submit', id(sound), 2),
+    ('submit', id(sound), 3),
+  ]
+  assert pool._executor is sound
+  pool.close()
+  assert log[-1] == (
+    'shutdown',
+    id(sound),
+    {'wait': True, 'cancel_futures': True},
+  )
+
+
+@pytest.mark.parametrize('max_restarts', [0, 1])
+def test_a_pool_broken_every_time_stops_naming_its_dead(max_restarts):
+  log = []
+  executors = [
+    _PoolExecutor({200 + k: _Worker(-11)}, True, log)
+    for k in range(max_restarts + 1)
+  ]
+  pool, lines = _stand_in_pool(executors, max_restarts)
+  with pytest.raises(backends.WorkerDiedError) as caught:
+    pool.run(values.PAYLOAD, values.JOBS)
+  last = 200 + max_restarts
+  assert str(caught.value) == (
+    f'Rollout worker(s) pid {last} (exit code -11) died {max_restarts + 1} '
+    'times in one epoch (killed, out of memory, or crashed); stopping. The '
+    'last checkpoint is intact: rerun the same command to resume.'
+  )
+  assert len(lines) == max_restarts
+  assert [entry[0] for entry in log].count('shutdown') == max_restarts + 1
