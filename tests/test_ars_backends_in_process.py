@@ -592,3 +592,11 @@ def test_a_pool_broken_every_time_stops_naming_its_dead(max_restarts):
   )
   assert len(lines) == max_restarts
   assert [entry[0] for entry in log].count('shutdown') == max_restarts + 1
+
+
+@pytest.mark.parametrize('workers', [1, 3])
+def test_the_pool_starts_at_most_as_many_processes_as_workers(workers):
+  # Not every core (the executor's own default): what was asked for.
+  pool = backends.ProcessPoolBackend(ledger.HOOKS, workers)
+  assert pool._executor._max_workers == workers
+  pool.close()
