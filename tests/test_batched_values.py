@@ -425,3 +425,28 @@ def test_a_step_before_any_reset_starts_every_rats_episode():
   for name, value in want.observation.items():
     np.testing.assert_array_equal(first.observation[name], value, err_msg=name)
   assert [stepped.episode_steps_taken(i) for i in range(2)] == [0, 0]
+
+
+def test_each_rats_leg_phases_are_of_its_own_step():
+  env = batched.BatchedLocomotion(
+    lambda: rat_suite.load('flat', episode_steps=STEPS, include_phases=True),
+    2,
+    seed=5,
+  )
+  env.reset()
+  action = fixed_policies.pure_bezier_action('authors')
+  env.step(np.repeat(action[None], 2, axis=0))
+  for _ in range(2):
+    last = env.step(action[None], [0])
+  both = env.step(np.repeat(action[None], 2, axis=0))
+  # Rat 0 took 4 steps, rat 1 two, at 2 ms a control step.
+  leg_phases = env.task.controller.leg_phases
+  np.testing.assert_array_equal(
+    last.observation['leg_phases'][0], leg_phases(0.006)
+  )
+  np.testing.assert_array_equal(
+    both.observation['leg_phases'][0], leg_phases(0.008)
+  )
+  np.testing.assert_array_equal(
+    both.observation['leg_phases'][1], leg_phases(0.004)
+  )

@@ -139,18 +139,23 @@ def test_a_rat_lowered_onto_its_chest_falls_by_its_contacts(
 
 def test_a_latency_variation_is_drawn_each_episode_and_clipped():
   # On flat, with nothing else random, the latency is the episode's only
-  # draw: RandomState(seed).uniform(0, 6) in turn, rounded, clipped to 3.
+  # draw: RandomState(seed).uniform(-2, 6) in turn, rounded, clipped to
+  # [0, 3].
   env = rat_suite.load(
     'flat',
-    latency_steps=distributions.Uniform(0, 6),
+    latency_steps=distributions.Uniform(-2, 6),
     max_latency_steps=3,
     seed=4,
   )
   stream = np.random.RandomState(4)
-  for _ in range(8):
+  drawn = []
+  for _ in range(12):
     env.reset()
-    want = int(np.clip(np.round(stream.uniform(0, 6)), 0, 3))
+    draw = stream.uniform(-2, 6)
+    drawn.append(draw)
+    want = int(np.clip(np.round(draw), 0, 3))
     assert env.task.episode_latency_steps == want
+  assert min(drawn) < -0.5 and max(drawn) > 3.5  # Both bounds were hit.
   assert env.task.sensor_draw is None  # No sensor noise: nothing drawn.
 
 
@@ -173,3 +178,20 @@ def test_the_rat_starts_standing_just_above_the_ground_at_rest():
   np.testing.assert_array_equal(
     physics.data.ctrl[task.index.actuator_ids], task.standing_angles
   )
+
+
+def test_a_late_servo_holds_the_standing_pose_until_the_first_command():
+  env = rat_suite.load('flat', latency_steps=2, seed=0)
+  env.reset()
+  task = env.task
+
+  def ctrl():
+    return env.physics.data.ctrl[task.index.actuator_ids].copy()
+
+  action = fixed_policies.pure_bezier_action('authors')
+  # Two steps 2 late: the servos still act on the standing pose.
+  for _ in range(2):
+    env.step(action)
+    np.testing.assert_array_equal(ctrl(), task.standing_angles)
+  env.step(action)  # The first command arrives.
+  assert not np.allclose(ctrl(), task.standing_angles)
