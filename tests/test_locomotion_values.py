@@ -10,13 +10,16 @@ quaternion 4 and foot touch 4), not read from `layout`.
 import re
 
 from dm_control.composer.variation import distributions
+import mujoco
 import numpy as np
 import pytest
 
 import rat_suite
 from rat_suite.control import fixed_policies
 from rat_suite.tasks import falls
+from rat_suite.tasks import locomotion
 from rat_suite.tasks import randomisation
+from rat_suite.walkers import rat
 
 SENSOR_COLUMNS = {
   'rat/sensors_world_linvel': slice(13, 16),
@@ -55,6 +58,7 @@ def test_the_dynamics_settings_are_the_tasks_own():
   assert default['fall_rule'] == falls.DEFAULT_RULE
   assert default['randomisation'] == randomisation.OFF
   assert (default['command_period_steps'], default['sleep']) == (1, True)
+  assert (default['settle_steps'], default['initial_joint_noise']) == (50, 0.0)
   # A fixed latency is its own largest.
   fixed = rat_suite.load('flat', latency_steps=2).task.dynamics_settings()
   assert (fixed['latency_steps'], fixed['max_latency_steps']) == (2, 2)
@@ -195,3 +199,72 @@ def test_a_late_servo_holds_the_standing_pose_until_the_first_command():
     np.testing.assert_array_equal(ctrl(), task.standing_angles)
   env.step(action)  # The first command arrives.
   assert not np.allclose(ctrl(), task.standing_angles)
+
+
+@pytest.mark.parametrize(
+  'settings, message',
+  [
+    (dict(episode_steps=0), 'episode_steps must be an integer >= 1, got 0.'),
+    (dict(settle_steps=-1), 'settle_steps must be an integer >= 0, got -1.'),
+    (
+      dict(initial_joint_noise=-0.1),
+      'initial_joint_noise (radians) must be a number >= 0, got -0.1.',
+    ),
+    (
+      dict(command_period_steps=0),
+      'command_period_steps must be an integer >= 1, got 0.',
+    ),
+    (
+      dict(latency_steps=distributions.Uniform(0, 2)),
+      'max_latency_steps must be given when latency_steps is a variation: '
+      'it sizes the servo buffer.',
+    ),
+    (
+      dict(latency_steps=distributions.Uniform(0, 2), max_latency_steps=-1),
+      'max_latency_steps must be an integer >= 0, got -1.',
+    ),
+    (dict(latency_steps=-1), 'latency_steps must be an integer >= 0, got -1.'),
+  ],
+)
+def test_a_bad_task_setting_is_refused_naming_it(settings, message):
+  with pytest.raises(ValueError) as caught:
+    rat_suite.load('flat', **settings)
+  assert str(caught.value) == message
+
+
+def test_the_smallest_settings_allowed_build():
+  env = rat_suite.load(
+    'flat', episode_steps=1, settle_steps=0, command_period_steps=1
+  )
+  assert env.reset().first() and env.step(np.zeros(12)).last()
+
+
+def test_a_controller_that_is_no_action_interface_is_refused():
+  task = rat_suite.load('flat').task
+  with pytest.raises(TypeError) as caught:
+    locomotion.Locomotion(rat.Rat(), type(task.arena)(), object())
+  assert str(caught.value) == (
+    'controller must be a rat_suite.control ActionInterface, got object.'
+  )
+
+
+def test_the_composer_rule_keeps_no_traces_and_a_batch_rule_does():
+  env = rat_suite.load('flat', episode_steps=5)
+  env.reset()
+  own = env.task.rule.episode
+  # One rat, no traces (the composer environment has no use for them).
+  assert own.positions.shape == (1, 1, 2) and own.gait.shape[0] == 0
+  traced = env.task.make_step_rule(2).episode
+  assert traced.positions.shape == (2, 6, 2) and traced.gait.shape[0] == 0
+  gait = env.task.make_step_rule(2, record_gait=True).episode
+  assert gait.gait.shape[:2] == (2, 5)
+  bare = env.task.make_step_rule(3, record_traces=False).episode
+  assert bare.positions.shape == (3, 1, 2)
+
+
+@pytest.mark.parametrize('sleep', [True, False])
+def test_sleep_sets_mujocos_flag_alone(sleep):
+  env = rat_suite.load('flat', sleep=sleep)
+  env.reset()
+  flags = env.physics.model.opt.enableflags
+  assert flags == (int(mujoco.mjtEnableBit.mjENBL_SLEEP) if sleep else 0)
