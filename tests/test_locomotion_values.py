@@ -224,6 +224,27 @@ def test_a_late_servo_holds_the_standing_pose_until_the_first_command():
       'max_latency_steps must be an integer >= 0, got -1.',
     ),
     (dict(latency_steps=-1), 'latency_steps must be an integer >= 0, got -1.'),
+    (
+      dict(goal_direction=(0, 0)),
+      'goal_direction must be a non-zero (x, y) pair, got (0, 0).',
+    ),
+    (
+      dict(goal_direction=(1, 2, 3)),
+      'goal_direction must be a non-zero (x, y) pair, got (1, 2, 3).',
+    ),
+    (
+      dict(goal_direction=(float('nan'), 1)),
+      'goal_direction must be a non-zero (x, y) pair, got (nan, 1).',
+    ),
+    (
+      dict(action_filter=-0.1),
+      'action_filter must be a number >= 0, got -0.1.',
+    ),
+    (
+      dict(action_filter=1.0),
+      'action_filter (the weight of the previous command) must be in [0, 1), '
+      'got 1.0.',
+    ),
   ],
 )
 def test_a_bad_task_setting_is_refused_naming_it(settings, message):
@@ -268,3 +289,29 @@ def test_sleep_sets_mujocos_flag_alone(sleep):
   env.reset()
   flags = env.physics.model.opt.enableflags
   assert flags == (int(mujoco.mjtEnableBit.mjENBL_SLEEP) if sleep else 0)
+
+
+def test_the_goal_direction_is_a_unit_vector():
+  task = rat_suite.load('flat', goal_direction=(3, 4)).task
+  np.testing.assert_allclose(task.goal_direction, (0.6, 0.8), rtol=1e-15)
+
+
+def test_the_tasks_own_sensors_by_name():
+  # Read by element, but named for a user's `physics.named` (the rat's own
+  # IMU and foot sensors come first).
+  env = rat_suite.load('flat')
+  env.reset()
+  model = env.physics.model
+  names = [model.sensor(i).name for i in range(model.nsensor)]
+  legs = [
+    f'{leg}_{joint}'
+    for leg in ('fl', 'fr', 'rl', 'rr')
+    for joint in ('hip', 'knee')
+  ]
+  assert names[9:] == (
+    ['rat/torso_position', 'rat/torso_zaxis']
+    + [f'rat/{j}_angle' for j in legs]
+    + [f'rat/{j}_speed' for j in legs]
+    + [f'rat/{j}_force' for j in legs]
+    + [f'rat/{leg}_foot_position' for leg in ('fl', 'fr', 'rl', 'rr')]
+  )
