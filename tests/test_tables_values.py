@@ -861,6 +861,15 @@ def test_an_unknown_block_names_the_known_ones():
   assert re.search(r'experiments: fig5, .*table4, ', message)
 
 
+def test_a_block_name_is_one_protocol_and_one_experiment(tmp_path):
+  # 'a/b/table4' is protocol 'a' and experiment 'b/table4', unknown: not
+  # protocol 'a/b', whose folder a page could not name.
+  (tmp_path / 'a' / 'b' / 'table4').mkdir(parents=True)
+  with pytest.raises(ValueError) as error:
+    results_page.render(str(tmp_path), 'a/b/table4')
+  assert str(error.value).startswith("Unknown results block 'a/b/table4'")
+
+
 def test_fill_blocks_rewrites_between_the_comments(tmp_path):
   text = (
     'Intro.\n'
