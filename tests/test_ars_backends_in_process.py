@@ -264,7 +264,8 @@ def test_ray_missing_is_an_error_naming_the_extra(monkeypatch):
   )
 
 
-def test_a_ray_actor_holds_one_environment_and_runs_jobs_on_it():
+def _counted_hooks():
+  """The ledger env's hooks, and the list of the environments they built."""
   made = []
 
   def make_env():
@@ -276,6 +277,11 @@ def test_a_ray_actor_holds_one_environment_and_runs_jobs_on_it():
     flatten=ledger._flatten,
     reset_with_seeds=ledger._reset,
   )
+  return hooks, made
+
+
+def test_a_ray_actor_holds_one_environment_and_runs_jobs_on_it():
+  hooks, made = _counted_hooks()
   actor = backends._RayActor(hooks)
   assert actor.pid() == os.getpid()
   values._assert_by_hand(actor.run(values.PAYLOAD, values.JOBS))
@@ -301,17 +307,7 @@ def test_a_pool_worker_ignores_sigint_and_runs_jobs_on_its_one_env(
 ):
   parents = []
   monkeypatch.setattr(backends, '_die_with_parent', parents.append)
-  made = []
-
-  def make_env():
-    made.append(ledger.LedgerBatch())
-    return made[-1]
-
-  hooks = ledger.rollouts.EnvironmentHooks(
-    make_env=make_env,
-    flatten=ledger._flatten,
-    reset_with_seeds=ledger._reset,
-  )
+  hooks, made = _counted_hooks()
   # As the pool starts it: SIGINT blocked (`_sigint_blocked`).
   signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
   backends._init_pool_worker(hooks)
@@ -433,6 +429,13 @@ class _Executor:
     self.log.append(('shutdown', kwargs))
 
 
+def _pool_on(executor):
+  """A ProcessPoolBackend holding `executor`, built without starting one."""
+  pool = backends.ProcessPoolBackend.__new__(backends.ProcessPoolBackend)
+  pool._executor = executor
+  return pool
+
+
 def test_terminate_gives_sigterm_5_s_then_kills_what_is_left(monkeypatch):
   clock, log, waits = _Clock(), [], []
   start = clock.now
@@ -460,8 +463,7 @@ def test_terminate_gives_sigterm_5_s_then_kills_what_is_left(monkeypatch):
 
   monkeypatch.setattr(backends.time, 'monotonic', clock)
   monkeypatch.setattr(backends.multiprocessing.connection, 'wait', wait)
-  pool = backends.ProcessPoolBackend.__new__(backends.ProcessPoolBackend)
-  pool._executor = _Executor(processes, log)
+  pool = _pool_on(_Executor(processes, log))
   pool.terminate()
   # The whole 5 s grace at first; after the first exit, what is left of it.
   assert waits == [5.0, pytest.approx(0.5)]
@@ -485,8 +487,7 @@ def test_terminate_waits_no_more_once_all_have_exited(monkeypatch):
 
   monkeypatch.setattr(backends.time, 'monotonic', clock)
   monkeypatch.setattr(backends.multiprocessing.connection, 'wait', wait)
-  pool = backends.ProcessPoolBackend.__new__(backends.ProcessPoolBackend)
-  pool._executor = _Executor(processes, log)
+  pool = _pool_on(_Executor(processes, log))
   pool.terminate()
   assert waits == [5.0]
   assert [entry[0] for entry in log] == ['terminate', 'shutdown']

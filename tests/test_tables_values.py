@@ -364,17 +364,22 @@ def test_table4_by_hand():
   )
 
 
+def _ours_on_planks():
+  """A Table V row: ours on planks, with its clearance."""
+  return {
+    'tested_on': 'planks',
+    'method': 'ours',
+    'max_advance': _outcome(1.2),
+    'paper_max_advance': 1.344,
+    'max_obstacle_clearance': _outcome(0.0312, std=0.0041),
+    'paper_max_clearance': 2.5,
+  }
+
+
 def test_table5_by_hand():
   data = {
     'rows': [
-      {
-        'tested_on': 'planks',
-        'method': 'ours',
-        'max_advance': _outcome(1.2),
-        'paper_max_advance': 1.344,
-        'max_obstacle_clearance': _outcome(0.0312, std=0.0041),
-        'paper_max_clearance': 2.5,
-      },
+      _ours_on_planks(),
       {
         'tested_on': 'planks',
         'method': 'rahme',
@@ -759,14 +764,7 @@ def test_paper_vs_ours_by_hand(tmp_path):
     'table5',
     {
       'rows': [
-        {
-          'tested_on': 'planks',
-          'method': 'ours',
-          'max_advance': _outcome(1.2),
-          'paper_max_advance': 1.344,
-          'max_obstacle_clearance': _outcome(0.0312, std=0.0041),
-          'paper_max_clearance': 2.5,
-        },
+        _ours_on_planks(),
         {
           'tested_on': 'random',
           'method': 'rahme',
