@@ -551,10 +551,106 @@ def test_ablation_tables_each_factor_beside_the_baselines(
   assert 'advance on random (m) | advance on flat (m)' in text
 
 
+class _StandInTrainer:
+  """A trained run's progress and summary, without a run folder."""
+
+  def __init__(self, total_steps):
+    self.total_steps = np.asarray(total_steps, dtype=float)
+
+  def progress(self, run_dir):
+    del run_dir
+    advance = np.linspace(0.1, 1.0, len(self.total_steps))
+    return {'total_steps': self.total_steps, 'max_advance': advance}
+
+  def summary(self, run_dir):
+    del run_dir
+    return {'wall_time_s': 2.0}
+
+
+@pytest.mark.parametrize('ppo_episodes', [None, 1])
+def test_ppo_curves_each_end_at_their_methods_budget(
+  monkeypatch, tmp_path, ppo_episodes
+):
+  """The PPO comparison draws each method up to its own budget: ARS's 2 x
+  6 x 30 = 360 steps, PPO's 1 episode of 30 (the paper's protocol gives
+  PPO 35 times fewer steps than ARS) or, like for like, 360 too; a log step
+  axis only where the budgets differ tenfold or more."""
+  tiny = protocol_lib.Protocol(
+    **{**TINY.__dict__, 'seeds': (0,), 'ppo_episodes': ppo_episodes}
+  )
+  ars_budget = methods.ars_budget_steps(tiny)
+  ppo_budget = methods.ppo_budget_steps(tiny)
+  assert (ars_budget, ppo_budget) == (360, 30 if ppo_episodes else 360)
+  assert methods.budget_steps('ours', tiny) == ars_budget
+  assert methods.budget_steps('ppo_pos', tiny) == ppo_budget
+  # ARS's 2 epochs of 180 steps; PPO's updates of 16 steps, the last one
+  # past its budget as SB3's whole rollouts go.
+  trainers = {
+    'ours': _StandInTrainer([180, 360]),
+    'ppo_end': _StandInTrainer(np.arange(16, ppo_budget + 16, 16)),
+    'ppo_pos': _StandInTrainer(np.arange(16, ppo_budget + 16, 16)),
+  }
+  monkeypatch.setattr(paper, '_trainer', lambda spec: trainers[spec.method])
+  monkeypatch.setattr(paper, 'measured', lambda *_: [{'advance_distance': 1.0}])
+  drawn = {}
+  monkeypatch.setattr(
+    figures, 'training_curves', lambda *args, **kwargs: drawn.update(kwargs)
+  )
+  ctx = paper.Context(
+    tiny, str(tmp_path / 'w'), str(tmp_path / 'r'), SERIAL, log=print
+  )
+  specs = [
+    runs.RunSpec(m, t, 0) for m in paper.PPO_METHODS for t in paper.PPO_TASKS
+  ]
+  result = paper.ppo(ctx, specs)
+  assert len(result['curves']) == 6
+  for curve in result['curves']:
+    budget = ars_budget if curve['method'] == 'ours' else ppo_budget
+    assert len(curve['steps']) == 50
+    assert curve['steps'][-1] == budget and curve['steps'][0] == budget / 50
+    assert np.isfinite(curve['mean'][-1])  # Its runs reached the budget.
+  assert result['ppo_budget_steps'] == ppo_budget
+  ppo_rows = [r for r in result['rows'] if r['method'] == 'ppo_end']
+  assert max(r['steps'] for r in ppo_rows) == ppo_budget
+  result['figure'](str(tmp_path / 'ppo.png'))
+  assert drawn['x_key'] == 'steps'
+  assert drawn['log_x'] is (ppo_episodes is not None)
+
+
+@pytest.mark.parametrize('log_x', [False, True])
+def test_ppo_figure_log_axis(monkeypatch, tmp_path, log_x):
+  """The figure takes a log step axis when asked, and says so."""
+  saved = []
+  monkeypatch.setattr(
+    figures, '_save', lambda figure, path: saved.append(figure)
+  )
+  curves = [
+    {
+      'method': m,
+      'task': 'flat',
+      'steps': list(np.linspace(0, b, 51)[1:]),
+      'mean': list(np.linspace(0.1, 1.0, 50)),
+      'std': [0.1] * 50,
+    }
+    for m, b in (('ours', 87_500_000), ('ppo_end', 2_500_000))
+  ]
+  figures.training_curves(
+    curves, {}, str(tmp_path / 'p.png'), {}, {}, x_key='steps', log_x=log_x
+  )
+  (ax,) = saved[0].axes
+  assert ax.get_xscale() == ('log' if log_x else 'linear')
+  assert ax.get_xlabel() == (
+    'environment steps (log scale)' if log_x else 'environment steps'
+  )
+
+
 def test_on_step_grid_by_hand():
   """Iterations ending at 100, 200, 300 steps with values 1, NaN, 0.5: the
-  NaN keeps 1, a collapse to 0.5 shows (no best-so-far), NaN before any."""
+  NaN keeps 1, a collapse to 0.5 shows (no best-so-far), NaN before any and
+  past the run's last step (400: a run is not drawn where it never ran)."""
   got = statistics.on_step_grid(
     [100, 200, 300], [1.0, float('nan'), 0.5], [50, 100, 250, 300, 400]
   )
-  np.testing.assert_array_equal(got, [np.nan, 1.0, 1.0, 0.5, 0.5])
+  np.testing.assert_array_equal(got, [np.nan, 1.0, 1.0, 0.5, np.nan])
+  empty = statistics.on_step_grid([], [], [100, 200])
+  np.testing.assert_array_equal(empty, [np.nan, np.nan])

@@ -78,7 +78,7 @@ def seconds_left(
   left = status.num_epochs - status.epochs_done
   trainer = methods_lib.get(status.spec.method).trainer
   if isinstance(trainer, methods_lib.PpoTrainer):
-    steps = methods_lib.ppo_budget_steps(protocol)
+    steps = methods_lib.budget_steps(status.spec.method, protocol)
     return steps * left / status.num_epochs / PPO_STEPS_PER_SECOND
   return protocol_lib.estimate_seconds(protocol, [(status.spec.task, left)])
 

@@ -49,6 +49,7 @@ def training_curves(
   labels: Mapping[str, str],
   colors: Mapping[str, str],
   x_key: str = 'epochs',
+  log_x: bool = False,
 ) -> None:
   """Fig. 5: per scene, each method's mean over seeds of the maximum advance
   per epoch, shaded +-1 std; the pure Bezier gait's test advance dashed.
@@ -61,6 +62,8 @@ def training_curves(
     colors: Method -> colour.
     x_key: 'epochs', or 'steps' (environment steps, the axis that ARS and
       PPO share).
+    log_x: A logarithmic x axis, for curves whose spans differ tenfold or
+      more (the paper's PPO budget against its ARS runs').
   """
   plt = _pyplot()
   tasks = list(dict.fromkeys(c['task'] for c in curves))
@@ -98,8 +101,10 @@ def training_curves(
       ax.set_xlabel('epoch')
       ax.set_ylabel('max advance per epoch (m)')
     else:
-      ax.set_xlabel('environment steps')
+      ax.set_xlabel('environment steps' + (' (log scale)' if log_x else ''))
       ax.set_ylabel('max advance of the training episodes (m)')
+    if log_x:
+      ax.set_xscale('log')
     ax.grid(alpha=0.3)
   for ax in list(axes.flat)[len(tasks) :]:
     ax.axis('off')

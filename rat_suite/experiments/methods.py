@@ -191,6 +191,14 @@ def ppo_budget_steps(protocol: protocol_lib.Protocol) -> int:
   return ars_budget_steps(protocol)
 
 
+def budget_steps(method: str, protocol: protocol_lib.Protocol) -> int:
+  """Environment steps a run of `method` takes under `protocol`: a PPO
+  learner's `ppo_budget_steps`, an ARS one's `ars_budget_steps`."""
+  if isinstance(get(method).trainer, PpoTrainer):
+    return ppo_budget_steps(protocol)
+  return ars_budget_steps(protocol)
+
+
 def _set_run(config, seed: int, protocol: protocol_lib.Protocol) -> None:
   """What every learner's run takes from the protocol: its seed, the start
   noise and the episode's length and settling."""

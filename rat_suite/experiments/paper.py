@@ -443,25 +443,33 @@ def fig7(ctx: Context, specs: Runs) -> dict[str, Any]:
 
 
 def ppo(ctx: Context, specs: Runs) -> dict[str, Any]:
-  """PPO-end, PPO-pos and ours on flat and 'random', equal step budgets.
+  """PPO-end, PPO-pos and ours on flat and 'random', at the protocol's
+  budgets (`short`: equal steps; `paper`: the paper's 500 PPO episodes
+  against ARS's 500 epochs, 35 times fewer steps).
 
   Curves: each run's per-update (PPO) or per-epoch (ARS) maximum advance of
   its training episodes (Fig. 5's measure, not a best-so-far: a collapse
   shows), against its cumulative environment steps, averaged over seeds on
-  a common grid of steps (`statistics.on_step_grid`). Tests: each run's
+  a grid of 50 points up to the method's own budget
+  (`statistics.on_step_grid`), so that no curve is drawn past the steps its
+  runs took; the figure's step axis is logarithmic where the budgets differ
+  tenfold or more. Tests: each run's
   policy (ARS: the validation-best; PPO: the last) on the protocol's test
   episodes of the task it trained on. Cost: each run's training wall time
   and steps per second. A (method, task) without runs in `specs` is left
   out.
   """
   budget = methods_lib.ars_budget_steps(ctx.protocol)
-  grid = np.linspace(0, budget, 51)[1:]
+  ppo_budget = methods_lib.ppo_budget_steps(ctx.protocol)
   curves, rows, cells = [], [], []
   for task in PPO_TASKS:
     for method in PPO_METHODS:
       seeds = [s for s in specs if s.method == method and s.task == task]
       if not seeds:
         continue
+      grid = np.linspace(0, methods_lib.budget_steps(method, ctx.protocol), 51)[
+        1:
+      ]
       seed_curves = []
       for spec in seeds:
         progress = _trainer(spec).progress(_dir(ctx, spec))
@@ -513,8 +521,15 @@ def ppo(ctx: Context, specs: Runs) -> dict[str, Any]:
     'rows': rows,
     'cells': cells,
     'budget_steps': budget,
+    'ppo_budget_steps': ppo_budget,
     'figure': lambda path: figures.training_curves(
-      curves, {}, path, labels=_labels(), colors=_colors(), x_key='steps'
+      curves,
+      {},
+      path,
+      labels=_labels(),
+      colors=_colors(),
+      x_key='steps',
+      log_x=max(budget, ppo_budget) >= 10 * min(budget, ppo_budget),
     ),
   }
 

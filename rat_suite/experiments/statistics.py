@@ -109,7 +109,8 @@ def on_step_grid(steps, values, grid) -> np.ndarray:
 
   Each grid point takes the value of the last iteration that ended at or
   before it; an iteration without a value (NaN: no PPO episode ended in it)
-  keeps the one before; NaN before the first value.
+  keeps the one before; NaN before the first value, and NaN after the
+  run's last iteration (a run is not drawn past the steps it ran).
 
   Args:
     steps: (n,) cumulative environment steps at the end of each iteration,
@@ -123,8 +124,9 @@ def on_step_grid(steps, values, grid) -> np.ndarray:
   for k in range(1, len(filled)):
     if not np.isfinite(filled[k]):
       filled[k] = filled[k - 1]
-  index = np.searchsorted(steps, np.asarray(grid, dtype=float), side='right')
+  grid = np.asarray(grid, dtype=float)
+  index = np.searchsorted(steps, grid, side='right')
   out = np.full(len(index), np.nan)
-  seen = index > 0
+  seen = (index > 0) & (grid <= (steps[-1] if len(steps) else -np.inf))
   out[seen] = filled[index[seen] - 1]
   return out
