@@ -288,12 +288,28 @@ def test_caption_names_the_command_protocol_and_training_time():
   )
   assert tables.caption(data) == (
     f'_Made by `python -m x`: {_SUMMARY}. Training time of its runs: '
-    f'1.5 h. {tail}'
+    f'1.5 h. Twin: no runs. {tail}'
   )
   del data['training_wall_time_s']  # Older results: none recorded.
+  data['runs'] = [{'run': 'ours/flat/seed_0', 'twin_fingerprint': 'twin-ab'}]
   assert tables.caption(data) == (
     f'_Made by `python -m x`: {_SUMMARY}. Training time of its runs: '
-    f'0 s. {tail}'
+    f'0 s. Twin: `twin-ab`. {tail}'
+  )
+
+
+def test_twin_line_of_the_runs():
+  def runs(*fingerprints):
+    return {'runs': [{'twin_fingerprint': f} for f in fingerprints]}
+
+  assert tables.twin_line({}) == 'Twin: no runs.'
+  assert tables.twin_line(runs('twin-a', 'twin-a')) == 'Twin: `twin-a`.'
+  # Runs made before the fingerprint have none (or an empty one).
+  assert tables.twin_line({'runs': [{}, {'twin_fingerprint': ''}]}) == (
+    'Twin: not recorded (runs trained before the twin fingerprint).'
+  )
+  assert tables.twin_line(runs('twin-b', 'twin-a', '')) == (
+    'Twins (mixed): `not recorded`, `twin-a`, `twin-b`.'
   )
 
 

@@ -80,10 +80,25 @@ def caption(data: dict[str, Any]) -> str:
   )
   return (
     f'_Made by `{data["command"]}`: {protocol.summary_line()}. '
-    f'Training time of its runs: {training_time}. Means over run '
-    "seeds (± std over seeds) of each seed's mean over its test "
-    'episodes; measures as defined in docs/reproduce.md._'
+    f'Training time of its runs: {training_time}. {twin_line(data)} '
+    "Means over run seeds (± std over seeds) of each seed's mean over its "
+    'test episodes; measures as defined in docs/reproduce.md._'
   )
+
+
+def twin_line(data: dict[str, Any]) -> str:
+  """Which twin (docs/twin.md) trained the runs of the results: their
+  checkpoints' fingerprints, as the results JSON lists its runs."""
+  found = sorted(
+    {r.get('twin_fingerprint') or 'not recorded' for r in data.get('runs', [])}
+  )
+  if not found:
+    return 'Twin: no runs.'
+  if found == ['not recorded']:
+    return 'Twin: not recorded (runs trained before the twin fingerprint).'
+  if len(found) == 1:
+    return f'Twin: `{found[0]}`.'
+  return 'Twins (mixed): ' + ', '.join(f'`{f}`' for f in found) + '.'
 
 
 def _labels() -> dict[str, str]:
