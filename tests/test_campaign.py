@@ -3,6 +3,8 @@
 import dataclasses
 import json
 import os
+import subprocess
+import sys
 
 import pytest
 import test_reproduce
@@ -10,6 +12,7 @@ import test_reproduce
 from rat_suite.experiments import campaign
 from rat_suite.experiments import methods
 from rat_suite.experiments import protocol as protocol_lib
+from rat_suite.experiments import runs
 
 # The runner tests' tiny protocol, one epoch a run.
 TINY = dataclasses.replace(test_reproduce.TINY, num_epochs=1)
@@ -45,7 +48,7 @@ def test_cells_run_in_order_and_a_rerun_skips_them(tmp_path):
   order = [line for line in lines if line.startswith('cell ')]
   assert order == ["cell 'first' (claim A):", "cell 'second' (claim B):"]
   started = [line.split(']')[0] for line in lines if 'training' in line]
-  assert started[:2] == ['[1/1 ours/flat/seed_0', '[1/1 ours/flat/seed_1']
+  assert started[:2] == ['[1/2 ours/flat/seed_0', '[2/2 ours/flat/seed_1']
   path = tmp_path / 'tiny' / campaign.PROGRESS_NAME
   assert json.loads(path.read_text()) == data
   # The default cells are reported even when only these ran: the first two
@@ -67,7 +70,63 @@ def test_cells_run_in_order_and_a_rerun_skips_them(tmp_path):
   again = []
   campaign.run(str(tmp_path), TINY, SERIAL, again.append, CELLS)
   assert sum('skipped' in line for line in again) == 4
-  assert not os.path.exists(str(path) + '.tmp')
+  assert not [n for n in os.listdir(path.parent) if n.endswith('.tmp')]
+
+
+def test_a_second_runner_trains_the_cell_s_other_runs_then_the_next_cell(
+  tmp_path,
+):
+  """Two runners share a cell: ours/flat/seed_0 held by another live
+  runner is left to it; this one trains seed_1 (and writes the progress
+  file after it), takes seed_0 over once that runner dies, and only then
+  starts the next cell."""
+  root = tmp_path / 'tiny'
+  busy = os.path.join(root, 'runs', 'ours', 'flat', 'seed_0')
+  os.makedirs(busy)
+  other = subprocess.Popen(
+    [sys.executable, '-c', 'import time; time.sleep(60)']
+  )
+  lines, seen_progress = [], []
+
+  def log(line):
+    lines.append(line)
+    if line.startswith('[1/2 ours/flat/seed_0] training'):
+      # Taken over; seed_1's progress was written when it finished.
+      data = json.loads((root / campaign.PROGRESS_NAME).read_text())
+      seen_progress.append(
+        {r['run']: r['epochs_done'] for c in data['cells'] for r in c['runs']}
+      )
+
+  def kill_other_after_seed_1(line):
+    log(line)
+    if line.startswith('[2/2 ours/flat/seed_1] done'):
+      other.kill()
+      other.wait()
+
+  try:
+    with open(os.path.join(busy, runs.LOCK_NAME), 'w') as f:
+      f.write(str(other.pid))
+    campaign.run(
+      str(tmp_path), TINY, SERIAL, kill_other_after_seed_1, CELLS, 0.05
+    )
+  finally:
+    other.kill()
+    other.wait()
+  starts = [line.split(']')[0] for line in lines if '] training' in line]
+  assert lines[1] == (
+    f'[1/2 ours/flat/seed_0] being trained by process {other.pid}: left to it.'
+  )
+  assert starts == [
+    '[2/2 ours/flat/seed_1',
+    '[1/2 ours/flat/seed_0',
+    '[1/2 rahme/flat/seed_0',
+    '[2/2 rahme/flat/seed_1',
+  ]
+  assert lines.index("cell 'second' (claim B):") > max(
+    k for k, line in enumerate(lines) if 'ours/flat' in line
+  )
+  assert seen_progress[0]['ours/flat/seed_1'] == 1
+  assert seen_progress[0]['ours/flat/seed_0'] == 0
 
 
 def test_bad_ppo_budget_is_refused():

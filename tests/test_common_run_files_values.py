@@ -73,7 +73,9 @@ def test_a_failed_atomic_write_keeps_the_old_file_and_no_temporary(
 
   def write(f):
     f.write('half')
-    assert os.path.exists(path + '.tmp')  # The temporary's name.
+    # The temporary: beside the file, hidden, this call's own.
+    (temporary,) = [n for n in os.listdir(tmp_path) if n != 'data.txt']
+    assert temporary.startswith('.data.txt.') and temporary.endswith('.tmp')
     raise error
 
   with pytest.raises(raised) as caught:
@@ -207,3 +209,31 @@ def test_the_campaigns_time_left_is_the_sum_of_its_runs(tmp_path, monkeypatch):
   data = campaign.progress(str(tmp_path), protocol_lib.get('paper'), 'w')
   assert data['seconds_left_estimate'] == 0.0
   assert data['hours_left_estimate'] == 0.0
+
+
+def test_two_writers_of_one_file_never_share_a_temporary(tmp_path):
+  """A second writer of the same file (another campaign runner) finishing
+  while the first is still writing: each rename is whole, the last wins, no
+  temporary is left; the file gets the usual mode, not mkstemp's 0600."""
+  path = str(tmp_path / 'campaign.json')
+
+  def first(f):
+    f.write('first, ')
+    run_files.write_atomically(path, lambda g: g.write('second'))
+    with open(path) as done:
+      assert done.read() == 'second'
+    f.write('whole')
+
+  run_files.write_atomically(path, first)
+  with open(path) as f:
+    assert f.read() == 'first, whole'
+  assert os.listdir(tmp_path) == ['campaign.json']
+  assert os.stat(path).st_mode & 0o777 == 0o644
+
+
+def test_an_unwritable_folder_is_a_write_error_naming_the_file(tmp_path):
+  path = str(tmp_path / 'missing' / 'data.txt')
+  with pytest.raises(run_files.WriteError) as caught:
+    run_files.write_atomically(path, lambda f: f.write('x'))
+  assert caught.value.filename == path
+  assert caught.value.errno == errno.ENOENT

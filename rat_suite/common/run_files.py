@@ -18,6 +18,7 @@ import csv
 import json
 import os
 import shutil
+import tempfile
 from typing import IO, Any
 
 import ml_collections
@@ -160,12 +161,21 @@ def write_atomically(
 
   On any failure (a full disk, a signal) the temporary file is removed and
   path is left as it was; an OSError comes out as a `WriteError`. The file
-  is text (newlines as written) unless `binary`.
+  is text (newlines as written) unless `binary`. The temporary
+  (`.<name>.<random>.tmp` beside it) is this call's own, so that two
+  processes writing one file (two campaign runners' progress, a report's
+  cache) never write into each other's: the last rename wins, whole.
   """
-  tmp = path + '.tmp'
   with writing(path):
+    fd, tmp = tempfile.mkstemp(
+      prefix=f'.{os.path.basename(path)}.',
+      suffix='.tmp',
+      dir=os.path.dirname(os.path.abspath(path)),
+    )
     try:
-      with open(tmp, 'wb') if binary else open(tmp, 'w', newline='') as f:
+      with open(fd, 'wb') if binary else open(fd, 'w', newline='') as f:
+        # mkstemp makes the file owner-only; results get the usual mode.
+        os.chmod(tmp, 0o644)
         write(f)
         f.flush()
         os.fsync(f.fileno())

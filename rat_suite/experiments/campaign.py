@@ -153,13 +153,29 @@ def run(
   execution: methods_lib.Execution = methods_lib.Execution(),
   log: Callable[[str], None] = print,
   cells: Sequence[Cell] = CELLS,
+  poll_seconds: float = 30.0,
 ) -> dict[str, Any]:
-  """Trains the cells in order, each whole before the next; resumable."""
+  """Trains the cells in order, each whole before the next; resumable.
+
+  Several runners may share `workdir` (`runs.ensure_runs`' locks): each
+  trains the runs of the current cell that no other holds, in order, and
+  moves to the next cell only when every run of this one is finished, by
+  whichever runner. A PPO run keeps one core busy, so during the 'ppo' cell a
+  second runner on a 2-core machine trains two at once (docs/reproduce.md).
+  The progress file is rewritten after every run. `poll_seconds`: how
+  often a runner left with only other runners' runs looks at them again.
+  """
   root = os.path.join(workdir, protocol.name)
   write_progress(root, protocol, workdir)
   for cell in cells:
     log(f'cell {cell.name!r} ({cell.claims}):')
-    for spec in cell.specs(protocol.seeds):
-      runs_lib.ensure_runs(root, [spec], protocol, execution, log)
-      write_progress(root, protocol, workdir)
+    runs_lib.ensure_runs(
+      root,
+      cell.specs(protocol.seeds),
+      protocol,
+      execution,
+      log,
+      poll_seconds,
+      after_each=lambda _: write_progress(root, protocol, workdir),
+    )
   return write_progress(root, protocol, workdir)

@@ -30,6 +30,7 @@ import numpy as np
 import rat_suite
 from rat_suite import evaluation
 from rat_suite import metrics
+from rat_suite.common import run_files
 from rat_suite.common import seeding
 from rat_suite.experiments import protocol as protocol_lib
 
@@ -77,16 +78,14 @@ def _cached(path: str, key: dict[str, Any]):
 
 
 def _store(path: str, key: dict[str, Any], value) -> None:
+  # Atomically: a full disk or a stop leaves the old entry and no temporary.
   os.makedirs(os.path.dirname(path), exist_ok=True)
-  try:
-    with open(path + '.tmp', 'w') as f:
-      json.dump({'key': key, 'value': value}, f, indent=1, sort_keys=True)
-    os.replace(path + '.tmp', path)
-  except BaseException:
-    # A full disk or a stop leaves no temporary file behind.
-    if os.path.exists(path + '.tmp'):
-      os.remove(path + '.tmp')
-    raise
+  run_files.write_atomically(
+    path,
+    lambda f: json.dump(
+      {'key': key, 'value': value}, f, indent=1, sort_keys=True
+    ),
+  )
 
 
 def measure_test_episodes(

@@ -151,6 +151,7 @@ def ensure_runs(
   execution: methods_lib.Execution,
   log: Callable[[str], None] = print,
   poll_seconds: float = 30.0,
+  after_each: Callable[[RunStatus], None] | None = None,
 ) -> list[RunStatus]:
   """Trains every run of `specs` that is not finished; their final status.
 
@@ -160,7 +161,8 @@ def ensure_runs(
   error, not overwritten. A run that another live runner is training (see
   the module doc) is left to it; once the others are done, this waits for
   it, checking every `poll_seconds`, and trains it itself if that runner
-  dies first.
+  dies first. `after_each`, if given, gets each run's status as this runner
+  finishes (or skips) it, while its lock is still held.
   """
   unique = sorted(set(specs), key=specs.index)
   done: dict[RunSpec, RunStatus] = {}
@@ -180,6 +182,8 @@ def ensure_runs(
         if claimed:
           done[spec] = _ensure_one(root, spec, protocol, execution, log, prefix)
           progressed = True
+          if after_each is not None:
+            after_each(done[spec])
       except BaseException as error:
         if isinstance(error, stops.Stopped) or stops.is_file_system_error(
           error
