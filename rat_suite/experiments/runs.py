@@ -151,7 +151,7 @@ def ensure_runs(
   execution: methods_lib.Execution,
   log: Callable[[str], None] = print,
   poll_seconds: float = 30.0,
-  after_each: Callable[[RunStatus], None] | None = None,
+  after_each: Callable[[RunStatus], object] | None = None,
 ) -> list[RunStatus]:
   """Trains every run of `specs` that is not finished; their final status.
 
