@@ -398,3 +398,47 @@ def test_swing_apex_is_found_at_mid_swing():
   # one of the 2001 samples.
   points = [[0.0, 0.0], [0.5, 2.0], [1.0, 0.0]]
   assert generators.swing_apex_height(points) == pytest.approx(1.0, abs=1e-12)
+
+
+@pytest.mark.parametrize(
+  'convention, apex_in_template_apexes, depth_in_k',
+  [
+    # 'authors': every y range is twice the template's value, so the
+    # highest curve is the template's doubled; a11 reaches -0.4k.
+    ('authors', 2.0, -0.4),
+    # Table II's tops are the template's heights; a11 reaches -0.2k.
+    ('table_ii', 1.0, -0.2),
+    ('authors_clipped', 1.0, -0.2),
+  ],
+)
+def test_foot_reach_by_hand(convention, apex_in_template_apexes, depth_in_k):
+  k = 0.03
+  template_apex = generators.swing_apex_height(
+    generators.paper_control_points(generators.template_parameters(k))
+  )
+  assert template_apex == pytest.approx(0.343 * k, abs=1e-3 * k)
+  apex, depth = generators.foot_reach(convention, k)
+  assert apex == pytest.approx(apex_in_template_apexes * template_apex)
+  assert depth == pytest.approx(depth_in_k * k)
+  # No action in range lifts a swing point higher (random actions).
+  rng = np.random.default_rng(0)
+  mapping = generators.parameter_map(convention, k)
+  low, high = generators.action_bounds(convention).T
+  for action in rng.uniform(low, high, size=(200, 12)):
+    parameters = generators.action_to_parameters(action, mapping)
+    points = generators.paper_control_points(parameters)
+    assert generators.swing_apex_height(points) <= apex + 1e-12
+    assert parameters[11] >= depth - 1e-12
+
+
+def test_foot_reach_scales_with_k_and_refuses_a_bad_one():
+  small, large = (
+    generators.foot_reach('authors', 0.02),
+    generators.foot_reach('authors', 0.04),
+  )
+  assert large[0] == pytest.approx(2 * small[0])
+  assert large[1] == pytest.approx(2 * small[1])
+  with pytest.raises(ValueError, match='k must be a positive'):
+    generators.foot_reach('authors', -1.0)
+  with pytest.raises(ValueError, match='Unknown convention'):
+    generators.foot_reach('paper', 0.03)

@@ -255,6 +255,22 @@ def swing_apex_height(swing_points, samples: int = 2001) -> float:
   return float(bezier.bezier_curve(swing_points, s)[:, 1].max())
 
 
+def foot_reach(
+  convention: str = 'authors', k: float = DEFAULT_K
+) -> tuple[float, float]:
+  """(highest swing apex, deepest stance) over every action, in metres.
+
+  Each swing height is a non-negative (Bernstein) blend of the y control
+  points, so no action, however it changes from step to step, lifts a foot
+  above the curve whose every y point is at the top of its range; the
+  stance presses at most to a11's lowest value. The pair bounds the
+  obstacles a foot can step over (docs/trajectory_generator.md).
+  """
+  ranges = parameter_ranges(convention, k)
+  apex = swing_apex_height(paper_control_points(ranges[:, 1]))
+  return apex, float(ranges[11, 0])  # a11: the stance depth.
+
+
 @functools.cache
 def rahme_base_clearance_in_k() -> float:
   """h0 / k such that Hyun's curve at a = 0 has the authors' template apex.
