@@ -382,10 +382,39 @@ def test_reproduce_dry_run_lists_runs_and_time(tmp_path):
   assert result.returncode == 0, result.stderr
   assert "protocol 'short': 15 epochs, run seeds 0, 1, 2" in result.stdout
   assert 'fig5: 0/48 runs finished; about 43 min' in result.stdout
-  assert 'ppo: 0/18 runs finished; about 2.8 h' in result.stdout
+  # PPO: 12 runs of 2.625 M steps at 4,000 steps/s (2.19 h) and ours' 6
+  # (shared with Fig. 5, counted there).
+  assert 'ppo: 0/18 runs finished; about 2.2 h' in result.stdout
   assert 'ablation: 0/42 runs finished; about 34 min' in result.stdout
-  assert 'all listed: about 4.2 h of training' in result.stdout
+  assert 'all listed: about 3.6 h of training' in result.stdout
   assert not os.listdir(tmp_path)  # A dry run writes nothing.
+
+
+def test_the_plan_of_the_paper_s_ppo_runs_is_their_500_episodes(tmp_path):
+  """'paper' gives PPO 500 episodes (2.5 M steps, 625 s at 4,000 steps/s
+  a run), not 500 ARS epochs' worth: 12 runs, 2.08 h."""
+  from rat_suite.scripts import reproduce  # pylint: disable=g-import-not-at-top
+
+  paper_protocol = protocol_lib.get('paper')
+  lines = reproduce.plan(['ppo'], paper_protocol, str(tmp_path))
+  ours = sum(
+    protocol_lib.estimate_seconds(paper_protocol, [(task, 500)]) * 3
+    for task in ('flat', 'random')
+  )
+  seconds = 12 * 2_500_000 / 4000 + ours
+  assert lines[0] == (
+    'ppo: 0/18 runs finished; about '
+    f'{protocol_lib.format_seconds(seconds)} of training left beyond the '
+    'experiments before it'
+  )
+  ppo = methods.get('ppo_pos').trainer
+  assert ppo.seconds_left('flat', paper_protocol, 100) == pytest.approx(
+    0.2 * 2_500_000 / 4000
+  )
+  ars = methods.get('ours').trainer
+  assert ars.seconds_left('hills', paper_protocol, 10) == pytest.approx(
+    protocol_lib.estimate_seconds(paper_protocol, [('hills', 10)])
+  )
 
 
 def test_ppo_experiment_trains_at_the_ars_budget_and_tests_like_ars(tmp_path):

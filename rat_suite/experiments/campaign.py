@@ -57,10 +57,6 @@ CELLS = (
 
 PROGRESS_NAME = 'campaign.json'
 
-PPO_STEPS_PER_SECOND = 4000.0
-"""A PPO run's environment steps per second in one process here
-(docs/ppo.md), for the hours-left estimate."""
-
 
 def command(workdir: str, protocol: protocol_lib.Protocol) -> str:
   return (
@@ -72,15 +68,12 @@ def command(workdir: str, protocol: protocol_lib.Protocol) -> str:
 def seconds_left(
   status: runs_lib.RunStatus, protocol: protocol_lib.Protocol
 ) -> float:
-  """A run's training time left on 2 cores by the estimates: an ARS run's
-  epochs by `protocol.estimate_seconds`, a PPO run's steps at
-  `PPO_STEPS_PER_SECOND`."""
-  left = status.num_epochs - status.epochs_done
+  """A run's training time left on 2 cores by its trainer's estimate
+  (`methods.Trainer.seconds_left`)."""
   trainer = methods_lib.get(status.spec.method).trainer
-  if isinstance(trainer, methods_lib.PpoTrainer):
-    steps = methods_lib.budget_steps(status.spec.method, protocol)
-    return steps * left / status.num_epochs / PPO_STEPS_PER_SECOND
-  return protocol_lib.estimate_seconds(protocol, [(status.spec.task, left)])
+  assert trainer is not None  # The cells hold trained methods only.
+  left = status.num_epochs - status.epochs_done
+  return trainer.seconds_left(status.spec.task, protocol, left)
 
 
 def progress(

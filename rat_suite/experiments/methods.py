@@ -52,9 +52,13 @@ class Trainer(abc.ABC):
   must resume from whatever it left there, so that a killed run continues.
   """
 
-  relative_cost: float = 1.0
-  """Wall time of a run against an ARS run of the same protocol (for the
-  runner's time estimates only)."""
+  def seconds_left(
+    self, task: str, protocol: protocol_lib.Protocol, epochs_left: float
+  ) -> float:
+    """Estimated wall time of `epochs_left` epochs of a run on `task` on 2
+    cores (the runner's time estimates only): an ARS run's epochs by
+    `protocol.estimate_seconds`."""
+    return protocol_lib.estimate_seconds(protocol, [(task, epochs_left)])
 
   @abc.abstractmethod
   def epochs_done(
@@ -173,6 +177,11 @@ class ArsTrainer(Trainer):
     return [self._checkpoint(run_dir)]
 
 
+PPO_STEPS_PER_SECOND = 4000.0
+"""A PPO run's environment steps per second in one process here
+(docs/ppo.md), for the time estimates only."""
+
+
 def ars_budget_steps(protocol: protocol_lib.Protocol) -> int:
   """Environment steps of an ARS run of `protocol`: every rollout of every
   epoch, the validation ones included (the ARS progress' `total_steps`)."""
@@ -225,9 +234,12 @@ class PpoTrainer(Trainer):
   batched environment), whatever the `Execution`.
   """
 
-  # PPO's steps per second in one process against an ARS epoch's on both
-  # cores, as measured (docs/reproduce.md): only the time estimates use it.
-  relative_cost = 17.0
+  def seconds_left(self, task, protocol, epochs_left):
+    """The run's steps left (its budget's share of `epochs_left`) at
+    `PPO_STEPS_PER_SECOND`, whatever the task."""
+    del task  # PPO's speed is measured on flat and random alike.
+    steps = ppo_budget_steps(protocol) * epochs_left / protocol.num_epochs
+    return steps / PPO_STEPS_PER_SECOND
 
   def config(
     self,

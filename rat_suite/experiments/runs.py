@@ -220,9 +220,7 @@ def _ensure_one(
   left = protocol.num_epochs - current.epochs_done
   method = methods_lib.get(spec.method)
   assert method.trainer is not None  # Runs are of trained methods.
-  estimate = method.trainer.relative_cost * protocol_lib.estimate_seconds(
-    protocol, [(spec.task, left)]
-  )
+  estimate = method.trainer.seconds_left(spec.task, protocol, left)
   what = (
     f'resuming after epoch {current.epochs_done}'
     if current.epochs_done

@@ -75,7 +75,7 @@ def plan(names, protocol: protocol_lib.Protocol, root: str) -> list[str]:
   lines, counted = [], set()
   total = 0.0
   for name in names:
-    left = []
+    seconds = 0.0
     specs = paper.required_runs(name, protocol.seeds)
     done = 0
     for spec in specs:
@@ -85,11 +85,9 @@ def plan(names, protocol: protocol_lib.Protocol, root: str) -> list[str]:
         counted.add(spec)
         trainer = methods.get(spec.method).trainer
         assert trainer is not None  # Runs are of trained methods.
-        cost = trainer.relative_cost
-        left.append(
-          (spec.task, cost * (protocol.num_epochs - current.epochs_done))
+        seconds += trainer.seconds_left(
+          spec.task, protocol, protocol.num_epochs - current.epochs_done
         )
-    seconds = protocol_lib.estimate_seconds(protocol, left)
     total += seconds
     lines.append(
       f'{name}: {done}/{len(specs)} runs finished; about '
