@@ -346,3 +346,55 @@ def test_no_finished_run_no_table(tmp_path):
   text = (tmp_path / 'report' / campaign_report.REPORT_NAME).read_text()
   assert '**0 of 8 runs finished.** Not started: ours/flat/seed_{0,1}' in text
   assert 'Not computed yet.' in text
+
+
+def test_a_report_with_finished_ppo_runs(tmp_path):
+  """PPO runs in a report: once both seeds of PPO-end on flat are trained,
+  its claim against ours is judged from its last policy's test episodes,
+  the PPO table has its cell, and its curve ends at its own budget."""
+  pytest.importorskip(
+    'stable_baselines3', reason="needs the 'ppo' extra: pip install -e '.[ppo]'"
+  )
+  tiny = dataclasses.replace(TINY, ppo_episodes=1)  # 30 steps a PPO run.
+  root = str(tmp_path / 'work' / 'tiny')
+  specs = [
+    runs.RunSpec(m, 'flat', s) for m in ('ours', 'ppo_end') for s in (0, 1)
+  ]
+  runs.ensure_runs(root, specs, tiny, SERIAL, log=lambda _: None)
+  report_dir = str(tmp_path / 'report')
+  data = campaign_report.write_report(
+    root, tiny, report_dir, 'the command', RULE, log=lambda _: None
+  )
+  (claim,) = [
+    c
+    for c in data['claims']
+    if c['claim'] == campaign_report.PPO
+    and c['theirs_side'] == 'PPO-end (flat -> flat)'
+  ]
+  assert claim['verdict'] != verdicts.PENDING
+  assert len(claim['theirs_values']) == 2
+  ppo_dir = runs.run_dir(root, runs.RunSpec('ppo_end', 'flat', 0))
+  cached = os.path.join(
+    report_dir,
+    'cache',
+    'runs',
+    'ppo_end',
+    'flat',
+    'seed_0',
+    'test',
+    'flat.json',
+  )
+  with open(cached) as f:
+    episodes = json.load(f)['value']
+  assert len(episodes) == tiny.test_episodes
+  assert claim['theirs_values'][0] == pytest.approx(
+    sum(e['advance_distance'] for e in episodes) / len(episodes)
+  )
+  assert os.path.exists(os.path.join(ppo_dir, 'ppo_checkpoint.zip'))
+  with open(os.path.join(report_dir, 'ppo', 'ppo.json')) as f:
+    ppo = json.load(f)
+  assert {c['method'] for c in ppo['cells']} == {'ours', 'ppo_end'}
+  (curve,) = [c for c in ppo['curves'] if c['method'] == 'ppo_end']
+  assert curve['steps'][-1] == methods.ppo_budget_steps(tiny) == 30
+  (ours_curve,) = [c for c in ppo['curves'] if c['method'] == 'ours']
+  assert ours_curve['steps'][-1] == methods.ars_budget_steps(tiny)
