@@ -234,7 +234,9 @@ class PpoTrainer(Trainer):
   batched environment), whatever the `Execution`.
   """
 
-  def seconds_left(self, task, protocol, epochs_left):
+  def seconds_left(
+    self, task: str, protocol: protocol_lib.Protocol, epochs_left: float
+  ) -> float:
     """The run's steps left (its budget's share of `epochs_left`) at
     `PPO_STEPS_PER_SECOND`, whatever the task."""
     del task  # PPO's speed is measured on flat and random alike.

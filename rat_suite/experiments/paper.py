@@ -467,9 +467,8 @@ def ppo(ctx: Context, specs: Runs) -> dict[str, Any]:
       seeds = [s for s in specs if s.method == method and s.task == task]
       if not seeds:
         continue
-      grid = np.linspace(0, methods_lib.budget_steps(method, ctx.protocol), 51)[
-        1:
-      ]
+      method_budget = methods_lib.budget_steps(method, ctx.protocol)
+      grid = np.linspace(0, method_budget, 51)[1:]
       seed_curves = []
       for spec in seeds:
         progress = _trainer(spec).progress(_dir(ctx, spec))
