@@ -107,6 +107,7 @@ def test_the_claims_use_campaign_runs_and_the_paper_s_numbers():
   assert groups == {
     campaign_report.RAHME_RANDOM,
     campaign_report.RAHME_FLAT,
+    campaign_report.RAHME_OBSTACLES,
     campaign_report.PPO,
     campaign_report.TRANSFER,
     campaign_report.STABILITY,
@@ -115,6 +116,18 @@ def test_the_claims_use_campaign_runs_and_the_paper_s_numbers():
     c for c in campaign_report.CLAIMS if c.group == campaign_report.RAHME_RANDOM
   ]
   assert random.paper == (1.344, 1.116) and random.measure == 'max_advance'
+  obstacles = [
+    (c.measure, c.ours.tested_on, c.paper, c.higher_is_better)
+    for c in campaign_report.CLAIMS
+    if c.group == campaign_report.RAHME_OBSTACLES
+  ]
+  # Where the paper has ours ahead (not logs: Rahme et al. 0.844 m there),
+  # and Rahme et al.'s fall on the hills.
+  assert obstacles == [
+    ('max_advance', 'planks', (0.7291, 0.5545), True),
+    ('max_advance', 'hills', (0.8852, 'fall down'), True),
+    ('fell', 'hills', (None, 'fall down'), False),
+  ]
   stability = [
     c for c in campaign_report.CLAIMS if c.group == campaign_report.STABILITY
   ]
@@ -280,6 +293,20 @@ def test_the_claims_of_the_tiny_report(tiny_report):
   assert on_random['ours_values'][0] == pytest.approx(
     sum(e['max_advance'] for e in episodes) / len(episodes)
   )
+  (fell,) = [
+    c
+    for c in data['claims']
+    if c['claim'] == campaign_report.RAHME_OBSTACLES and c['measure'] == 'fell'
+  ]
+  with open(
+    os.path.join(report_dir, 'cache/runs/rahme/random/seed_1/test/hills.json')
+  ) as f:
+    hills = json.load(f)['value']
+  # A seed's share of its test episodes that fell.
+  assert fell['theirs_values'][1] == pytest.approx(
+    sum(bool(e['fell']) for e in hills) / len(hills)
+  )
+  assert fell['higher_is_better'] is False
   flat = by_case[
     (campaign_report.RAHME_FLAT, 'Ours (ARS + Bezier) (flat -> flat)')
   ]
@@ -297,6 +324,7 @@ def test_the_claims_of_the_tiny_report(tiny_report):
   assert 'ours/planks/seed_0 (2/2 epochs, in training)' in text
   assert 'Not started: rahme/flat/seed_{0,1}' in text
   assert 'pending (0 of 2 seeds)' in text
+  assert '| share of test episodes that fell (lower is better) |' in text
   assert '`compared` (Tables V and VI; Fig. 5, flat panel): 5 of 8' in text
   assert 'the command' in pathlib.Path(report_dir, 'README.md').read_text()
   (twin,) = data['twin_fingerprints']

@@ -349,6 +349,7 @@ class Claim:
 
 RAHME_RANDOM = 'ours ahead of Rahme et al. on random terrain'
 RAHME_FLAT = 'ours ahead of Rahme et al. on flat'
+RAHME_OBSTACLES = 'ours ahead of Rahme et al. over obstacles'
 PPO = 'ours ahead of PPO'
 TRANSFER = 'randomisation transfers'
 STABILITY = 'stability: ours steadier than Rahme et al. on flat'
@@ -382,6 +383,31 @@ def _claims() -> tuple[Claim, ...]:
       source='Fig. 5 flat panel; Table IV',
     ),
   ]
+  # Table V's obstacle scenes where the paper has ours ahead (on logs it
+  # has Rahme et al. ahead: 0.844 against 0.732 m), and its Rahme et al.
+  # "fall down" on the hills: the share of test episodes that fell.
+  for scene in ('planks', 'hills'):
+    claims.append(
+      Claim(
+        RAHME_OBSTACLES,
+        'max_advance',
+        Side('ours', RANDOM, scene),
+        Side('rahme', RANDOM, scene),
+        paper=(t5[scene]['ours'][0], t5[scene]['rahme'][0]),
+        source='Table V',
+      )
+    )
+  claims.append(
+    Claim(
+      RAHME_OBSTACLES,
+      'fell',
+      Side('ours', RANDOM, 'hills'),
+      Side('rahme', RANDOM, 'hills'),
+      higher_is_better=False,
+      paper=(None, t5['hills']['rahme'][0]),
+      source='Table V',
+    )
+  )
   # The paper's Table IV: a policy trained on flat falls or strays on the
   # obstacle scenes; Table V: ours trained on 'random' crosses them all.
   for scene in ('planks', 'hills', 'logs'):
@@ -493,6 +519,10 @@ def _spread_text(s: dict[str, Any]) -> str:
   return text + f' ({s["n"]} seed{"s" if s["n"] > 1 else ""})'
 
 
+MEASURE_NAMES = {'fell': 'share of test episodes that fell'}
+"""How the claims table names a measure whose key does not say it."""
+
+
 def claims_table(rows: Sequence[dict[str, Any]]) -> str:
   """The verdicts: each side's mean [min, max] over seeds, the difference
   in the claim's favour ± its standard error, the paper's values."""
@@ -505,7 +535,8 @@ def claims_table(rows: Sequence[dict[str, Any]]) -> str:
     out.append(
       [
         r['claim'],
-        f'{r["measure"].replace("_", " ")} ({better} is better)',
+        f'{MEASURE_NAMES.get(r["measure"], r["measure"].replace("_", " "))}'
+        f' ({better} is better)',
         f'{r["ours_side"]}: {_spread_text(r["ours"])}',
         f'{r["theirs_side"]}: {_spread_text(r["theirs"])}',
         difference,
