@@ -164,8 +164,11 @@ def test_the_campaign_writes_its_progress_before_and_after_every_run(
     events.append(('progress', root, workdir))
     return {'n': len(events)}
 
-  def ensure_runs(root, specs, protocol, execution, log):
-    events.append(('run', root, [s.name for s in specs]))
+  def ensure_runs(root, specs, protocol, execution, log, poll, after_each):
+    assert poll == 30.0  # The default: a runner looks again every 30 s.
+    for spec in specs:  # A cell's runs at once; progress after each.
+      events.append(('run', root, [spec.name]))
+      after_each(None)
 
   monkeypatch.setattr(campaign, 'progress', progress)
   monkeypatch.setattr(runs_lib, 'ensure_runs', ensure_runs)

@@ -393,16 +393,30 @@ def test_reproduce_dry_run_lists_runs_and_time(tmp_path):
 def test_the_plan_of_the_paper_s_ppo_runs_is_their_500_episodes(tmp_path):
   """'paper' gives PPO 500 episodes (2.5 M steps, 625 s at 4,000 steps/s
   a run), not 500 ARS epochs' worth: 12 runs, 2.08 h."""
-  from rat_suite.scripts import reproduce  # pylint: disable=g-import-not-at-top
-
+  result = subprocess.run(
+    [
+      sys.executable,
+      '-m',
+      'rat_suite.scripts.reproduce',
+      '--experiment=ppo',
+      '--protocol=paper',
+      f'--workdir={tmp_path}',
+      '--dry_run',
+    ],
+    cwd=_REPO,
+    capture_output=True,
+    text=True,
+    check=False,
+  )
+  assert result.returncode == 0, result.stderr
   paper_protocol = protocol_lib.get('paper')
-  lines = reproduce.plan(['ppo'], paper_protocol, str(tmp_path))
+  (line,) = [x for x in result.stdout.splitlines() if x.startswith('ppo:')]
   ours = sum(
     protocol_lib.estimate_seconds(paper_protocol, [(task, 500)]) * 3
     for task in ('flat', 'random')
   )
   seconds = 12 * 2_500_000 / 4000 + ours
-  assert lines[0] == (
+  assert line == (
     'ppo: 0/18 runs finished; about '
     f'{protocol_lib.format_seconds(seconds)} of training left beyond the '
     'experiments before it'
