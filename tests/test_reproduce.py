@@ -364,15 +364,17 @@ def test_video_frames_and_gif(tmp_path):
     video.frame_steps(10, 0.002, 0)
 
 
-def test_reproduce_dry_run_lists_runs_and_time(tmp_path):
+def _dry_run(workdir, *flags) -> str:
+  """The stdout of `reproduce --dry_run` with `flags` (a subprocess: the
+  script's absl flags stay out of this process)."""
   result = subprocess.run(
     [
       sys.executable,
       '-m',
       'rat_suite.scripts.reproduce',
-      '--experiment=all',
-      f'--workdir={tmp_path}',
+      f'--workdir={workdir}',
       '--dry_run',
+      *flags,
     ],
     cwd=_REPO,
     capture_output=True,
@@ -380,37 +382,27 @@ def test_reproduce_dry_run_lists_runs_and_time(tmp_path):
     check=False,
   )
   assert result.returncode == 0, result.stderr
-  assert "protocol 'short': 15 epochs, run seeds 0, 1, 2" in result.stdout
-  assert 'fig5: 0/48 runs finished; about 43 min' in result.stdout
+  return result.stdout
+
+
+def test_reproduce_dry_run_lists_runs_and_time(tmp_path):
+  stdout = _dry_run(tmp_path, '--experiment=all')
+  assert "protocol 'short': 15 epochs, run seeds 0, 1, 2" in stdout
+  assert 'fig5: 0/48 runs finished; about 43 min' in stdout
   # PPO: 12 runs of 2.625 M steps at 4,000 steps/s (2.19 h) and ours' 6
   # (shared with Fig. 5, counted there).
-  assert 'ppo: 0/18 runs finished; about 2.2 h' in result.stdout
-  assert 'ablation: 0/42 runs finished; about 34 min' in result.stdout
-  assert 'all listed: about 3.6 h of training' in result.stdout
+  assert 'ppo: 0/18 runs finished; about 2.2 h' in stdout
+  assert 'ablation: 0/42 runs finished; about 34 min' in stdout
+  assert 'all listed: about 3.6 h of training' in stdout
   assert not os.listdir(tmp_path)  # A dry run writes nothing.
 
 
 def test_the_plan_of_the_paper_s_ppo_runs_is_their_500_episodes(tmp_path):
   """'paper' gives PPO 500 episodes (2.5 M steps, 625 s at 4,000 steps/s
   a run), not 500 ARS epochs' worth: 12 runs, 2.08 h."""
-  result = subprocess.run(
-    [
-      sys.executable,
-      '-m',
-      'rat_suite.scripts.reproduce',
-      '--experiment=ppo',
-      '--protocol=paper',
-      f'--workdir={tmp_path}',
-      '--dry_run',
-    ],
-    cwd=_REPO,
-    capture_output=True,
-    text=True,
-    check=False,
-  )
-  assert result.returncode == 0, result.stderr
+  stdout = _dry_run(tmp_path, '--experiment=ppo', '--protocol=paper')
   paper_protocol = protocol_lib.get('paper')
-  (line,) = [x for x in result.stdout.splitlines() if x.startswith('ppo:')]
+  (line,) = [x for x in stdout.splitlines() if x.startswith('ppo:')]
   ours = sum(
     protocol_lib.estimate_seconds(paper_protocol, [(task, 500)]) * 3
     for task in ('flat', 'random')

@@ -355,25 +355,25 @@ TRANSFER = 'randomisation transfers'
 STABILITY = 'stability: ours steadier than Rahme et al. on flat'
 
 
+def _table5_claim(group: str, scene: str) -> Claim:
+  """Ours against Rahme et al., both trained on 'random', by Table V's
+  max advance on `scene`."""
+  t5 = paper_numbers.TABLE5[scene]
+  return Claim(
+    group,
+    'max_advance',
+    Side('ours', RANDOM, scene),
+    Side('rahme', RANDOM, scene),
+    paper=(t5['ours'][0], t5['rahme'][0]),
+    source='Table V',
+  )
+
+
 def _claims() -> tuple[Claim, ...]:
   t5, t6 = paper_numbers.TABLE5, paper_numbers.TABLE6
   claims = [
-    Claim(
-      RAHME_RANDOM,
-      'max_advance',
-      Side('ours', RANDOM, RANDOM),
-      Side('rahme', RANDOM, RANDOM),
-      paper=(t5[RANDOM]['ours'][0], t5[RANDOM]['rahme'][0]),
-      source='Table V',
-    ),
-    Claim(
-      RAHME_FLAT,
-      'max_advance',
-      Side('ours', RANDOM, 'flat'),
-      Side('rahme', RANDOM, 'flat'),
-      paper=(t5['flat']['ours'][0], t5['flat']['rahme'][0]),
-      source='Table V',
-    ),
+    _table5_claim(RAHME_RANDOM, RANDOM),
+    _table5_claim(RAHME_FLAT, 'flat'),
     Claim(
       RAHME_FLAT,
       'advance_distance',
@@ -386,17 +386,7 @@ def _claims() -> tuple[Claim, ...]:
   # Table V's obstacle scenes where the paper has ours ahead (on logs it
   # has Rahme et al. ahead: 0.844 against 0.732 m), and its Rahme et al.
   # "fall down" on the hills: the share of test episodes that fell.
-  for scene in ('planks', 'hills'):
-    claims.append(
-      Claim(
-        RAHME_OBSTACLES,
-        'max_advance',
-        Side('ours', RANDOM, scene),
-        Side('rahme', RANDOM, scene),
-        paper=(t5[scene]['ours'][0], t5[scene]['rahme'][0]),
-        source='Table V',
-      )
-    )
+  claims += [_table5_claim(RAHME_OBSTACLES, s) for s in ('planks', 'hills')]
   claims.append(
     Claim(
       RAHME_OBSTACLES,
