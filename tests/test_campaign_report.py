@@ -96,10 +96,44 @@ def test_ahead_pending_and_degenerate_spreads():
     verdicts.Rule(margin=-1.0)
 
 
+def test_ahead_of_a_fixed_reference_by_hand():
+  # Ours 1.3, 1.4, 1.5 (std 0.1) against a gait's fixed 1.25: d = 0.15,
+  # se = 0.1 / sqrt(3) = 0.0577, 2 se = 0.115 < 0.15: confirmed; against
+  # two seeds' spread as well (`ahead`, se 0.0816) it would not be.
+  v = verdicts.ahead_of_reference([1.3, 1.4, 1.5], 1.25)
+  assert v['verdict'] == verdicts.CONFIRMED
+  assert v['difference'] == pytest.approx(0.15)
+  assert v['standard_error'] == pytest.approx(0.1 / math.sqrt(3))
+  assert v['theirs']['n'] == 1 and v['theirs']['mean'] == 1.25
+  assert verdicts.ahead([1.3, 1.4, 1.5], [1.15, 1.25, 1.35])['verdict'] == (
+    verdicts.NOT_SEPARABLE
+  )
+  # d = 0.1 < 0.115: not separable; ours below by 0.3: refuted.
+  assert verdicts.ahead_of_reference([1.3, 1.4, 1.5], 1.3)['verdict'] == (
+    verdicts.NOT_SEPARABLE
+  )
+  assert verdicts.ahead_of_reference([1.3, 1.4, 1.5], 1.7)['verdict'] == (
+    verdicts.REFUTED
+  )
+  # Lower is better: ours 6, 6.1, 6.2 against 7 is d = +0.9.
+  calm = verdicts.ahead_of_reference([6.0, 6.1, 6.2], 7.0, False)
+  assert calm['difference'] == pytest.approx(0.9)
+  # Only ours needs the rule's seeds.
+  two = verdicts.ahead_of_reference([1.3, 1.4], 1.0)
+  assert two['text'] == 'pending (2 of 3 seeds)'
+  assert verdicts.ahead_of_reference([1.3, 1.4], 1.0, rule=RULE)['verdict'] == (
+    verdicts.CONFIRMED
+  )
+
+
 def test_the_claims_use_campaign_runs_and_the_paper_s_numbers():
   specs = set(campaign_report.campaign_specs((0, 1, 2)))
   for claim in campaign_report.CLAIMS:
+    assert not claim.ours.fixed
     for side in (claim.ours, claim.theirs):
+      if side.fixed:  # Nothing to train: a fixed policy, no run.
+        assert methods.get(side.method).trainer is None
+        continue
       assert runs.RunSpec(side.method, side.trained_on, 0) in specs
   for table in campaign_report.TABLES:
     assert set(table.specs((0, 1, 2))) <= specs, table.name
@@ -111,7 +145,29 @@ def test_the_claims_use_campaign_runs_and_the_paper_s_numbers():
     campaign_report.PPO,
     campaign_report.TRANSFER,
     campaign_report.STABILITY,
+    campaign_report.IN_SCENE,
+    campaign_report.BEZIER,
   }
+  # Table IV: each scene's diagonal against the three trained elsewhere.
+  in_scene = [
+    (c.ours.trained_on, c.theirs.trained_on, c.ours.tested_on, c.paper)
+    for c in campaign_report.CLAIMS
+    if c.group == campaign_report.IN_SCENE
+  ]
+  assert len(in_scene) == 12
+  assert all(o == t for o, _, t, _ in in_scene)
+  assert ('logs', 'flat', 'logs', (1.932, 'fall down')) in in_scene
+  assert ('flat', 'hills', 'flat', (2.637, 0.882)) in in_scene
+  bezier = [
+    (c.ours.describe(), c.theirs.describe())
+    for c in campaign_report.CLAIMS
+    if c.group == campaign_report.BEZIER
+  ]
+  assert bezier[-1] == (
+    'Ours (ARS + Bezier) (logs -> logs)',
+    'Pure Bezier (untrained, on flat)',
+  )
+  assert len(bezier) == 4
   (random,) = [
     c for c in campaign_report.CLAIMS if c.group == campaign_report.RAHME_RANDOM
   ]
@@ -419,6 +475,35 @@ def test_a_report_with_finished_ppo_runs(tmp_path):
     sum(e['advance_distance'] for e in episodes) / len(episodes)
   )
   assert os.path.exists(os.path.join(ppo_dir, 'ppo_checkpoint.zip'))
+  # Ours on flat against the pure Bezier gait on flat: the gait's one value
+  # is its mean over the same test episodes; only ours' seeds count.
+  (bezier,) = [
+    c
+    for c in data['claims']
+    if c['claim'] == campaign_report.BEZIER
+    and c['ours_side'] == 'Ours (ARS + Bezier) (flat -> flat)'
+  ]
+  with open(
+    os.path.join(
+      report_dir, 'cache', 'fixed', 'pure_bezier', 'test', 'flat.json'
+    )
+  ) as f:
+    gait = json.load(f)['value']
+  assert bezier['theirs_values'] == [
+    pytest.approx(sum(e['advance_distance'] for e in gait) / len(gait))
+  ]
+  assert bezier['theirs_fixed'] and bezier['verdict'] != verdicts.PENDING
+  ours_flat = bezier['ours_values']
+  mean = sum(ours_flat) / 2
+  assert bezier['standard_error'] == pytest.approx(
+    abs(ours_flat[0] - ours_flat[1]) / math.sqrt(2) / math.sqrt(2)
+  )
+  assert bezier['difference'] == pytest.approx(
+    mean - bezier['theirs_values'][0]
+  )
+  text = pathlib.Path(report_dir, campaign_report.REPORT_NAME).read_text()
+  assert 'Pure Bezier (untrained, on flat): ' in text
+  assert '(fixed gait: no seeds)' in text
   with open(os.path.join(report_dir, 'ppo', 'ppo.json')) as f:
     ppo = json.load(f)
   assert {c['method'] for c in ppo['cells']} == {'ours', 'ppo_end'}

@@ -312,14 +312,22 @@ def curves_table(data: dict[str, Any], num_epochs: int) -> str:
 # ---------------------------------------------------------- the claims --
 @dataclasses.dataclass(frozen=True)
 class Side:
-  """One side of a claim: a method trained on a task, tested on a scene."""
+  """One side of a claim: a method trained on a task, tested on a scene
+  (`trained_on` None for a method with nothing to train: the pure Bezier
+  gait, one fixed policy)."""
 
   method: str
-  trained_on: str
+  trained_on: str | None
   tested_on: str
+
+  @property
+  def fixed(self) -> bool:
+    return self.trained_on is None
 
   def describe(self) -> str:
     label = methods_lib.get(self.method).label
+    if self.fixed:
+      return f'{label} (untrained, on {self.tested_on})'
     return f'{label} ({self.trained_on} -> {self.tested_on})'
 
 
@@ -352,6 +360,14 @@ RAHME_FLAT = 'ours ahead of Rahme et al. on flat'
 RAHME_OBSTACLES = 'ours ahead of Rahme et al. over obstacles'
 PPO = 'ours ahead of PPO'
 TRANSFER = 'randomisation transfers'
+IN_SCENE = 'a policy does best on the scene it was trained on'
+BEZIER = 'ours ahead of the pure Bezier benchmark'
+BEZIER_BENCHMARK_SCENE = 'flat'
+"""Where the pure Bezier benchmark is measured. The paper: "we take the
+advance distance of the pure Bezier trajectory in the flat scenario as a
+benchmark ... our method outperforms this benchmark in all scenarios"
+(docs/readings.md); its Fig. 5 draws the gait's advance on each scene as
+well, a lower bar on the obstacle scenes."""
 STABILITY = 'stability: ours steadier than Rahme et al. on flat'
 
 
@@ -424,6 +440,35 @@ def _claims() -> tuple[Claim, ...]:
           source='Table VI',
         )
       )
+  # Table IV: "the strategy learned in one scenario is challenging to
+  # transfer to other scenarios": on each scene, the policy trained there
+  # ahead of each trained elsewhere (every column's diagonal is its best).
+  t4 = paper_numbers.TABLE4
+  for tested in SCENES:
+    for trained in SCENES:
+      if trained != tested:
+        claims.append(
+          Claim(
+            IN_SCENE,
+            'advance_distance',
+            Side('ours', tested, tested),
+            Side('ours', trained, tested),
+            paper=(t4[tested][tested], t4[trained][tested]),
+            source='Table IV',
+          )
+        )
+  # Fig. 5's text: ours, trained and tested on each scene, beyond the pure
+  # Bezier gait's advance on flat.
+  for scene in SCENES:
+    claims.append(
+      Claim(
+        BEZIER,
+        'advance_distance',
+        Side('ours', scene, scene),
+        Side(paper.BASELINE, None, BEZIER_BENCHMARK_SCENE),
+        source='Fig. 5 and its text',
+      )
+    )
   for task in paper.PPO_TASKS:
     for ppo in ('ppo_end', 'ppo_pos'):
       claims.append(
@@ -449,7 +494,13 @@ def side_values(
   states: dict[runs_lib.RunSpec, RunState],
 ) -> tuple[list[float], list[RunState]]:
   """(each finished seed's mean of `measure` on its test episodes, the
-  pending runs) of one side of a claim."""
+  pending runs) of one side of a claim; a fixed side's one value is its
+  mean over the same test episodes."""
+  if side.trained_on is None:  # A fixed side.
+    value = statistics.seed_mean(
+      paper.measured(ctx, side.method, None, side.tested_on), measure
+    )
+    return ([] if value is None else [value]), []
   specs = runs_lib.specs_for(
     (side.method,), (side.trained_on,), ctx.protocol.seeds
   )
@@ -476,7 +527,13 @@ def claim_rows(
     theirs, theirs_pending = side_values(
       ctx, claim.theirs, claim.measure, states
     )
-    verdict = verdicts.ahead(ours, theirs, claim.higher_is_better, rule)
+    if claim.theirs.fixed:
+      (reference,) = theirs
+      verdict = verdicts.ahead_of_reference(
+        ours, reference, claim.higher_is_better, rule
+      )
+    else:
+      verdict = verdicts.ahead(ours, theirs, claim.higher_is_better, rule)
     rows.append(
       {
         'claim': claim.group,
@@ -486,6 +543,7 @@ def claim_rows(
         'theirs_side': claim.theirs.describe(),
         'ours_values': ours,
         'theirs_values': theirs,
+        'theirs_fixed': claim.theirs.fixed,
         'pending': [p.describe() for p in ours_pending + theirs_pending],
         'paper_ours': claim.paper[0],
         'paper_theirs': claim.paper[1],
@@ -500,7 +558,9 @@ def _value(value, digits: int = 3) -> str:
   return tables._number(value, digits)  # pylint: disable=protected-access
 
 
-def _spread_text(s: dict[str, Any]) -> str:
+def _spread_text(s: dict[str, Any], fixed: bool = False) -> str:
+  if fixed:
+    return f'{_value(s["mean"])} (fixed gait: no seeds)'
   if not s['n']:
     return '- (0 seeds)'
   text = _value(s['mean'])
@@ -528,7 +588,7 @@ def claims_table(rows: Sequence[dict[str, Any]]) -> str:
         f'{MEASURE_NAMES.get(r["measure"], r["measure"].replace("_", " "))}'
         f' ({better} is better)',
         f'{r["ours_side"]}: {_spread_text(r["ours"])}',
-        f'{r["theirs_side"]}: {_spread_text(r["theirs"])}',
+        f'{r["theirs_side"]}: {_spread_text(r["theirs"], r["theirs_fixed"])}',
         difference,
         f'{_value(r["paper_ours"])} / {_value(r["paper_theirs"])} '
         f'({r["source"]})',

@@ -138,13 +138,48 @@ def ahead(
     'difference': difference,
     'standard_error': error,
   }
-  have = min(a['n'], b['n'])
+  return _decide(out, min(a['n'], b['n']), rule)
+
+
+def ahead_of_reference(
+  ours: Sequence[float],
+  reference: float,
+  higher_is_better: bool = True,
+  rule: Rule = Rule(),
+) -> dict[str, Any]:
+  """Whether `ours` is ahead of a fixed `reference`, by `rule`.
+
+  For a side with nothing to train (the pure Bezier gait): its mean over
+  the test episodes is one number, the same for every rerun, so the
+  standard error of the difference is the seeds' alone,
+  se = s_ours / sqrt(n_ours), and only `ours` needs `rule.seeds` seeds.
+
+  Returns:
+    As `ahead`, with `theirs` the spread of the one reference value.
+  """
+  a, b = spread(ours), spread([reference])
+  sign = 1.0 if higher_is_better else -1.0
+  difference = sign * (a['mean'] - reference) if a['n'] else None
+  error = a['std'] / math.sqrt(a['n']) if a['std'] is not None else None
+  out = {
+    'ours': a,
+    'theirs': b,
+    'difference': difference,
+    'standard_error': error,
+  }
+  return _decide(out, a['n'], rule)
+
+
+def _decide(out: dict[str, Any], have: int, rule: Rule) -> dict[str, Any]:
+  """`out` with the verdict of its difference and standard error, given
+  `have` seeds on the side with fewer."""
   if have < rule.seeds:
     return {
       **out,
       'verdict': PENDING,
       'text': f'{PENDING} ({have} of {rule.seeds} seeds)',
     }
+  difference, error = out['difference'], out['standard_error']
   assert difference is not None and error is not None  # Both have seeds.
   threshold = rule.margin * error
   if difference > threshold and difference > rule.min_difference:
