@@ -29,16 +29,23 @@ def test_the_campaign_cells_are_the_issue_s():
     ('compared', ('ours', 'rahme'), ('random', 'flat')),
     ('scenes', ('ours',), ('planks', 'hills', 'logs')),
     ('ppo', ('ppo_end', 'ppo_pos'), ('flat', 'random')),
+    ('logs_probe', ('ours_ideal_servo',), ('logs',)),
   ]
+  assert [c.probe for c in campaign.CELLS] == [False, False, False, True]
+  probe = methods.get('ours_ideal_servo')
+  assert probe.overrides == (('walker.servo', 'ideal'),)
+  config = probe.trainer.config(probe, 'logs', 0, protocol_lib.get('paper'))
+  assert config.walker.servo == 'ideal' and config.controller == 'bezier'
   paper = protocol_lib.get('paper')
   assert (paper.num_epochs, paper.seeds, paper.ppo_episodes) == (
     500,
     (0, 1, 2),
     500,
   )
-  # 21 ARS runs and 12 PPO runs; PPO at 500 episodes of 5000 steps.
+  # 21 ARS runs and 12 PPO runs, then the probe's 3; PPO at 500 episodes
+  # of 5000 steps.
   specs = [s for c in campaign.CELLS for s in c.specs(paper.seeds)]
-  assert len(specs) == 33
+  assert len(specs) == 36
   assert methods.ppo_budget_steps(paper) == 2_500_000
 
 
@@ -53,7 +60,12 @@ def test_cells_run_in_order_and_a_rerun_skips_them(tmp_path):
   assert json.loads(path.read_text()) == data
   # The default cells are reported even when only these ran: the first two
   # of 'compared' are not these.
-  assert [c['cell'] for c in data['cells']] == ['compared', 'scenes', 'ppo']
+  assert [c['cell'] for c in data['cells']] == [
+    'compared',
+    'scenes',
+    'ppo',
+    'logs_probe',
+  ]
   assert data['finished'] is False
   assert data['command'] == (
     f'python -m rat_suite.scripts.campaign --workdir={tmp_path} --protocol=tiny'
@@ -140,12 +152,13 @@ def test_the_hours_left_of_a_fresh_paper_campaign_by_hand(tmp_path):
   # 1.5, logs 1.4). 'compared': 2 methods x 3 seeds x (1.3 + 1.0) x 500
   # epochs = 6,900 flat epochs; 'scenes': 3 seeds x (1.1 + 1.5 + 1.4) x 500 =
   # 6,000; together 12,900 x 2.8636 = 36,941 s. 'ppo': 12 runs of 500
-  # episodes x 5000 steps at 4,000 steps/s = 12 x 625 = 7,500 s. In all
-  # 44,441 s = 12.34 h.
+  # episodes x 5000 steps at 4,000 steps/s = 12 x 625 = 7,500 s.
+  # 'logs_probe': 3 seeds x 1.4 x 500 = 2,100 flat epochs, 6,013.6 s. In all
+  # 50,454.6 s = 14.02 h.
   paper = protocol_lib.get('paper')
   data = campaign.progress(str(tmp_path), paper, 'results')
-  assert data['seconds_left_estimate'] == pytest.approx(44_441, abs=1)
-  assert data['hours_left_estimate'] == 12.34
+  assert data['seconds_left_estimate'] == pytest.approx(50_454.6, abs=1)
+  assert data['hours_left_estimate'] == 14.02
   assert data['protocol'] == paper.describe()
   assert data['twin_fingerprints'] == [] and data['finished'] is False
   first = data['cells'][0]
@@ -192,6 +205,21 @@ def test_a_run_s_row_is_its_checkpoint_s(tmp_path):
   assert data['seconds_left_estimate'] == pytest.approx(
     everything['seconds_left_estimate'] - 2 * one_run
   )
+
+
+def test_a_probe_cell_s_twin_is_kept_apart(tmp_path):
+  """The probe's runs (another servo) are on a twin of their own: listed in
+  their cell, not among the paper cells' twins, which stay one."""
+  probe = campaign.CELLS[-1]
+  assert probe.probe
+  campaign.run(str(tmp_path), TINY, SERIAL, lambda _: None, (CELLS[0], probe))
+  data = json.loads((tmp_path / 'tiny' / campaign.PROGRESS_NAME).read_text())
+  cells = {c['cell']: c for c in data['cells']}
+  (ours,) = cells['compared']['twin_fingerprints']
+  (ideal,) = cells['logs_probe']['twin_fingerprints']
+  assert ours != ideal and cells['logs_probe']['probe']
+  assert cells['logs_probe']['finished'] and not cells['compared']['probe']
+  assert data['twin_fingerprints'] == [ours]
 
 
 def test_a_ppo_run_s_time_left_is_its_steps_at_the_ppo_rate():

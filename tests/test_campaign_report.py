@@ -511,3 +511,49 @@ def test_a_report_with_finished_ppo_runs(tmp_path):
   assert curve['steps'][-1] == methods.ppo_budget_steps(tiny) == 30
   (ours_curve,) = [c for c in ppo['curves'] if c['method'] == 'ours']
   assert ours_curve['steps'][-1] == methods.ars_budget_steps(tiny)
+
+
+def test_the_logs_probe_is_reported_apart(tmp_path):
+  """The probe cell's comparison (ours on the ideal servo against ours,
+  both trained on logs) has its own block and twin; the paper's verdicts
+  and twins do not count it."""
+  root = str(tmp_path / 'work' / 'tiny')
+  specs = [
+    runs.RunSpec(m, 'logs', s)
+    for m in ('ours', 'ours_ideal_servo')
+    for s in (0, 1)
+  ]
+  runs.ensure_runs(root, specs, TINY, SERIAL, log=lambda _: None)
+  report_dir = str(tmp_path / 'report')
+  data = campaign_report.write_report(
+    root, TINY, report_dir, 'the command', RULE, log=lambda _: None
+  )
+  assert sum(data['verdicts'].values()) == len(campaign_report.CLAIMS)
+  (paper_twin,) = data['twin_fingerprints']
+  (probe_twin,) = data['probe_twin_fingerprints']
+  assert paper_twin != probe_twin
+  rows = {r['measure']: r for r in data['probe_claims']}
+  assert set(rows) == {'max_advance', campaign_report.PAST_FIRST_3CM_LOG}
+  crossed = rows[campaign_report.PAST_FIRST_3CM_LOG]
+  assert crossed['verdict'] != verdicts.PENDING
+  assert crossed['ours_side'] == 'Ours, ideal servo (probe) (logs -> logs)'
+  with open(
+    os.path.join(
+      report_dir, 'cache/runs/ours_ideal_servo/logs/seed_1/test/logs.json'
+    )
+  ) as f:
+    episodes = json.load(f)['value']
+  # A seed's share of its test episodes whose max advance reached 0.88 m
+  # (none, in 30-step episodes), and its max advance as measured.
+  assert crossed['ours_values'][1] == pytest.approx(
+    sum(e['max_advance'] >= 0.88 for e in episodes) / len(episodes)
+  )
+  assert crossed['ours_values'] == [0.0, 0.0]
+  assert rows['max_advance']['ours_values'][1] == pytest.approx(
+    sum(e['max_advance'] for e in episodes) / len(episodes)
+  )
+  text = pathlib.Path(report_dir, campaign_report.REPORT_NAME).read_text()
+  assert '**Probe: what crossing the 3 cm logs takes**' in text
+  assert f'on twin `{probe_twin}`' in text
+  assert f'every finished run on twin `{paper_twin}`' in text
+  assert 'all feet past the first 3 cm log (max advance >= 0.88 m)' in text

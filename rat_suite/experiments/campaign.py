@@ -8,7 +8,12 @@ after any cell leaves whole comparisons behind:
      VI, Fig. 5's flat panel for both);
   2. 'scenes': ours on planks, hills and logs (Table IV, Fig. 5's ours);
   3. 'ppo': PPO-end and PPO-pos on flat and 'random' at the protocol's PPO
-     budget (the paper's 500 episodes).
+     budget (the paper's 500 episodes);
+  4. 'logs_probe': a probe, not a claim of the paper: ours trained on logs
+     on an ideal servo (`methods`' 'ours_ideal_servo'), to tell whether
+     NeRmo's servo or the generator's reach stops ours at the 3 cm logs.
+     Its runs change the walker, so they are on a twin of their own, kept
+     apart from the paper's cells in the progress file and the report.
 
 The runs are `rat_suite.experiments.runs`' (one folder a run, resumable, a
 lock per run), so `reproduce`'s experiments later find them finished. After
@@ -38,6 +43,9 @@ class Cell:
   methods: tuple[str, ...]
   tasks: tuple[str, ...]
   claims: str
+  probe: bool = False
+  """A probe of the physics (another servo): its runs are on a twin of
+  their own, reported beside the paper's claims, not among them."""
 
   def specs(self, seeds: Sequence[int]) -> list[runs_lib.RunSpec]:
     return runs_lib.specs_for(self.methods, self.tasks, seeds)
@@ -52,6 +60,13 @@ CELLS = (
   ),
   Cell('scenes', ('ours',), ('planks', 'hills', 'logs'), 'Table IV; Fig. 5'),
   Cell('ppo', ('ppo_end', 'ppo_pos'), ('flat', 'random'), 'PPO against ours'),
+  Cell(
+    'logs_probe',
+    ('ours_ideal_servo',),
+    ('logs',),
+    'what crossing the 3 cm logs takes: ours on an ideal servo',
+    probe=True,
+  ),
 )
 """The campaign's cells, in the order they run."""
 
@@ -82,7 +97,7 @@ def progress(
   """Where the campaign stands, from the run folders alone."""
   cells, total_left, fingerprints = [], 0.0, set()
   for cell in CELLS:
-    rows = []
+    rows, cell_fingerprints = [], set()
     for spec in cell.specs(protocol.seeds):
       status = runs_lib.status(root, spec, protocol)
       left = seconds_left(status, protocol)
@@ -96,7 +111,7 @@ def progress(
       )
       fingerprint = summary.get('twin_fingerprint')
       if fingerprint:
-        fingerprints.add(fingerprint)
+        cell_fingerprints.add(fingerprint)
       rows.append(
         {
           'run': spec.name,
@@ -112,10 +127,14 @@ def progress(
       {
         'cell': cell.name,
         'claims': cell.claims,
+        'probe': cell.probe,
         'finished': all(r['finished'] for r in rows),
         'runs': rows,
+        'twin_fingerprints': sorted(cell_fingerprints),
       }
     )
+    if not cell.probe:
+      fingerprints |= cell_fingerprints
   return {
     'protocol': protocol.describe(),
     'command': command(workdir, protocol),
@@ -123,6 +142,8 @@ def progress(
     'finished': all(c['finished'] for c in cells),
     'seconds_left_estimate': total_left,
     'hours_left_estimate': round(total_left / 3600, 2),
+    # The paper's cells' twins: one, or the campaign mixes physics. A
+    # probe cell's are its own (each cell lists its own).
     'twin_fingerprints': sorted(fingerprints),
   }
 

@@ -55,7 +55,7 @@ REPORT_NAME = 'report.md'
 SUMMARY_NAME = 'summary.md'
 """The report without its title: the block of docs/results.md
 (`results_page`)."""
-CURVE_METHODS = ('ours', 'rahme')
+CURVE_METHODS = ('ours', 'rahme', 'ours_ideal_servo')
 """The campaign's ARS methods, whose curves share an axis of epochs."""
 
 
@@ -107,9 +107,17 @@ def run_state(
   )
 
 
-def campaign_specs(seeds: Sequence[int]) -> list[runs_lib.RunSpec]:
-  """Every run of the campaign's cells, in their order."""
-  return [s for cell in campaign_lib.CELLS for s in cell.specs(seeds)]
+def campaign_specs(
+  seeds: Sequence[int], probes: bool | None = None
+) -> list[runs_lib.RunSpec]:
+  """Every run of the campaign's cells, in their order; with `probes` True
+  (False) those of its probe cells only (of its paper cells only)."""
+  return [
+    s
+    for cell in campaign_lib.CELLS
+    if probes is None or cell.probe == probes
+    for s in cell.specs(seeds)
+  ]
 
 
 def split(
@@ -486,6 +494,49 @@ def _claims() -> tuple[Claim, ...]:
 CLAIMS = _claims()
 """Every claim the campaign's cells test, in the order of the cells."""
 
+LOGS_CLEARED_M = 0.88
+"""How far the torso advances on logs before all four feet are past the
+first 3 cm log: its bump ends 0.821 m ahead of the start (axis 0.75 m,
+radius 0.1 m, 3 cm proud: 0.75 + sqrt(0.1^2 - 0.07^2)) and the hind feet
+stand 0.056 m behind the torso (docs/results.md, "The 3 cm logs")."""
+PAST_FIRST_3CM_LOG = 'past_first_3cm_log'
+"""A test episode's 1 when its max advance reaches `LOGS_CLEARED_M`, else 0:
+its seed mean is the share of episodes that crossed."""
+PROBE_LOGS = 'what crossing the 3 cm logs takes'
+
+
+def _probe_claims() -> tuple[Claim, ...]:
+  """The logs probe: ours trained on logs on the ideal servo against ours
+  on NeRmo's, by how far they get and how often they cross."""
+  return tuple(
+    Claim(
+      PROBE_LOGS,
+      measure,
+      Side('ours_ideal_servo', 'logs', 'logs'),
+      Side('ours', 'logs', 'logs'),
+      source="campaign cell 'logs_probe'",
+    )
+    for measure in ('max_advance', PAST_FIRST_3CM_LOG)
+  )
+
+
+PROBE_CLAIMS = _probe_claims()
+"""Comparisons of the campaign's probe cells: questions about the twin, not
+claims of the paper, so never counted among the paper's verdicts."""
+
+
+def _seed_value(
+  ctx: paper.Context, method: str, spec, tested_on: str, measure: str
+) -> float | None:
+  """A seed's mean of `measure` over its test episodes on `tested_on`
+  (`spec` None: a fixed method's)."""
+  episodes = paper.measured(ctx, method, spec, tested_on)
+  if measure == PAST_FIRST_3CM_LOG:
+    episodes = [
+      {measure: float(e['max_advance'] >= LOGS_CLEARED_M)} for e in episodes
+    ]
+  return statistics.seed_mean(episodes, measure)
+
 
 def side_values(
   ctx: paper.Context,
@@ -497,9 +548,7 @@ def side_values(
   pending runs) of one side of a claim; a fixed side's one value is its
   mean over the same test episodes."""
   if side.trained_on is None:  # A fixed side.
-    value = statistics.seed_mean(
-      paper.measured(ctx, side.method, None, side.tested_on), measure
-    )
+    value = _seed_value(ctx, side.method, None, side.tested_on, measure)
     return ([] if value is None else [value]), []
   specs = runs_lib.specs_for(
     (side.method,), (side.trained_on,), ctx.protocol.seeds
@@ -507,9 +556,7 @@ def side_values(
   finished, pending = split(specs, states)
   values = []
   for spec in finished:
-    value = statistics.seed_mean(
-      paper.measured(ctx, side.method, spec, side.tested_on), measure
-    )
+    value = _seed_value(ctx, side.method, spec, side.tested_on, measure)
     if value is not None:
       values.append(value)
   return values, pending
@@ -519,10 +566,11 @@ def claim_rows(
   ctx: paper.Context,
   states: dict[runs_lib.RunSpec, RunState],
   rule: verdicts.Rule,
+  claims: Sequence[Claim] = CLAIMS,
 ) -> list[dict[str, Any]]:
-  """Every claim's verdict, with both sides' spreads and the paper's."""
+  """Each claim's verdict, with both sides' spreads and the paper's."""
   rows = []
-  for claim in CLAIMS:
+  for claim in claims:
     ours, ours_pending = side_values(ctx, claim.ours, claim.measure, states)
     theirs, theirs_pending = side_values(
       ctx, claim.theirs, claim.measure, states
@@ -569,7 +617,13 @@ def _spread_text(s: dict[str, Any], fixed: bool = False) -> str:
   return text + f' ({s["n"]} seed{"s" if s["n"] > 1 else ""})'
 
 
-MEASURE_NAMES = {'fell': 'share of test episodes that fell'}
+MEASURE_NAMES = {
+  'fell': 'share of test episodes that fell',
+  PAST_FIRST_3CM_LOG: (
+    'share of test episodes with all feet past the first 3 cm log '
+    f'(max advance >= {LOGS_CLEARED_M} m)'
+  ),
+}
 """How the claims table names a measure whose key does not say it."""
 
 
@@ -748,7 +802,12 @@ def write_report(
     ],
   )
   counts = verdict_counts(claims)
-  twins = twin_fingerprints(ctx, [s for s in specs if states[s].finished])
+  paper_specs = campaign_specs(protocol.seeds, probes=False)
+  twins = twin_fingerprints(ctx, split(paper_specs, states)[0])
+  probe_rows = claim_rows(ctx, states, rule, PROBE_CLAIMS)
+  probe_finished = split(campaign_specs(protocol.seeds, probes=True), states)[0]
+  probe_twins = twin_fingerprints(ctx, probe_finished)
+  blocks.append(_probe_block(probe_rows, probe_twins))
   summary = '\n'.join(
     [
       f'_Provisional: made by `{report_command}` on '
@@ -802,6 +861,8 @@ def write_report(
     'twin_fingerprints': twins,
     'claims': claims,
     'verdicts': counts,
+    'probe_twin_fingerprints': probe_twins,
+    'probe_claims': probe_rows,
     'versions': writers.versions(),
   }
   writers.write_json(os.path.join(report_dir, 'report.json'), data)
@@ -810,6 +871,25 @@ def write_report(
   )
   log(f'report in {report_dir}: {counts}')
   return data
+
+
+def _probe_block(rows: Sequence[dict[str, Any]], twins: Sequence[str]) -> str:
+  """The probe cells' comparisons, apart from the paper's claims."""
+  twin = (
+    f'on twin {", ".join(f"`{t}`" for t in twins)}'
+    if twins
+    else 'no probe run finished yet'
+  )
+  return (
+    f'**Probe: {PROBE_LOGS}** (not a claim of the paper, '
+    'not among the verdicts above; cell `logs_probe`, '
+    f"{twin}). Ours trained on logs on `servo='ideal'` (0.3 N m, no "
+    "speed limit, no gear train: docs/twin.md) against ours on NeRmo's "
+    'servo (0.16 N m, 6.5 rad/s); "ours" below is the ideal servo. If it '
+    "crosses where NeRmo's does not, the servo is what stops the rat; if "
+    "neither crosses, the generator's reach may (docs/results.md, "
+    '"The 3 cm logs").\n\n' + claims_table(rows)
+  )
 
 
 def _readme(report_command: str) -> str:

@@ -475,6 +475,19 @@ register(
     color='tab:pink',
   )
 )
+# A probe of the physics, not a method of the paper: ours on a servo
+# without NeRmo's torque, speed and gear-train limits (docs/twin.md), a
+# twin of its own. The campaign's 'logs_probe' cell asks with it whether the
+# servo or the generator's reach stops ours at the 3 cm logs.
+register(
+  dataclasses.replace(
+    METHODS['ours'],
+    name='ours_ideal_servo',
+    label='Ours, ideal servo (probe)',
+    color='tab:orange',
+    overrides=(('walker.servo', 'ideal'),),
+  )
+)
 
 
 def get(name: str) -> Method:
