@@ -47,6 +47,7 @@ from rat_suite.experiments import statistics
 from rat_suite.experiments import tables
 from rat_suite.experiments import verdicts
 from rat_suite.experiments import writers
+from rat_suite.walkers import rat_constants
 
 SCENES = protocol_lib.SCENES
 RANDOM = protocol_lib.RANDOM
@@ -880,12 +881,15 @@ def _probe_block(rows: Sequence[dict[str, Any]], twins: Sequence[str]) -> str:
     if twins
     else 'no probe run finished yet'
   )
+  ideal, nermo = rat_constants.IDEAL_SERVO, rat_constants.NERMO_SERVO
   return (
     f'**Probe: {PROBE_LOGS}** (not a claim of the paper, '
     'not among the verdicts above; cell `logs_probe`, '
-    f"{twin}). Ours trained on logs on `servo='ideal'` (0.3 N m, no "
-    "speed limit, no gear train: docs/twin.md) against ours on NeRmo's "
-    'servo (0.16 N m, 6.5 rad/s); "ours" below is the ideal servo. If it '
+    f"{twin}). Ours trained on logs on `servo='ideal'` "
+    f'({ideal.force_limit:g} N m, no speed limit, no gear train: '
+    "docs/twin.md) against ours on NeRmo's servo "
+    f'({nermo.force_limit:g} N m, {nermo.max_speed:g} rad/s); "ours" below '
+    'is the ideal servo. If it '
     "crosses where NeRmo's does not, the servo is what stops the rat; if "
     "neither crosses, the generator's reach may (docs/results.md, "
     '"The 3 cm logs").\n\n' + claims_table(rows)
