@@ -19,6 +19,7 @@ that its grace period is checked to the second without waiting for it
 
 import concurrent.futures
 import ctypes
+import logging
 import os
 import signal
 import subprocess
@@ -146,6 +147,7 @@ def test_ray_started_by_the_backend_runs_shares_and_is_shut_down(
         'num_cpus': 5,
         'include_dashboard': False,
         'log_to_driver': False,
+        'logging_level': logging.WARNING,  # Ray's INFO lines kept quiet.
       },
       '1',
     )
@@ -198,7 +200,15 @@ def test_a_cluster_address_sets_no_cpus(fake_ray):
   ray = fake_ray(cpus=0.5)
   backend = backends.RayBackend(values.ledger.HOOKS, address='ray://head:10001')
   assert _calls(ray, 'init') == [
-    ('init', {'address': 'ray://head:10001', 'log_to_driver': False}, '1')
+    (
+      'init',
+      {
+        'address': 'ray://head:10001',
+        'log_to_driver': False,
+        'logging_level': logging.WARNING,
+      },
+      '1',
+    )
   ]
   assert backend.num_workers == 1  # Half a CPU: still one actor.
   backend.close()

@@ -102,6 +102,53 @@ def test_train_rejects_a_broken_config(tmp_path):
   assert 'top_directions' in result.stderr
 
 
+@pytest.mark.parametrize(
+  'script,override,expected',
+  [
+    (
+      'train',
+      '--config.num_epochs=1',
+      "--config.num_epochs=1: the config has no field 'num_epochs'; its "
+      'fields: arena, ars, backend,',
+    ),
+    (
+      'train',
+      '--config.ars.epochs=1',
+      "--config.ars.epochs=1: config.ars has no field 'epochs'; its fields: "
+      'noise, num_directions, num_epochs,',
+    ),
+    (
+      'train',
+      '--config.ars.num_epochs=x',
+      'flag --config.ars.num_epochs=x: invalid literal for int()',
+    ),
+    (
+      'train_ppo',
+      '--config.ppo.no_such=1',
+      "--config.ppo.no_such=1: config.ppo has no field 'no_such'; its fields:",
+    ),
+  ],
+)
+def test_a_bad_config_override_is_one_line_naming_it(
+  tmp_path, script, override, expected
+):
+  """A field the config lacks is absl's one-line flags error with the
+  fields there are, not ml_collections' traceback; a bad value too."""
+  config = 'configs/quick.py' if script == 'train' else 'configs/ppo_joint.py'
+  result = _run(
+    f'rat_suite.scripts.{script}',
+    f'--config={config}',
+    override,
+    f'--workdir={tmp_path}',
+  )
+  assert result.returncode == 1
+  assert 'Traceback' not in result.stderr, result.stderr
+  assert result.stderr.startswith('FATAL Flags parsing error: ' + expected), (
+    result.stderr
+  )
+  assert not os.listdir(tmp_path)  # Stopped before any work.
+
+
 def test_scripts_are_quiet_on_a_headless_machine(tmp_path):
   # No GLFW error about a missing display, no deprecation warning.
   workdir = tmp_path / 'run'

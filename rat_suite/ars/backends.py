@@ -35,6 +35,7 @@ import contextlib
 import ctypes
 import dataclasses
 import itertools
+import logging
 import multiprocessing
 import multiprocessing.connection
 import os
@@ -432,13 +433,18 @@ class RayBackend(Backend):
       with _single_threaded_math(), _signal_handlers_kept():
         if address:
           # A running cluster sets its own resources: Ray refuses num_cpus.
-          ray.init(address=address, log_to_driver=False)
+          ray.init(
+            address=address,
+            log_to_driver=False,
+            logging_level=logging.WARNING,  # Not its own INFO lines.
+          )
         else:
           ray.init(
             address='local',
             num_cpus=requested,
             include_dashboard=False,
             log_to_driver=False,
+            logging_level=logging.WARNING,
           )
       self._started_ray = True
     self._num_workers = num_workers or max(

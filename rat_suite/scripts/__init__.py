@@ -35,3 +35,72 @@ def define_config_file(name: str, default: str, help_string: str):
     category=DeprecationWarning,
   )
   return config_flags.DEFINE_config_file(name, default, help_string)
+
+
+CONFIG_PREFIX = '--config.'
+
+
+def parse_flags(argv: list[str]) -> list[str]:
+  """absl's flag parsing, for `app.run(main, flags_parser=parse_flags)` in
+  a script with a `--config` file flag.
+
+  As absl's own parser, a bad flag stops the script with one line
+  ('FATAL Flags parsing error: ...', exit status 1). An override of a field
+  the config lacks (`--config.num_epochs=1`, where the field is
+  `ars.num_epochs`) makes ml_collections raise a bare AttributeError from
+  inside absl, forty lines of traceback; here it is the same one line,
+  naming the override and the fields there are.
+  """
+  import sys  # pylint: disable=g-import-not-at-top
+  import textwrap  # pylint: disable=g-import-not-at-top
+
+  from absl import flags  # pylint: disable=g-import-not-at-top
+
+  try:
+    return flags.FLAGS(argv)
+  except flags.Error as error:
+    message = str(error)
+  except (AttributeError, KeyError):
+    found = _unknown_override(argv)
+    if found is None:
+      raise
+    message = found
+  if '\n' in message:
+    message = '\n' + textwrap.indent(message, '  ')
+  sys.stderr.write(
+    f'FATAL Flags parsing error: {message}\n'
+    'Pass --helpshort or --helpfull to see help on flags.\n'
+  )
+  raise SystemExit(1)
+
+
+def _unknown_override(argv: list[str]) -> str | None:
+  """Which `--config.` override of `argv` names no field of the config
+  file's config, with the fields at that level; None when none does (or
+  the config file cannot be read here: ml_collections' error stands)."""
+  import importlib.util  # pylint: disable=g-import-not-at-top
+
+  files = [a.split('=', 1)[1] for a in argv[1:] if a.startswith('--config=')]
+  if not files:
+    return None
+  path, _, argument = files[-1].partition(':')
+  try:
+    spec = importlib.util.spec_from_file_location('_rat_suite_config', path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    config = module.get_config(argument) if argument else module.get_config()
+  except Exception:  # pylint: disable=broad-except
+    return None
+  for arg in argv[1:]:
+    if not arg.startswith(CONFIG_PREFIX):
+      continue
+    node, where = config, list[str]()
+    for part in arg[len(CONFIG_PREFIX) :].split('=')[0].split('.'):
+      if not hasattr(node, 'keys') or part not in node:
+        at = f'config.{".".join(where)}' if where else 'the config'
+        fields = sorted(node.keys()) if hasattr(node, 'keys') else []
+        listed = f'; its fields: {", ".join(fields)}' if fields else ''
+        return f'{arg}: {at} has no field {part!r}{listed}.'
+      node, where = node[part], where + [part]
+  return None

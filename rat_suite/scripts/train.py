@@ -70,4 +70,4 @@ def _train():
 
 
 if __name__ == '__main__':
-  app.run(main)
+  app.run(main, flags_parser=scripts.parse_flags)

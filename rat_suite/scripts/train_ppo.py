@@ -72,4 +72,4 @@ def _train():
 
 
 if __name__ == '__main__':
-  app.run(main)
+  app.run(main, flags_parser=scripts.parse_flags)
