@@ -89,6 +89,55 @@ def test_evaluate_pure_bezier_and_usage_errors(tmp_path):
   bad.write_bytes(b'garbage')
   result = _run('rat_suite.scripts.evaluate', f'--checkpoint={bad}')
   assert result.returncode != 0 and str(bad) in result.stderr
+  # Usage errors, each in a line of its own after the usage, no traceback.
+  for args, line in [
+    (
+      [f'--checkpoint={tmp_path / "none.npz"}'],
+      f"No checkpoint at '{tmp_path / 'none.npz'}'",
+    ),
+    (
+      ['--policy=zero', '--walker_json={"servo": "x"}'],
+      "--walker_json: servo must be one of ['ideal', 'nermo'], got 'x'.",
+    ),
+    (
+      ['--policy=zero', '--walker_json={"sevro": 1}'],
+      "--walker_json: unknown setting(s) ['sevro']; the rat's settings: "
+      'foot_friction, servo,',
+    ),
+    (
+      ['--policy=zero', '--walker_json=[1]'],
+      "--walker_json must be a JSON object, got '[1]'.",
+    ),
+  ]:
+    result = _run('rat_suite.scripts.evaluate', *args)
+    assert result.returncode == 1, args
+    assert 'Traceback' not in result.stderr, result.stderr
+    assert result.stderr.strip().splitlines()[-1].startswith(line), (
+      result.stderr
+    )
+
+
+@pytest.mark.parametrize(
+  'script,more',
+  [
+    ('evaluate', []),
+    ('make_video', ['--task=flat', '--output_dir={tmp}/video']),
+    ('export_c', ['--output_dir={tmp}/c']),
+  ],
+)
+def test_a_missing_checkpoint_is_a_usage_error(tmp_path, script, more):
+  missing = tmp_path / 'none' / 'checkpoint.npz'
+  result = _run(
+    f'rat_suite.scripts.{script}',
+    f'--checkpoint={missing}',
+    *(m.format(tmp=tmp_path) for m in more),
+  )
+  assert result.returncode == 1
+  assert 'Traceback' not in result.stderr, result.stderr
+  assert result.stderr.strip().splitlines()[-1] == (
+    f"No checkpoint at '{missing}'"
+  )
+  assert os.listdir(tmp_path) == []  # Nothing written.
 
 
 def test_train_rejects_a_broken_config(tmp_path):

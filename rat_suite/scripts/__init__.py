@@ -5,6 +5,8 @@ handlers of a script's first seconds live here (`stops`); so does the
 config-file flag that the training scripts share.
 """
 
+from collections.abc import Iterator
+import contextlib
 import warnings
 
 from rat_suite.common import stops
@@ -104,3 +106,19 @@ def _unknown_override(argv: list[str]) -> str | None:
         return f'{arg}: {at} has no field {part!r}{listed}.'
       node, where = node[part], where + [part]
   return None
+
+
+@contextlib.contextmanager
+def usage_errors() -> Iterator[None]:
+  """Bad input found before any work (no checkpoint at the path, a setting
+  the code refuses) as absl's usage error: the usage and one line naming
+  it, exit status 1, no traceback. Wrap only the reading of input: a
+  ValueError later is a bug and keeps its traceback."""
+  from absl import app  # pylint: disable=g-import-not-at-top
+
+  try:
+    yield
+  except FileNotFoundError as error:
+    raise app.UsageError(error.strerror or str(error)) from None
+  except ValueError as error:
+    raise app.UsageError(str(error)) from None

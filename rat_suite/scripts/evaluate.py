@@ -20,6 +20,8 @@ from absl import flags
 
 import rat_suite
 from rat_suite import evaluation
+from rat_suite import scripts
+from rat_suite import training
 from rat_suite.common import run_files
 
 _CHECKPOINT = flags.DEFINE_string(
@@ -73,18 +75,17 @@ _JSON = flags.DEFINE_string('json_output', None, 'Also write the JSON here.')
 
 def main(argv):
   del argv
-  try:
+  with scripts.usage_errors():
     evaluation.check_tasks(_TASKS.value)
     policy = evaluation.chosen_policy(
       _CHECKPOINT.value, _POLICY.value, _CONTROLLER.value, _WHICH.value
     )
-  except ValueError as error:
-    raise app.UsageError(str(error)) from None
   if _WALKER.value is not None:
     try:
       walker_kwargs = json.loads(_WALKER.value)
     except json.JSONDecodeError as error:
       raise app.UsageError(f'--walker_json is not JSON: {error}') from None
+    _check_walker(walker_kwargs)
     policy = policy.with_task_kwargs(
       dict(policy.task_kwargs, walker_kwargs=walker_kwargs)
     )
@@ -114,6 +115,28 @@ def main(argv):
   print(text)
   if _JSON.value:
     run_files.write_text_atomically(_JSON.value, text + '\n')
+
+
+def _check_walker(walker_kwargs) -> None:
+  """A usage error for --walker_json settings the rat refuses, before any
+  episode runs."""
+  from rat_suite.walkers import rat  # pylint: disable=g-import-not-at-top
+
+  if not isinstance(walker_kwargs, dict):
+    raise app.UsageError(
+      f'--walker_json must be a JSON object, got {_WALKER.value!r}.'
+    )
+  known = set(training.walker_defaults().keys())
+  unknown = sorted(set(walker_kwargs) - known)
+  if unknown:
+    raise app.UsageError(
+      f"--walker_json: unknown setting(s) {unknown}; the rat's settings: "
+      f'{", ".join(sorted(known))}.'
+    )
+  try:
+    rat.Rat(**walker_kwargs)
+  except ValueError as error:
+    raise app.UsageError(f'--walker_json: {error}') from None
 
 
 if __name__ == '__main__':

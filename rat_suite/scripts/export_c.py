@@ -13,6 +13,7 @@ the build, the control loop and the measured footprint.
 from absl import app
 from absl import flags
 
+from rat_suite import scripts
 from rat_suite.common import stops
 from rat_suite.export import c_policy
 
@@ -54,7 +55,8 @@ def main(argv):
 def _export() -> None:
   # Both are required flags: absl refuses a run without them.
   checkpoint, output_dir = str(_CHECKPOINT.value), str(_OUTPUT_DIR.value)
-  policy = c_policy.policy_from_checkpoint(checkpoint, _WHICH.value)
+  with scripts.usage_errors():
+    policy = c_policy.policy_from_checkpoint(checkpoint, _WHICH.value)
   paths = c_policy.write_files(
     policy, output_dir, _PRECISION.value, _EXAMPLE.value
   )

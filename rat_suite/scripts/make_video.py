@@ -19,6 +19,7 @@ from absl import app
 from absl import flags
 
 from rat_suite import evaluation
+from rat_suite import scripts
 from rat_suite.common import seeding
 from rat_suite.experiments import measure
 from rat_suite.experiments import protocol as protocol_lib
@@ -59,11 +60,9 @@ _HEIGHT = flags.DEFINE_integer('height', 240, 'Frame height in pixels.')
 
 def main(argv):
   del argv
-  try:
+  with scripts.usage_errors():
     evaluation.check_tasks(_TASKS.value)
     policy = evaluation.chosen_policy(_CHECKPOINT.value, _POLICY.value)
-  except ValueError as error:
-    raise app.UsageError(str(error)) from None
   label = _LABEL.value or (
     os.path.basename(os.path.dirname(os.path.abspath(_CHECKPOINT.value)))
     if _CHECKPOINT.value

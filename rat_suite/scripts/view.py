@@ -14,6 +14,7 @@ from absl import flags
 
 import rat_suite
 from rat_suite import evaluation
+from rat_suite import scripts
 
 _TASK = flags.DEFINE_enum('task', 'flat', list(rat_suite.ALL), 'Task to view.')
 _CONTROLLER = flags.DEFINE_string(
@@ -38,13 +39,14 @@ def main(argv):
   # Imported here so that the loader above is testable where no display exists.
   from dm_control import viewer  # pylint: disable=g-import-not-at-top
 
-  environment_loader, agent = evaluation.viewer_inputs(
-    _TASK.value,
-    _CONTROLLER.value,
-    _POLICY.value,
-    _CHECKPOINT.value,
-    _SEED.value,
-  )
+  with scripts.usage_errors():
+    environment_loader, agent = evaluation.viewer_inputs(
+      _TASK.value,
+      _CONTROLLER.value,
+      _POLICY.value,
+      _CHECKPOINT.value,
+      _SEED.value,
+    )
   viewer.launch(environment_loader, policy=agent)
 
 
