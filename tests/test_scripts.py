@@ -198,6 +198,36 @@ def test_a_bad_config_override_is_one_line_naming_it(
   assert not os.listdir(tmp_path)  # Stopped before any work.
 
 
+def test_which_override_names_no_field():
+  from rat_suite import scripts  # pylint: disable=g-import-not-at-top
+
+  unknown = scripts._unknown_override  # pylint: disable=protected-access
+  quick = str(ROOT / 'configs' / 'quick.py')
+  fields = "config.ars has no field 'nope'; its fields: noise, num_directions,"
+  for argv, arg in (
+    (
+      ['train', f'--config={quick}', '--config.ars.nope=1'],
+      '--config.ars.nope=1',
+    ),
+    (
+      ['train', '--config', quick, '--config.ars.nope', '1'],
+      '--config.ars.nope',
+    ),
+    (
+      ['t', f'--config={quick}:planks', '--config.ars.nope=1'],
+      '--config.ars.nope=1',
+    ),
+  ):
+    found = unknown(argv)
+    assert found is not None and found.startswith(f'{arg}: {fields}'), found
+  # Every override names a field, or no config file: nothing to name here
+  # (ml_collections' own error stands).
+  assert (
+    unknown(['t', f'--config={quick}', '--config.ars.num_epochs=2']) is None
+  )
+  assert unknown(['t', '--config.ars.nope=1']) is None
+
+
 def test_scripts_are_quiet_on_a_headless_machine(tmp_path):
   # No GLFW error about a missing display, no deprecation warning.
   workdir = tmp_path / 'run'

@@ -82,7 +82,11 @@ def _unknown_override(argv: list[str]) -> str | None:
   the config file cannot be read here: ml_collections' error stands)."""
   import importlib.util  # pylint: disable=g-import-not-at-top
 
-  files = [a.split('=', 1)[1] for a in argv[1:] if a.startswith('--config=')]
+  files = [
+    arg.split('=', 1)[1] if arg.startswith('--config=') else argv[k + 1]
+    for k, arg in enumerate(argv)
+    if arg.startswith('--config=') or (arg == '--config' and k + 1 < len(argv))
+  ]
   if not files:
     return None
   path, _, argument = files[-1].partition(':')
