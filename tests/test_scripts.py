@@ -203,6 +203,7 @@ def test_which_override_names_no_field():
 
   unknown = scripts._unknown_override  # pylint: disable=protected-access
   quick = str(ROOT / 'configs' / 'quick.py')
+  bezier = str(ROOT / 'configs' / 'ars_bezier.py')  # Takes a task.
   fields = "config.ars has no field 'nope'; its fields: noise, num_directions,"
   for argv, arg in (
     (
@@ -214,7 +215,7 @@ def test_which_override_names_no_field():
       '--config.ars.nope',
     ),
     (
-      ['t', f'--config={quick}:planks', '--config.ars.nope=1'],
+      ['t', f'--config={bezier}:planks', '--config.ars.nope=1'],
       '--config.ars.nope=1',
     ),
   ):
