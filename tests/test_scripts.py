@@ -101,8 +101,8 @@ def test_evaluate_pure_bezier_and_usage_errors(tmp_path):
     ),
     (
       ['--policy=zero', '--walker_json={"sevro": 1}'],
-      "--walker_json: unknown setting(s) ['sevro']; the rat's settings: "
-      'foot_friction, servo,',
+      "--walker_json: config.walker has unknown settings ['sevro']; "
+      'allowed: foot_friction, servo,',
     ),
     (
       ['--policy=zero', '--walker_json=[1]'],

@@ -43,10 +43,11 @@ CONFIG_PREFIX = '--config.'
 
 
 def parse_flags(argv: list[str]) -> list[str]:
-  """absl's flag parsing, for `app.run(main, flags_parser=parse_flags)` in
-  a script with a `--config` file flag.
+  """absl's flag parsing (`app.parse_flags_with_usage`), for
+  `app.run(main, flags_parser=parse_flags)` in a script with a `--config`
+  file flag.
 
-  As absl's own parser, a bad flag stops the script with one line
+  A bad flag stops the script as absl's parser does, with one line
   ('FATAL Flags parsing error: ...', exit status 1). An override of a field
   the config lacks (`--config.num_epochs=1`, where the field is
   `ars.num_epochs`) makes ml_collections raise a bare AttributeError from
@@ -54,23 +55,17 @@ def parse_flags(argv: list[str]) -> list[str]:
   naming the override and the fields there are.
   """
   import sys  # pylint: disable=g-import-not-at-top
-  import textwrap  # pylint: disable=g-import-not-at-top
 
-  from absl import flags  # pylint: disable=g-import-not-at-top
+  from absl import app  # pylint: disable=g-import-not-at-top
 
   try:
-    return flags.FLAGS(argv)
-  except flags.Error as error:
-    message = str(error)
+    return app.parse_flags_with_usage(argv)
   except (AttributeError, KeyError):
     found = _unknown_override(argv)
     if found is None:
       raise
-    message = found
-  if '\n' in message:
-    message = '\n' + textwrap.indent(message, '  ')
   sys.stderr.write(
-    f'FATAL Flags parsing error: {message}\n'
+    f'FATAL Flags parsing error: {found}\n'
     'Pass --helpshort or --helpfull to see help on flags.\n'
   )
   raise SystemExit(1)

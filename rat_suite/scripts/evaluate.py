@@ -17,6 +17,7 @@ import json
 
 from absl import app
 from absl import flags
+import ml_collections
 
 import rat_suite
 from rat_suite import evaluation
@@ -118,22 +119,19 @@ def main(argv):
 
 
 def _check_walker(walker_kwargs) -> None:
-  """A usage error for --walker_json settings the rat refuses, before any
-  episode runs."""
+  """A usage error for --walker_json settings the rat lacks or refuses,
+  before any episode runs."""
   from rat_suite.walkers import rat  # pylint: disable=g-import-not-at-top
 
   if not isinstance(walker_kwargs, dict):
     raise app.UsageError(
       f'--walker_json must be a JSON object, got {_WALKER.value!r}.'
     )
-  known = set(training.walker_defaults().keys())
-  unknown = sorted(set(walker_kwargs) - known)
-  if unknown:
-    raise app.UsageError(
-      f"--walker_json: unknown setting(s) {unknown}; the rat's settings: "
-      f'{", ".join(sorted(known))}.'
-    )
   try:
+    # The training config's rule for unknown settings, then the rat's own.
+    training.walker_settings(
+      ml_collections.ConfigDict({'walker': walker_kwargs})
+    )
     rat.Rat(**walker_kwargs)
   except ValueError as error:
     raise app.UsageError(f'--walker_json: {error}') from None
