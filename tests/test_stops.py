@@ -526,6 +526,48 @@ def test_a_stop_waits_for_a_deferred_block_and_a_second_signal_is_ignored():
   assert signal.getsignal(signal.SIGTERM) is previous
 
 
+class _StopsInItsFinaliser:
+  """Signals this process in `__del__`: the handler raises there."""
+
+  def __init__(self, signum: int) -> None:
+    self.signum = signum
+
+  def __del__(self) -> None:
+    os.kill(os.getpid(), self.signum)
+    sum(range(100))  # Bytecodes after the signal: its handler runs here.
+
+
+def test_a_stop_that_a_finaliser_swallowed_is_raised_again():
+  previous_hook = sys.unraisablehook
+  went_on = []
+  with pytest.raises(stops.Stopped) as stopped:
+    with stops.handling_signals():
+      _StopsInItsFinaliser(signal.SIGTERM)  # Collected at once.
+      deadline = time.monotonic() + 10
+      while time.monotonic() < deadline:
+        pass  # The redelivered signal stops this loop.
+      went_on.append(True)
+  assert not went_on
+  assert stopped.value.signum == signal.SIGTERM
+  assert sys.unraisablehook is previous_hook
+  signal.signal(signal.SIGTERM, signal.SIG_DFL)
+  signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+def test_other_exceptions_of_finalisers_reach_the_previous_hook(monkeypatch):
+  seen = []
+  monkeypatch.setattr(sys, 'unraisablehook', seen.append)
+
+  class Fails:
+    def __del__(self) -> None:
+      raise ValueError('in a finaliser')
+
+  with stops.handling_signals():
+    Fails()
+  assert [type(u.exc_value) for u in seen] == [ValueError]
+  assert sys.unraisablehook == seen.append
+
+
 def test_the_message_lists_where_outermost_first():
   stop = stops.Stopped(signal.SIGINT)
   stop.add_note(stops.run_note('epoch', 10, 2, 'runs/x'))

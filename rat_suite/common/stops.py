@@ -14,6 +14,13 @@ complete checkpoint and never leaves a half-written pair.
 A second signal while a stop is under way is ignored: cleaning up is
 bounded (workers get SIGTERM, then SIGKILL) and finishes by itself.
 
+A `Stopped` raised inside a finaliser (a `__del__`, a weakref callback, a
+generator the garbage collector closes) is swallowed there: Python prints
+"Exception ignored" and goes on, and since later signals are ignored, the
+run would never stop. The block's `sys.unraisablehook` catches that case
+and delivers the signal again, so that it is raised in the code the
+finaliser interrupted.
+
 A file of the run that cannot be written (a full disk, a read-only or
 missing directory) stops the script the same way, with one line naming the
 path and the cause (`run_files.WriteError`) and exit status 1.
@@ -29,6 +36,7 @@ import shutil
 import signal
 import sys
 import threading
+import time
 
 from rat_suite.common import run_files
 
@@ -116,21 +124,56 @@ def deferred() -> Iterator[None]:
     raise Stopped(_STATE.signum)
 
 
+# How long the re-delivery of a swallowed stop waits: long enough for the
+# finaliser that swallowed it to return first (a signal handled inside it
+# would be swallowed again, and delivered again).
+_REDELIVERY_DELAY_S = 0.01
+
+
+def _redeliver(signum: int) -> None:
+  time.sleep(_REDELIVERY_DELAY_S)
+  os.kill(os.getpid(), signum)
+
+
+def _swallowed_stops_redelivered(previous_hook):
+  """A `sys.unraisablehook` that sends a swallowed stop's signal again."""
+
+  def hook(unraisable) -> None:
+    exc_type = unraisable.exc_type
+    if not (isinstance(exc_type, type) and issubclass(exc_type, Stopped)):
+      previous_hook(unraisable)
+      return
+    signum = _STATE.signum
+    if signum is None:
+      return
+    # As if it had not come: the handler raises it again. From a thread,
+    # after a moment: a signal sent from here would be handled in this
+    # hook, whose exceptions Python swallows too.
+    _STATE.signum, _STATE.raised = None, False
+    threading.Thread(target=_redeliver, args=(signum,), daemon=True).start()
+
+  return hook
+
+
 @contextlib.contextmanager
 def handling_signals() -> Iterator[None]:
   """SIGTERM and SIGINT raise `Stopped` inside the block (main thread only).
 
   After a stop the handler stays, ignoring further signals while the
-  process exits; otherwise the previous handlers come back.
+  process exits; otherwise the previous handlers come back. A stop that a
+  finaliser swallowed is delivered again (the module doc).
   """
   if threading.current_thread() is not threading.main_thread():
     yield
     return
   _STATE.signum, _STATE.raised, _STATE.defer_depth = None, False, 0
   previous = {s: signal.signal(s, _handle) for s in SIGNALS}
+  previous_hook = sys.unraisablehook
+  sys.unraisablehook = _swallowed_stops_redelivered(previous_hook)
   try:
     yield
   finally:
+    sys.unraisablehook = previous_hook
     if _STATE.signum is None:
       for s, handler in previous.items():
         signal.signal(s, handler)
