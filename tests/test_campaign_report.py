@@ -7,6 +7,7 @@ import math
 import os
 import pathlib
 
+import numpy as np
 import pytest
 import test_reproduce
 
@@ -543,10 +544,10 @@ def test_the_logs_probe_is_reported_apart(tmp_path):
     )
   ) as f:
     episodes = json.load(f)['value']
-  # A seed's share of its test episodes whose max advance reached 0.88 m
+  # A seed's share of its test episodes whose max advance reached 0.881 m
   # (none, in 30-step episodes), and its max advance as measured.
   assert crossed['ours_values'][1] == pytest.approx(
-    sum(e['max_advance'] >= 0.88 for e in episodes) / len(episodes)
+    sum(e['max_advance'] >= 0.8814 for e in episodes) / len(episodes)
   )
   assert crossed['ours_values'] == [0.0, 0.0]
   assert rows['max_advance']['ours_values'][1] == pytest.approx(
@@ -557,3 +558,12 @@ def test_the_logs_probe_is_reported_apart(tmp_path):
   assert f'on twin `{probe_twin}`' in text
   assert f'every finished run on twin `{paper_twin}`' in text
   assert 'all feet past the first 3 cm log (max advance >= 0.88 m)' in text
+
+
+def test_the_logs_crossing_threshold_by_hand():
+  # The first 3 cm log's bump ends 0.75 + sqrt(0.1^2 - 0.07^2) = 0.8214 m
+  # ahead of the start; the hind feet stand under the hind hips, 0.060 m
+  # behind the torso: all four feet are past it at 0.8814 m of advance.
+  assert campaign_report.logs_cleared_m() == pytest.approx(
+    0.75 + np.sqrt(0.1**2 - 0.07**2) + 0.060, abs=1e-9
+  )

@@ -286,6 +286,15 @@ class SceneEnvironmentTest(parameterized.TestCase):
     tops = [logs.ground_height(x, 0.0) for x in logs.log_positions]
     np.testing.assert_allclose(tops, [0.01] * 3 + [0.03] * 4)
     np.testing.assert_allclose(np.diff(logs.log_positions), 0.15)
+    # A log's bump meets the floor again at axis + sqrt(r^2 - (r - h)^2):
+    # 0.3 + sqrt(0.1^2 - 0.09^2) for a 1 cm log, 0.75 + sqrt(0.1^2 - 0.07^2)
+    # for the first 3 cm one.
+    ends = logs.bump_ends
+    self.assertAlmostEqual(ends[0], 0.3 + np.sqrt(0.0019), places=12)
+    self.assertAlmostEqual(ends[3], 0.75 + np.sqrt(0.0051), places=12)
+    for end in ends[[0, 3]]:
+      self.assertGreater(logs.ground_height(end - 1e-4, 0.0), 0.0)
+      self.assertEqual(logs.ground_height(end + 1e-4, 0.0), 0.0)
 
 
 class RandomTerrainTest(absltest.TestCase):

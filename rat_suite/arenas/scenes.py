@@ -339,6 +339,13 @@ class Logs(_ObstacleArena):
     return self._proud.copy()
 
   @property
+  def bump_ends(self) -> np.ndarray:
+    """x where each log's bump meets the floor again beyond its axis,
+    metres: the axis plus half the chord the floor cuts, sqrt(r^2 - (r -
+    proud)^2)."""
+    return self._axes_x + np.sqrt(self._radius**2 - self._axes_z**2)
+
+  @property
   def max_ground_height(self) -> float:
     return float(max(self._proud, default=0.0))
 

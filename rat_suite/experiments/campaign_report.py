@@ -32,9 +32,13 @@ from collections.abc import Callable
 from collections.abc import Sequence
 import dataclasses
 import datetime
+import functools
 import os
 from typing import Any
 
+import numpy as np
+
+from rat_suite.arenas import scenes
 from rat_suite.common import run_files
 from rat_suite.experiments import campaign as campaign_lib
 from rat_suite.experiments import figures
@@ -495,13 +499,29 @@ def _claims() -> tuple[Claim, ...]:
 CLAIMS = _claims()
 """Every claim the campaign's cells test, in the order of the cells."""
 
-LOGS_CLEARED_M = 0.88
-"""How far the torso advances on logs before all four feet are past the
-first 3 cm log: its bump ends 0.821 m ahead of the start (axis 0.75 m,
-radius 0.1 m, 3 cm proud: 0.75 + sqrt(0.1^2 - 0.07^2)) and the hind feet
-stand 0.056 m behind the torso (docs/results.md, "The 3 cm logs")."""
+
+@functools.cache
+def logs_cleared_m() -> float:
+  """How far the torso advances on logs before all four feet are past the
+  first 3 cm log: where that log's bump meets the floor again (0.821 m
+  ahead of the start: axis 0.75 m, radius 0.1 m, 3 cm proud) plus how far
+  the hind feet stand behind the torso in the neutral pose (0.060 m): 0.88
+  m. From the scene and the rat as built (docs/results.md, "The 3 cm
+  logs")."""
+  logs = scenes.Logs()
+  first_highest = int(np.argmax(logs.proud_heights))
+  hind_feet_behind = -min(
+    hip[0] + foot[0]
+    for hip, foot in zip(
+      rat_constants.HIP_POSITIONS, rat_constants.NEUTRAL_FOOT_POSITION
+    )
+  )
+  start_x = logs.start_position[0]
+  return float(logs.bump_ends[first_highest] + hind_feet_behind - start_x)
+
+
 PAST_FIRST_3CM_LOG = 'past_first_3cm_log'
-"""A test episode's 1 when its max advance reaches `LOGS_CLEARED_M`, else 0:
+"""A test episode's 1 when its max advance reaches `logs_cleared_m()`, else 0:
 its seed mean is the share of episodes that crossed."""
 PROBE_LOGS = 'what crossing the 3 cm logs takes'
 
@@ -534,7 +554,7 @@ def _seed_value(
   episodes = paper.measured(ctx, method, spec, tested_on)
   if measure == PAST_FIRST_3CM_LOG:
     episodes = [
-      {measure: float(e['max_advance'] >= LOGS_CLEARED_M)} for e in episodes
+      {measure: float(e['max_advance'] >= logs_cleared_m())} for e in episodes
     ]
   return statistics.seed_mean(episodes, measure)
 
@@ -618,14 +638,16 @@ def _spread_text(s: dict[str, Any], fixed: bool = False) -> str:
   return text + f' ({s["n"]} seed{"s" if s["n"] > 1 else ""})'
 
 
-MEASURE_NAMES = {
-  'fell': 'share of test episodes that fell',
-  PAST_FIRST_3CM_LOG: (
-    'share of test episodes with all feet past the first 3 cm log '
-    f'(max advance >= {LOGS_CLEARED_M} m)'
-  ),
-}
-"""How the claims table names a measure whose key does not say it."""
+def measure_name(measure: str) -> str:
+  """How the claims table names a measure."""
+  if measure == 'fell':
+    return 'share of test episodes that fell'
+  if measure == PAST_FIRST_3CM_LOG:
+    return (
+      'share of test episodes with all feet past the first 3 cm log '
+      f'(max advance >= {logs_cleared_m():.2f} m)'
+    )
+  return measure.replace('_', ' ')
 
 
 def claims_table(rows: Sequence[dict[str, Any]]) -> str:
@@ -640,8 +662,7 @@ def claims_table(rows: Sequence[dict[str, Any]]) -> str:
     out.append(
       [
         r['claim'],
-        f'{MEASURE_NAMES.get(r["measure"], r["measure"].replace("_", " "))}'
-        f' ({better} is better)',
+        f'{measure_name(r["measure"])} ({better} is better)',
         f'{r["ours_side"]}: {_spread_text(r["ours"])}',
         f'{r["theirs_side"]}: {_spread_text(r["theirs"], r["theirs_fixed"])}',
         difference,
