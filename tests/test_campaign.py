@@ -85,13 +85,13 @@ def test_cells_run_in_order_and_a_rerun_skips_them(tmp_path):
   assert not [n for n in os.listdir(path.parent) if n.endswith('.tmp')]
 
 
-def test_a_second_runner_trains_the_cell_s_other_runs_then_the_next_cell(
+def test_a_second_runner_goes_on_to_the_next_cell_then_takes_over(
   tmp_path,
 ):
   """Two runners share a cell: ours/flat/seed_0 held by another live
   runner is left to it; this one trains seed_1 (and writes the progress
-  file after it), takes seed_0 over once that runner dies, and only then
-  starts the next cell."""
+  file after it), goes on to the next cell rather than wait, then waits
+  for seed_0 and takes it over once that runner dies."""
   root = tmp_path / 'tiny'
   busy = os.path.join(root, 'runs', 'ours', 'flat', 'seed_0')
   os.makedirs(busy)
@@ -102,16 +102,16 @@ def test_a_second_runner_trains_the_cell_s_other_runs_then_the_next_cell(
 
   def log(line):
     lines.append(line)
-    if line.startswith('[1/2 ours/flat/seed_0] training'):
-      # Taken over; seed_1's progress was written when it finished.
+    if line.startswith('[1/1 ours/flat/seed_0] training'):
+      # Taken over; the others' progress was written when each finished.
       data = json.loads((root / campaign.PROGRESS_NAME).read_text())
       seen_progress.append(
         {r['run']: r['epochs_done'] for c in data['cells'] for r in c['runs']}
       )
 
-  def kill_other_after_seed_1(line):
+  def kill_other_after_the_next_cell(line):
     log(line)
-    if line.startswith('[2/2 ours/flat/seed_1] done'):
+    if line.startswith('[2/2 rahme/flat/seed_1] done'):
       other.kill()
       other.wait()
 
@@ -119,7 +119,7 @@ def test_a_second_runner_trains_the_cell_s_other_runs_then_the_next_cell(
     with open(os.path.join(busy, runs.LOCK_NAME), 'w') as f:
       f.write(str(other.pid))
     campaign.run(
-      str(tmp_path), TINY, SERIAL, kill_other_after_seed_1, CELLS, 0.05
+      str(tmp_path), TINY, SERIAL, kill_other_after_the_next_cell, CELLS, 0.05
     )
   finally:
     other.kill()
@@ -130,15 +130,40 @@ def test_a_second_runner_trains_the_cell_s_other_runs_then_the_next_cell(
   )
   assert starts == [
     '[2/2 ours/flat/seed_1',
-    '[1/2 ours/flat/seed_0',
     '[1/2 rahme/flat/seed_0',
     '[2/2 rahme/flat/seed_1',
+    '[1/1 ours/flat/seed_0',
   ]
-  assert lines.index("cell 'second' (claim B):") > max(
-    k for k, line in enumerate(lines) if 'ours/flat' in line
+  assert 'waiting for the runs other runners hold: ours/flat/seed_0' in lines
+  mine = ('ours/flat/seed_0', 'ours/flat/seed_1')
+  mine += ('rahme/flat/seed_0', 'rahme/flat/seed_1')
+  assert len(seen_progress) == 1
+  assert [seen_progress[0][name] for name in mine] == [0, 1, 1, 1]
+  assert all(
+    runs.status(str(root), spec, TINY).finished
+    for cell in CELLS
+    for spec in cell.specs(TINY.seeds)
   )
-  assert seen_progress[0]['ours/flat/seed_1'] == 1
-  assert seen_progress[0]['ours/flat/seed_0'] == 0
+
+
+def test_a_runner_that_does_not_wait_leaves_the_held_runs_out(tmp_path):
+  root = str(tmp_path / 'tiny')
+  spec, held = runs.RunSpec('ours', 'flat', 1), runs.RunSpec('ours', 'flat', 0)
+  os.makedirs(runs.run_dir(root, held))
+  other = subprocess.Popen(
+    [sys.executable, '-c', 'import time; time.sleep(60)']
+  )
+  try:
+    with open(os.path.join(runs.run_dir(root, held), runs.LOCK_NAME), 'w') as f:
+      f.write(str(other.pid))
+    statuses = runs.ensure_runs(
+      root, [held, spec], TINY, SERIAL, lambda _: None, wait_for_others=False
+    )
+  finally:
+    other.kill()
+    other.wait()
+  assert [s.spec for s in statuses] == [spec] and statuses[0].finished
+  assert runs.status(root, held, TINY).epochs_done == 0
 
 
 def test_bad_ppo_budget_is_refused():

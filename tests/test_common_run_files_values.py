@@ -164,14 +164,25 @@ def test_the_campaign_writes_its_progress_before_and_after_every_run(
     events.append(('progress', root, workdir))
     return {'n': len(events)}
 
-  def ensure_runs(root, specs, protocol, execution, log, poll, after_each):
+  trained = set()
+
+  def ensure_runs(
+    root, specs, protocol, execution, log, poll, after_each, wait_for_others
+  ):
     assert poll == 30.0  # The default: a runner looks again every 30 s.
+    assert not wait_for_others  # No other runner: nothing left to wait for.
     for spec in specs:  # A cell's runs at once; progress after each.
       events.append(('run', root, [spec.name]))
+      trained.add(spec)
       after_each(None)
+
+  def status(root, spec, protocol):
+    done = protocol.num_epochs if spec in trained else 0
+    return runs_lib.RunStatus(spec, done, protocol.num_epochs)
 
   monkeypatch.setattr(campaign, 'progress', progress)
   monkeypatch.setattr(runs_lib, 'ensure_runs', ensure_runs)
+  monkeypatch.setattr(runs_lib, 'status', status)
   paper = protocol_lib.get('paper')
   cells = (
     campaign.Cell('one', ('ours',), ('flat',), 'claim A'),

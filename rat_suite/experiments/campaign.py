@@ -1,8 +1,9 @@
 """The paper-length campaign: the runs of the paper's main claims, in cells.
 
-A cell is a set of runs (methods x tasks x the protocol's seeds) that is
-finished, every seed, before the next cell starts, so that a campaign cut off
-after any cell leaves whole comparisons behind:
+A cell is a set of runs (methods x tasks x the protocol's seeds), trained
+in order of priority: a runner starts the next cell's runs only when no run
+of this one is left that another runner does not hold, so that a campaign
+cut off leaves whole comparisons behind, earliest first:
 
   1. 'compared': ours and Rahme et al. on 'random' and on flat (Tables V and
      VI, Fig. 5's flat panel for both);
@@ -169,27 +170,47 @@ def run(
   cells: Sequence[Cell] = CELLS,
   poll_seconds: float = 30.0,
 ) -> dict[str, Any]:
-  """Trains the cells in order, each whole before the next; resumable.
+  """Trains the cells in order, the runs of each in order; resumable.
 
   Several runners may share `workdir` (`runs.ensure_runs`' locks): each
-  trains the runs of the current cell that no other holds, in order, and
-  moves to the next cell only when every run of this one is finished, by
-  whichever runner. A PPO run keeps one core busy, so during the 'ppo' cell a
-  second runner on a 2-core machine trains two at once (docs/reproduce.md).
-  The progress file is rewritten after every run. `poll_seconds`: how
-  often a runner left with only other runners' runs looks at them again.
+  trains the runs of the current cell that no other holds, in order. One
+  whose cell has only runs that other runners hold goes on to the next
+  cell rather than wait with a core idle, so the cells still start in
+  their order of priority; after the last cell it waits for the runs
+  others hold and takes over any whose runner dies. A PPO run keeps one
+  core busy, so during the 'ppo' cell a second runner on a 2-core machine
+  trains two at once (docs/reproduce.md). The progress file is rewritten
+  after every run. `poll_seconds`: how often a runner left with only other
+  runners' runs looks at them again.
   """
   root = os.path.join(workdir, protocol.name)
   write_progress(root, protocol, workdir)
-  for cell in cells:
-    log(f'cell {cell.name!r} ({cell.claims}):')
+
+  def ensure(specs: Sequence[runs_lib.RunSpec], wait_for_others: bool):
     runs_lib.ensure_runs(
       root,
-      cell.specs(protocol.seeds),
+      specs,
       protocol,
       execution,
       log,
       poll_seconds,
       after_each=lambda _: write_progress(root, protocol, workdir),
+      wait_for_others=wait_for_others,
     )
+
+  for cell in cells:
+    log(f'cell {cell.name!r} ({cell.claims}):')
+    ensure(cell.specs(protocol.seeds), wait_for_others=False)
+  held = [
+    spec
+    for cell in cells
+    for spec in cell.specs(protocol.seeds)
+    if not runs_lib.status(root, spec, protocol).finished
+  ]
+  if held:
+    log(
+      'waiting for the runs other runners hold: '
+      f'{", ".join(spec.name for spec in held)}'
+    )
+    ensure(held, wait_for_others=True)
   return write_progress(root, protocol, workdir)

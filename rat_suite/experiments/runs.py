@@ -152,6 +152,7 @@ def ensure_runs(
   log: Callable[[str], None] = print,
   poll_seconds: float = 30.0,
   after_each: Callable[[RunStatus], object] | None = None,
+  wait_for_others: bool = True,
 ) -> list[RunStatus]:
   """Trains every run of `specs` that is not finished; their final status.
 
@@ -161,8 +162,10 @@ def ensure_runs(
   error, not overwritten. A run that another live runner is training (see
   the module doc) is left to it; once the others are done, this waits for
   it, checking every `poll_seconds`, and trains it itself if that runner
-  dies first. `after_each`, if given, gets each run's status as this runner
-  finishes (or skips) it, while its lock is still held.
+  dies first. With `wait_for_others` False it returns instead, the runs
+  that live runners hold left out of the list. `after_each`, if given, gets
+  each run's status as this runner finishes (or skips) it, while its lock
+  is still held.
   """
   unique = sorted(set(specs), key=specs.index)
   done: dict[RunSpec, RunStatus] = {}
@@ -200,8 +203,10 @@ def ensure_runs(
         )
         waiting_logged.add(spec)
     if len(done) < len(unique) and not progressed:
+      if not wait_for_others:
+        break
       time.sleep(poll_seconds)
-  return [done[spec] for spec in unique]
+  return [done[spec] for spec in unique if spec in done]
 
 
 def _ensure_one(

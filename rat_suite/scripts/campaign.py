@@ -7,7 +7,9 @@ r"""Runs the paper-length campaign, cell by cell, resumably.
 
 The cells (`rat_suite.experiments.campaign`): ours and Rahme et al. on
 'random' and flat; ours on planks, hills and logs; PPO-end and PPO-pos on
-flat and 'random'. Each is finished, every seed, before the next starts.
+flat and 'random'. They start in that order, each cell's runs in order; a
+second runner that finds every run left in its cell held by the first
+goes on to the next cell rather than wait.
 Runs live in `<workdir>/<protocol>/runs/<method>/<task>/seed_<n>/` (the
 layout of `reproduce`, whose experiments then find them finished), and
 `<workdir>/<protocol>/campaign.json` says after every run where the campaign
