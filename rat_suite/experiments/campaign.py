@@ -1,9 +1,9 @@
 """The paper-length campaign: the runs of the paper's main claims, in cells.
 
 A cell is a set of runs (methods x tasks x the protocol's seeds), trained
-in order of priority: a runner starts the next cell's runs only when no run
-of this one is left that another runner does not hold, so that a campaign
-cut off leaves whole comparisons behind, earliest first:
+in order of priority: a runner starts the next cell's runs once every run of
+this one is finished or held by another runner, so that a campaign cut off
+leaves whole comparisons behind, earliest first:
 
   1. 'compared': ours and Rahme et al. on 'random' and on flat (Tables V and
      VI, Fig. 5's flat panel for both);
