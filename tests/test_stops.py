@@ -301,7 +301,11 @@ def test_sigterm_stops_training_on_ray_and_ends_ray(tmp_path):
     children = _children(script.pid)
     assert len(children) >= 3  # Ray's processes and its 2 actors.
     script.stop(signal.SIGTERM)
-    match = _stop_line(script, 143, others=r'^\S+ \S+\tINFO ')
+    # Ray's logger lines (its start-up INFO, a WARNING under load) are
+    # Ray's own; an ERROR is not filtered.
+    match = _stop_line(
+      script, 143, others=r'^\S+ \S+\t(?:DEBUG|INFO|WARNING) '
+    )
   _assert_nothing_left(children | {script.pid})
   assert 'its checkpoint holds epoch' in match['where']
 

@@ -54,8 +54,13 @@ _SECONDS = flags.DEFINE_float(
 )
 _SEED = flags.DEFINE_integer('seed', 0, 'Evaluation seed of the test stream.')
 _EPISODE = flags.DEFINE_integer('episode', 0, 'Test episode index.')
-_WIDTH = flags.DEFINE_integer('width', 320, 'Frame width in pixels.')
-_HEIGHT = flags.DEFINE_integer('height', 240, 'Frame height in pixels.')
+# 640 x 480: what a rat does at a 3 cm log is readable (320 x 240 was not).
+_WIDTH = flags.DEFINE_integer(
+  'width', 640, 'Frame width in pixels.', lower_bound=16
+)
+_HEIGHT = flags.DEFINE_integer(
+  'height', 480, 'Frame height in pixels.', lower_bound=16
+)
 
 
 def main(argv):
