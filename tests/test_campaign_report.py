@@ -15,6 +15,7 @@ from rat_suite import evaluation
 from rat_suite import training
 from rat_suite.experiments import campaign_report
 from rat_suite.experiments import methods
+from rat_suite.experiments import protocol as protocol_lib
 from rat_suite.experiments import results_page
 from rat_suite.experiments import runs
 from rat_suite.experiments import verdicts
@@ -36,18 +37,40 @@ def test_spread_by_hand():
   assert verdicts.spread([])['mean'] is None
 
 
+# Student's t quantiles at 0.95 (one-sided), from a printed table.
+T95 = {1: 6.3138, 2: 2.9200, 4: 2.1318}
+
+
+def test_welch_dof_by_hand():
+  # Equal spreads, 3 and 3 seeds: 4 degrees of freedom.
+  assert verdicts.welch_dof(0.1, 3, 0.1, 3) == pytest.approx(4.0)
+  # Std 0.1 and 0.3, 3 seeds each: v = 1/300 and 9/300;
+  # (10/300)^2 / ((1/300)^2 / 2 + (9/300)^2 / 2) = 100 / 41 = 2.439.
+  assert verdicts.welch_dof(0.1, 3, 0.3, 3) == pytest.approx(100 / 41)
+  # One side without spread: the other side's n - 1.
+  assert verdicts.welch_dof(0.0, 3, 0.2, 4) == pytest.approx(3.0)
+  assert verdicts.welch_dof(0.0, 3, 0.0, 4) == 2.0  # No spread at all.
+  assert verdicts.welch_dof(0.1, 3) == 2.0  # A fixed reference.
+  for dof, t in T95.items():
+    assert verdicts.Rule().multiple(dof) == pytest.approx(t, abs=1e-4)
+  assert verdicts.Rule(margin=2.0).multiple(1.0) == 2.0
+
+
 def test_ahead_confirmed_by_hand():
   # Ours 1.3, 1.4, 1.5 (std 0.1); theirs 1.0, 1.1, 1.2 (std 0.1): d = 0.3,
-  # se = sqrt(0.01 / 3 + 0.01 / 3) = 0.0816, 2 se = 0.163 < 0.3.
+  # se = sqrt(0.01 / 3 + 0.01 / 3) = 0.0816 at 4 degrees of freedom:
+  # threshold 2.1318 se = 0.174 < 0.3.
   v = verdicts.ahead([1.3, 1.4, 1.5], [1.0, 1.1, 1.2])
   assert v['verdict'] == verdicts.CONFIRMED and v['text'] == 'confirmed'
   assert v['difference'] == pytest.approx(0.3)
   assert v['standard_error'] == pytest.approx(math.sqrt(0.02 / 3))
+  assert v['degrees_of_freedom'] == pytest.approx(4.0)
+  assert v['threshold'] == pytest.approx(T95[4] * math.sqrt(0.02 / 3), 1e-4)
   assert v['ours']['mean'] == pytest.approx(1.4)
 
 
 def test_ahead_not_separable_by_hand():
-  # d = 0.15 < 2 se = 0.163: within the seeds' spread.
+  # d = 0.15 < 0.174: within the seeds' spread.
   v = verdicts.ahead([1.15, 1.25, 1.35], [1.0, 1.1, 1.2])
   assert v['verdict'] == verdicts.NOT_SEPARABLE
   assert v['text'] == 'not separable by 3 seeds'
@@ -95,24 +118,35 @@ def test_ahead_pending_and_degenerate_spreads():
     verdicts.Rule(seeds=1)
   with pytest.raises(ValueError, match='>= 0'):
     verdicts.Rule(margin=-1.0)
+  with pytest.raises(ValueError, match='between 0.5 and 1, got 0.3'):
+    verdicts.Rule(confidence=0.3)
+  with pytest.raises(ValueError, match='min_difference must be >= 0'):
+    verdicts.Rule(min_difference=-0.1)
 
 
 def test_ahead_of_a_fixed_reference_by_hand():
-  # Ours 1.3, 1.4, 1.5 (std 0.1) against a gait's fixed 1.25: d = 0.15,
-  # se = 0.1 / sqrt(3) = 0.0577, 2 se = 0.115 < 0.15: confirmed; against
-  # two seeds' spread as well (`ahead`, se 0.0816) it would not be.
-  v = verdicts.ahead_of_reference([1.3, 1.4, 1.5], 1.25)
+  # Ours 1.3, 1.4, 1.5 (std 0.1) against a gait's fixed 1.2: d = 0.2,
+  # se = 0.1 / sqrt(3) = 0.0577 at 2 degrees of freedom: threshold
+  # 2.92 se = 0.169 < 0.2: confirmed; against two seeds' spread as well
+  # (`ahead`, se 0.0816 at 4 df: 0.174) d = 0.15 would not be.
+  v = verdicts.ahead_of_reference([1.3, 1.4, 1.5], 1.2)
   assert v['verdict'] == verdicts.CONFIRMED
-  assert v['difference'] == pytest.approx(0.15)
+  assert v['difference'] == pytest.approx(0.2)
   assert v['standard_error'] == pytest.approx(0.1 / math.sqrt(3))
-  assert v['theirs']['n'] == 1 and v['theirs']['mean'] == 1.25
+  assert v['degrees_of_freedom'] == 2.0
+  assert v['threshold'] == pytest.approx(T95[2] * 0.1 / math.sqrt(3), 1e-4)
+  assert v['theirs']['n'] == 1 and v['theirs']['mean'] == 1.2
   assert verdicts.ahead([1.3, 1.4, 1.5], [1.15, 1.25, 1.35])['verdict'] == (
     verdicts.NOT_SEPARABLE
   )
-  # d = 0.1 < 0.115: not separable; ours below by 0.3: refuted.
-  assert verdicts.ahead_of_reference([1.3, 1.4, 1.5], 1.3)['verdict'] == (
+  # d = 0.15 < 0.169: not separable at 2 df, though above 2 se (0.115);
+  # ours below by 0.3: refuted.
+  assert verdicts.ahead_of_reference([1.3, 1.4, 1.5], 1.25)['verdict'] == (
     verdicts.NOT_SEPARABLE
   )
+  assert verdicts.ahead_of_reference(
+    [1.3, 1.4, 1.5], 1.25, rule=verdicts.Rule(margin=2.0)
+  )['verdict'] == (verdicts.CONFIRMED)
   assert verdicts.ahead_of_reference([1.3, 1.4, 1.5], 1.7)['verdict'] == (
     verdicts.REFUTED
   )
@@ -209,6 +243,25 @@ def test_a_run_counts_when_all_epochs_are_done_and_its_lock_is_free():
   assert held.describe() == 'ours/flat/seed_0 (500/500 epochs, in training)'
   assert campaign_report.RunState(spec, 0, 500).describe() == (
     'ours/flat/seed_0 (not started)'
+  )
+  # Started: epochs done, or a runner holding it before its first epoch.
+  assert not campaign_report.RunState(spec, 0, 500).started
+  assert campaign_report.RunState(spec, 0, 500, trained_by=7).started
+  assert campaign_report.RunState(spec, 3, 500).started
+
+
+def test_the_report_command_names_the_rule_where_it_is_not_the_default():
+  protocol = protocol_lib.get('paper')
+  plain = (
+    'python -m rat_suite.scripts.campaign --workdir=w --protocol=paper '
+    '--report --report_dir=r'
+  )
+  assert campaign_report.command('w', protocol, 'r') == plain
+  assert campaign_report.command('w', protocol, 'r', verdicts.Rule()) == plain
+  rule = verdicts.Rule(confidence=0.9, margin=2.0, min_difference=0.05)
+  assert campaign_report.command('w', protocol, 'r', rule) == (
+    plain + ' --verdict_confidence=0.9 --verdict_margin=2 '
+    '--verdict_min_difference=0.05'
   )
 
 
@@ -382,6 +435,14 @@ def test_the_claims_of_the_tiny_report(tiny_report):
   assert 'Not started: rahme/flat/seed_{0,1}' in text
   assert 'pending (0 of 2 seeds)' in text
   assert '| share of test episodes that fell (lower is better) |' in text
+  # Each judged row says what its difference had to exceed, at which
+  # degrees of freedom.
+  threshold = (
+    f'(needs {on_random["threshold"]:.3f}; '
+    f'{on_random["degrees_of_freedom"]:.1f} df)'
+  )
+  assert threshold in text
+  assert f'**Comparisons** ({len(campaign_report.CLAIMS)}: ' in text
   assert '`compared` (Tables V and VI; Fig. 5, flat panel): 5 of 8' in text
   assert 'the command' in pathlib.Path(report_dir, 'README.md').read_text()
   (twin,) = data['twin_fingerprints']

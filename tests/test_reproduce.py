@@ -284,7 +284,8 @@ def test_a_table_cell_pools_seeds_and_names_falls_and_deviations():
     'advance_distance',
   )
   assert cell['mean'] == pytest.approx((1.5 + 3.0) / 2)
-  assert cell['std_over_seeds'] == pytest.approx(0.75)
+  # Seed means 1.5 and 3: sample std 0.75 sqrt(2) (ddof 1).
+  assert cell['std_over_seeds'] == pytest.approx(0.75 * 2**0.5)
   assert cell['falls'] == 1 and cell['episodes'] == 4
   assert cell['label'] == pytest.approx(2.25)
   fell = statistics.outcome(

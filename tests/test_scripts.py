@@ -140,6 +140,22 @@ def test_a_missing_checkpoint_is_a_usage_error(tmp_path, script, more):
   assert os.listdir(tmp_path) == []  # Nothing written.
 
 
+def test_a_bad_verdict_rule_is_a_usage_error(tmp_path):
+  result = _run(
+    'rat_suite.scripts.campaign',
+    f'--workdir={tmp_path}',
+    '--protocol=paper',
+    '--report',
+    '--verdict_confidence=1.5',
+  )
+  assert result.returncode == 1
+  assert 'Traceback' not in result.stderr, result.stderr
+  assert result.stderr.strip().splitlines()[-1] == (
+    'Rule.confidence must lie strictly between 0.5 and 1, got 1.5.'
+  )
+  assert os.listdir(tmp_path) == []  # Nothing written.
+
+
 def test_train_rejects_a_broken_config(tmp_path):
   result = _run(
     'rat_suite.scripts.train',

@@ -303,9 +303,7 @@ def test_sigterm_stops_training_on_ray_and_ends_ray(tmp_path):
     script.stop(signal.SIGTERM)
     # Ray's logger lines (its start-up INFO, a WARNING under load) are
     # Ray's own; an ERROR is not filtered.
-    match = _stop_line(
-      script, 143, others=r'^\S+ \S+\t(?:DEBUG|INFO|WARNING) '
-    )
+    match = _stop_line(script, 143, others=r'^\S+ \S+\t(?:DEBUG|INFO|WARNING) ')
   _assert_nothing_left(children | {script.pid})
   assert 'its checkpoint holds epoch' in match['where']
 

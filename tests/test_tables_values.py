@@ -61,14 +61,14 @@ def test_an_outcome_has_every_field_by_hand():
     ],
     'advance_distance',
   )
-  # Mean (2 + 4) / 2 = 3, population std over seeds 1; 1 of 3 fell and 1
-  # of 3 deviated: under half, so the label is the mean.
+  # Mean (2 + 4) / 2 = 3, sample std over seeds sqrt((1 + 1) / 1); 1 of 3
+  # fell and 1 of 3 deviated: under half, so the label is the mean.
   assert got == {
     'episodes': 3,
     'falls': 1,
     'deviations': 1,
     'mean': 3.0,
-    'std_over_seeds': 1.0,
+    'std_over_seeds': pytest.approx(math.sqrt(2)),
     'seeds': 2,
     'label': 3.0,
   }
@@ -120,17 +120,21 @@ def test_an_infinite_mean_has_a_nan_spread_without_a_warning():
 
 
 def test_curves_over_seeds_by_hand():
-  # Points (1, 3) and (2, 6): means 2 and 4, population stds 1 and 2.
+  # Points (1, 3) and (2, 6): means 2 and 4; sample stds (ddof 1):
+  # sqrt(2 / 1) and sqrt(8 / 1).
   mean, std = statistics.over_seeds([[1.0, 2.0], [3.0, 6.0]])
   np.testing.assert_array_equal(mean, [2.0, 4.0])
-  np.testing.assert_array_equal(std, [1.0, 2.0])
-  # NaN points left out: (1, 3) -> 2 +- 1; (NaN, 4) -> 4 +- 0; all NaN.
+  np.testing.assert_allclose(std, [math.sqrt(2), math.sqrt(8)])
+  # One seed: its curve, a band of no width.
+  mean, std = statistics.over_seeds([[1.0, 2.0]])
+  np.testing.assert_array_equal(std, [0.0, 0.0])
+  # NaN points left out: (1, 3) -> 2 +- sqrt 2; (NaN, 4) -> 4 +- 0; all NaN.
   nan = float('nan')
   with warnings.catch_warnings():
     warnings.simplefilter('error')  # The all-NaN point is expected: quiet.
     mean, std = statistics.nan_over_seeds([[1.0, nan, nan], [3.0, 4.0, nan]])
   np.testing.assert_array_equal(mean, [2.0, 4.0, nan])
-  np.testing.assert_array_equal(std, [1.0, 0.0, nan])
+  np.testing.assert_allclose(std, [math.sqrt(2), 0.0, nan])
 
 
 def test_on_step_grid_before_the_first_value():
@@ -148,19 +152,28 @@ def test_rule_bounds():
   assert verdicts.Rule(seeds=2).seeds == 2
   assert verdicts.Rule(margin=0.0).margin == 0.0
   assert verdicts.Rule(margin=0.5).margin == 0.5
+  assert verdicts.Rule(confidence=0.99).confidence == 0.99
   with pytest.raises(ValueError) as error:
     verdicts.Rule(min_difference=-0.5)
+  assert str(error.value) == 'Rule.min_difference must be >= 0, got -0.5.'
+  with pytest.raises(ValueError) as error:
+    verdicts.Rule(margin=-0.5)
   assert str(error.value) == (
-    'Rule.margin and Rule.min_difference must be >= 0, got 2.0 and -0.5.'
+    'Rule.margin must be None (the Welch test) or >= 0, got -0.5.'
   )
+  for confidence in (0.5, 1.0, float('nan')):
+    with pytest.raises(ValueError, match='strictly between 0.5 and 1'):
+      verdicts.Rule(confidence=confidence)
 
 
 def test_rule_describe():
   assert verdicts.Rule().describe() == (
     'confirmed (refuted) when the difference of the means over seeds in '
-    "(against) the claim's favour exceeds 2 standard errors of the "
-    'difference (sample std over seeds); not separable otherwise; pending '
-    'until each side has 3 finished seeds'
+    "(against) the claim's favour exceeds Student's t quantile at 0.95 "
+    '(Welch-Satterthwaite degrees of freedom) times the standard error of '
+    'the difference: a one-sided Welch test at 95 % (sample std over '
+    'seeds); not separable otherwise; pending until each side has 3 '
+    'finished seeds'
   )
   assert verdicts.Rule(seeds=5, margin=1.5, min_difference=0.05).describe() == (
     'confirmed (refuted) when the difference of the means over seeds in '
@@ -194,7 +207,7 @@ def test_ahead_with_one_seed_a_side_has_no_standard_error():
 def test_ahead_on_the_threshold_is_not_separable():
   # Ours -1, 3, 3, 3: mean 2, deviations -3, 1, 1, 1, squares 12 / 3 = 4,
   # s^2 / n = 1; theirs four 0s, no spread: se = 1, d = 2 = 2 se exactly.
-  rule = verdicts.Rule(seeds=4)
+  rule = verdicts.Rule(seeds=4, margin=2.0)
   ours, theirs = [-1.0, 3.0, 3.0, 3.0], [0.0] * 4
   v = verdicts.ahead(ours, theirs, rule=rule)
   assert (v['difference'], v['standard_error']) == (2.0, 1.0)
@@ -281,11 +294,16 @@ def test_caption_names_the_command_protocol_and_training_time():
     'command': 'python -m x',
     'protocol': _PROTOCOL,
     'training_wall_time_s': 5400.0,  # 1.5 h.
+    'seed_spread': statistics.SEED_SPREAD,
   }
   tail = (
-    "Means over run seeds (± std over seeds) of each seed's mean over its "
-    'test episodes; measures as defined in docs/reproduce.md._'
+    "Means over run seeds (± sample std over seeds) of each seed's mean "
+    'over its test episodes; measures as defined in docs/reproduce.md._'
   )
+  # Results that do not record their spread were made with the population
+  # std.
+  older = {k: v for k, v in data.items() if k != 'seed_spread'}
+  assert '(± population std over seeds)' in tables.caption(older)
   assert tables.caption(data) == (
     f'_Made by `python -m x`: {_SUMMARY}. Training time of its runs: '
     f'1.5 h. Twin: no runs. {tail}'

@@ -87,6 +87,11 @@ class RunState:
     the runner may not have written its last files yet."""
     return self.epochs_done >= self.num_epochs and self.trained_by is None
 
+  @property
+  def started(self) -> bool:
+    """Whether it has epochs done or a runner training it (0 epochs yet)."""
+    return bool(self.epochs_done) or self.trained_by is not None
+
   def describe(self) -> str:
     """E.g. 'ours/random/seed_1 (173/500 epochs, in training)'."""
     if self.finished:
@@ -209,8 +214,8 @@ def _status_line(
   parts = [f'**{len(finished)} of {total} runs finished.**']
   if finished:
     parts.append(f'Pooled: {runs_text(finished)}.')
-  started = [p.describe() for p in pending if p.epochs_done or p.trained_by]
-  waiting = [p.spec for p in pending if not (p.epochs_done or p.trained_by)]
+  started = [p.describe() for p in pending if p.started]
+  waiting = [p.spec for p in pending if not p.started]
   if started:
     parts.append(f'Under way (not in the numbers): {", ".join(started)}.')
   if waiting:
@@ -252,6 +257,7 @@ def table_result(
     runs_pending=[p.describe() for p in pending],
     training_wall_time_s=float(sum(f['wall_time_s'] for f in facts)),
     measures='rat_suite/metrics.py; docs/reproduce.md',
+    seed_spread=statistics.SEED_SPREAD,
     versions=writers.versions(),
   )
   return result
@@ -658,6 +664,10 @@ def claims_table(rows: Sequence[dict[str, Any]]) -> str:
     difference = _value(r['difference'])
     if r['standard_error'] is not None:
       difference += f' ± {_value(r["standard_error"])}'
+    if r.get('threshold') is not None:
+      difference += (
+        f' (needs {_value(r["threshold"])}; {r["degrees_of_freedom"]:.1f} df)'
+      )
     better = 'higher' if r['higher_is_better'] else 'lower'
     out.append(
       [
@@ -677,7 +687,7 @@ def claims_table(rows: Sequence[dict[str, Any]]) -> str:
       'measure',
       'ours: mean [min, max] over seeds',
       'theirs',
-      "difference in the claim's favour ± se",
+      "difference in the claim's favour ± se (the threshold; Welch df)",
       'paper: ours / theirs',
       'verdict',
     ],
@@ -727,13 +737,25 @@ def _twins_text(twins: Sequence[str]) -> str:
   )
 
 
-def command(workdir: str, protocol: protocol_lib.Protocol, report_dir: str):
-  """The command that writes the report."""
-  return (
-    'python -m rat_suite.scripts.campaign '
-    f'--workdir={workdir} --protocol={protocol.name} --report '
-    f'--report_dir={report_dir}'
-  )
+def command(
+  workdir: str,
+  protocol: protocol_lib.Protocol,
+  report_dir: str,
+  rule: verdicts.Rule | None = None,
+) -> str:
+  """The command that writes the report: with the flags of `rule`'s
+  thresholds where they are not the defaults."""
+  words = [
+    'python -m rat_suite.scripts.campaign',
+    f'--workdir={workdir} --protocol={protocol.name} --report',
+    f'--report_dir={report_dir}',
+  ]
+  default = verdicts.Rule(seeds=rule.seeds) if rule else None
+  for field in ('confidence', 'margin', 'min_difference'):
+    value = getattr(rule, field, None)
+    if rule and value != getattr(default, field):
+      words.append(f'--verdict_{field}={value:g}')
+  return ' '.join(words)
 
 
 def _cells_lines(
@@ -747,7 +769,7 @@ def _cells_lines(
       f'- `{cell.name}` ({cell.claims}): {len(finished)} of {total} runs '
       'finished'
     )
-    started = [p.describe() for p in pending if p.epochs_done]
+    started = [p.describe() for p in pending if p.started]
     if started:
       line += '; under way: ' + ', '.join(started)
     lines.append(line + '.')
@@ -838,13 +860,13 @@ def write_report(
       'A run counts only when all its epochs are done; every table names '
       'the runs it pools and those pending. Each run is tested with its '
       'validation-best policy on the test episodes; means over seeds '
-      "(± std over seeds) of each seed's mean over its test episodes._",
+      "(± sample std over seeds) of each seed's mean over its test episodes._",
       '',
       f'Where the campaign stands ({_twins_text(twins)}):',
       '',
       *_cells_lines(states, protocol.seeds),
       '',
-      f'**Claims** ({counts[verdicts.CONFIRMED]} confirmed, '
+      f'**Comparisons** ({len(claims)}: {counts[verdicts.CONFIRMED]} confirmed, '
       f'{counts[verdicts.REFUTED]} refuted, '
       f'{counts[verdicts.NOT_SEPARABLE]} not separable, '
       f'{counts[verdicts.PENDING]} pending). Rule: {rule.describe()} '

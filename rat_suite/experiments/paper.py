@@ -492,8 +492,8 @@ def ppo(ctx: Context, specs: Runs) -> dict[str, Any]:
           'method': method,
           'task': task,
           'steps': int(grid[k]),
-          'best_max_advance_mean': mean[k],
-          'best_max_advance_std': std[k],
+          'max_advance_mean': mean[k],
+          'max_advance_std': std[k],
           'seeds': len(seeds),
         }
         for k in range(len(grid))
@@ -705,6 +705,7 @@ def run_experiment(name: str, ctx: Context) -> dict[str, Any]:
     training_wall_time_s=float(sum(f['wall_time_s'] for f in run_facts)),
     wall_time_s=time.perf_counter() - started,
     measures='rat_suite/metrics.py; docs/reproduce.md',
+    seed_spread=statistics.SEED_SPREAD,
     versions=writers.versions(),
   )
   if not experiment.json_rows:

@@ -28,6 +28,21 @@ def _value(episode: dict[str, Any], key: str):
   return episode[key]
 
 
+SEED_SPREAD = 'sample std'
+"""What `seed_std` is, as the results' JSON records it (`seed_spread`) and
+their captions name it; results made before it was recorded have the
+population std (ddof 0)."""
+
+
+def seed_std(values: Sequence[float]) -> float | None:
+  """The spread over run seeds: the sample std (ddof 1), None below two
+  values. Every "± std over seeds" of the tables and curves, and the
+  verdicts' standard errors, are this one."""
+  if len(values) < 2:
+    return None
+  return float(np.std(np.asarray(values, float), ddof=1))
+
+
 def seed_mean(episodes: Sequence[dict[str, Any]], key: str) -> float | None:
   """One run seed's mean of measure `key` over its test episodes; None when
   no episode has it.
@@ -71,7 +86,7 @@ def outcome(
   if means:
     # An infinite mean (a cost of transport with no advance) has no spread.
     finite = all(math.isfinite(m) for m in means)
-    std = float(np.std(means)) if finite else math.nan
+    std = seed_std(means) if finite else math.nan
   label: str | float | None
   if 2 * falls > len(episodes):
     label = FALL
@@ -91,17 +106,24 @@ def outcome(
 
 
 def over_seeds(curves) -> tuple[np.ndarray, np.ndarray]:
-  """(mean, std) over seeds, point by point, of (seeds, points) curves."""
-  values = np.asarray(curves)
-  return values.mean(axis=0), values.std(axis=0)
+  """(mean, std) over seeds, point by point, of (seeds, points) curves; the
+  std is `seed_std`'s, 0 with one seed (a band of no width)."""
+  values = np.asarray(curves, float)
+  if len(values) < 2:
+    return values.mean(axis=0), np.zeros(values.shape[1:])
+  return values.mean(axis=0), values.std(axis=0, ddof=1)
 
 
 def nan_over_seeds(curves) -> tuple[np.ndarray, np.ndarray]:
-  """`over_seeds` leaving out NaN points; NaN where every seed has one."""
-  values = np.asarray(curves)
-  with warnings.catch_warnings():  # The points where every seed has NaN.
+  """`over_seeds` leaving out NaN points: NaN where every seed has one; the
+  std 0 where one seed has a value."""
+  values = np.asarray(curves, float)
+  counts = np.sum(~np.isnan(values), axis=0)
+  with warnings.catch_warnings():  # The points with fewer than 2 values.
     warnings.simplefilter('ignore', RuntimeWarning)
-    return np.nanmean(values, axis=0), np.nanstd(values, axis=0)
+    mean = np.nanmean(values, axis=0)
+    std = np.nanstd(values, axis=0, ddof=1)
+  return mean, np.where(counts == 1, 0.0, std)
 
 
 def on_step_grid(steps, values, grid) -> np.ndarray:

@@ -78,11 +78,13 @@ def caption(data: dict[str, Any]) -> str:
   training_time = protocol_lib.format_seconds(
     data.get('training_wall_time_s', 0.0)
   )
+  # Results made before their JSON recorded it have the population std.
+  spread = data.get('seed_spread', 'population std')
   return (
     f'_Made by `{data["command"]}`: {protocol.summary_line()}. '
     f'Training time of its runs: {training_time}. {twin_line(data)} '
-    "Means over run seeds (± std over seeds) of each seed's mean over its "
-    'test episodes; measures as defined in docs/reproduce.md._'
+    f"Means over run seeds (± {spread} over seeds) of each seed's mean over "
+    'its test episodes; measures as defined in docs/reproduce.md._'
   )
 
 

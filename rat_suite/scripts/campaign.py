@@ -27,6 +27,7 @@ runs' folders, so it may run while the campaign trains.
 from absl import app
 from absl import flags
 
+from rat_suite import scripts
 from rat_suite.ars import backends
 from rat_suite.common import stops
 from rat_suite.experiments import campaign
@@ -63,12 +64,20 @@ _REPORT_DIR = flags.DEFINE_string(
   None,
   'Where --report writes; default <workdir>/<protocol>_report.',
 )
+_CONFIDENCE = flags.DEFINE_float(
+  'verdict_confidence',
+  verdicts.Rule.confidence,
+  "The one-sided confidence of the verdicts' Welch test, in (0.5, 1): a "
+  'claim is confirmed (refuted) when the difference of means over seeds in '
+  "(against) its favour exceeds Student's t quantile at it times the "
+  "difference's standard error.",
+)
 _MARGIN = flags.DEFINE_float(
   'verdict_margin',
   verdicts.Rule.margin,
-  'A claim is confirmed (refuted) when the difference of means over seeds '
-  'is more than this many standard errors of the difference in (against) '
-  'its favour.',
+  'Instead of the Welch test: a claim is confirmed (refuted) when the '
+  'difference is more than this many standard errors in (against) its '
+  'favour, whatever the degrees of freedom.',
 )
 _MIN_DIFFERENCE = flags.DEFINE_float(
   'verdict_min_difference',
@@ -107,16 +116,19 @@ def _campaign():
   print(protocol.summary_line())
   if _REPORT.value:
     report_dir = _REPORT_DIR.value or f'{_WORKDIR.value}/{protocol.name}_report'
+    with scripts.usage_errors():
+      rule = verdicts.Rule(
+        seeds=len(protocol.seeds),
+        confidence=_CONFIDENCE.value,
+        margin=_MARGIN.value,
+        min_difference=_MIN_DIFFERENCE.value,
+      )
     campaign_report.write_report(
       f'{_WORKDIR.value}/{protocol.name}',
       protocol,
       report_dir,
-      campaign_report.command(_WORKDIR.value, protocol, report_dir),
-      verdicts.Rule(
-        seeds=len(protocol.seeds),
-        margin=_MARGIN.value,
-        min_difference=_MIN_DIFFERENCE.value,
-      ),
+      campaign_report.command(_WORKDIR.value, protocol, report_dir, rule),
+      rule,
     )
     return
   if _DRY_RUN.value:
