@@ -227,8 +227,9 @@ def test_ahead_on_the_threshold_is_not_separable():
 
 
 def test_ahead_behind_within_the_spread_is_not_refuted():
-  # The other side ahead by 0.15 < 2 se = 0.163 (test_campaign_report's
-  # not-separable case, turned round): over the floor of 0, under 2 se.
+  # The other side ahead by 0.15 < 2.13 se = 0.174 at 4 df
+  # (test_campaign_report's not-separable case, turned round): over the
+  # floor of 0, under the threshold.
   v = verdicts.ahead([1.0, 1.1, 1.2], [1.15, 1.25, 1.35])
   assert v['difference'] == pytest.approx(-0.15)
   assert v['verdict'] == verdicts.NOT_SEPARABLE
