@@ -3,8 +3,6 @@
 import dataclasses
 import json
 import os
-import subprocess
-import sys
 
 import pytest
 import test_reproduce
@@ -94,10 +92,7 @@ def test_a_second_runner_goes_on_to_the_next_cell_then_takes_over(
   for seed_0 and takes it over once that runner dies."""
   root = tmp_path / 'tiny'
   busy = os.path.join(root, 'runs', 'ours', 'flat', 'seed_0')
-  os.makedirs(busy)
-  other = subprocess.Popen(
-    [sys.executable, '-c', 'import time; time.sleep(60)']
-  )
+  other = test_reproduce.lock_holding_process(busy)
   lines, seen_progress = [], []
 
   def log(line):
@@ -109,17 +104,15 @@ def test_a_second_runner_goes_on_to_the_next_cell_then_takes_over(
         {r['run']: r['epochs_done'] for c in data['cells'] for r in c['runs']}
       )
 
-  def kill_other_after_the_next_cell(line):
+  def kill_other_while_waiting(line):
     log(line)
-    if line.startswith('[2/2 rahme/flat/seed_1] done'):
-      other.kill()
+    if line.startswith('waiting for the runs other runners hold'):
+      other.kill()  # It dies while this runner waits for it.
       other.wait()
 
   try:
-    with open(os.path.join(busy, runs.LOCK_NAME), 'w') as f:
-      f.write(str(other.pid))
     campaign.run(
-      str(tmp_path), TINY, SERIAL, kill_other_after_the_next_cell, CELLS, 0.05
+      str(tmp_path), TINY, SERIAL, kill_other_while_waiting, CELLS, 0.05
     )
   finally:
     other.kill()
@@ -128,10 +121,14 @@ def test_a_second_runner_goes_on_to_the_next_cell_then_takes_over(
   assert lines[1] == (
     f'[1/2 ours/flat/seed_0] being trained by process {other.pid}: left to it.'
   )
+  # The next cell looks at the earlier cell's held run first (still held).
+  assert (
+    f'[1/3 ours/flat/seed_0] being trained by process {other.pid}: left to it.'
+  ) in lines
   assert starts == [
     '[2/2 ours/flat/seed_1',
-    '[1/2 rahme/flat/seed_0',
-    '[2/2 rahme/flat/seed_1',
+    '[2/3 rahme/flat/seed_0',
+    '[3/3 rahme/flat/seed_1',
     '[1/1 ours/flat/seed_0',
   ]
   assert 'waiting for the runs other runners hold: ours/flat/seed_0' in lines
@@ -146,16 +143,42 @@ def test_a_second_runner_goes_on_to_the_next_cell_then_takes_over(
   )
 
 
+def test_an_earlier_cell_s_abandoned_run_comes_first_in_the_next_cell(
+  tmp_path,
+):
+  """The runner of ours/flat/seed_0 stops while this one works ahead: the
+  next cell starts with that run, not after the last cell."""
+  root = tmp_path / 'tiny'
+  busy = os.path.join(root, 'runs', 'ours', 'flat', 'seed_0')
+  other = test_reproduce.lock_holding_process(busy)
+  lines = []
+
+  def log(line):
+    lines.append(line)
+    if line.startswith("cell 'second'"):
+      other.kill()  # Its runner gone as the next cell starts.
+      other.wait()
+
+  try:
+    campaign.run(str(tmp_path), TINY, SERIAL, log, CELLS, 0.05)
+  finally:
+    other.kill()
+    other.wait()
+  starts = [line.split(']')[0] for line in lines if '] training' in line]
+  assert starts == [
+    '[2/2 ours/flat/seed_1',
+    '[1/3 ours/flat/seed_0',
+    '[2/3 rahme/flat/seed_0',
+    '[3/3 rahme/flat/seed_1',
+  ]
+  assert not any(line.startswith('waiting for the runs') for line in lines)
+
+
 def test_a_runner_that_does_not_wait_leaves_the_held_runs_out(tmp_path):
   root = str(tmp_path / 'tiny')
   spec, held = runs.RunSpec('ours', 'flat', 1), runs.RunSpec('ours', 'flat', 0)
-  os.makedirs(runs.run_dir(root, held))
-  other = subprocess.Popen(
-    [sys.executable, '-c', 'import time; time.sleep(60)']
-  )
+  other = test_reproduce.lock_holding_process(runs.run_dir(root, held))
   try:
-    with open(os.path.join(runs.run_dir(root, held), runs.LOCK_NAME), 'w') as f:
-      f.write(str(other.pid))
     statuses = runs.ensure_runs(
       root, [held, spec], TINY, SERIAL, lambda _: None, wait_for_others=False
     )

@@ -303,14 +303,19 @@ def tiny_report(tmp_path_factory):
     _train(root, spec)
   _train(root, runs.RunSpec('ours', 'flat', 1), epochs=1)
   locked = runs.run_dir(root, runs.RunSpec('ours', 'planks', 0))
-  with open(os.path.join(locked, runs.LOCK_NAME), 'w') as f:
-    f.write(str(os.getppid()))  # A live process that is not this one.
+  other = test_reproduce.lock_holding_process(locked)  # Another runner.
   before = _files(root)
   report_dir = str(base / 'report')
-  data = campaign_report.write_report(
-    root, TINY, report_dir, 'the command', RULE, log=lambda _: None
-  )
-  return root, report_dir, data, before
+  try:
+    data = campaign_report.write_report(
+      root, TINY, report_dir, 'the command', RULE, log=lambda _: None
+    )
+    # The holder lives on through the module's tests (a rerun of the
+    # report finds the run still in training).
+    yield root, report_dir, data, before
+  finally:
+    other.kill()
+    other.wait()
 
 
 def test_the_report_pools_finished_runs_only(tiny_report):

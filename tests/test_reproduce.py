@@ -483,6 +483,29 @@ def test_ppo_experiment_trains_at_the_ars_budget_and_tests_like_ars(tmp_path):
   assert [e['advance_distance'] for e in cached] == runs_of[0]
 
 
+_HOLDER = (
+  'import sys, time\n'
+  'from rat_suite.experiments import runs\n'
+  'assert runs.claim(sys.argv[1])\n'
+  'print("held", flush=True)\n'
+  'time.sleep(120)\n'
+)
+
+
+def lock_holding_process(directory: str) -> subprocess.Popen:
+  """Another live runner: a process that holds `directory`'s run lock
+  (`runs.claim`) until it is killed."""
+  process = subprocess.Popen(
+    [sys.executable, '-c', _HOLDER, directory],
+    stdout=subprocess.PIPE,
+    text=True,
+  )
+  assert process.stdout is not None
+  line = process.stdout.readline()
+  assert line.strip() == 'held', line
+  return process
+
+
 def test_a_run_locked_by_a_live_runner_is_left_to_it_then_taken_when_it_dies(
   tmp_path,
 ):
@@ -490,13 +513,8 @@ def test_a_run_locked_by_a_live_runner_is_left_to_it_then_taken_when_it_dies(
   lock does not make the other wait forever."""
   root = str(tmp_path)
   busy, free = runs.RunSpec('ours', 'flat', 0), runs.RunSpec('ours', 'flat', 1)
-  other = subprocess.Popen(
-    [sys.executable, '-c', 'import time; time.sleep(60)']
-  )
+  other = lock_holding_process(runs.run_dir(root, busy))
   try:
-    os.makedirs(runs.run_dir(root, busy))
-    with open(os.path.join(runs.run_dir(root, busy), runs.LOCK_NAME), 'w') as f:
-      f.write(str(other.pid))
     assert runs.lock_holder(runs.run_dir(root, busy)) == other.pid
     assert not runs.claim(runs.run_dir(root, busy))
     lines = []

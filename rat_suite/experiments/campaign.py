@@ -176,8 +176,10 @@ def run(
   trains the runs of the current cell that no other holds, in order. One
   whose cell has only runs that other runners hold goes on to the next
   cell rather than wait with a core idle, so the cells still start in
-  their order of priority; after the last cell it waits for the runs
-  others hold and takes over any whose runner dies. A PPO run keeps one
+  their order of priority; at each cell's start it first takes an earlier
+  cell's run that no runner holds any more (its runner stopped or died),
+  and after the last cell it waits for the runs others hold and takes over
+  any whose runner dies. A PPO run keeps one
   core busy, so during the 'ppo' cell a second runner on a 2-core machine
   trains two at once (docs/reproduce.md). The progress file is rewritten
   after every run. `poll_seconds`: how often a runner left with only other
@@ -198,9 +200,17 @@ def run(
       wait_for_others=wait_for_others,
     )
 
-  for cell in cells:
+  for k, cell in enumerate(cells):
     log(f'cell {cell.name!r} ({cell.claims}):')
-    ensure(cell.specs(protocol.seeds), wait_for_others=False)
+    # An earlier cell's run left unfinished (its runner stopped or died
+    # while this one worked ahead) comes first.
+    earlier = [
+      spec
+      for before in cells[:k]
+      for spec in before.specs(protocol.seeds)
+      if not runs_lib.status(root, spec, protocol).finished
+    ]
+    ensure(earlier + cell.specs(protocol.seeds), wait_for_others=False)
   held = [
     spec
     for cell in cells

@@ -8,20 +8,23 @@ our method on the fixed scenes are Fig. 5's.
 
 Several runners may share one workdir (e.g. two experiments started side by
 side on a machine's cores): a runner trains a run only while it holds the
-run's lock file (`training.lock`, holding its process id). A run locked by
-another live process is left to it and waited for after the others; a lock
-whose process is gone (killed) is stale and taken over, so the run resumes
-from its checkpoint instead of waiting forever. Locks name processes of this
-machine: runners on two machines must not share a workdir. A runner that
-stops (SIGTERM, Ctrl-C, a full disk: `rat_suite.common.stops`) releases its
-lock on the way out, and notes on the exception the run it was training.
+run's lock, a kernel lock (`flock`) on the file `training.lock`, which also
+names its process id for the messages. A run locked by another process is
+left to it and waited for after the others. The kernel drops a lock when
+its process ends, however it ends (SIGKILL included), so a killed runner's
+run is free at once and resumes from its checkpoint: no stale lock, and no
+process that later gets the dead runner's pid can keep it. Runners in
+several containers on one kernel share locks too; runners on two machines
+(a network file system) must not share a workdir. A runner that stops
+(SIGTERM, Ctrl-C, a full disk: `rat_suite.common.stops`) releases its lock
+on the way out, and notes on the exception the run it was training.
 """
 
 from collections.abc import Callable
 from collections.abc import Iterable
 from collections.abc import Sequence
 import dataclasses
-import errno
+import fcntl
 import os
 import time
 
@@ -86,51 +89,80 @@ def status(
 
 LOCK_NAME = 'training.lock'
 
+# The locks this process holds: lock file path -> its open descriptor (the
+# kernel lock lives as long as the descriptor).
+_HELD: dict[str, int] = {}
 
-def _process_alive(pid: int) -> bool:
-  try:
-    os.kill(pid, 0)
-  except OSError as error:
-    return error.errno == errno.EPERM  # Alive, another user's.
-  return True
+# How long a claim retries a lock it finds taken: another process's
+# `lock_holder` holds it shared for microseconds; a runner holds it for a
+# whole run.
+_CLAIM_TRIES, _CLAIM_RETRY_S = 5, 0.01
+
+
+def _lock_path(directory: str) -> str:
+  return os.path.realpath(os.path.join(directory, LOCK_NAME))
 
 
 def lock_holder(directory: str) -> int | None:
-  """The live process (not this one) that holds the run's lock, or None."""
+  """The process (not this one) that holds the run's lock, or None; 0 while
+  it has taken the lock and not yet written its id."""
+  path = _lock_path(directory)
+  if path in _HELD:
+    return None
   try:
-    with open(os.path.join(directory, LOCK_NAME)) as f:
-      pid = int(f.read().strip() or 0)
-  except (OSError, ValueError):
-    return None
-  if pid <= 0 or pid == os.getpid() or not _process_alive(pid):
-    return None
-  return pid
+    descriptor = os.open(path, os.O_RDONLY)
+  except OSError:
+    return None  # No lock file: nobody holds it.
+  try:
+    try:
+      fcntl.flock(descriptor, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+      text = os.read(descriptor, 32).decode(errors='replace').strip()
+      return int(text) if text.isdigit() else 0
+    return None  # Free (closing the descriptor drops the shared lock).
+  finally:
+    os.close(descriptor)
 
 
 def claim(directory: str) -> bool:
-  """Takes the run's lock; False when another live process holds it.
+  """Takes the run's lock; False when another process holds it.
 
-  A stale lock (its process is gone) is removed and taken.
+  The lock is the kernel's on the file's inode, so after taking it the file
+  must still be the one at the path: a runner that releases a lock removes
+  its file first, and a lock taken on that removed file is no lock.
   """
-  path = os.path.join(directory, LOCK_NAME)
+  path = _lock_path(directory)
+  if path in _HELD:
+    return True
   with run_files.writing(directory):
     os.makedirs(directory, exist_ok=True)
+  tries = 0
   while True:
     try:
-      descriptor = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-    except FileExistsError:
-      if lock_holder(directory) is not None:
-        return False
-      try:
-        os.remove(path)  # Stale, or ours from before: taken afresh.
-      except FileNotFoundError:
-        pass
-      continue
+      descriptor = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
     except OSError as error:
       raise run_files.WriteError(path, error) from error
     try:
-      with run_files.writing(path), os.fdopen(descriptor, 'w') as f:
-        f.write(str(os.getpid()))
+      fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+      os.close(descriptor)
+      tries += 1
+      if tries >= _CLAIM_TRIES:
+        return False
+      time.sleep(_CLAIM_RETRY_S)
+      continue
+    try:
+      same = os.path.samestat(os.fstat(descriptor), os.stat(path))
+    except FileNotFoundError:
+      same = False
+    if not same:  # Released and removed meanwhile: take the new file's.
+      os.close(descriptor)
+      continue
+    _HELD[path] = descriptor
+    try:
+      with run_files.writing(path):
+        os.ftruncate(descriptor, 0)
+        os.write(descriptor, str(os.getpid()).encode())
     except BaseException:
       release(directory)
       raise
@@ -138,10 +170,18 @@ def claim(directory: str) -> bool:
 
 
 def release(directory: str) -> None:
+  """Drops this process's lock of the run, if it holds it: the file goes
+  first, then the lock (see `claim`); another process's lock stays."""
+  path = _lock_path(directory)
+  descriptor = _HELD.pop(path, None)
+  if descriptor is None:
+    return
   try:
-    os.remove(os.path.join(directory, LOCK_NAME))
+    os.remove(path)
   except FileNotFoundError:
     pass
+  finally:
+    os.close(descriptor)
 
 
 def ensure_runs(
@@ -178,10 +218,12 @@ def ensure_runs(
       prefix = f'[{k + 1}/{len(unique)} {spec.name}]'
       directory = run_dir(root, spec)
       claimed = False
+      holder = None
       try:
         # A stop waits for the claim: the lock is then ours to release.
         with stops.deferred():
-          claimed = lock_holder(directory) is None and claim(directory)
+          holder = lock_holder(directory)
+          claimed = holder is None and claim(directory)
         if claimed:
           done[spec] = _ensure_one(root, spec, protocol, execution, log, prefix)
           progressed = True
@@ -197,10 +239,8 @@ def ensure_runs(
         if claimed:
           release(directory)
       if not claimed and spec not in waiting_logged:
-        log(
-          f'{prefix} being trained by process {lock_holder(directory)}: '
-          'left to it.'
-        )
+        who = f'process {holder}' if holder else 'another process'
+        log(f'{prefix} being trained by {who}: left to it.')
         waiting_logged.add(spec)
     if len(done) < len(unique) and not progressed:
       if not wait_for_others:
