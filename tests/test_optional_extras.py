@@ -14,10 +14,18 @@ import sys
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 PPO_MODULES = ('torch', 'stable_baselines3', 'gymnasium')
+# An import hook that finds none of them, as on a machine without the
+# extra: unlike a None in sys.modules, it leaves no entry there (scipy.stats
+# looks up sys.modules['torch'] and reads it when present).
 _HIDE = (
-  'import sys\n'
-  f'for _name in {PPO_MODULES!r}:\n'
-  '  sys.modules[_name] = None  # import fails: ModuleNotFoundError\n'
+  'import importlib.abc, sys\n'
+  f'_HIDDEN = {PPO_MODULES!r}\n'
+  'class _Hide(importlib.abc.MetaPathFinder):\n'
+  '  def find_spec(self, name, path=None, target=None):\n'
+  '    if name.split(".")[0] in _HIDDEN:\n'
+  '      raise ModuleNotFoundError(f"No module named {name!r}", name=name)\n'
+  '    return None\n'
+  'sys.meta_path.insert(0, _Hide())\n'
 )
 
 
