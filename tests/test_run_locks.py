@@ -11,6 +11,26 @@ import test_reproduce
 from rat_suite.experiments import runs
 
 _FORK = multiprocessing.get_context('fork')
+_NEEDS_FORK = pytest.mark.skipif(
+  'fork' not in multiprocessing.get_all_start_methods(), reason='needs fork'
+)
+
+
+def _run_together(target, count: int, *args) -> list:
+  """Runs `target(barrier, results, *args)` in `count` forked processes
+  that start together (a barrier); what each put on `results`."""
+  barrier, results = _FORK.Barrier(count), _FORK.Queue()
+  processes = [
+    _FORK.Process(target=target, args=(barrier, results, *args))
+    for _ in range(count)
+  ]
+  for process in processes:
+    process.start()
+  got = [results.get(timeout=60) for _ in processes]
+  for process in processes:
+    process.join(10)
+    assert process.exitcode == 0
+  return got
 
 
 def test_a_claim_is_exclusive_and_released(tmp_path):
@@ -57,7 +77,7 @@ def test_a_lock_file_naming_a_live_process_holds_nothing(tmp_path):
   runs.release(str(directory))
 
 
-def _contend(directory, barrier, results, rounds):
+def _contend(barrier, results, directory, rounds):
   """Claims and releases `rounds` times, marking its hold with a file that
   only one holder may create; puts (claims, overlaps) on `results`."""
   marker = os.path.join(directory, 'holder')
@@ -77,38 +97,23 @@ def _contend(directory, barrier, results, rounds):
   results.put((claims, overlaps))
 
 
-@pytest.mark.skipif(
-  'fork' not in multiprocessing.get_all_start_methods(), reason='needs fork'
-)
+@_NEEDS_FORK
 def test_runners_racing_for_one_run_never_hold_it_together(tmp_path):
-  """Claims and releases from 4 processes at once: never two holders (the
-  old create-then-write lock let two in, about 1 time in 10)."""
+  """Claims and releases from 4 processes at once: never two holders."""
   directory = str(tmp_path / 'run')
   os.makedirs(directory)
-  barrier, results = _FORK.Barrier(4), _FORK.Queue()
-  workers = [
-    _FORK.Process(target=_contend, args=(directory, barrier, results, 300))
-    for _ in range(4)
-  ]
-  for worker in workers:
-    worker.start()
-  outcomes = [results.get(timeout=60) for _ in workers]
-  for worker in workers:
-    worker.join(10)
-    assert worker.exitcode == 0
+  outcomes = _run_together(_contend, 4, directory, 300)
   assert sum(overlaps for _, overlaps in outcomes) == 0
   assert sum(claims for claims, _ in outcomes) > 0
 
 
-def _claim_as_a_runner_does(directory, barrier, results):
+def _claim_as_a_runner_does(barrier, results, directory):
   barrier.wait()
   results.put(runs.lock_holder(directory) is None and runs.claim(directory))
-  barrier.wait()  # Held until both claims are in.
+  barrier.wait()  # Held until every claim is in.
 
 
-@pytest.mark.skipif(
-  'fork' not in multiprocessing.get_all_start_methods(), reason='needs fork'
-)
+@_NEEDS_FORK
 def test_two_runners_restarted_together_on_a_killed_runner_s_run(tmp_path):
   """Both runners were killed, both restart at once and reach the run the
   first was training: its lock file names a dead process. One takes it.
@@ -117,44 +122,18 @@ def test_two_runners_restarted_together_on_a_killed_runner_s_run(tmp_path):
   dead = _FORK.Process(target=lambda: None)
   dead.start()
   dead.join()
-  barrier, results = _FORK.Barrier(2), _FORK.Queue()
   both = 0
   for trial in range(60):
     directory = tmp_path / f'run_{trial}'
     directory.mkdir()
     (directory / runs.LOCK_NAME).write_text(str(dead.pid))
-    pair = [
-      _FORK.Process(
-        target=_claim_as_a_runner_does, args=(str(directory), barrier, results)
-      )
-      for _ in range(2)
-    ]
-    for process in pair:
-      process.start()
-    got = [results.get(timeout=30) for _ in pair]
-    for process in pair:
-      process.join(10)
+    got = _run_together(_claim_as_a_runner_does, 2, str(directory))
     both += all(got)
     assert any(got), trial  # Not both left out either.
   assert both == 0
 
 
-@pytest.mark.skipif(
-  'fork' not in multiprocessing.get_all_start_methods(), reason='needs fork'
-)
+@_NEEDS_FORK
 def test_of_runners_starting_together_on_a_free_run_one_takes_it(tmp_path):
-  directory = str(tmp_path / 'run')
-  barrier, results = _FORK.Barrier(6), _FORK.Queue()
-
-  def claim_and_hold():
-    barrier.wait()
-    results.put(runs.claim(directory))
-    barrier.wait()  # Held until every claim is in.
-
-  workers = [_FORK.Process(target=claim_and_hold) for _ in range(6)]
-  for worker in workers:
-    worker.start()
-  got = [results.get(timeout=60) for _ in workers]
-  for worker in workers:
-    worker.join(10)
+  got = _run_together(_claim_as_a_runner_does, 6, str(tmp_path / 'run'))
   assert got.count(True) == 1
