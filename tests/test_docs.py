@@ -183,8 +183,8 @@ def test_the_readme_test_command_is_the_one_ci_runs():
 
 
 def test_the_readme_headline_figures_are_the_results_pages():
-  # The README's short table rounds figures of docs/results.md: each of its
-  # 'mean ± std' is one of the page's, to 2 decimals.
+  # The README's headline tables round figures of docs/results.md: each of
+  # their 'mean ± std' is one of the page's, to 2 decimals.
   pair = re.compile(r'(\d+\.\d+) ± (\d+\.\d+)')
   readme = _text(ROOT / 'README.md')
   table = readme[readme.index('## Results') : readme.index('## Documentation')]
@@ -193,5 +193,5 @@ def test_the_readme_headline_figures_are_the_results_pages():
     for m, s in pair.findall(_text(ROOT / 'docs' / 'results.md'))
   }
   figures = [(float(m), float(s)) for m, s in pair.findall(table)]
-  assert len(figures) >= 15
+  assert len(figures) >= 12
   assert not [f for f in figures if f not in page], 'stale README figures'

@@ -202,6 +202,9 @@ def test_train_save_load_and_resume(tmp_path):
   resumed = rat_env.train(config, workdir, log=lines.append)
   assert any(line.startswith('Resuming') for line in lines)
   assert (resumed.updates, resumed.total_steps) == (2, 2000)
+  # The checkpoint says where the run was resumed (not bit for bit).
+  assert saved.meta['resumed_after_updates'] == []
+  assert checkpoint_lib.load(path).meta['resumed_after_updates'] == [1]
   assert [r['total_steps'] for r in _rows(workdir)] == ['1000', '2000']
   # 500 steps a rat an update: at least 2 whole 200-step episodes each.
   assert all(int(r['episodes']) >= 4 for r in _rows(workdir))
@@ -210,9 +213,10 @@ def test_train_save_load_and_resume(tmp_path):
   assert any(
     not np.array_equal(weights[k].numpy(), after[k].numpy()) for k in weights
   )
-  # Done: a further call trains nothing.
+  # Done: a further call trains nothing, and is no resume.
   again = rat_env.train(config, workdir, log=lines.append)
   assert again.total_steps == 2000
+  assert checkpoint_lib.load(path).meta['resumed_after_updates'] == [1]
 
 
 def test_ppo_policy_evaluates_deterministically(tmp_path):

@@ -7,6 +7,7 @@ import importlib.util
 import json
 import os
 import pathlib
+import signal
 import subprocess
 import sys
 
@@ -17,6 +18,7 @@ from rat_suite import evaluation
 from rat_suite import training
 from rat_suite.ars import checkpoint
 from rat_suite.common import seeding
+from rat_suite.common import stops
 from rat_suite.experiments import ablation
 from rat_suite.experiments import figures
 from rat_suite.experiments import measure
@@ -28,6 +30,7 @@ from rat_suite.experiments import runs
 from rat_suite.experiments import statistics
 from rat_suite.experiments import tables
 from rat_suite.experiments import video
+from rat_suite.experiments import writers
 
 _REPO = pathlib.Path(__file__).resolve().parents[1]
 
@@ -49,7 +52,7 @@ SERIAL = methods.Execution(backend='serial')
 def _context(root, log=None):
   return paper.Context(
     TINY,
-    str(root / 'work'),
+    str(root / 'work' / TINY.name),  # As reproduce lays out --workdir.
     str(root / 'results'),
     SERIAL,
     log=(log.append if log is not None else (lambda _: None)),
@@ -177,7 +180,7 @@ def test_experiments_write_results_figures_and_policies(tiny_results):
     data = json.loads((results / name / f'{name}.json').read_text())
     assert data['command'] == (
       f'python -m rat_suite.scripts.reproduce --experiment={name} '
-      '--protocol=tiny'
+      f'--protocol=tiny --workdir={root / "work"}'
     )
     assert data['protocol']['streams']['test'] == (
       'seeding.test_seed(0, i), i < 2'
@@ -220,6 +223,43 @@ def test_a_rerun_recomputes_nothing(tiny_results, monkeypatch):
   assert (root / 'results' / 'table5' / 'table5.csv').read_text() == before
 
 
+def test_a_stop_while_an_experiment_writes_waits_for_the_whole_set(
+  tiny_results, tmp_path, monkeypatch
+):
+  """SIGTERM while the policies are copied: the figure, CSV and JSON are
+  still written (no new CSV beside an old JSON), then the stop comes."""
+  root, _ = tiny_results
+  ctx = dataclasses.replace(_context(root), results_dir=str(tmp_path))
+  copy_policy = writers.copy_policy
+
+  def copy_then_stop(*args, **kwargs):
+    os.kill(os.getpid(), signal.SIGTERM)
+    return copy_policy(*args, **kwargs)
+
+  monkeypatch.setattr(writers, 'copy_policy', copy_then_stop)
+  previous = signal.getsignal(signal.SIGTERM)
+  try:
+    with pytest.raises(stops.Stopped):
+      with stops.handling_signals():
+        paper.run_experiments(['table5'], ctx)
+  finally:
+    signal.signal(signal.SIGTERM, previous)
+  written = sorted(p.name for p in (tmp_path / 'table5').iterdir())
+  assert written == ['table5.csv', 'table5.json', 'table5.png']
+  assert len(list((tmp_path / 'policies').rglob('*.npz'))) == 4
+
+
+def test_several_experiments_train_every_run_before_writing_any(tmp_path):
+  # Table V's runs are four of Table VI's eight: written one by one, Table V
+  # would be written before Table VI's flat runs are trained.
+  log = []
+  paper.run_experiments(['table5', 'table6'], _context(tmp_path, log))
+  trained = [k for k, line in enumerate(log) if 'training:' in line]
+  written = [k for k, line in enumerate(log) if ': results in ' in line]
+  assert len(trained) == 8 and len(written) == 2
+  assert max(trained) < min(written)
+
+
 def test_results_page_blocks_are_generated_from_the_results(
   tiny_results, tmp_path
 ):
@@ -258,14 +298,17 @@ def test_results_page_blocks_are_generated_from_the_results(
   assert 'Table VI: stability on flat' in text
   assert '| max lateral offset |' in text and '[0.181]' in text
   assert (
-    "--experiment=table6 --protocol=tiny`: protocol 'tiny': 2 "
-    'epochs, run seeds 0, 1'
+    f'--experiment=table6 --protocol=tiny --workdir={root / "work"}`: '
+    "protocol 'tiny': 2 epochs, run seeds 0, 1"
   ) in text
   assert (
     '_Not run yet: `python -m rat_suite.scripts.reproduce '
-    '--experiment=table4 --protocol=tiny`._'
+    '--experiment=table4 --protocol=tiny --workdir=runs/reproduce`._'
   ) in text
   assert '| VI: ours, trained flat | max lateral offset | 0.181 |' in text
+  # The comparison pools three tables: it names their twins, one here.
+  comparison = text[text.index('results:tiny/paper_vs_ours') :]
+  assert 'Twin: `twin-' in comparison.split('\n\n')[0]
   # Regenerating is idempotent.
   again = subprocess.run(
     script + ['--check'], cwd=_REPO, capture_output=True, text=True, check=False

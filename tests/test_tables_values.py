@@ -533,6 +533,25 @@ def test_ppo_at_the_paper_s_budgets():
   )
 
 
+def test_ppo_names_its_resumed_runs():
+  # A resumed PPO run is not bit for bit an unbroken one: the table says
+  # which, and after which updates; runs never resumed are not named.
+  runs = [
+    {'run': 'ppo_end/flat/seed_0', 'resumed_after_updates': [27, 140]},
+    {'run': 'ppo_end/flat/seed_1'},
+    {'run': 'ours/flat/seed_0', 'resumed_after_updates': []},
+  ]
+  data = {'cells': _ppo_cells()[:1], 'runs': runs}
+  assert tables.ppo(data).endswith(
+    f'| {OURS} | flat | 1.500 ± 0.100 | 2.50 M | 58 s | 42,955 |\n\n'
+    'Resumed PPO runs (not bit for bit an unbroken run; docs/ppo.md): '
+    'ppo_end/flat/seed_0 after updates 27, 140.'
+  )
+  assert tables.ppo({'cells': _ppo_cells()[:1], 'runs': runs[1:]}).endswith(
+    '| 42,955 |'
+  )
+
+
 def test_ablation_by_hand():
   def row(factor, method, reading, random, flat, gait):
     out = {
@@ -791,13 +810,19 @@ def test_paper_vs_ours_by_hand(tmp_path):
           'paper': 2.5,
           **_outcome(1.5),
         }
-      ]
+      ],
+      'runs': [{'run': 'ours/flat/seed_0', 'twin_fingerprint': 'twin-b'}],
     },
   )
   _write(
     tmp_path,
     'table5',
     {
+      # Regenerated on another twin than Table IV: the caption says so.
+      'runs': [
+        {'run': 'ours/random/seed_0', 'twin_fingerprint': 'twin-a'},
+        {'run': 'rahme/random/seed_0', 'twin_fingerprint': 'twin-a'},
+      ],
       'rows': [
         _ours_on_planks(),
         {
@@ -808,13 +833,13 @@ def test_paper_vs_ours_by_hand(tmp_path):
           'max_obstacle_clearance': None,  # No row for it.
           'paper_max_clearance': None,
         },
-      ]
+      ],
     },
   )
   _write(tmp_path, 'table6', {'rows': [_table6_row()]})
   assert tables.paper_vs_ours(str(tmp_path), 'tiny') == (
     "_The paper's numbers beside ours, from `make table4`, `make table5`, "
-    f'`make table6`; {_SUMMARY}._\n\n'
+    f'`make table6`; {_SUMMARY}. Twins (mixed): `twin-a`, `twin-b`._\n\n'
     '| table, case | measure | paper | ours |\n'
     '| --- | --- | --- | --- |\n'
     '| IV: trained flat, tested planks | final advance (m) | 2.500 | '
@@ -838,7 +863,7 @@ def test_paper_vs_ours_of_table6_alone(tmp_path):
   text = tables.paper_vs_ours(str(tmp_path), 'tiny')
   assert text.startswith(
     "_The paper's numbers beside ours, from `make table6`; "
-    f'{_SUMMARY}._\n\n| table, case | measure | paper | ours |\n'
+    f'{_SUMMARY}. Twin: no runs._\n\n| table, case | measure | paper | ours |\n'
   )
   assert text.endswith(
     '| VI: ours, trained flat | accelerometer std z | 10.500 | 9.500 ± 0.100 |'
@@ -850,7 +875,7 @@ def test_render_each_kind_of_block(tmp_path):
   root = str(tmp_path)
   assert results_page.render(root, 'tiny/table4') == (
     '_Not run yet: `python -m rat_suite.scripts.reproduce '
-    '--experiment=table4 --protocol=tiny`._'
+    '--experiment=table4 --protocol=tiny --workdir=runs/reproduce`._'
   )
   assert results_page.render(root, 'paper_report/report') == (
     '_No report yet: `python -m rat_suite.scripts.campaign --report '
@@ -917,7 +942,7 @@ def test_fill_blocks_rewrites_between_the_comments(tmp_path):
     'Intro.\n'
     '<!-- results:tiny/table4 -->\n'
     '_Not run yet: `python -m rat_suite.scripts.reproduce '
-    '--experiment=table4 --protocol=tiny`._\n'
+    '--experiment=table4 --protocol=tiny --workdir=runs/reproduce`._\n'
     '<!-- /results:tiny/table4 -->\n'
     'Between.\n'
     '<!-- results:tiny/paper_vs_ours -->\n'

@@ -310,13 +310,18 @@ class PpoTrainer(Trainer):
     from rat_suite.ppo import checkpoint as ppo_checkpoint  # pylint: disable=g-import-not-at-top
 
     meta = ppo_checkpoint.load(self._checkpoint(run_dir)).meta
-    return {
+    summary = {
       'updates': int(meta['updates']),
       'total_steps': int(meta['total_steps']),
       'wall_time_s': float(meta['wall_time_s']),
       'best_validation_advance': None,
       'twin_fingerprint': meta.get('twin_fingerprint', ''),
     }
+    # Only where there is one: the summary is part of the measurement
+    # cache's key, which a run never resumed keeps as it was.
+    if meta.get('resumed_after_updates'):
+      summary['resumed_after_updates'] = list(meta['resumed_after_updates'])
+    return summary
 
   def policy_files(self, run_dir):
     return [self._checkpoint(run_dir)]

@@ -32,7 +32,9 @@ seeds in `statistics`, the files' formats in `writers`.
 """
 
 from collections.abc import Callable
+from collections.abc import Iterator
 from collections.abc import Sequence
+import contextlib
 import dataclasses
 import json
 import os
@@ -42,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from rat_suite.common import seeding
+from rat_suite.common import stops
 from rat_suite.experiments import ablation as ablation_lib
 from rat_suite.experiments import figures
 from rat_suite.experiments import measure
@@ -103,10 +106,16 @@ class Context:
   cache_root: str | None = None
 
   def command(self, experiment: str) -> str:
+    """The command that reproduces `experiment` into these runs."""
     return (
       f'python -m rat_suite.scripts.reproduce --experiment={experiment} '
-      f'--protocol={self.protocol.name}'
+      f'--protocol={self.protocol.name} --workdir={_shown_path(self.workdir)}'
     )
+
+  @property
+  def workdir(self) -> str:
+    """The --workdir that holds `root` (`<workdir>/<protocol>`)."""
+    return os.path.dirname(os.path.normpath(self.root)) or '.'
 
   @property
   def episode_steps(self) -> int:
@@ -114,6 +123,13 @@ class Context:
 
 
 # --------------------------------------------------------------- helpers --
+def _shown_path(path: str) -> str:
+  """`path` relative to the working folder when it lies inside it (so that
+  a committed command runs from a clone), else as given."""
+  relative = os.path.relpath(os.path.abspath(path))
+  return path if relative.startswith('..') else relative
+
+
 def _dir(ctx: Context, spec: runs_lib.RunSpec) -> str:
   return runs_lib.run_dir(ctx.root, spec)
 
@@ -691,12 +707,6 @@ def run_experiment(name: str, ctx: Context) -> dict[str, Any]:
   run_facts = [
     dict(run=s.name, **_trainer(s).summary(_dir(ctx, s))) for s in specs
   ]
-  for spec in specs:
-    writers.copy_policy(
-      ctx.results_dir, spec, _trainer(spec).policy_files(_dir(ctx, spec))
-    )
-  draw(os.path.join(folder, f'{name}.png'))
-  writers.write_csv(os.path.join(folder, f'{name}.csv'), result['rows'])
   result.update(
     experiment=name,
     command=ctx.command(name),
@@ -708,11 +718,49 @@ def run_experiment(name: str, ctx: Context) -> dict[str, Any]:
     seed_spread=statistics.SEED_SPREAD,
     versions=writers.versions(),
   )
-  if not experiment.json_rows:
-    result.pop('rows')
-  writers.write_json(os.path.join(folder, f'{name}.json'), result)
+  rows = result['rows'] if experiment.json_rows else result.pop('rows')
+  # The policies, figure, CSV and JSON are one set: a stop waits for the
+  # last of them (seconds), so no folder holds a new CSV beside an old JSON.
+  with stops.deferred():
+    for spec in specs:
+      writers.copy_policy(
+        ctx.results_dir, spec, _trainer(spec).policy_files(_dir(ctx, spec))
+      )
+    draw(os.path.join(folder, f'{name}.png'))
+    writers.write_csv(os.path.join(folder, f'{name}.csv'), rows)
+    writers.write_json(os.path.join(folder, f'{name}.json'), result)
   ctx.log(
     f'{name}: results in {folder} '
     f'({protocol_lib.format_seconds(result["wall_time_s"])}).'
   )
   return result
+
+
+def run_experiments(names: Sequence[str], ctx: Context) -> None:
+  """Runs the experiments `names` in order, training every run of them
+  before it writes any results: experiments share runs and their policies,
+  so writing each one's results as its runs finish would leave a stopped
+  run of several with new policies beside the tables of old ones. A stop or
+  a file error notes where it came."""
+  if len(names) > 1:
+    specs = [
+      spec for name in names for spec in required_runs(name, ctx.protocol.seeds)
+    ]
+    with _noted(f'while training the runs of {", ".join(names)}'):
+      runs_lib.ensure_runs(
+        ctx.root, specs, ctx.protocol, ctx.execution, ctx.log
+      )
+  for name in names:
+    with _noted(f'in experiment {name}'):
+      run_experiment(name, ctx)
+
+
+@contextlib.contextmanager
+def _noted(where: str) -> Iterator[None]:
+  """Adds `where` to a stop or a file error (the stop message shows it)."""
+  try:
+    yield
+  except BaseException as error:
+    if isinstance(error, stops.Stopped) or stops.is_file_system_error(error):
+      error.add_note(where)
+    raise

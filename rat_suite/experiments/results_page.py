@@ -56,7 +56,8 @@ def render(results_root: str, name: str) -> str:
   if data is None:
     return (
       f'_Not run yet: `python -m rat_suite.scripts.reproduce '
-      f'--experiment={experiment} --protocol={protocol}`._'
+      f'--experiment={experiment} --protocol={protocol} '
+      '--workdir=runs/reproduce`._'
     )
   figure = f'{protocol}/{experiment}/{experiment}.png'
   return (

@@ -260,6 +260,25 @@ def ppo(data: dict[str, Any]) -> str:
       ],
       rows,
     )
+    + _resumed_line(data)
+  )
+
+
+def _resumed_line(data: dict[str, Any]) -> str:
+  """The PPO runs that were resumed, and after which updates: a resumed
+  PPO run is not bit for bit an unbroken one (rat_suite.ppo.trainer)."""
+  resumed = [
+    f'{r["run"]} after update{"s" if len(r["resumed_after_updates"]) > 1 else ""} '
+    + ', '.join(str(u) for u in r['resumed_after_updates'])
+    for r in data.get('runs', [])
+    if r.get('resumed_after_updates')
+  ]
+  if not resumed:
+    return ''
+  return (
+    '\n\nResumed PPO runs (not bit for bit an unbroken run; docs/ppo.md): '
+    + '; '.join(resumed)
+    + '.'
   )
 
 
@@ -384,8 +403,11 @@ def paper_vs_ours(results_root: str, protocol: str) -> str:
   if not rows:
     return f'_No results of protocol {protocol!r} yet._'
   commands = ', '.join(f'`{d["command"]}`' for d in found)
+  # The three tables may come from different trainings (one regenerated,
+  # the others not yet): the twins of all their runs, mixed when they differ.
+  pooled = {'runs': [run for d in found for run in d.get('runs', [])]}
   return (
     f"_The paper's numbers beside ours, from {commands}; "
-    f'{_protocol_of(found[0]).summary_line()}._\n\n'
+    f'{_protocol_of(found[0]).summary_line()}. {twin_line(pooled)}_\n\n'
     + _table(['table, case', 'measure', 'paper', 'ours'], rows)
   )

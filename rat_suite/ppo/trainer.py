@@ -10,7 +10,8 @@ saved; a checkpoint of another config is refused.
 A resumed run is not bit for bit the run that would have gone on: the
 interrupted episodes are lost (the environment restarts them, on terrains
 seeded by the number of updates done) and PyTorch's sampling stream is
-re-seeded the same way.
+re-seeded the same way. The checkpoint's `resumed_after_updates` lists
+where, and the experiments' results show it beside the run.
 
 A run that stops (SIGTERM or SIGINT in a script, `rat_suite.common.stops`; a
 file that cannot be written) keeps the last complete checkpoint and notes on
@@ -271,6 +272,11 @@ def train(
   updates_done = saved.meta['updates'] if saved else 0
   total_steps = saved.meta['total_steps'] if saved else 0
   wall_time_s = saved.meta['wall_time_s'] if saved else 0.0
+  # Where the run was resumed (the module doc: not bit for bit): the
+  # results show it beside the run.
+  resumed_after_updates = (
+    list(saved.meta.get('resumed_after_updates', [])) if saved else []
+  )
 
   env = make_env(updates_done)
   config_lib.validate_ppo(config, env.num_envs)
@@ -314,6 +320,8 @@ def train(
   rows = run_files.read_progress(progress_path, 'update', updates_done)
   steps_per_update = ppo.n_steps * env.num_envs
   num_updates = math.ceil(ppo.total_steps / steps_per_update)
+  if saved and updates_done < num_updates:
+    resumed_after_updates.append(int(updates_done))
   obs_shape, action_shape = env.observation_space.shape, env.action_space.shape
   if obs_shape is None or action_shape is None:
     raise ValueError('PPO needs an environment with box spaces.')
@@ -322,6 +330,7 @@ def train(
     controller_name=str(config.get('controller', '')),
     task_name=str(config.get('task', '')),
     twin_fingerprint=fingerprint,
+    resumed_after_updates=resumed_after_updates,
     obs_size=int(obs_shape[0]),
     action_size=int(action_shape[0]),
     versions={

@@ -11,10 +11,12 @@ Experiments: fig5, table4, table5, table6, fig6, fig7, ppo, ablation (see
 finished ones and resumes the unfinished ones from their checkpoints, and
 experiments share runs (Table IV's are Fig. 5's). Results (JSON, CSV, PNG and
 the policies) go to --results_dir, by default `results/<protocol>`, the
-committed ones. --dry_run lists the runs and the estimated time left.
+committed ones; `all` trains every run before it writes any experiment's
+results, so a stopped `all` leaves the committed results as they were.
+--dry_run lists the runs and the estimated time left.
 The protocol, its seed streams and the time estimates: docs/reproduce.md.
 
-MUJOCO_GL must be set in the shell for fig6 (headless pictures).
+Without a display rat_suite renders fig6's pictures with EGL.
 
 SIGTERM or Ctrl-C stops it cleanly (docs/stops.md): the training workers
 end, the lock files are released, the last checkpoint of the run in training
@@ -50,7 +52,7 @@ _PROTOCOL = flags.DEFINE_enum(
   'protocol',
   'short',
   list(protocol_lib.PROTOCOLS),
-  'short (about 50 min of training for all on 2 cores) or paper.',
+  'short (15 epochs a run) or paper (500); --dry_run gives the time.',
 )
 _RESULTS = flags.DEFINE_string(
   'results_dir', None, 'Where results go; default results/<protocol>.'
@@ -125,13 +127,7 @@ def _reproduce():
     results_dir=_RESULTS.value or os.path.join('results', protocol.name),
     execution=methods.Execution(_BACKEND.value, _WORKERS.value, _RAY.value),
   )
-  for name in names:
-    try:
-      paper.run_experiment(name, ctx)
-    except BaseException as error:
-      if isinstance(error, stops.Stopped) or stops.is_file_system_error(error):
-        error.add_note(f'in experiment {name}')
-      raise
+  paper.run_experiments(names, ctx)
 
 
 if __name__ == '__main__':
