@@ -1,7 +1,6 @@
-"""A first try that finishes in a few minutes on 2 cores.
+"""A first try that finishes in about a minute on 2 cores.
 
-The paper's Bezier policy on flat ground, with 5 s episodes and 8 directions
-(about a minute on 2 cores):
+The paper's Bezier policy on flat ground, with 5 s episodes and 8 directions:
 
     python -m rat_suite.scripts.train --config=configs/quick.py --workdir=runs/quick
 """
