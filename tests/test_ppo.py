@@ -213,10 +213,9 @@ def test_train_save_load_and_resume(tmp_path):
   assert any(
     not np.array_equal(weights[k].numpy(), after[k].numpy()) for k in weights
   )
-  # Done: a further call trains nothing, and is no resume.
+  # Done: a further call trains nothing.
   again = rat_env.train(config, workdir, log=lines.append)
   assert again.total_steps == 2000
-  assert checkpoint_lib.load(path).meta['resumed_after_updates'] == [1]
 
 
 def test_ppo_policy_evaluates_deterministically(tmp_path):

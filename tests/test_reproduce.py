@@ -237,13 +237,17 @@ def test_a_stop_while_an_experiment_writes_waits_for_the_whole_set(
     return copy_policy(*args, **kwargs)
 
   monkeypatch.setattr(writers, 'copy_policy', copy_then_stop)
-  previous = signal.getsignal(signal.SIGTERM)
+  # After a stop the handlers stay (they ignore further signals while a
+  # script exits): this process goes on, so its handlers and state return.
+  monkeypatch.setattr(stops, '_STATE', stops._StopState())
+  previous = {s: signal.getsignal(s) for s in stops.SIGNALS}
   try:
     with pytest.raises(stops.Stopped):
       with stops.handling_signals():
         paper.run_experiments(['table5'], ctx)
   finally:
-    signal.signal(signal.SIGTERM, previous)
+    for s, handler in previous.items():
+      signal.signal(s, handler)
   written = sorted(p.name for p in (tmp_path / 'table5').iterdir())
   assert written == ['table5.csv', 'table5.json', 'table5.png']
   assert len(list((tmp_path / 'policies').rglob('*.npz'))) == 4
@@ -254,6 +258,10 @@ def test_several_experiments_train_every_run_before_writing_any(tmp_path):
   # would be written before Table VI's flat runs are trained.
   log = []
   paper.run_experiments(['table5', 'table6'], _context(tmp_path, log))
+  assert log[0] == (
+    '2 experiments: training their 8 runs, then measuring each; no result '
+    'is written until all are measured.'
+  )
   trained = [k for k, line in enumerate(log) if 'training:' in line]
   written = [k for k, line in enumerate(log) if ': results in ' in line]
   assert len(trained) == 8 and len(written) == 2

@@ -302,8 +302,14 @@ def test_sigterm_stops_training_on_ray_and_ends_ray(tmp_path):
     assert len(children) >= 3  # Ray's processes and its 2 actors.
     script.stop(signal.SIGTERM)
     # Ray's logger lines (its start-up INFO, a WARNING under load) are
-    # Ray's own; an ERROR is not filtered.
-    match = _stop_line(script, 143, others=r'^\S+ \S+\t(?:DEBUG|INFO|WARNING) ')
+    # Ray's own, from Python and from its C++ core (glog's `[date time I pid
+    # tid] file.cc:N:`, e.g. the auth token a fresh machine's first start
+    # generates); an ERROR is not filtered.
+    match = _stop_line(
+      script,
+      143,
+      others=r'^(?:\S+ \S+\t(?:DEBUG|INFO|WARNING) |\[\S+ \S+ [IW] \d+ \d+\] )',
+    )
   _assert_nothing_left(children | {script.pid})
   assert 'its checkpoint holds epoch' in match['where']
 

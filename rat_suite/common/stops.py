@@ -296,6 +296,18 @@ def is_file_system_error(error: BaseException) -> bool:
 
 
 @contextlib.contextmanager
+def noted(where: str) -> Iterator[None]:
+  """Adds `where` to a stop or a file-system error that leaves the block,
+  so that the one-line message says where it came (`stop_message`)."""
+  try:
+    yield
+  except BaseException as error:
+    if isinstance(error, Stopped) or is_file_system_error(error):
+      error.add_note(where)
+    raise
+
+
+@contextlib.contextmanager
 def script_exit(module: str) -> Iterator[None]:
   """A script's main: clean stops and file-system errors in one line.
 

@@ -11,7 +11,7 @@ seeds; `figures`, `tables` and `writers` draw, print and write the results,
 and `results_page` fills docs/results.md.
 
     python -m rat_suite.scripts.reproduce --experiment=table4 \\
-        --workdir=workdirs/reproduce --protocol=short
+        --workdir=runs/reproduce --protocol=short
 
 docs/reproduce.md describes the protocol and the results/ layout.
 """

@@ -40,6 +40,7 @@ import numpy as np
 
 from rat_suite.arenas import scenes
 from rat_suite.common import run_files
+from rat_suite.common import stops
 from rat_suite.experiments import campaign as campaign_lib
 from rat_suite.experiments import figures
 from rat_suite.experiments import methods as methods_lib
@@ -266,12 +267,9 @@ def table_result(
 def write_result(folder: str, name: str, result: dict[str, Any]) -> None:
   """`<folder>/<name>.{json,csv,png}`, as `paper.run_experiment` writes
   them (no policies copied: the runs keep theirs)."""
-  os.makedirs(folder, exist_ok=True)
   draw = result.pop('figure', None)
-  if draw is not None:
-    draw(os.path.join(folder, f'{name}.png'))
-  writers.write_csv(os.path.join(folder, f'{name}.csv'), result['rows'])
-  writers.write_json(os.path.join(folder, f'{name}.json'), result)
+  with stops.deferred():
+    writers.write_result_files(folder, name, result, result['rows'], draw)
 
 
 # ---------------------------------------------------------- the curves --

@@ -32,9 +32,7 @@ seeds in `statistics`, the files' formats in `writers`.
 """
 
 from collections.abc import Callable
-from collections.abc import Iterator
 from collections.abc import Sequence
-import contextlib
 import dataclasses
 import json
 import os
@@ -694,15 +692,24 @@ def required_runs(name: str, seeds: Sequence[int]) -> list[runs_lib.RunSpec]:
 
 
 # ---------------------------------------------------------------- output --
-def run_experiment(name: str, ctx: Context) -> dict[str, Any]:
-  """Runs experiment `name` and writes its results; returns the JSON data."""
+@dataclasses.dataclass
+class _Measured:
+  """An experiment measured, its results not yet written."""
+
+  name: str
+  specs: list[runs_lib.RunSpec]
+  result: dict[str, Any]
+  rows: list[dict[str, Any]]
+  draw: Callable[[str], object]
+
+
+def _measure(name: str, ctx: Context) -> _Measured:
+  """Trains what experiment `name` lacks and measures it (cached)."""
   experiment = get(name)
   started = time.perf_counter()
   specs = experiment.runs(ctx.protocol.seeds)
   runs_lib.ensure_runs(ctx.root, specs, ctx.protocol, ctx.execution, ctx.log)
   result = experiment.run(ctx, specs)
-  folder = os.path.join(ctx.results_dir, name)
-  os.makedirs(folder, exist_ok=True)
   draw = result.pop('figure')
   run_facts = [
     dict(run=s.name, **_trainer(s).summary(_dir(ctx, s))) for s in specs
@@ -719,48 +726,59 @@ def run_experiment(name: str, ctx: Context) -> dict[str, Any]:
     versions=writers.versions(),
   )
   rows = result['rows'] if experiment.json_rows else result.pop('rows')
-  # The policies, figure, CSV and JSON are one set: a stop waits for the
-  # last of them (seconds), so no folder holds a new CSV beside an old JSON.
-  with stops.deferred():
-    for spec in specs:
-      writers.copy_policy(
-        ctx.results_dir, spec, _trainer(spec).policy_files(_dir(ctx, spec))
-      )
-    draw(os.path.join(folder, f'{name}.png'))
-    writers.write_csv(os.path.join(folder, f'{name}.csv'), rows)
-    writers.write_json(os.path.join(folder, f'{name}.json'), result)
-  ctx.log(
-    f'{name}: results in {folder} '
-    f'({protocol_lib.format_seconds(result["wall_time_s"])}).'
+  return _Measured(name, specs, result, rows, draw)
+
+
+def _write(measured: _Measured, ctx: Context) -> None:
+  """The policies, figure, CSV and JSON of a measured experiment; callers
+  hold a stop off around it (`stops.deferred`)."""
+  for spec in measured.specs:
+    writers.copy_policy(
+      ctx.results_dir, spec, _trainer(spec).policy_files(_dir(ctx, spec))
+    )
+  folder = os.path.join(ctx.results_dir, measured.name)
+  writers.write_result_files(
+    folder, measured.name, measured.result, measured.rows, measured.draw
   )
-  return result
+  ctx.log(
+    f'{measured.name}: results in {folder} '
+    f'({protocol_lib.format_seconds(measured.result["wall_time_s"])}).'
+  )
+
+
+def run_experiment(name: str, ctx: Context) -> dict[str, Any]:
+  """Runs experiment `name` and writes its results; returns the JSON data.
+  The results are one set: a stop waits for the last file (seconds)."""
+  measured = _measure(name, ctx)
+  with stops.deferred():
+    _write(measured, ctx)
+  return measured.result
 
 
 def run_experiments(names: Sequence[str], ctx: Context) -> None:
-  """Runs the experiments `names` in order, training every run of them
-  before it writes any results: experiments share runs and their policies,
-  so writing each one's results as its runs finish would leave a stopped
-  run of several with new policies beside the tables of old ones. A stop or
-  a file error notes where it came."""
-  if len(names) > 1:
-    specs = [
-      spec for name in names for spec in required_runs(name, ctx.protocol.seeds)
-    ]
-    with _noted(f'while training the runs of {", ".join(names)}'):
-      runs_lib.ensure_runs(
-        ctx.root, specs, ctx.protocol, ctx.execution, ctx.log
-      )
+  """Runs the experiments `names` in order. With several, every run is
+  trained and every experiment measured before any result is written, and
+  the writes are one set under a deferred stop: experiments share runs and
+  their policies, so writing each as it is done would leave a stopped run
+  of several with new policies beside the tables of old ones. A stop or a
+  file error notes where it came."""
+  if len(names) == 1:
+    with stops.noted(f'in experiment {names[0]}'):
+      run_experiment(names[0], ctx)
+    return
+  specs = [
+    spec for name in names for spec in required_runs(name, ctx.protocol.seeds)
+  ]
+  ctx.log(
+    f'{len(names)} experiments: training their {len(set(specs))} runs, then '
+    'measuring each; no result is written until all are measured.'
+  )
+  with stops.noted(f'while training the runs of {", ".join(names)}'):
+    runs_lib.ensure_runs(ctx.root, specs, ctx.protocol, ctx.execution, ctx.log)
+  measured = []
   for name in names:
-    with _noted(f'in experiment {name}'):
-      run_experiment(name, ctx)
-
-
-@contextlib.contextmanager
-def _noted(where: str) -> Iterator[None]:
-  """Adds `where` to a stop or a file error (the stop message shows it)."""
-  try:
-    yield
-  except BaseException as error:
-    if isinstance(error, stops.Stopped) or stops.is_file_system_error(error):
-      error.add_note(where)
-    raise
+    with stops.noted(f'in experiment {name}'):
+      measured.append(_measure(name, ctx))
+  with stops.noted('while writing the results'), stops.deferred():
+    for one in measured:
+      _write(one, ctx)

@@ -220,21 +220,18 @@ def ensure_runs(
       claimed = False
       holder = None
       try:
-        # A stop waits for the claim: the lock is then ours to release.
-        with stops.deferred():
-          holder = lock_holder(directory)
-          claimed = holder is None and claim(directory)
-        if claimed:
-          done[spec] = _ensure_one(root, spec, protocol, execution, log, prefix)
-          progressed = True
-          if after_each is not None:
-            after_each(done[spec])
-      except BaseException as error:
-        if isinstance(error, stops.Stopped) or stops.is_file_system_error(
-          error
-        ):
-          error.add_note(f'at run {prefix}')
-        raise
+        with stops.noted(f'at run {prefix}'):
+          # A stop waits for the claim: the lock is then ours to release.
+          with stops.deferred():
+            holder = lock_holder(directory)
+            claimed = holder is None and claim(directory)
+          if claimed:
+            done[spec] = _ensure_one(
+              root, spec, protocol, execution, log, prefix
+            )
+            progressed = True
+            if after_each is not None:
+              after_each(done[spec])
       finally:
         if claimed:
           release(directory)

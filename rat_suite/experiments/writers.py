@@ -5,6 +5,7 @@ its name); the CSV the table's rows, nested cells flattened to 'a.b'
 columns, so that a spreadsheet reads them without this package.
 """
 
+from collections.abc import Callable
 from collections.abc import Iterable
 from collections.abc import Sequence
 import csv
@@ -109,3 +110,21 @@ def versions() -> dict[str, str]:
     except metadata.PackageNotFoundError:
       out[package] = 'not installed'
   return out
+
+
+def write_result_files(
+  folder: str,
+  name: str,
+  data: dict[str, Any],
+  rows: Sequence[dict[str, Any]],
+  draw: Callable[[str], object] | None,
+) -> None:
+  """`<folder>/<name>.png` (by `draw`, if any), `.csv` (`rows`) and `.json`
+  (`data`): one experiment's result files, each written atomically. Callers
+  hold a stop off around them (`stops.deferred`), so that a folder never
+  holds a new CSV beside an old JSON."""
+  os.makedirs(folder, exist_ok=True)
+  if draw is not None:
+    draw(os.path.join(folder, f'{name}.png'))
+  write_csv(os.path.join(folder, f'{name}.csv'), rows)
+  write_json(os.path.join(folder, f'{name}.json'), data)

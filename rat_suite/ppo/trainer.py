@@ -320,7 +320,7 @@ def train(
   rows = run_files.read_progress(progress_path, 'update', updates_done)
   steps_per_update = ppo.n_steps * env.num_envs
   num_updates = math.ceil(ppo.total_steps / steps_per_update)
-  if saved and updates_done < num_updates:
+  if saved:  # Saved only by an update: a finished run's call adds nothing.
     resumed_after_updates.append(int(updates_done))
   obs_shape, action_shape = env.observation_space.shape, env.action_space.shape
   if obs_shape is None or action_shape is None:

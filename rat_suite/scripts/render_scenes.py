@@ -10,9 +10,9 @@ the rat's right, showing the obstacles ahead of it) and `<scene>_side.png`
 height over them). The rat stands at its start after `env.reset()`, or has
 walked `--walk_steps` control steps of the template (zero-action) gait.
 
-MUJOCO_GL must be set in the shell: dm_control picks its OpenGL backend when
-it is first imported, which `python -m` does (through `rat_suite`) before
-this module runs.
+Without a display `rat_suite` chooses EGL when MUJOCO_GL is unset; with one,
+`MUJOCO_GL=egl` in the shell renders headless all the same (dm_control picks
+its OpenGL backend when first imported, before this module runs).
 """
 
 from collections.abc import Sequence
@@ -176,10 +176,6 @@ def render_all(
 
 def main(argv):
   del argv
-  if not os.environ.get('MUJOCO_GL') and not os.environ.get('DISPLAY'):
-    raise app.UsageError(
-      'No display: run with MUJOCO_GL=egl (or osmesa) set in the environment.'
-    )
   values = flags.FLAGS
   for path in render_all(
     values.scenes,

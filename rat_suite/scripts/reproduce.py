@@ -1,9 +1,9 @@
 r"""Reproduces one of the paper's experiments (or all), resumably.
 
     MUJOCO_GL=egl python -m rat_suite.scripts.reproduce --experiment=table4 \
-        --workdir=workdirs/reproduce --protocol=short
+        --workdir=runs/reproduce --protocol=short
     python -m rat_suite.scripts.reproduce --experiment=all \
-        --workdir=workdirs/reproduce --protocol=short --dry_run
+        --workdir=runs/reproduce --protocol=short --dry_run
 
 Experiments: fig5, table4, table5, table6, fig6, fig7, ppo, ablation (see
 `rat_suite.experiments.paper`). Training runs live in
@@ -11,8 +11,9 @@ Experiments: fig5, table4, table5, table6, fig6, fig7, ppo, ablation (see
 finished ones and resumes the unfinished ones from their checkpoints, and
 experiments share runs (Table IV's are Fig. 5's). Results (JSON, CSV, PNG and
 the policies) go to --results_dir, by default `results/<protocol>`, the
-committed ones; `all` trains every run before it writes any experiment's
-results, so a stopped `all` leaves the committed results as they were.
+committed ones; `all` trains every run and measures every experiment before
+it writes any results (then all of them at once, a stop waiting for the
+last file), so a stopped `all` leaves the committed results as they were.
 --dry_run lists the runs and the estimated time left.
 The protocol, its seed streams and the time estimates: docs/reproduce.md.
 
