@@ -105,10 +105,7 @@ class Context:
 
   def command(self, experiment: str) -> str:
     """The command that reproduces `experiment` into these runs."""
-    return (
-      f'python -m rat_suite.scripts.reproduce --experiment={experiment} '
-      f'--protocol={self.protocol.name} --workdir={_shown_path(self.workdir)}'
-    )
+    return reproduce_command(experiment, self.protocol.name, self.workdir)
 
   @property
   def workdir(self) -> str:
@@ -121,6 +118,15 @@ class Context:
 
 
 # --------------------------------------------------------------- helpers --
+def reproduce_command(experiment: str, protocol: str, workdir: str) -> str:
+  """The command line that reproduces `experiment` under `protocol` with
+  its runs in `workdir` (the one rule for every place that prints it)."""
+  return (
+    f'python -m rat_suite.scripts.reproduce --experiment={experiment} '
+    f'--protocol={protocol} --workdir={_shown_path(workdir)}'
+  )
+
+
 def _shown_path(path: str) -> str:
   """`path` relative to the working folder when it lies inside it (so that
   a committed command runs from a clone), else as given."""

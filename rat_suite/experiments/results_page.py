@@ -54,11 +54,8 @@ def render(results_root: str, name: str) -> str:
     )
   data = tables.load(results_root, protocol, experiment)
   if data is None:
-    return (
-      f'_Not run yet: `python -m rat_suite.scripts.reproduce '
-      f'--experiment={experiment} --protocol={protocol} '
-      '--workdir=runs/reproduce`._'
-    )
+    command = paper.reproduce_command(experiment, protocol, 'runs/reproduce')
+    return f'_Not run yet: `{command}`._'
   figure = f'{protocol}/{experiment}/{experiment}.png'
   return (
     f'{paper.EXPERIMENTS[experiment].table(data)}\n\n{tables.caption(data)} '
