@@ -10,8 +10,10 @@ used here, everywhere in rat_suite (training logs, evaluation, benchmarks):
   (the "maximum distance of advance" of Table V and Fig. 5);
 - maximum lateral offset: the largest distance of the torso from the straight
   line through its start along the goal direction (Table VI);
-- fell: the episode ended because the rat fell (tipped past the task's
-  limit or trunk on the ground; see `rat_suite.tasks.falls`);
+- fell: the rat fell at some step of the episode (tipped past the task's
+  limit or stuck low; see `rat_suite.tasks.falls`), whether or not the
+  episode ended there: the one meaning of "fell" of every result (the
+  composer task's `Locomotion.fell`);
 - accelerometer std: the standard deviation over the episode of each axis of
   the IMU's accelerometer, in m/s^2, in the IMU's frame (Table VI);
 - maximum climb: the largest rise of the torso above its starting height, in
@@ -62,6 +64,8 @@ import dataclasses
 import math
 
 import numpy as np
+
+from rat_suite.common import fixed_order
 
 
 @dataclasses.dataclass(frozen=True)
@@ -117,7 +121,8 @@ def progress_along(
   u = np.asarray(goal_direction, dtype=np.float64)
   left = np.array([-u[1], u[0]])
   delta = positions_xy - positions_xy[0]
-  return delta @ u, delta @ left
+  # Fixed-order products, not BLAS's (`common.fixed_order`).
+  return fixed_order.matmul(delta, u), fixed_order.matmul(delta, left)
 
 
 def episode_metrics(
@@ -135,7 +140,7 @@ def episode_metrics(
     heights: (T + 1,) torso heights at the same instants.
     accelerations: (T, 3) accelerometer readings after each step.
     goal_direction: (2,) unit vector u_dir.
-    fell: Whether the episode ended in a fall.
+    fell: Whether the rat fell at some step of the episode.
     control_timestep: Seconds per step.
   """
   along, across = progress_along(positions_xy, goal_direction)

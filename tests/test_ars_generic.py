@@ -119,6 +119,13 @@ def test_theta_is_the_same_for_any_batch_size_and_backend(tmp_path):
     np.testing.assert_array_equal(results[0].stats.m2, other.stats.m2)
 
 
+def _cpu_ticks(pid: int) -> int:
+  """User + system CPU time of a process, in clock ticks (Linux /proc)."""
+  with open(f'/proc/{pid}/stat') as f:
+    fields = f.read().rsplit(')', 1)[1].split()
+  return int(fields[11]) + int(fields[12])  # utime, stime
+
+
 def test_a_killed_worker_is_replaced_and_the_epoch_rerun():
   config = training.default_config('bezier', 'flat')
   config.env.episode_steps = 3000
@@ -130,12 +137,18 @@ def test_a_killed_worker_is_replaced_and_the_epoch_rerun():
     state = trainer.initial_state(config, 27, 12)
     _, expected = trainer.run_epoch(state, config, pool)  # Workers start.
     victim = pool.worker_pids()[0]
+    idle = _cpu_ticks(victim)
 
-    def kill_soon():
-      time.sleep(0.2)
+    def kill_while_it_works():
+      # Once the victim has worked 50 ms on this epoch (its CPU time, not
+      # the clock: a fast machine may finish a short epoch before any fixed
+      # delay, a loaded one start it late), so it dies mid-epoch.
+      deadline = time.monotonic() + 60.0
+      while _cpu_ticks(victim) < idle + 5 and time.monotonic() < deadline:
+        time.sleep(0.005)
       os.kill(victim, signal.SIGKILL)
 
-    threading.Thread(target=kill_soon).start()
+    threading.Thread(target=kill_while_it_works).start()
     _, log = trainer.run_epoch(state, config, pool)
   assert any(str(victim) in line and 'died' in line for line in lines), lines
   # Re-run rollouts are seeded: the epoch is the same as without the kill.

@@ -10,20 +10,39 @@ twin fingerprint. A change that must move them (a new twin) raises
   python tests/test_golden_run.py
 
 and says in its commit and in docs/twin.md why the results move.
+
+The golden evaluation does the same for measuring: a committed policy's
+test episode (the batched environment) and traced episode (the composer
+environment) must give the committed metrics bit for bit, under the
+committed `measure.MEASURE_REVISION`. A change that must move them raises
+the revision (so that every cached measure is measured again) and
+regenerates the file the same way.
+
+CI runs this module under several BLAS kernels and SIMD levels (.ci/run):
+the bits may not depend on the machine (docs/twin.md).
 """
 
+import json
 import os
+import pathlib
 import sys
 
 import numpy as np
 import pytest
 
+from rat_suite import evaluation
 from rat_suite import training
 from rat_suite import twin
 from rat_suite.ars import checkpoint as checkpoint_lib
+from rat_suite.common import seeding
+from rat_suite.experiments import measure
 
 GOLDEN = os.path.join(os.path.dirname(__file__), 'fixtures', 'golden_run.npz')
 TASKS = ('flat', 'random')
+GOLDEN_POLICY = (
+  pathlib.Path(__file__).resolve().parent.parent
+  / 'results/paper/runs/ours/random/seed_0/checkpoint.npz'
+)
 
 
 def golden_config(task: str):
@@ -70,6 +89,36 @@ def test_two_epochs_give_the_committed_theta_and_normaliser(task, tmp_path):
     np.testing.assert_array_equal(value, golden[name], err_msg=name)
 
 
+def golden_measures() -> str:
+  """The committed policy's first test episode on 'random' (1000 steps,
+  the protocols' start noise), measured both ways, as JSON."""
+  policy = evaluation.from_checkpoint(str(GOLDEN_POLICY)).with_task_kwargs(
+    dict(initial_joint_noise=0.05, episode_steps=1000)
+  )
+  (test,) = evaluation.evaluate(policy, 'random', episodes=1, seed=0)
+  trace = measure.trace_episode(policy, 'random', seeding.test_seed(0, 0))
+  return json.dumps(
+    {'test': test.as_dict(), 'trace': trace.summary()}, sort_keys=True
+  )
+
+
+@pytest.mark.skipif(_JIT_OFF, reason='the golden bits are the compiled kernels')
+def test_a_committed_policy_measures_as_committed():
+  golden = np.load(GOLDEN, allow_pickle=False)
+  assert int(golden['measure_revision']) == measure.MEASURE_REVISION, (
+    'MEASURE_REVISION changed: regenerate the golden file (module doc).'
+  )
+  measured = json.loads(golden_measures())
+  assert measured == json.loads(str(golden['measures_json'])), (
+    'The measures moved: raise measure.MEASURE_REVISION (module doc).'
+  )
+  # The two environments run the same episode.
+  assert measured['test']['fell'] == measured['trace']['fell']
+  assert measured['test']['advance_distance'] == pytest.approx(
+    measured['trace']['advance_distance'], abs=1e-9
+  )
+
+
 def test_the_golden_file_is_this_twin_revision():
   golden = np.load(GOLDEN, allow_pickle=False)
   assert int(golden['twin_revision']) == twin.TWIN_REVISION
@@ -90,6 +139,8 @@ def _regenerate() -> None:
     GOLDEN,
     twin_fingerprint=np.array(fingerprint),
     twin_revision=np.array(twin.TWIN_REVISION),
+    measure_revision=np.array(measure.MEASURE_REVISION),
+    measures_json=np.array(golden_measures()),
     **arrays,
   )
   print(f'wrote {GOLDEN} for {fingerprint}', file=sys.stderr)

@@ -237,7 +237,12 @@ def test_ppo_policy_evaluates_deterministically(tmp_path):
   expected, _ = result.model.predict(
     result.vec_normalize.normalize_obs(states), deterministic=True
   )
-  np.testing.assert_allclose(policy.actions(states, 8), expected)
+  # The same actor as SB3's, in float64 and fixed order
+  # (`ppo.policy.DeterministicPolicy`) against torch's float32: apart by
+  # float32's rounding, no more.
+  np.testing.assert_allclose(
+    policy.actions(states, 8), expected, rtol=0, atol=1e-6
+  )
   runs = [
     evaluation.evaluate(policy, task, episodes=2, episode_steps=60)
     for task in ('random', 'random')

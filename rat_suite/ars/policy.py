@@ -15,6 +15,7 @@ import dataclasses
 import numpy as np
 
 from rat_suite.ars import normalizer
+from rat_suite.common import fixed_order
 
 
 def init_theta(obs_size: int, action_size: int) -> np.ndarray:
@@ -54,11 +55,11 @@ def policy_actions(
 
   Returns:
     Actions (B, action_size) in (-1, 1) (exactly +-1 only where tanh
-    saturates in float64). Row i never depends on the other rows: the stacked
-    matmul runs one (1, obs_size) product per policy, whatever B is.
+    saturates in float64). Row i never depends on the other rows, nor on
+    the machine: each product is summed in one written order and tanh is
+    the C library's (`common.fixed_order`), never BLAS or numpy's SIMD.
   """
-  normalised = (observations - means) * inv_stds
-  return np.tanh(np.matmul(normalised[:, None, :], thetas)[:, 0, :])
+  return fixed_order.linear_tanh(thetas, means, inv_stds, observations)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

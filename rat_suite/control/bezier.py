@@ -22,6 +22,8 @@ import math
 
 import numpy as np
 
+from rat_suite.common import fixed_order
+
 SWING_DEGREE = 11
 """Hyun et al.'s swing curve: degree 11, 12 control points."""
 
@@ -45,9 +47,24 @@ def bernstein_basis(s, degree: int = SWING_DEGREE) -> np.ndarray:
     Array of shape s.shape + (degree + 1,). On [0, 1] the weights are
     non-negative and sum to 1.
   """
-  s = np.asarray(s, dtype=np.float64)[..., np.newaxis]
-  exponents = np.arange(degree + 1, dtype=np.float64)
-  return _binomials(degree) * s**exponents * (1.0 - s) ** (degree - exponents)
+  s = np.asarray(s, dtype=np.float64)
+  binomials = _binomials(degree)
+  up = _powers(s, degree)
+  down = _powers(1.0 - s, degree)[..., ::-1]
+  return binomials * up * down
+
+
+def _powers(x: np.ndarray, degree: int) -> np.ndarray:
+  """x^0 .. x^degree along a new last axis, each the one before times x.
+
+  Repeated products, not numpy's array power, whose SIMD pow rounds
+  differently by CPU (`common.fixed_order`).
+  """
+  powers = np.empty(x.shape + (degree + 1,))
+  powers[..., 0] = 1.0
+  for k in range(1, degree + 1):
+    powers[..., k] = powers[..., k - 1] * x
+  return powers
 
 
 def bezier_curve(control_points, s) -> np.ndarray:
@@ -67,7 +84,11 @@ def bezier_curve(control_points, s) -> np.ndarray:
       f'{control_points.shape}.'
     )
   degree = control_points.shape[0] - 1
-  return bernstein_basis(s, degree) @ control_points
+  basis = bernstein_basis(s, degree)
+  # In fixed order, not BLAS: the per-step path's curve map is built from
+  # these points (`fast_path`), so their last bits reach every result.
+  flat = fixed_order.matmul(basis.reshape(-1, degree + 1), control_points)
+  return flat.reshape(basis.shape[:-1] + control_points.shape[1:])
 
 
 def bezier_derivative(control_points, s) -> np.ndarray:

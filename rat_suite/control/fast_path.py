@@ -25,6 +25,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from rat_suite.common import fixed_order
 from rat_suite.control import bezier
 from rat_suite.control import curve_layout
 from rat_suite.control import generators
@@ -42,7 +43,7 @@ def curve_vector(curve: generators.FootCurve, bases: np.ndarray) -> np.ndarray:
     curve: The foot curve, relative to each leg's base point.
     bases: (legs, 2) base points: the neutral points plus any residuals.
   """
-  power = _POWER_BASIS_HIGH_FIRST @ curve.swing_points
+  power = fixed_order.matmul(_POWER_BASIS_HIGH_FIRST, curve.swing_points)
   return curve_layout.assemble(
     power[:, 0], power[:, 1], curve.half_stride, curve.stance_depth, bases
   )

@@ -15,7 +15,10 @@ Both reset the environment with the episode's seed after a first reset
 tests/test_reproduce.py checks that their distances agree.
 
 Results are cached as JSON beside the run, keyed by everything that decides
-them, so a rerun recomputes nothing that is still valid.
+them, so a rerun recomputes nothing that is still valid: the policy (its
+run's summary, with the twin fingerprint), the episodes, and
+`MEASURE_REVISION`, the revision of the code that measures. An entry of
+another revision is stale: it is measured again, never reused.
 """
 
 from collections.abc import Sequence
@@ -33,6 +36,13 @@ from rat_suite import metrics
 from rat_suite.common import run_files
 from rat_suite.common import seeding
 from rat_suite.experiments import protocol as protocol_lib
+
+MEASURE_REVISION = 2
+"""Raised by hand when code changes what a measure gives for the same
+policy and episodes (the golden evaluation of tests/test_golden_run.py fails
+until it is). 1: the entries before it was recorded (numpy's BLAS and SIMD
+arithmetic, a trace's "fell" from the last step); 2: fixed-order arithmetic
+(`common.fixed_order`) and one "fell" (the episode had a fall)."""
 
 FRONT_LEFT = 0
 """Index of the front-left foot in the walker's [FL, FR, RL, RR] order."""
@@ -59,6 +69,7 @@ def _key(
   protocol: protocol_lib.Protocol, policy_id: str, task: str, episodes: int
 ) -> dict[str, Any]:
   return {
+    'measure_revision': MEASURE_REVISION,
     'policy': policy_id,
     'task': task,
     'episodes': episodes,
@@ -143,7 +154,8 @@ class EpisodeTrace:
     feet: (T + 1, 4, 3) lowest point of each foot sphere, [FL, FR, RL, RR].
     ground: (T + 1, 4) terrain height directly under each foot.
     touching: (T + 1, 4) whether each foot's touch sensor reads above 0.
-    fell: Whether the episode ended in a fall.
+    fell: Whether the episode had a fall (`Locomotion.fell`, as the test
+      episodes' `EpisodeMetrics.fell`).
     frames: (step, (height, width, 3) uint8 image) pairs, if asked for.
   """
 
@@ -270,7 +282,7 @@ def trace_episode(
       picture(wanted.pop(0))
   for late in wanted:
     picture(late)
-  fell = bool(env.task.fallen)
+  fell = env.task.fell
   dt = float(env.control_timestep())
   env.close()
   return EpisodeTrace(

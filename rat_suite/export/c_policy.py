@@ -51,6 +51,7 @@ import rat_suite
 from rat_suite import training
 from rat_suite.ars import checkpoint as checkpoint_lib
 from rat_suite.ars import normalizer
+from rat_suite.common import fixed_order
 from rat_suite.common import run_files
 from rat_suite.control import curve_layout
 from rat_suite.control import fast_path
@@ -168,7 +169,7 @@ def settings_from_config(config: Mapping[str, Any]) -> ExportSettings:
       # An (x, y) pair: the training run's task checked it.
       goal_direction=cast(
         tuple[float, float],
-        tuple(float(v) for v in direction / np.linalg.norm(direction)),
+        tuple(float(v) for v in direction / fixed_order.norm(direction)),
       ),
     )
   except (KeyError, TypeError, ValueError) as error:

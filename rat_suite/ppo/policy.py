@@ -7,7 +7,12 @@ rather than a fork, so that SB3's PPO, saving and loading work unchanged.
 
 `DeterministicPolicy` is what a checkpoint becomes for evaluation: VecNormalize's
 state normalisation, then the actor's mean (no sampling), clipped to the
-action box as SB3 clips actions before a step.
+action box as SB3 clips actions before a step. The actor's layers run in
+float64 in one written order (`common.fixed_order`), not through PyTorch,
+whose float32 products and tanh pick kernels by the CPU's instruction set:
+an evaluation gives the same bits on any machine. The input is the float32
+state SB3 would have handed the network; the weights are the trained float32
+values, exactly.
 """
 
 from typing import Any, cast
@@ -15,8 +20,11 @@ from typing import Any, cast
 from gymnasium import spaces
 import numpy as np
 from stable_baselines3.common import policies
+from stable_baselines3.common import torch_layers
 import torch
 from torch import nn
+
+from rat_suite.common import fixed_order
 
 
 class TanhMeanPolicy(policies.ActorCriticPolicy):
@@ -68,6 +76,7 @@ class DeterministicPolicy:
         `rat_suite.ppo.checkpoint.normalization_of` returns them.
     """
     self._policy = policy
+    self._layers = actor_layers(policy)
     self._norm_obs = bool(normalization['norm_obs'])
     self._mean = np.asarray(normalization['obs_mean'], dtype=np.float64)
     self._std = np.sqrt(
@@ -89,8 +98,53 @@ class DeterministicPolicy:
     return np.clip((states - self._mean) / self._std, -self._clip, self._clip)
 
   def __call__(self, states: np.ndarray) -> np.ndarray:
-    with torch.no_grad():
-      actions, _ = self._policy.predict(
-        self.normalize(states), deterministic=True
+    # SB3's predict casts the (float64) normalised state to float32.
+    values = np.asarray(self.normalize(states), np.float32).astype(np.float64)
+    for weight, bias, apply_tanh in self._layers:
+      values = fixed_order.dense(values, weight, bias, apply_tanh)
+    return np.clip(values, self._low, self._high)
+
+
+def actor_layers(
+  policy: policies.ActorCriticPolicy,
+) -> list[tuple[np.ndarray, np.ndarray, bool]]:
+  """The actor's mean as (weight, bias, tanh after it) layers, in order.
+
+  SB3's actor is the policy branch of its MLP extractor, then `action_net`
+  (here a Linear and, with `tanh_mean`, a Tanh): Linear and Tanh modules
+  only, on the flattened state.
+
+  Raises:
+    ValueError: for any other module, which this evaluation cannot run.
+  """
+  if not isinstance(policy.features_extractor, torch_layers.FlattenExtractor):
+    raise ValueError(
+      'Only a FlattenExtractor actor can be evaluated, got '
+      f'{type(policy.features_extractor).__name__}.'
+    )
+  action_net = policy.action_net
+  modules = list(policy.mlp_extractor.policy_net) + (
+    list(action_net) if isinstance(action_net, nn.Sequential) else [action_net]
+  )
+  layers: list[tuple[np.ndarray, np.ndarray, bool]] = []
+  for module in modules:
+    if isinstance(module, nn.Linear):
+      with torch.no_grad():
+        weight = module.weight.detach().cpu().numpy().astype(np.float64)
+        bias = (
+          module.bias.detach().cpu().numpy().astype(np.float64)
+          if module.bias is not None
+          else np.zeros(weight.shape[0])
+        )
+      layers.append((weight, bias, False))
+    elif isinstance(module, nn.Tanh) and layers and not layers[-1][2]:
+      weight, bias, _ = layers[-1]
+      layers[-1] = (weight, bias, True)
+    else:
+      raise ValueError(
+        f'The actor holds a {type(module).__name__}; only Linear layers, '
+        'each followed by at most one Tanh, can be evaluated.'
       )
-    return np.clip(actions, self._low, self._high).astype(np.float64)
+  if not layers:
+    raise ValueError('The actor has no Linear layer.')
+  return layers

@@ -25,6 +25,7 @@ import numpy as np
 
 from rat_suite import validation
 from rat_suite.arenas import floors
+from rat_suite.common import fixed_order
 from rat_suite.control import interfaces
 from rat_suite.control import kinematics
 from rat_suite.tasks import falls
@@ -167,7 +168,7 @@ class Locomotion(composer.Task):
     if (
       direction.shape != (2,)
       or not np.all(np.isfinite(direction))
-      or not (np.linalg.norm(direction) > 0)
+      or not (fixed_order.norm(direction) > 0)
     ):
       raise ValueError(
         'goal_direction must be a non-zero (x, y) pair, got '
@@ -179,7 +180,7 @@ class Locomotion(composer.Task):
     self._controller = controller
     self._episode_steps = int(episode_steps)
     self._reward_config = reward_config
-    self._goal_direction = direction / np.linalg.norm(direction)
+    self._goal_direction = direction / fixed_order.norm(direction)
     self._terminate_on_fall = bool(terminate_on_fall)
     self._fall_rule = fall_rule
     self._randomisation = randomisation
@@ -420,8 +421,16 @@ class Locomotion(composer.Task):
 
   @property
   def fallen(self) -> bool:
-    """Whether the last step was a fall."""
+    """Whether the last step was a fall (what ends an episode when falls
+    terminate it)."""
     return self._rule is not None and bool(self._rule.episode.fallen[0])
+
+  @property
+  def fell(self) -> bool:
+    """Whether the episode so far had a fall, at any step: the one meaning
+    of "fell" in every result (`EpisodeMetrics.fell` of the batched
+    environment is the same flag)."""
+    return self._rule is not None and bool(self._rule.episode.fell[0])
 
   def _elapsed_time(self) -> float:
     return self.step_count * self._control_timestep_s
