@@ -259,6 +259,12 @@ def test_template_swing_apex_is_about_one_centimetre():
   assert apex == pytest.approx(0.0103, abs=1e-4)
 
 
+def test_the_rahme_clearance_constant_is_the_derived_one():
+  assert generators.RAHME_BASE_CLEARANCE_IN_K == pytest.approx(
+    generators.rahme_base_clearance_in_k(), rel=0, abs=1e-15
+  )
+
+
 def test_rahme_zero_action_is_hyun_with_the_template_apex():
   h0 = generators.rahme_base_clearance_in_k() * K
   curve = generators.rahme_curve(np.zeros(10), K, h0, -0.2 * K)

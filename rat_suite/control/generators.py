@@ -271,6 +271,14 @@ def foot_reach(
   return apex, float(ranges[11, 0])  # a11: the stance depth.
 
 
+RAHME_BASE_CLEARANCE_IN_K = 0.3524091207569321
+"""h0 / k of Rahme et al.'s zero action, as `rahme_base_clearance_in_k`
+derives it (they agree to 1e-15, tests/test_control_generators.py). A
+constant, so that the default config is the same number on every machine
+and in every release of the sampled derivation: it is the value every
+committed Rahme et al. run was trained with (its config.json)."""
+
+
 @functools.cache
 def rahme_base_clearance_in_k() -> float:
   """h0 / k such that Hyun's curve at a = 0 has the authors' template apex.

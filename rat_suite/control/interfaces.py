@@ -347,7 +347,7 @@ class RahmeInterface(_CurveInterface):
   ):
     self.k = k
     self.base_clearance = (
-      generators.rahme_base_clearance_in_k() * k
+      generators.RAHME_BASE_CLEARANCE_IN_K * k
       if base_clearance is None
       else base_clearance
     )
@@ -507,7 +507,7 @@ class RahmeSettings(ClockSettings):
   stance_depth_in_k (<= 0) and residual_scale_m."""
 
   k: float = generators.DEFAULT_K
-  base_clearance_in_k: float = generators.rahme_base_clearance_in_k()
+  base_clearance_in_k: float = generators.RAHME_BASE_CLEARANCE_IN_K
   stance_depth_in_k: float = float(generators.AUTHORS_TEMPLATE_IN_K[11])
   residual_scale_m: float = DEFAULT_RESIDUAL_SCALE
 
