@@ -6,6 +6,10 @@ from dm_control import mjcf
 import numpy as np
 import pytest
 
+import rat_suite
+from rat_suite import evaluation
+from rat_suite.common import seeding
+from rat_suite.experiments import measure
 from rat_suite.tasks import falls
 from rat_suite.walkers import rat
 
@@ -366,3 +370,24 @@ def test_probe_gives_up_after_max_hits_excluded_geoms():
   assert falls.height_above_terrain(
     model, data, point, exclude, max_hits=17
   ) == pytest.approx(1.0, abs=1e-4)
+
+
+def test_fell_is_a_fall_at_any_step_in_both_environments():
+  # One meaning of "fell" in every result: the episode had a fall at some
+  # step, whether or not its last step is one. With the torso's limit just
+  # under its standing height and no stuck time, the rat counts as fallen
+  # for its first steps while it settles and is up again by the end.
+  rule = falls.FallRule(min_height_m=0.049, stuck_time_s=0.0)
+  settings = dict(fall_rule=rule, terminate_on_fall=False, episode_steps=100)
+  env = rat_suite.load('flat', seed=0, **settings)
+  time_step = env.reset()
+  fallen = []
+  while not time_step.last():
+    time_step = env.step(np.zeros(env.action_spec().shape))
+    fallen.append(env.task.fallen)
+  assert any(fallen) and not fallen[-1]
+  assert env.task.fell
+  policy = evaluation.fixed_policy('zero', task_kwargs=settings)
+  (tested,) = evaluation.evaluate(policy, 'flat', episodes=1)
+  traced = measure.trace_episode(policy, 'flat', seeding.test_seed(0, 0))
+  assert tested.fell and traced.fell
