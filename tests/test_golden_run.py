@@ -36,12 +36,15 @@ from rat_suite import twin
 from rat_suite.ars import checkpoint as checkpoint_lib
 from rat_suite.common import seeding
 from rat_suite.experiments import measure
+from rat_suite.experiments import protocol as protocol_lib
 
 GOLDEN = os.path.join(os.path.dirname(__file__), 'fixtures', 'golden_run.npz')
 TASKS = ('flat', 'random')
-GOLDEN_POLICY = (
-  pathlib.Path(__file__).resolve().parent.parent
-  / 'results/paper/runs/ours/random/seed_0/checkpoint.npz'
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+GOLDEN_POLICY = ROOT / 'results/paper/runs/ours/random/seed_0/checkpoint.npz'
+# That run's test episodes on 'random' as the committed report measured them.
+REPORT_CACHE = (
+  ROOT / 'results/paper_report/cache/runs/ours/random/seed_0/test/random.json'
 )
 
 
@@ -117,6 +120,23 @@ def test_a_committed_policy_measures_as_committed():
   assert measured['test']['advance_distance'] == pytest.approx(
     measured['trace']['advance_distance'], abs=1e-9
   )
+
+
+@pytest.mark.skipif(_JIT_OFF, reason='the golden bits are the compiled kernels')
+def test_the_reports_cached_episodes_are_a_fresh_evaluation():
+  # What a reader who evaluates the committed checkpoint gets: the report's
+  # ten test episodes of 5000 steps, bit for bit (JSON floats round-trip).
+  cached = json.loads(REPORT_CACHE.read_text())
+  assert cached['key']['measure_revision'] == measure.MEASURE_REVISION
+  protocol = protocol_lib.get('paper')
+  policy = measure.protocol_policy(
+    evaluation.from_checkpoint(str(GOLDEN_POLICY)), protocol
+  )
+  episodes = evaluation.evaluate(
+    policy, 'random', protocol.test_episodes, protocol.evaluation_seed
+  )
+  fresh = json.loads(json.dumps([e.as_dict() for e in episodes]))
+  assert fresh == cached['value']
 
 
 def test_the_golden_file_is_this_twin_revision():
