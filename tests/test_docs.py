@@ -184,14 +184,27 @@ def test_the_readme_test_command_is_the_one_ci_runs():
 
 def test_the_readme_headline_figures_are_the_results_pages():
   # The README's headline tables round figures of docs/results.md: each of
-  # their 'mean ± std' is one of the page's, to 2 decimals.
-  pair = re.compile(r'(\d+\.\d+) ± (\d+\.\d+)')
+  # their 'mean ± std' is one of the page's, to the README's decimals. The
+  # page prints 3 decimals of the measured value, so a README figure may
+  # differ from the page's by half its last digit and half the page's
+  # (0.16 for the page's 0.165 of a measured 0.1649).
+  pair = re.compile(r'(\d+\.(\d+)) ± (\d+\.(\d+))')
   readme = _text(ROOT / 'README.md')
   table = readme[readme.index('## Results') : readme.index('## Documentation')]
-  page = {
-    (round(float(m), 2), round(float(s), 2))
-    for m, s in pair.findall(_text(ROOT / 'docs' / 'results.md'))
-  }
-  figures = [(float(m), float(s)) for m, s in pair.findall(table)]
+  page = [
+    (float(m), float(s))
+    for m, _, s, _ in pair.findall(_text(ROOT / 'docs' / 'results.md'))
+  ]
+
+  def on_the_page(mean, mean_digits, std, std_digits):
+    mean_slack = 0.5 * 10.0 ** -len(mean_digits) + 0.0005 + 1e-12
+    std_slack = 0.5 * 10.0 ** -len(std_digits) + 0.0005 + 1e-12
+    return any(
+      abs(float(mean) - m) <= mean_slack and abs(float(std) - s) <= std_slack
+      for m, s in page
+    )
+
+  figures = pair.findall(table)
   assert len(figures) >= 12
-  assert not [f for f in figures if f not in page], 'stale README figures'
+  stale = [f for f in figures if not on_the_page(*f)]
+  assert not stale, f'stale README figures: {stale}'
