@@ -145,6 +145,9 @@ class BatchedLocomotion(dm_env.Environment):
       for child in sequence.spawn(batch_size)
     ]
     self._models = [copy.copy(physics.model.ptr) for _ in range(batch_size)]
+    # Each rat's obstacle height (`reset`'s obstacle_heights): kept for the
+    # episodes it starts by itself after its last step.
+    self._obstacle_heights: list[float | None] = [None] * batch_size
     # MuJoCo's own batch steps every rat in one call, each rat on its own
     # model and, being persistent, its own MjData: bit for bit a loop of
     # mj_step (tests/test_batched.py), and an error in one simulation is
@@ -227,7 +230,10 @@ class BatchedLocomotion(dm_env.Environment):
     return ids.astype(np.int64)
 
   def reset(
-    self, env_id=None, seeds: Sequence[int] | None = None
+    self,
+    env_id=None,
+    seeds: Sequence[int] | None = None,
+    obstacle_heights: Sequence[float | None] | None = None,
   ) -> dm_env.TimeStep:
     """Starts new episodes for the rats `env_id` (default: all).
 
@@ -236,13 +242,25 @@ class BatchedLocomotion(dm_env.Environment):
       seeds: One seed per rat: its episode then has the terrain (and any
         initial noise) that `env.random_state.seed(seed); env.reset()` gives
         the composer environment. None continues each rat's own stream.
+      obstacle_heights: One per rat: the height of the scene's tallest
+        obstacles in its episodes (`Locomotion.obstacle_height`, a
+        curriculum's level), None for the scene as designed; kept for the
+        episodes the rat starts by itself. None: every rat's None.
     """
     ids = self._ids(env_id)
     if seeds is not None and len(seeds) != len(ids):
       raise ValueError(
         f'Need one seed per rat: {len(ids)} rats, {len(seeds)} seeds.'
       )
+    if obstacle_heights is not None and len(obstacle_heights) != len(ids):
+      raise ValueError(
+        f'Need one obstacle height per rat: {len(ids)} rats, '
+        f'{len(obstacle_heights)} heights.'
+      )
     for k, i in enumerate(ids.tolist()):
+      self._obstacle_heights[i] = (
+        None if obstacle_heights is None else obstacle_heights[k]
+      )
       self._reset_one(i, None if seeds is None else seeds[k])
     return self._time_step(
       ids,
@@ -253,6 +271,7 @@ class BatchedLocomotion(dm_env.Environment):
 
   def _reset_one(self, i: int, seed: int | None) -> None:
     env = self._env
+    self._task.obstacle_height = self._obstacle_heights[i]
     if seed is None:
       env.random_state.set_state(self._random_states[i].get_state())
     else:

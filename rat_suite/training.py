@@ -38,7 +38,7 @@ from rat_suite.tasks import layout
 from rat_suite.tasks import rewards
 
 
-def _arena_classes() -> dict[str, type]:
+def _arena_classes() -> dict[str, Any]:
   from rat_suite import suite  # pylint: disable=g-import-not-at-top
 
   return dict(suite.ARENA_CLASSES)
@@ -94,6 +94,7 @@ def walker_defaults() -> ml_collections.ConfigDict:
 
 # Runs trained before these settings existed computed with these values.
 run_files.register_added_setting('env.action_filter', 0.0)
+run_files.register_added_setting('arena.max_proud_height', None)
 
 
 def default_config(
@@ -212,9 +213,38 @@ def normalizer_std_floor(config) -> float:
   return float(config['ars']['std_floor'])
 
 
+def training_arena_settings(
+  config: ml_collections.ConfigDict,
+) -> dict[str, Any]:
+  """The arena settings training builds with: `arena_settings`, and with a
+  curriculum the arena's obstacle-height limit raised to its top level
+  where the config leaves it lower (`RatArena.OBSTACLE_HEIGHT_LIMIT_SETTING`),
+  so that every level fits. Evaluation builds each scene at its defaults."""
+  from rat_suite.ars import curriculum as curriculum_lib  # pylint: disable=g-import-not-at-top
+
+  settings = arena_settings(config)
+  curriculum = curriculum_lib.Curriculum.from_config(config)
+  if curriculum is None:
+    return settings
+  arena_class = _arena_classes()[config.task]
+  name = arena_class.OBSTACLE_HEIGHT_LIMIT_SETTING
+  if name is None:
+    raise ValueError(
+      f'config.curriculum is on, but the {config.task!r} arena has no '
+      "obstacle height to raise (scenes that take one: 'logs', 'random')."
+    )
+  # The arena's own limit (its built obstacles) unless the top level is
+  # higher: a cheap MJCF build, nothing compiled.
+  if arena_class(**settings).obstacle_height_limit < max(curriculum.levels):
+    settings[name] = max(curriculum.levels)
+  return settings
+
+
 def task_kwargs(config: ml_collections.ConfigDict) -> dict[str, Any]:
   """Keyword arguments of `rat_suite.load` for the config's task."""
-  return dict(rat_task_kwargs(config), arena_kwargs=arena_settings(config))
+  return dict(
+    rat_task_kwargs(config), arena_kwargs=training_arena_settings(config)
+  )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -251,6 +281,15 @@ def reset_rats(env, env_ids: np.ndarray, seeds) -> Any:
   return env.reset(env_id=env_ids, seeds=list(seeds))
 
 
+def reset_rats_at_levels(env, env_ids: np.ndarray, seeds, levels) -> Any:
+  """The curriculum hook: as `reset_rats`, each rat's episode with the
+  scene's tallest obstacles at its level's height (metres; None: as
+  designed; `Locomotion.obstacle_height`)."""
+  return env.reset(
+    env_id=env_ids, seeds=list(seeds), obstacle_heights=list(levels)
+  )
+
+
 def advance_distance(env, env_id: int) -> float:
   """The ranking metric: the rat's advance along the goal (metres)."""
   return env.episode_metrics(env_id).advance_distance
@@ -267,6 +306,7 @@ def hooks_for(
     reset_with_seeds=reset_rats,
     episode_metric=advance_distance,
     fingerprint=twin.fingerprint_of_env,
+    reset_with_levels=reset_rats_at_levels,
   )
 
 
@@ -333,6 +373,24 @@ def validate_config(config: ml_collections.ConfigDict) -> None:
     )
   arena_settings(config)
   walker_settings(config)
+  _check_curriculum(config)
+
+
+def _check_curriculum(config: ml_collections.ConfigDict) -> None:
+  """A curriculum's levels are obstacle heights the task's arena takes."""
+  from rat_suite.ars import curriculum as curriculum_lib  # pylint: disable=g-import-not-at-top
+
+  curriculum = curriculum_lib.Curriculum.from_config(config)
+  if curriculum is None:
+    return
+  arena = _arena_classes()[config.task](**training_arena_settings(config))
+  limit = arena.obstacle_height_limit
+  if min(curriculum.levels) < 0 or max(curriculum.levels) > limit + 1e-12:
+    raise ValueError(
+      f'config.curriculum.levels must be obstacle heights in [0, {limit:g}] '
+      f'm, what the {config.task!r} arena can build, got '
+      f'{curriculum.levels!r}.'
+    )
 
 
 def make_hooks(

@@ -93,6 +93,7 @@ def test_the_saved_metadata_and_arrays_exactly(tmp_path):
     'task_name': 'flat',
     'wall_time_s': 12.5,
     'twin_fingerprint': 'twin-0123456789abcdef',
+    'curriculum_level': 0,
     'config': {'seed': 3, 'ars': {'noise': 0.05}},
   }
   assert arrays['metadata'].shape == () and arrays['metadata'].dtype.kind == 'U'

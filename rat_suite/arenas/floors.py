@@ -11,6 +11,7 @@ from collections.abc import Sequence
 
 from dm_control import composer
 from dm_control import mjcf
+import mujoco
 import numpy as np
 
 from rat_suite import validation
@@ -20,12 +21,30 @@ _CHECKER_SQUARE = 0.1
 _DISTANCE_MARK_SPACING = 0.5
 
 
+def update_static_poses(physics) -> None:
+  """Recomputes every geom's world pose, the sleeping ones included.
+
+  With MuJoCo's sleeping on (the task's default) the world body is at rest
+  and its geoms' world poses are never recomputed: geoms moved in the
+  compiled model would collide where they were. Call after moving them.
+  """
+  options = physics.model.opt
+  flags = int(options.enableflags)
+  options.enableflags = flags & ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+  mujoco.mj_kinematics(physics.model.ptr, physics.data.ptr)
+  options.enableflags = flags
+
+
 class RatArena(composer.Arena):
   """A long floor for the rat, with the look and solver settings all scenes share.
 
   The rat starts at `start_position` facing +x; the floor reaches
   `length_behind` metres behind it and `length_ahead` ahead.
   """
+
+  OBSTACLE_HEIGHT_LIMIT_SETTING: str | None = None
+  """The build setting that bounds `obstacle_height` (None: the arena takes
+  none): a curriculum's top level is built in through it."""
 
   def _build(
     self,
@@ -187,6 +206,45 @@ class RatArena(composer.Arena):
     """
     del x, y
     return 0.0
+
+  @property
+  def obstacle_height(self) -> float | None:
+    """The height of the scene's tallest obstacles in the coming episodes,
+    metres; None: the scene as designed. A terrain curriculum's level
+    (docs/training.md): only scenes with obstacles to raise take one
+    (`obstacle_height_limit`)."""
+    return None
+
+  @obstacle_height.setter
+  def obstacle_height(self, height: float | None) -> None:
+    if height is not None:
+      raise ValueError(
+        f'The {type(self).__name__} arena has no obstacle height to set '
+        "(scenes that take one: 'logs', 'random')."
+      )
+
+  @property
+  def obstacle_height_limit(self) -> float | None:
+    """The tallest `obstacle_height` this arena was built for; None: it
+    takes none."""
+    return None
+
+  def _checked_obstacle_height(self, height) -> float | None:
+    """`height` as a float in [0, obstacle_height_limit], or None."""
+    if height is None:
+      return None
+    limit = self.obstacle_height_limit
+    assert limit is not None  # Only arenas with a limit call this.
+    if isinstance(height, bool) or not (
+      isinstance(height, (int, float, np.floating))
+      and np.isfinite(height)
+      and 0 <= height <= limit + 1e-12
+    ):
+      raise ValueError(
+        f'obstacle_height must be None or in [0, {limit:g}] m (the limit '
+        f'this {type(self).__name__} arena was built for), got {height!r}.'
+      )
+    return float(height)
 
   def regenerate(self, random_state: np.random.RandomState) -> None:
     """Changes the MJCF before an episode; the flat arena never changes."""

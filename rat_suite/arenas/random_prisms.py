@@ -35,7 +35,6 @@ import dataclasses
 from dm_control import mjcf
 from dm_control.composer import variation
 from dm_control.composer.variation import base as variation_base
-import mujoco
 import numpy as np
 
 from rat_suite import validation
@@ -57,15 +56,6 @@ _MIN_BOX_HEIGHT = 0.001
 # drawn heights read in an image.
 _LOW_RGBA = np.array([0.42, 0.29, 0.18, 1.0])
 _HIGH_RGBA = np.array([0.86, 0.70, 0.46, 1.0])
-
-
-def _update_static_poses(physics) -> None:
-  """Recomputes every geom's world pose, the sleeping ones included."""
-  options = physics.model.opt
-  flags = int(options.enableflags)
-  options.enableflags = flags & ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
-  mujoco.mj_kinematics(physics.model.ptr, physics.data.ptr)
-  options.enableflags = flags
 
 
 @dataclasses.dataclass(frozen=True)
@@ -273,6 +263,8 @@ class RandomPrisms(floors.RatArena):
   the rat is placed, or the rat stands on a terrain that changed under it.
   """
 
+  OBSTACLE_HEIGHT_LIMIT_SETTING = 'max_height_limit'
+
   # dm_control's pattern: each arena's _build takes its own keywords.
   def _build(  # type: ignore[override]
     self,
@@ -329,6 +321,7 @@ class RandomPrisms(floors.RatArena):
         )
     self._max_height = max_height
     self._height_limit = limit
+    self._obstacle_height: float | None = None
     # Validates every size (ValueError naming the field).
     self._config = PrismConfig(
       tile_length=tile_length,
@@ -408,12 +401,29 @@ class RandomPrisms(floors.RatArena):
     # The layout is frozen and replaced, never changed, at a new episode.
     return self._layout.height_at
 
+  @property
+  def obstacle_height(self) -> float | None:
+    """h_max of the coming episodes' terrains when set (a curriculum's
+    level), in place of `max_height`, drawn or not; None: `max_height`."""
+    return self._obstacle_height
+
+  @obstacle_height.setter
+  def obstacle_height(self, height: float | None) -> None:
+    self._obstacle_height = self._checked_obstacle_height(height)
+
+  @property
+  def obstacle_height_limit(self) -> float:
+    return self._height_limit
+
   def draw_layout(self, random_state) -> PrismLayout:
     """A terrain drawn from `random_state`: h_max (when it varies), then the
-    tile heights. Pure apart from advancing `random_state`."""
+    tile heights. Pure apart from advancing `random_state`. A set
+    `obstacle_height` is h_max, and nothing is drawn for it."""
     random_state = _as_random_state(random_state)
     config = self._config
-    if isinstance(self._max_height, variation_base.Variation):
+    if self._obstacle_height is not None:
+      config = dataclasses.replace(config, max_height=self._obstacle_height)
+    elif isinstance(self._max_height, variation_base.Variation):
       h_max = float(
         variation.evaluate(self._max_height, random_state=random_state)
       )
@@ -457,10 +467,7 @@ class RandomPrisms(floors.RatArena):
     )
     binding.rgba = _LOW_RGBA + fraction[:, None] * (_HIGH_RGBA - _LOW_RGBA)
     self._layout = layout
-    # With MuJoCo's sleeping on (the task's default), the world body is at
-    # rest and its geoms' world poses are never recomputed: the moved boxes
-    # would collide where they were. Recompute them once, here.
-    _update_static_poses(physics)
+    floors.update_static_poses(physics)
 
   def apply_seed(self, physics, seed: int) -> PrismLayout:
     """Sets the terrain that `seed` gives (same seed, same terrain)."""

@@ -277,6 +277,8 @@ class Logs(_ObstacleArena):
   logs are 1 m long, so the rat cannot walk round them.
   """
 
+  OBSTACLE_HEIGHT_LIMIT_SETTING = 'max_proud_height'
+
   # dm_control's pattern: each arena's _build takes its own keywords.
   def _build(  # type: ignore[override]
     self,
@@ -286,6 +288,7 @@ class Logs(_ObstacleArena):
     spacing: float = 0.15,
     length: float = 1.0,
     first_distance: float = 0.3,
+    max_proud_height: float | None = None,
     **floor_kwargs,
   ) -> None:
     """Builds the arena.
@@ -299,6 +302,11 @@ class Logs(_ObstacleArena):
       spacing: Distance between neighbouring log axes, metres (0.15).
       length: Length of the logs (across the path), metres (1.0).
       first_distance: x of the first log's axis, metres (0.3).
+      max_proud_height: The tallest `obstacle_height` (the proud height of
+        the tallest logs, a curriculum's top level) an episode may set, in
+        [max(proud_heights), radius]; None: max(proud_heights), no higher.
+        The tallest logs are built this proud and lowered at each episode:
+        MuJoCo's collision test keeps the volumes a geom was compiled in.
       **floor_kwargs: Settings of `RatArena` (floor size, solver).
     """
     super()._build(name=name, **floor_kwargs)
@@ -317,10 +325,28 @@ class Logs(_ObstacleArena):
     )
     self._axes_x = self._first_distance + np.arange(len(proud)) * self._spacing
     self._axes_z = proud - self._radius
+    tallest = float(max(proud, default=0.0))
+    # The logs an obstacle height raises or lowers: the scene's tallest.
+    self._tall = proud == tallest if len(proud) else np.zeros(0, bool)
+    if max_proud_height is None:
+      self._height_limit = tallest
+    else:
+      limit = validation.positive(max_proud_height, 'max_proud_height')
+      if not tallest <= limit <= self._radius:
+        raise ValueError(
+          f'max_proud_height must be in [max(proud_heights) = {tallest:g}, '
+          f'radius = {self._radius:g}], got {max_proud_height!r}.'
+        )
+      self._height_limit = float(limit)
+    self._obstacle_height: float | None = None
+    built = np.where(self._tall, self._height_limit, proud)
+    self._ground = _LogsGround(
+      self._axes_x, built - self._radius, self._radius, self._length / 2
+    )
     far = (self._axes_x[-1] + self._radius) if len(proud) else 0.0
     self._check_fits(far, self._length / 2)
     self._start_obstacles()
-    for i, (x, z) in enumerate(zip(self._axes_x, self._axes_z)):
+    for i, (x, z) in enumerate(zip(self._axes_x, self._ground.axes_z)):
       self._add_obstacle(
         name=f'log_{i}',
         type='cylinder',
@@ -347,14 +373,76 @@ class Logs(_ObstacleArena):
 
   @property
   def max_ground_height(self) -> float:
-    return float(max(self._proud, default=0.0))
+    return self._height_limit
+
+  @property
+  def obstacle_height(self) -> float | None:
+    """The tallest logs' proud height in the coming episodes (a
+    curriculum's level), metres; None: `proud_heights` as designed."""
+    return self._obstacle_height
+
+  @obstacle_height.setter
+  def obstacle_height(self, height: float | None) -> None:
+    self._obstacle_height = self._checked_obstacle_height(height)
+
+  @property
+  def obstacle_height_limit(self) -> float:
+    return self._height_limit
+
+  def episode_proud_heights(self) -> np.ndarray:
+    """Every log's proud height in the coming episodes."""
+    if self._obstacle_height is None:
+      return self._proud.copy()
+    return np.where(self._tall, self._obstacle_height, self._proud)
+
+  def regenerate_terrain(self, physics, random_state) -> None:
+    """Moves the tallest logs to this episode's proud height, when it is
+    not where they stand (no recompile; nothing is drawn)."""
+    del random_state
+    axes_z = self.episode_proud_heights() - self._radius
+    binding = physics.bind(self._obstacles)
+    pos = np.array(binding.pos)
+    if len(pos) and np.array_equal(pos[:, 2], axes_z):
+      self._ground = _LogsGround(
+        self._axes_x, axes_z, self._radius, self._length / 2
+      )
+      return
+    pos[:, 2] = axes_z
+    binding.pos = pos
+    self._ground = _LogsGround(
+      self._axes_x, axes_z, self._radius, self._length / 2
+    )
+    floors.update_static_poses(physics)
+
+  def episode_ground(self):
+    # Frozen per episode: replaced, never changed, at the next one.
+    return self._ground
 
   def ground_height(self, x: float, y: float) -> float:
-    if abs(y) > self._length / 2 or not len(self._proud):
+    return self._ground(x, y)
+
+
+class _LogsGround:
+  """The ground height over one episode's logs (axes at `axes_z`)."""
+
+  def __init__(
+    self,
+    axes_x: np.ndarray,
+    axes_z: np.ndarray,
+    radius: float,
+    half_length: float,
+  ) -> None:
+    self.axes_x = np.array(axes_x, dtype=np.float64)
+    self.axes_z = np.array(axes_z, dtype=np.float64)
+    self._radius = float(radius)
+    self._half_length = float(half_length)
+
+  def __call__(self, x: float, y: float) -> float:
+    if abs(y) > self._half_length or not len(self.axes_x):
       return 0.0
-    dx = np.abs(x - self._axes_x)
+    dx = np.abs(x - self.axes_x)
     inside = dx <= self._radius
     if not np.any(inside):
       return 0.0
-    tops = self._axes_z[inside] + np.sqrt(self._radius**2 - dx[inside] ** 2)
+    tops = self.axes_z[inside] + np.sqrt(self._radius**2 - dx[inside] ** 2)
     return float(max(0.0, np.max(tops)))

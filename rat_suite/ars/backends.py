@@ -84,6 +84,9 @@ class RolloutJob:
   sign: int
   seed: int
   collect_stats: bool = True
+  level: float | None = None
+  """The curriculum level's environment value (`curriculum`); None: the
+  environment as it is (no curriculum, or a validation rollout)."""
 
 
 def job_theta(payload: EpochPayload, job: RolloutJob) -> np.ndarray:
@@ -115,6 +118,7 @@ def run_jobs(
     payload.std_floor,
     [job.seed for job in jobs],
     [job.collect_stats for job in jobs],
+    [job.level for job in jobs],
   )
 
 

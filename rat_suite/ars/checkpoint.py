@@ -10,7 +10,9 @@ also the file that evaluation, the viewer and users load a policy from.
   Metadata: format, format_version, obs_size, action_size, controller_name,
     task_name, epoch, best_distance (null: no evaluation yet), best_epoch,
     wall_time_s, twin_fingerprint (what made the physics: `rat_suite.twin`;
-    '' in files from before it) and config (a JSON object).
+    '' in files from before it), curriculum_level (the next epoch's level of
+    a run with a curriculum; absent in files from before it: 0) and config
+    (a JSON object).
 
 Writes are atomic: the archive goes to a temporary file in the target's
 directory, is flushed and fsynced, then `os.replace`d over the target, and
@@ -113,6 +115,8 @@ class TrainerState:
     wall_time_s: Training wall time used so far, for resumed runs.
     twin_fingerprint: The environment's fingerprint (`EnvironmentHooks`):
       what made the physics this state was trained on; '' when unknown.
+    curriculum_level: The level epoch `epoch` trains at (`curriculum`); 0
+      for a run without a curriculum.
   """
 
   epoch: int
@@ -127,6 +131,7 @@ class TrainerState:
   task_name: str = ''
   wall_time_s: float = 0.0
   twin_fingerprint: str = ''
+  curriculum_level: int = 0
 
   def __post_init__(self):
     if (
@@ -158,6 +163,16 @@ class TrainerState:
       raise ValueError(
         f'best_epoch must be an integer >= -1, got {self.best_epoch!r}.'
       )
+    if (
+      isinstance(self.curriculum_level, bool)
+      or int(self.curriculum_level) != self.curriculum_level
+      or self.curriculum_level < 0
+    ):
+      raise ValueError(
+        'curriculum_level must be a non-negative integer, got '
+        f'{self.curriculum_level!r}.'
+      )
+    object.__setattr__(self, 'curriculum_level', int(self.curriculum_level))
     wall_time_s = float(self.wall_time_s)
     if not (math.isfinite(wall_time_s) and wall_time_s >= 0):
       raise ValueError(
@@ -278,6 +293,7 @@ def save_checkpoint(path: PathLike, state: TrainerState) -> None:
     'task_name': state.task_name,
     'wall_time_s': state.wall_time_s,
     'twin_fingerprint': state.twin_fingerprint,
+    'curriculum_level': state.curriculum_level,
     'config': json.loads(state.config_json),
   }
   _atomic_savez(
@@ -500,6 +516,7 @@ def load_checkpoint(
       task_name=metadata['task_name'],
       wall_time_s=metadata['wall_time_s'],
       twin_fingerprint=metadata.get('twin_fingerprint', ''),
+      curriculum_level=metadata.get('curriculum_level', 0),
     )
   except (TypeError, ValueError) as error:
     raise CheckpointError(

@@ -11,6 +11,7 @@ import math
 
 import ml_collections
 
+from rat_suite.ars import curriculum as curriculum_lib
 from rat_suite.common import run_files
 
 run_files.register_added_setting('ars.reward_std', 'kept_rewards')
@@ -52,6 +53,8 @@ def ars_config() -> ml_collections.ConfigDict:
   # With backend 'ray': '' starts a local Ray instance; an address such as
   # 'auto' or 'ray://host:10001' joins a running cluster.
   config.ray_address = ''
+  # A terrain curriculum (`curriculum`), off: the paper trains without one.
+  config.curriculum = curriculum_lib.default_config()
   return config
 
 
@@ -166,3 +169,4 @@ def validate_config(config: ml_collections.ConfigDict) -> None:
     or config.seed < 0
   ):
     _fail('seed', 'a non-negative integer', config.seed)
+  curriculum_lib.Curriculum.from_config(config)  # Raises, naming the field.

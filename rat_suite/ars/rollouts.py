@@ -47,6 +47,10 @@ class EnvironmentHooks:
     fingerprint: env -> a string naming what makes the environment's
       dynamics (for the rat, `rat_suite.twin.fingerprint_of_env`), stored in
       every checkpoint; a resume under another one is refused. None: ''.
+    reset_with_levels: (env, env_ids, seeds, levels) -> as
+      `reset_with_seeds`, each rat's episode at its curriculum level's
+      value (None: the environment as it is; `curriculum`). None: the
+      environment takes no curriculum.
   """
 
   make_env: Callable[[], Any]
@@ -54,6 +58,30 @@ class EnvironmentHooks:
   reset_with_seeds: Callable[[Any, np.ndarray, Sequence[int]], dm_env.TimeStep]
   episode_metric: Callable[[Any, int], float] | None = None
   fingerprint: Callable[[Any], str] | None = None
+  reset_with_levels: (
+    Callable[
+      [Any, np.ndarray, Sequence[int], Sequence[float | None]], dm_env.TimeStep
+    ]
+    | None
+  ) = None
+
+
+def reset(
+  env,
+  hooks: EnvironmentHooks,
+  env_ids: np.ndarray,
+  seeds: Sequence[int],
+  levels: Sequence[float | None] | None = None,
+) -> dm_env.TimeStep:
+  """Resets rats `env_ids` on `seeds`, at `levels` when any is not None."""
+  if levels is None or all(level is None for level in levels):
+    return hooks.reset_with_seeds(env, env_ids, seeds)
+  if hooks.reset_with_levels is None:
+    raise ValueError(
+      'A curriculum level was asked for, but this environment takes none '
+      '(its EnvironmentHooks have no reset_with_levels).'
+    )
+  return hooks.reset_with_levels(env, env_ids, seeds, levels)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -87,6 +115,7 @@ def run_rollouts(
   std_floor: float,
   seeds: Sequence[int],
   collect_stats: Sequence[bool],
+  levels: Sequence[float | None] | None = None,
 ) -> list[RolloutResult]:
   """Runs one episode per theta, `env.batch_size` at a time.
 
@@ -98,6 +127,8 @@ def run_rollouts(
     std_floor: See `normalizer.normalization_arrays`.
     seeds: (R,) the seed of each rollout's episode.
     collect_stats: (R,) whether to return the statistics of the states.
+    levels: (R,) each rollout's curriculum level value, None for none
+      (`reset`); None: no curriculum.
 
   Returns:
     R results in rollout order.
@@ -109,7 +140,13 @@ def run_rollouts(
   for start in range(0, len(thetas), batch):
     chunk = np.arange(start, min(start + batch, len(thetas)))
     ids = np.arange(len(chunk))
-    time_step = hooks.reset_with_seeds(env, ids, [seeds[int(j)] for j in chunk])
+    time_step = reset(
+      env,
+      hooks,
+      ids,
+      [seeds[int(j)] for j in chunk],
+      None if levels is None else [levels[int(j)] for j in chunk],
+    )
     chunk_thetas = thetas[chunk]
     returns = np.zeros(len(chunk))
     # Every rollout of the chunk starts at step 0, so a rollout that ends

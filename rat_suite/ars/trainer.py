@@ -33,6 +33,7 @@ import numpy as np
 from rat_suite.ars import backends
 from rat_suite.ars import checkpoint as checkpoint_lib
 from rat_suite.ars import config as config_lib
+from rat_suite.ars import curriculum as curriculum_lib
 from rat_suite.ars import normalizer
 from rat_suite.ars import policy
 from rat_suite.ars import rollouts
@@ -60,6 +61,22 @@ PROGRESS_FIELDS = (
   'wall_time_s',
 )
 
+CURRICULUM_FIELDS = (
+  'curriculum_level',
+  'curriculum_value',
+  'curriculum_passed',
+)
+"""progress.csv's columns of a run with a curriculum (`curriculum`): the
+level the epoch trained at, its environment value, and the share of the
+epoch's training rollouts that passed."""
+
+
+def progress_fields(config: ml_collections.ConfigDict) -> tuple[str, ...]:
+  """progress.csv's columns for `config`'s run."""
+  if curriculum_lib.Curriculum.from_config(config) is None:
+    return PROGRESS_FIELDS
+  return PROGRESS_FIELDS + CURRICULUM_FIELDS
+
 
 @dataclasses.dataclass(frozen=True)
 class EpochLog:
@@ -77,9 +94,16 @@ class EpochLog:
   total_steps: int
   epoch_time_s: float
   wall_time_s: float
+  curriculum_level: int | None = None
+  curriculum_value: float | None = None
+  curriculum_passed: float | None = None
 
   def as_row(self) -> dict:
-    return dataclasses.asdict(self)
+    row = dataclasses.asdict(self)
+    if self.curriculum_level is None:
+      for name in CURRICULUM_FIELDS:
+        del row[name]
+    return row
 
 
 def validation_episodes(config: ml_collections.ConfigDict) -> int:
@@ -88,20 +112,22 @@ def validation_episodes(config: ml_collections.ConfigDict) -> int:
 
 
 def epoch_jobs(
-  config: ml_collections.ConfigDict, epoch: int
+  config: ml_collections.ConfigDict, epoch: int, level: float | None = None
 ) -> list[backends.RolloutJob]:
   """The rollouts of an epoch: (+, -) per direction, then the validation ones.
 
-  The validation rollouts run theta itself on the same validation episodes
-  at every epoch, never on a training or test episode (`seeding`); they add
-  nothing to the normaliser, so that choosing "best" leaves training as it
-  would be without it.
+  The training rollouts run at the curriculum's `level` (its environment
+  value; None: no curriculum). The validation rollouts run theta itself on
+  the same validation episodes at every epoch, never on a training or test
+  episode (`seeding`), and at no level; they add nothing to the
+  normaliser, so that choosing "best" leaves training as it would be
+  without it.
   """
   jobs = []
   for i in range(config.ars.num_directions):
     seed = seeding.terrain_seed(config.seed, epoch, i, config.terrain_schedule)
-    jobs.append(backends.RolloutJob(i, +1, seed))
-    jobs.append(backends.RolloutJob(i, -1, seed))
+    jobs.append(backends.RolloutJob(i, +1, seed, level=level))
+    jobs.append(backends.RolloutJob(i, -1, seed, level=level))
   for k in range(validation_episodes(config)):
     jobs.append(
       backends.RolloutJob(
@@ -132,7 +158,9 @@ def initial_state(
 ) -> checkpoint_lib.TrainerState:
   theta = policy.init_theta(obs_size, action_size)
   stats = normalizer.empty_stats(obs_size)
+  curriculum = curriculum_lib.Curriculum.from_config(config)
   return checkpoint_lib.TrainerState(
+    curriculum_level=0 if curriculum is None else curriculum.start_level,
     epoch=0,
     theta=theta,
     stats=stats,
@@ -166,10 +194,20 @@ def run_epoch(
     noise=ars.noise,
     std_floor=ars.std_floor,
   )
-  jobs = epoch_jobs(config, epoch)
+  curriculum = curriculum_lib.Curriculum.from_config(config)
+  level = state.curriculum_level
+  level_value = None if curriculum is None else curriculum.value(level)
+  jobs = epoch_jobs(config, epoch, level_value)
   results = backend.run(payload, jobs)
   num_training = 2 * ars.num_directions
   training, validation = results[:num_training], results[num_training:]
+  if curriculum is None:
+    passed, next_level = None, level
+  else:
+    passed = curriculum_lib.passed_share(
+      [r.metric for r in training], curriculum.pass_metric
+    )
+    next_level = curriculum_lib.next_level(level, passed, curriculum)
   rewards_plus = np.array([r.total_reward for r in training[0::2]])
   rewards_minus = np.array([r.total_reward for r in training[1::2]])
   step = update.ars_update(
@@ -211,6 +249,7 @@ def run_epoch(
     theta=step.theta,
     stats=stats,
     wall_time_s=state.wall_time_s + elapsed,
+    curriculum_level=next_level,
     **best,
   )
   returns = np.concatenate([rewards_plus, rewards_minus])
@@ -227,6 +266,9 @@ def run_epoch(
     total_steps=steps,  # Made cumulative by `train`.
     epoch_time_s=elapsed,
     wall_time_s=new_state.wall_time_s,
+    curriculum_level=None if curriculum is None else level,
+    curriculum_value=level_value,
+    curriculum_passed=passed,
   )
   return new_state, log
 
@@ -243,11 +285,17 @@ def format_log(log: EpochLog, num_epochs: int) -> str:
     else f'{eta_s:.0f} s'
   )
   fell = ' (fell)' if log.eval_fell else ''
+  level = (
+    ''
+    if log.curriculum_level is None
+    else f'level {log.curriculum_level} ({log.curriculum_value:g}, '
+    f'{log.curriculum_passed:.0%} passed) | '
+  )
   return (
     f'epoch {log.epoch + 1:4d}/{num_epochs} | return mean '
     f'{log.mean_return:8.1f} max {log.max_return:8.1f} | max advance '
     f'{log.max_advance:5.2f} m | eval {log.eval_advance:5.2f} m{fell} | '
-    f'{log.steps / 1e3:6.0f}k steps in {log.epoch_time_s:5.1f} s | '
+    f'{level}{log.steps / 1e3:6.0f}k steps in {log.epoch_time_s:5.1f} s | '
     f'left {eta}'
   )
 
@@ -331,7 +379,7 @@ def train(
       # waits for both (`stops.deferred`).
       with stops.deferred():
         rows.append(epoch_log.as_row())
-        run_files.write_progress(progress_path, PROGRESS_FIELDS, rows)
+        run_files.write_progress(progress_path, progress_fields(config), rows)
         with run_files.writing(checkpoint_path):
           checkpoint_lib.save_checkpoint(checkpoint_path, state)
         saved_epochs = state.epoch

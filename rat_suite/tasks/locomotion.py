@@ -426,6 +426,18 @@ class Locomotion(composer.Task):
     return self._rule is not None and bool(self._rule.episode.fallen[0])
 
   @property
+  def obstacle_height(self) -> float | None:
+    """The height of the scene's tallest obstacles from the next episode on,
+    metres (the arena's: the tallest logs' proud height, the prisms' h_max);
+    None: the scene as designed. A terrain curriculum's level: set it
+    before `reset`. Scenes without obstacles to raise take only None."""
+    return self._arena.obstacle_height
+
+  @obstacle_height.setter
+  def obstacle_height(self, height: float | None) -> None:
+    self._arena.obstacle_height = height
+
+  @property
   def fell(self) -> bool:
     """Whether the episode so far had a fall, at any step: the one meaning
     of "fell" in every result (`EpisodeMetrics.fell` of the batched
