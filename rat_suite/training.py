@@ -97,6 +97,27 @@ run_files.register_added_setting('env.action_filter', 0.0)
 run_files.register_added_setting('arena.max_proud_height', None)
 
 
+CURRICULUM_LEVELS = (0.01, 0.015, 0.02, 0.025, 0.03, 0.035, 0.04)
+"""The terrain curriculum's obstacle heights, metres, easiest first: on
+'logs' the four tall logs' proud height (the paper's 3 cm is level 4), on
+'random' the prisms' h_max (the paper's 1 cm is level 0)."""
+
+CURRICULUM_PASS_DISTANCE = 1.33
+"""A training rollout passes its level when it advances this far in its
+episode: on 'logs', all four feet past the last 3 cm log (docs/results.md);
+on 'random', as far."""
+
+
+def curriculum_settings() -> tuple[tuple[str, Any], ...]:
+  """The curriculum of `configs/ars_bezier_curriculum.py` and the
+  campaign's 'ours_curriculum', as ('a.b', value) settings."""
+  return (
+    ('curriculum.enabled', True),
+    ('curriculum.levels', CURRICULUM_LEVELS),
+    ('curriculum.pass_metric', CURRICULUM_PASS_DISTANCE),
+  )
+
+
 def default_config(
   controller: str, task: str = 'random'
 ) -> ml_collections.ConfigDict:

@@ -28,8 +28,15 @@ def test_the_campaign_cells_are_the_issue_s():
     ('scenes', ('ours',), ('planks', 'hills', 'logs')),
     ('ppo', ('ppo_end', 'ppo_pos'), ('flat', 'random')),
     ('logs_probe', ('ours_ideal_servo',), ('logs',)),
+    ('curriculum', ('ours_curriculum',), ('logs', 'random')),
+    ('authors_servo', ('ours_authors_servo',), ('logs', 'flat')),
+    ('fig5_ars', ('ars_end', 'ars_pos'), ('flat', 'planks', 'hills', 'logs')),
+    ('fig5_rahme', ('rahme',), ('planks', 'hills', 'logs')),
+    ('fig5_ppo', ('ppo_end', 'ppo_pos'), ('planks', 'hills', 'logs')),
   ]
-  assert [c.probe for c in campaign.CELLS] == [False, False, False, True]
+  assert [c.probe for c in campaign.CELLS] == [False] * 3 + [True] * 3 + [
+    False
+  ] * 3
   probe = methods.get('ours_ideal_servo')
   assert probe.overrides == (('walker.servo', 'ideal'),)
   config = probe.trainer.config(probe, 'logs', 0, protocol_lib.get('paper'))
@@ -40,10 +47,27 @@ def test_the_campaign_cells_are_the_issue_s():
     (0, 1, 2),
     500,
   )
-  # 21 ARS runs and 12 PPO runs, then the probe's 3; PPO at 500 episodes
-  # of 5000 steps.
+  curriculum = methods.get('ours_curriculum')
+  config = curriculum.trainer.config(curriculum, 'logs', 0, paper)
+  assert config.curriculum.enabled and config.curriculum.pass_metric == 1.33
+  assert tuple(config.curriculum.levels) == (
+    0.01,
+    0.015,
+    0.02,
+    0.025,
+    0.03,
+    0.035,
+    0.04,
+  )
+  authors = methods.get('ours_authors_servo')
+  config = authors.trainer.config(authors, 'flat', 0, paper)
+  assert config.walker.servo == 'authors'
+  assert config.arena.noslip_iterations == 5
+  # 21 ARS runs and 12 PPO runs, then the probe's 3; the curriculum's 6 and
+  # the authors' servo's 6; Fig. 5 in full: 24 + 9 ARS runs and 18 PPO
+  # runs. PPO at 500 episodes of 5000 steps.
   specs = [s for c in campaign.CELLS for s in c.specs(paper.seeds)]
-  assert len(specs) == 36
+  assert len(specs) == 99
   assert methods.ppo_budget_steps(paper) == 2_500_000
 
 
@@ -59,10 +83,7 @@ def test_cells_run_in_order_and_a_rerun_skips_them(tmp_path):
   # The default cells are reported even when only these ran: the first two
   # of 'compared' are not these.
   assert [c['cell'] for c in data['cells']] == [
-    'compared',
-    'scenes',
-    'ppo',
-    'logs_probe',
+    c.name for c in campaign.CELLS
   ]
   assert data['finished'] is False
   assert data['command'] == (
@@ -201,12 +222,16 @@ def test_the_hours_left_of_a_fresh_paper_campaign_by_hand(tmp_path):
   # epochs = 6,900 flat epochs; 'scenes': 3 seeds x (1.1 + 1.5 + 1.4) x 500 =
   # 6,000; together 12,900 x 2.8636 = 36,941 s. 'ppo': 12 runs of 500
   # episodes x 5000 steps at 4,000 steps/s = 12 x 625 = 7,500 s.
-  # 'logs_probe': 3 seeds x 1.4 x 500 = 2,100 flat epochs, 6,013.6 s. In all
-  # 50,454.6 s = 14.02 h.
+  # 'logs_probe': 3 seeds x 1.4 x 500 = 2,100 flat epochs, 6,013.6 s; so far
+  # 50,454.6 s. 'curriculum': 3 x (1.4 + 1.3) x 500 = 4,050 flat epochs;
+  # 'authors_servo': 3 x (1.4 + 1.0) x 500 = 3,600; 'fig5_ars': 2 x 3 x
+  # (1.0 + 1.1 + 1.5 + 1.4) x 500 = 15,000; 'fig5_rahme': 3 x (1.1 + 1.5 +
+  # 1.4) x 500 = 6,000; together 28,650 x 2.8636 = 82,043.2 s; 'fig5_ppo':
+  # 18 x 625 = 11,250 s. In all 143,747.8 s = 39.93 h.
   paper = protocol_lib.get('paper')
   data = campaign.progress(str(tmp_path), paper, 'results')
-  assert data['seconds_left_estimate'] == pytest.approx(50_454.6, abs=1)
-  assert data['hours_left_estimate'] == 14.02
+  assert data['seconds_left_estimate'] == pytest.approx(143_747.8, abs=1)
+  assert data['hours_left_estimate'] == 39.93
   assert data['protocol'] == paper.describe()
   assert data['twin_fingerprints'] == [] and data['finished'] is False
   first = data['cells'][0]
@@ -258,7 +283,7 @@ def test_a_run_s_row_is_its_checkpoint_s(tmp_path):
 def test_a_probe_cell_s_twin_is_kept_apart(tmp_path):
   """The probe's runs (another servo) are on a twin of their own: listed in
   their cell, not among the paper cells' twins, which stay one."""
-  probe = campaign.CELLS[-1]
+  (probe,) = [c for c in campaign.CELLS if c.name == 'logs_probe']
   assert probe.probe
   campaign.run(str(tmp_path), TINY, SERIAL, lambda _: None, (CELLS[0], probe))
   data = json.loads((tmp_path / 'tiny' / campaign.PROGRESS_NAME).read_text())

@@ -176,3 +176,26 @@ def test_servo_speed_limit_option():
   assert _fastest_hip_speed(limited) < 6.5 * 1.05
   with pytest.raises(ValueError, match='servo_max_speed'):
     rat.Rat(servo_max_speed=0)
+
+
+def test_the_authors_servo_is_their_model():
+  # kp 300 fore, 200 hind, 0.4 N m, joint damping 0.01, no speed limit and
+  # no gear train (../shared notes: the paper's own code).
+  walker = rat.Rat(servo='authors')
+  physics = mjcf.Physics.from_mjcf_model(walker.mjcf_model)
+  model = physics.model
+  ids = physics.bind(walker.actuators).element_id
+  np.testing.assert_array_equal(
+    model.actuator_gainprm[ids, 0], [300.0] * 4 + [200.0] * 4
+  )
+  np.testing.assert_array_equal(model.actuator_forcerange[ids, 1], [0.4] * 8)
+  dofs = physics.bind(walker.observable_joints).dofadr
+  np.testing.assert_array_equal(model.dof_damping[dofs], [0.01] * 8)
+  assert model.nu == 8  # No gear actuators.
+  assert consts.AUTHORS_SERVO.gain_of(fore=True) == 300.0
+  assert consts.AUTHORS_SERVO.gain_of(fore=False) == 200.0
+  # servo_gain sets every servo's gain, the hind legs' too.
+  one_gain = rat.Rat(servo='authors', servo_gain=50.0)
+  assert {a.kp for a in one_gain.actuators} == {50.0}
+  with pytest.raises(ValueError, match='hind_gain must be None or a positive'):
+    consts.ServoSpec(gain=1.0, force_limit=1.0, max_speed=None, hind_gain=0.0)

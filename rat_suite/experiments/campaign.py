@@ -14,7 +14,14 @@ leaves whole comparisons behind, earliest first:
      on an ideal servo (`methods`' 'ours_ideal_servo'), to tell whether
      NeRmo's servo or the generator's reach stops ours at the 3 cm logs.
      Its runs change the walker, so they are on a twin of their own, kept
-     apart from the paper's cells in the progress file and the report.
+     apart from the paper's cells in the progress file and the report;
+  5. 'curriculum' (beyond the paper, issue 33): ours with the terrain
+     curriculum on logs and on 'random' (NeRmo's servo, the frozen twin);
+  6. 'authors_servo' (beyond the paper, issue 33): ours on the paper's own
+     actuators on logs and flat, a twin of its own;
+  7. to 9. Fig. 5 in full (issue 34): ARS-end and ARS-pos on the four
+     scenes, Rahme et al. on planks, hills and logs, PPO-end and PPO-pos on
+     planks, hills and logs.
 
 The runs are `rat_suite.experiments.runs`' (one folder a run, resumable, a
 lock per run), so `reproduce`'s experiments later find them finished. After
@@ -45,8 +52,8 @@ class Cell:
   tasks: tuple[str, ...]
   claims: str
   probe: bool = False
-  """A probe of the physics (another servo): its runs are on a twin of
-  their own, reported beside the paper's claims, not among them."""
+  """Beyond the paper's claims (another servo, a curriculum): reported
+  beside them, not among them; its runs may be on a twin of their own."""
 
   def specs(self, seeds: Sequence[int]) -> list[runs_lib.RunSpec]:
     return runs_lib.specs_for(self.methods, self.tasks, seeds)
@@ -67,6 +74,38 @@ CELLS = (
     ('logs',),
     'what crossing the 3 cm logs takes: ours on an ideal servo',
     probe=True,
+  ),
+  Cell(
+    'curriculum',
+    ('ours_curriculum',),
+    ('logs', 'random'),
+    'climbing the 3 cm logs: ours with a terrain curriculum',
+    probe=True,
+  ),
+  Cell(
+    'authors_servo',
+    ('ours_authors_servo',),
+    ('logs', 'flat'),
+    "the paper's own actuators: ours on the authors' servo",
+    probe=True,
+  ),
+  Cell(
+    'fig5_ars',
+    ('ars_end', 'ars_pos'),
+    protocol_lib.SCENES,
+    'Fig. 5 in full: ARS-end and ARS-pos on every scene',
+  ),
+  Cell(
+    'fig5_rahme',
+    ('rahme',),
+    ('planks', 'hills', 'logs'),
+    'Fig. 5 in full: Rahme et al. on the obstacle scenes',
+  ),
+  Cell(
+    'fig5_ppo',
+    ('ppo_end', 'ppo_pos'),
+    ('planks', 'hills', 'logs'),
+    'Fig. 5 in full: PPO-end and PPO-pos on the obstacle scenes',
   ),
 )
 """The campaign's cells, in the order they run."""

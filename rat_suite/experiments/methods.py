@@ -495,6 +495,31 @@ register(
 )
 
 
+# Beyond the paper (issue 33): ours with the terrain curriculum
+# (`training.curriculum_settings`), on NeRmo's servo and the frozen twin.
+register(
+  dataclasses.replace(
+    METHODS['ours'],
+    name='ours_curriculum',
+    label='Ours, terrain curriculum',
+    color='tab:olive',
+    overrides=training.curriculum_settings(),
+  )
+)
+# The paper's own actuators (`rat_constants.AUTHORS_SERVO`) with its contact
+# solver's 5 noslip iterations: a twin of its own, to tell how much of the
+# gap to the paper's distances is the actuator.
+register(
+  dataclasses.replace(
+    METHODS['ours'],
+    name='ours_authors_servo',
+    label="Ours, the authors' servo",
+    color='tab:cyan',
+    overrides=(('walker.servo', 'authors'), ('arena.noslip_iterations', 5)),
+  )
+)
+
+
 def get(name: str) -> Method:
   """The named method; a ValueError lists the names."""
   if name not in METHODS:

@@ -41,12 +41,13 @@ class Rat(base.Walker):
     Args:
       name: Name of the walker's MJCF model (prefix of its elements).
       servo: The servo model, a name in `rat_constants.SERVOS`: 'nermo' (the
-        default: the real micro servos, 0.16 N m and 6.5 rad/s) or 'ideal'
-        (0.3 N m and no speed limit of its own: rat_suite's first model and
-        the closest match to the authors' twin). See `ServoSpec`.
+        default: the real micro servos, 0.16 N m and 6.5 rad/s), 'ideal'
+        (0.3 N m and no speed limit of its own: rat_suite's first model) or
+        'authors' (the paper's own model: kp 300 fore and 200 hind, 0.4 N m,
+        no speed limit). See `ServoSpec`.
       foot_friction: Sliding friction of the feet; None keeps the model's 1.2.
-      servo_gain: Position gain `kp` of every servo in N m / rad; None keeps
-        the servo model's.
+      servo_gain: Position gain `kp` of every servo in N m / rad, fore and
+        hind; None keeps the servo model's.
       servo_force_limit: Stall torque of every servo in N m; None keeps the
         servo model's. The no-load speed stays the servo model's (or
         `servo_max_speed`): the damping follows the torque.
@@ -72,7 +73,7 @@ class Rat(base.Walker):
       if value is not None and not (np.isfinite(value) and value > 0):
         raise ValueError(f'{label} must be a positive number, got {value!r}.')
     spec = consts.SERVOS[servo]
-    overrides = {
+    overrides: dict[str, float | None] = {
       k: v
       for k, v in (
         ('gain', servo_gain),
@@ -82,7 +83,9 @@ class Rat(base.Walker):
       )
       if v is not None
     }
-    self._servo = dataclasses.replace(spec, **overrides)
+    if servo_gain is not None:
+      overrides['hind_gain'] = None  # One gain for every servo.
+    self._servo = dataclasses.replace(spec, **overrides)  # type: ignore[arg-type]
 
     self._mjcf_root = mjcf.from_path(str(assets.rat_xml_path()))
     self._mjcf_root.model = name
@@ -92,7 +95,7 @@ class Rat(base.Walker):
     # Every servo setting is written, not only the overrides: the MJCF holds
     # the 'nermo' servo, and any other spec must replace all of it.
     for actuator in self.actuators:
-      actuator.kp = self._servo.gain
+      actuator.kp = self._servo.gain_of(fore=actuator.name.startswith('f'))
       actuator.forcerange = (-self._servo.force_limit, self._servo.force_limit)
     for joint in self.observable_joints:
       joint.damping = self._servo.joint_damping

@@ -14,6 +14,7 @@ shank forward (the knee then points backward).
 """
 
 import dataclasses
+import math
 from typing import Final
 
 from rat_suite.control import geometry
@@ -112,13 +113,15 @@ class ServoSpec:
   speed and the step response keep their ratings.
 
   Attributes:
-    gain: Position gain kp in N m/rad.
+    gain: Position gain kp in N m/rad (of the fore legs' servos too when
+      `hind_gain` is given).
     force_limit: Stall torque in N m.
     max_speed: No-load speed in rad/s; None leaves the joints' own damping
       (`damping`) and so no speed limit of the servo's own.
     damping: Joint damping in N m s/rad when `max_speed` is None.
     gear_efficiency: The gear train's efficiency eta in (0, 1]; 1 (or no
       `max_speed`) models no back-drive resistance.
+    hind_gain: Position gain of the hind legs' servos; None: `gain`.
   """
 
   gain: float
@@ -126,8 +129,21 @@ class ServoSpec:
   max_speed: float | None
   damping: float | None = None
   gear_efficiency: float = 1.0
+  hind_gain: float | None = None
+
+  def gain_of(self, fore: bool) -> float:
+    """kp of a fore (True) or hind (False) leg's servo."""
+    if fore or self.hind_gain is None:
+      return self.gain
+    return self.hind_gain
 
   def __post_init__(self):
+    if self.hind_gain is not None and not (
+      math.isfinite(self.hind_gain) and self.hind_gain > 0
+    ):
+      raise ValueError(
+        f'hind_gain must be None or a positive number, got {self.hind_gain!r}.'
+      )
     if not 0.0 < self.gear_efficiency <= 1.0:
       raise ValueError(
         f'gear_efficiency must be in (0, 1], got {self.gear_efficiency!r}.'
@@ -195,5 +211,23 @@ damping of 0.02 N m s/rad slows a free leg (its speed: docs/twin.md). The
 closest match to the authors' twin, whose servos are stiff (kp 200 to 300),
 limited to 0.4 N m and not limited in speed."""
 
-SERVOS: Final = {'nermo': NERMO_SERVO, 'ideal': IDEAL_SERVO}
+AUTHORS_SERVO: Final = ServoSpec(
+  gain=300.0,
+  hind_gain=200.0,
+  force_limit=0.4,
+  max_speed=None,
+  damping=0.01,
+)
+"""The paper's own model (its authors' public code, ../shared notes): position
+servos of kp 300 N m/rad on the fore legs and 200 on the hind, clipped at
+0.4 N m, joint damping 0.01 N m s/rad, no speed limit and no gear train. Its
+contact solver ran 5 noslip iterations, an arena setting
+(`RatArena(noslip_iterations=5)`): the methods that train on this servo set
+both (`experiments.methods`' 'ours_authors_servo')."""
+
+SERVOS: Final = {
+  'nermo': NERMO_SERVO,
+  'ideal': IDEAL_SERVO,
+  'authors': AUTHORS_SERVO,
+}
 """Named servo models, for `Rat(servo=name)`; 'nermo' is the default."""
