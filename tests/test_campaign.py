@@ -82,9 +82,7 @@ def test_cells_run_in_order_and_a_rerun_skips_them(tmp_path):
   assert json.loads(path.read_text()) == data
   # The default cells are reported even when only these ran: the first two
   # of 'compared' are not these.
-  assert [c['cell'] for c in data['cells']] == [
-    c.name for c in campaign.CELLS
-  ]
+  assert [c['cell'] for c in data['cells']] == [c.name for c in campaign.CELLS]
   assert data['finished'] is False
   assert data['command'] == (
     f'python -m rat_suite.scripts.campaign --workdir={tmp_path} --protocol=tiny'

@@ -600,7 +600,11 @@ def test_the_logs_probe_is_reported_apart(tmp_path):
   (probe_twin,) = data['probe_twin_fingerprints']
   assert paper_twin != probe_twin
   rows = {r['measure']: r for r in data['probe_claims']}
-  assert set(rows) == {'max_advance', campaign_report.PAST_FIRST_3CM_LOG}
+  assert set(rows) == {
+    'max_advance',
+    campaign_report.PAST_FIRST_3CM_LOG,
+    campaign_report.PAST_ALL_3CM_LOGS,
+  }
   crossed = rows[campaign_report.PAST_FIRST_3CM_LOG]
   assert crossed['verdict'] != verdicts.PENDING
   assert crossed['ours_side'] == 'Ours, ideal servo (probe) (logs -> logs)'
@@ -623,7 +627,30 @@ def test_the_logs_probe_is_reported_apart(tmp_path):
   assert '**Probe: what crossing the 3 cm logs takes**' in text
   assert f'on twin `{probe_twin}`' in text
   assert f'every finished run on twin `{paper_twin}`' in text
-  assert 'all feet past the first 3 cm log (max advance >= 0.88 m)' in text
+  assert (
+    'on course (neither fell nor deviated) with all feet past the first '
+    '3 cm log (max advance >= 0.88 m)'
+  ) in text
+  assert 'all feet past the 3 cm logs (max advance >= 1.33 m)' in text
+
+
+def test_a_crossing_counts_only_on_course(tmp_path, monkeypatch):
+  # Four episodes past all four 3 cm logs (1.4 m): one clean, one that
+  # fell, one that deviated, one both; and one short of the first log.
+  episodes = [
+    dict(max_advance=1.4, fell=False, deviated=False),
+    dict(max_advance=1.4, fell=True, deviated=False),
+    dict(max_advance=1.4, fell=False, deviated=True),
+    dict(max_advance=1.4, fell=True, deviated=True),
+    dict(max_advance=0.8, fell=False, deviated=False),
+  ]
+  monkeypatch.setattr(campaign_report.paper, 'measured', lambda *args: episodes)
+  for measure in (
+    campaign_report.PAST_FIRST_3CM_LOG,
+    campaign_report.PAST_ALL_3CM_LOGS,
+  ):
+    value = campaign_report._seed_value(None, 'ours', None, 'logs', measure)  # pylint: disable=protected-access
+    assert value == pytest.approx(1 / 5)
 
 
 def test_the_logs_crossing_threshold_by_hand():
@@ -632,4 +659,8 @@ def test_the_logs_crossing_threshold_by_hand():
   # behind the torso: all four feet are past it at 0.8814 m of advance.
   assert campaign_report.logs_cleared_m() == pytest.approx(
     0.75 + np.sqrt(0.1**2 - 0.07**2) + 0.060, abs=1e-9
+  )
+  # The last one's axis is 1.2 m: 1.2 + 0.0714 + 0.060 = 1.3314 m.
+  assert campaign_report.all_logs_cleared_m() == pytest.approx(
+    1.2 + np.sqrt(0.1**2 - 0.07**2) + 0.060, abs=1e-9
   )

@@ -504,16 +504,13 @@ CLAIMS = _claims()
 """Every claim the campaign's cells test, in the order of the cells."""
 
 
-@functools.cache
-def logs_cleared_m() -> float:
+def _past_tall_log_m(which: int) -> float:
   """How far the torso advances on logs before all four feet are past the
-  first 3 cm log: where that log's bump meets the floor again (0.821 m
-  ahead of the start: axis 0.75 m, radius 0.1 m, 3 cm proud) plus how far
-  the hind feet stand behind the torso in the neutral pose (0.060 m): 0.88
-  m. From the scene and the rat as built (docs/results.md, "The 3 cm
-  logs")."""
+  tall (3 cm) log `which` (0: the first, -1: the last): where its bump
+  meets the floor again plus how far the hind feet stand behind the torso
+  in the neutral pose (0.060 m). From the scene and the rat as built."""
   logs = scenes.Logs()
-  first_highest = int(np.argmax(logs.proud_heights))
+  tall = np.flatnonzero(logs.proud_heights == logs.proud_heights.max())
   hind_feet_behind = -min(
     hip[0] + foot[0]
     for hip, foot in zip(
@@ -521,12 +518,39 @@ def logs_cleared_m() -> float:
     )
   )
   start_x = logs.start_position[0]
-  return float(logs.bump_ends[first_highest] + hind_feet_behind - start_x)
+  return float(logs.bump_ends[tall[which]] + hind_feet_behind - start_x)
+
+
+@functools.cache
+def logs_cleared_m() -> float:
+  """All four feet past the first 3 cm log: its bump ends 0.821 m ahead of
+  the start (axis 0.75 m, radius 0.1 m, 3 cm proud), plus 0.060 m: 0.88 m
+  (docs/results.md, "The 3 cm logs")."""
+  return _past_tall_log_m(0)
+
+
+@functools.cache
+def all_logs_cleared_m() -> float:
+  """All four feet past the last 3 cm log (axis 1.2 m): 1.33 m."""
+  return _past_tall_log_m(-1)
+
+
+def on_course(episode: dict[str, Any]) -> bool:
+  """A test episode that neither fell nor deviated (`metrics`): only such
+  an episode's advance counts as a crossing."""
+  return not episode['fell'] and not episode['deviated']
 
 
 PAST_FIRST_3CM_LOG = 'past_first_3cm_log'
-"""A test episode's 1 when its max advance reaches `logs_cleared_m()`, else 0:
-its seed mean is the share of episodes that crossed."""
+"""A test episode's 1 when it is `on_course` and its max advance reaches
+`logs_cleared_m()`, else 0: its seed mean is the share of episodes that
+crossed the first 3 cm log on course."""
+PAST_ALL_3CM_LOGS = 'past_all_3cm_logs'
+"""The same past all four 3 cm logs (`all_logs_cleared_m()`)."""
+_CROSSING_DISTANCES = {
+  PAST_FIRST_3CM_LOG: logs_cleared_m,
+  PAST_ALL_3CM_LOGS: all_logs_cleared_m,
+}
 PROBE_LOGS = 'what crossing the 3 cm logs takes'
 
 
@@ -541,7 +565,7 @@ def _probe_claims() -> tuple[Claim, ...]:
       Side('ours', 'logs', 'logs'),
       source="campaign cell 'logs_probe'",
     )
-    for measure in ('max_advance', PAST_FIRST_3CM_LOG)
+    for measure in ('max_advance', PAST_FIRST_3CM_LOG, PAST_ALL_3CM_LOGS)
   )
 
 
@@ -556,9 +580,11 @@ def _seed_value(
   """A seed's mean of `measure` over its test episodes on `tested_on`
   (`spec` None: a fixed method's)."""
   episodes = paper.measured(ctx, method, spec, tested_on)
-  if measure == PAST_FIRST_3CM_LOG:
+  if measure in _CROSSING_DISTANCES:
+    distance = _CROSSING_DISTANCES[measure]()
     episodes = [
-      {measure: float(e['max_advance'] >= logs_cleared_m())} for e in episodes
+      {measure: float(on_course(e) and e['max_advance'] >= distance)}
+      for e in episodes
     ]
   return statistics.seed_mean(episodes, measure)
 
@@ -646,10 +672,12 @@ def measure_name(measure: str) -> str:
   """How the claims table names a measure."""
   if measure == 'fell':
     return 'share of test episodes that fell'
-  if measure == PAST_FIRST_3CM_LOG:
+  if measure in _CROSSING_DISTANCES:
+    which = 'first 3 cm log' if measure == PAST_FIRST_3CM_LOG else '3 cm logs'
     return (
-      'share of test episodes with all feet past the first 3 cm log '
-      f'(max advance >= {logs_cleared_m():.2f} m)'
+      f'share of test episodes on course (neither fell nor deviated) with '
+      f'all feet past the {which} (max advance >= '
+      f'{_CROSSING_DISTANCES[measure]():.2f} m)'
     )
   return measure.replace('_', ' ')
 
