@@ -634,6 +634,49 @@ def test_the_logs_probe_is_reported_apart(tmp_path):
   assert 'all feet past the 3 cm logs (max advance >= 1.33 m)' in text
 
 
+def test_the_cells_beyond_the_paper_are_reported_apart(tmp_path):
+  """The curriculum's runs (ours_curriculum, on the paper's twin) and the
+  authors' servo's (a twin of its own) have their block; the paper's
+  verdicts do not count them."""
+  root = str(tmp_path / 'work' / 'tiny')
+  specs = [
+    runs.RunSpec(m, 'logs', s)
+    for m in ('ours', 'ours_curriculum', 'ours_authors_servo')
+    for s in (0, 1)
+  ]
+  runs.ensure_runs(root, specs, TINY, SERIAL, log=lambda _: None)
+  report_dir = str(tmp_path / 'report')
+  data = campaign_report.write_report(
+    root, TINY, report_dir, 'the command', RULE, log=lambda _: None
+  )
+  assert sum(data['verdicts'].values()) == len(campaign_report.CLAIMS)
+  rows = data['beyond_claims']
+  assert len(rows) == len(campaign_report.BEYOND_CLAIMS)
+  on_logs = [
+    r
+    for r in rows
+    if r['claim'] == campaign_report.CURRICULUM_LOGS
+    and r['theirs_side'] == 'Ours (ARS + Bezier) (logs -> logs)'
+  ]
+  assert [r['measure'] for r in on_logs] == [
+    'advance_distance',
+    'max_advance',
+    campaign_report.PAST_ALL_3CM_LOGS,
+  ]
+  assert all(r['verdict'] != verdicts.PENDING for r in on_logs)
+  authors = [r for r in rows if r['claim'] == campaign_report.AUTHORS_SERVO]
+  assert authors[0]['paper_ours'] == 1.932  # Table IV's logs diagonal.
+  assert authors[0]['verdict'] != verdicts.PENDING
+  assert authors[1]['verdict'] == verdicts.PENDING  # No flat runs.
+  twins = data['beyond_twin_fingerprints']
+  (curriculum_twin,) = twins['curriculum']
+  (authors_twin,) = twins['authors_servo']
+  assert curriculum_twin == data['twin_fingerprints'][0] != authors_twin
+  text = pathlib.Path(report_dir, campaign_report.REPORT_NAME).read_text()
+  assert '**Beyond the paper**' in text
+  assert f'twin `{authors_twin}`' in text
+
+
 def test_a_crossing_counts_only_on_course(tmp_path, monkeypatch):
   # Four episodes past all four 3 cm logs (1.4 m): one clean, one that
   # fell, one that deviated, one both; and one short of the first log.

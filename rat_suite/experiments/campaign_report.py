@@ -61,7 +61,13 @@ REPORT_NAME = 'report.md'
 SUMMARY_NAME = 'summary.md'
 """The report without its title: the block of docs/results.md
 (`results_page`)."""
-CURVE_METHODS = ('ours', 'rahme', 'ours_ideal_servo')
+CURVE_METHODS = (
+  'ours',
+  'rahme',
+  'ours_ideal_servo',
+  'ours_curriculum',
+  'ours_authors_servo',
+)
 """The campaign's ARS methods, whose curves share an axis of epochs."""
 
 
@@ -129,6 +135,12 @@ def campaign_specs(
     if probes is None or cell.probe == probes
     for s in cell.specs(seeds)
   ]
+
+
+def cell_specs(name: str, seeds: Sequence[int]) -> list[runs_lib.RunSpec]:
+  """The runs of the campaign's cell `name`."""
+  (cell,) = [c for c in campaign_lib.CELLS if c.name == name]
+  return cell.specs(seeds)
 
 
 def split(
@@ -573,6 +585,73 @@ PROBE_CLAIMS = _probe_claims()
 """Comparisons of the campaign's probe cells: questions about the twin, not
 claims of the paper, so never counted among the paper's verdicts."""
 
+CURRICULUM_LOGS = 'a terrain curriculum climbs the 3 cm logs'
+CURRICULUM_GENERAL = 'the curriculum generalist walks as ours on random'
+AUTHORS_SERVO = "the paper's own actuators walk farther"
+
+
+def _beyond_claims() -> tuple[Claim, ...]:
+  """Beyond the paper (issue 33): ours with a terrain curriculum on NeRmo's
+  servo, and ours on the paper's own actuators, each against ours as the
+  campaign trained it. Never counted among the paper's verdicts."""
+  t4 = paper_numbers.TABLE4
+  claims = [
+    Claim(
+      CURRICULUM_LOGS,
+      measure,
+      Side('ours_curriculum', 'logs', 'logs'),
+      Side('ours', 'logs', 'logs'),
+      source="campaign cell 'curriculum'",
+    )
+    for measure in ('advance_distance', 'max_advance', PAST_ALL_3CM_LOGS)
+  ]
+  claims.append(
+    Claim(
+      CURRICULUM_LOGS,
+      'advance_distance',
+      Side('ours_curriculum', 'logs', 'logs'),
+      Side(paper.BASELINE, None, BEZIER_BENCHMARK_SCENE),
+      source="campaign cell 'curriculum'; the paper's benchmark",
+    )
+  )
+  # Table V's measure on every scene: the generalist should not lose what
+  # ours trained on random walks (the issue: within its seed spread).
+  claims += [
+    Claim(
+      CURRICULUM_GENERAL,
+      'max_advance',
+      Side('ours_curriculum', RANDOM, scene),
+      Side('ours', RANDOM, scene),
+      source="campaign cell 'curriculum'",
+    )
+    for scene in (RANDOM, *SCENES)
+  ]
+  claims += [
+    Claim(
+      AUTHORS_SERVO,
+      'advance_distance',
+      Side('ours_authors_servo', scene, scene),
+      Side('ours', scene, scene),
+      paper=(t4[scene][scene], None),
+      source="campaign cell 'authors_servo'; Table IV's diagonal",
+    )
+    for scene in ('logs', 'flat')
+  ]
+  claims.append(
+    Claim(
+      AUTHORS_SERVO,
+      PAST_ALL_3CM_LOGS,
+      Side('ours_authors_servo', 'logs', 'logs'),
+      Side('ours', 'logs', 'logs'),
+      source="campaign cell 'authors_servo'",
+    )
+  )
+  return tuple(claims)
+
+
+BEYOND_CLAIMS = _beyond_claims()
+"""The comparisons of the cells beyond the paper (`_beyond_claims`)."""
+
 
 def _seed_value(
   ctx: paper.Context, method: str, spec, tested_on: str, measure: str
@@ -875,9 +954,17 @@ def write_report(
   paper_specs = campaign_specs(protocol.seeds, probes=False)
   twins = twin_fingerprints(ctx, split(paper_specs, states)[0])
   probe_rows = claim_rows(ctx, states, rule, PROBE_CLAIMS)
-  probe_finished = split(campaign_specs(protocol.seeds, probes=True), states)[0]
+  probe_finished = split(cell_specs('logs_probe', protocol.seeds), states)[0]
   probe_twins = twin_fingerprints(ctx, probe_finished)
   blocks.append(_probe_block(probe_rows, probe_twins))
+  beyond_rows = claim_rows(ctx, states, rule, BEYOND_CLAIMS)
+  beyond_twins = {
+    name: twin_fingerprints(
+      ctx, split(cell_specs(name, protocol.seeds), states)[0]
+    )
+    for name in ('curriculum', 'authors_servo')
+  }
+  blocks.append(_beyond_block(beyond_rows, beyond_twins))
   summary = '\n'.join(
     [
       f'_Provisional: made by `{report_command}` on '
@@ -933,6 +1020,8 @@ def write_report(
     'verdicts': counts,
     'probe_twin_fingerprints': probe_twins,
     'probe_claims': probe_rows,
+    'beyond_twin_fingerprints': beyond_twins,
+    'beyond_claims': beyond_rows,
     'versions': writers.versions(),
   }
   writers.write_json(os.path.join(report_dir, 'report.json'), data)
@@ -962,6 +1051,35 @@ def _probe_block(rows: Sequence[dict[str, Any]], twins: Sequence[str]) -> str:
     "crosses where NeRmo's does not, the servo is what stops the rat; if "
     "neither crosses, the generator's reach may (docs/results.md, "
     '"The 3 cm logs").\n\n' + claims_table(rows)
+  )
+
+
+def _beyond_block(
+  rows: Sequence[dict[str, Any]], twins: dict[str, list[str]]
+) -> str:
+  """The comparisons of the cells beyond the paper, apart from its claims."""
+
+  def twin(name: str) -> str:
+    found = twins.get(name) or []
+    return (
+      f'twin {", ".join(f"`{t}`" for t in found)}'
+      if found
+      else 'no run finished yet'
+    )
+
+  authors = rat_constants.AUTHORS_SERVO
+  return (
+    '**Beyond the paper** (not claims of the paper, not among the verdicts '
+    'above). Cell `curriculum` '
+    f'({twin("curriculum")}): ours with a terrain curriculum '
+    '(docs/training.md: the tallest obstacles from 1 to 4 cm, validation '
+    "and test on the scene as designed) on NeRmo's servo, on logs and on "
+    "'random', against ours as the campaign trained it. Cell "
+    f"`authors_servo` ({twin('authors_servo')}): ours on the paper's own "
+    f'actuators (kp {authors.gain:g} fore, {authors.hind_gain:g} hind, '
+    f'{authors.force_limit:g} N m, no speed limit, 5 noslip iterations), '
+    "its distances beside the paper's. A crossing counts only on course "
+    '(neither fell nor deviated).\n\n' + claims_table(rows)
   )
 
 
