@@ -175,6 +175,16 @@ def test_the_results_page_is_what_the_results_give(monkeypatch):
   )
 
 
+def test_the_readme_headline_tables_are_the_reports(monkeypatch):
+  monkeypatch.chdir(ROOT)
+  text = _text(ROOT / 'README.md')
+  new_text, names = results_page.fill_blocks(text, 'results')
+  assert names == ['paper_report/headline']
+  assert new_text == text, (
+    'README.md is out of date: python -m rat_suite.scripts.results_tables'
+  )
+
+
 def test_the_readme_test_command_is_the_one_ci_runs():
   command = "pip install -e '.[test,ppo]' && python -m pytest -q"
   readme = _text(ROOT / 'README.md').splitlines()

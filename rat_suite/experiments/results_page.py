@@ -12,14 +12,17 @@ and `fill_blocks` rewrites what lies between the two comments from
 `<protocol>/<experiment>`, and `<protocol>/paper_vs_ours` for the
 side-by-side table of the paper's numbers and ours (Tables IV-VI), and
 `<folder>/report` for the campaign's report (`campaign_report`: its
-`<results_root>/<folder>/summary.md`, e.g. `paper_report/report`). Every
-block says which command and protocol made it.
+`<results_root>/<folder>/summary.md`, e.g. `paper_report/report`), and
+`<folder>/headline` for the README's headline tables made from that
+report's files (`headline`). Every block says which command and protocol
+made it, or (the headline) points at the report that does.
 """
 
 import os
 import re
 
 from rat_suite.experiments import campaign_report
+from rat_suite.experiments import headline
 from rat_suite.experiments import paper
 from rat_suite.experiments import tables
 
@@ -31,6 +34,7 @@ _BLOCK = re.compile(
 
 COMPARISON = 'paper_vs_ours'
 REPORT = 'report'
+HEADLINE = 'headline'
 
 
 def render(results_root: str, name: str) -> str:
@@ -38,6 +42,8 @@ def render(results_root: str, name: str) -> str:
   protocol, _, experiment = name.partition('/')
   if experiment == COMPARISON:
     return tables.paper_vs_ours(results_root, protocol)
+  if experiment == HEADLINE:
+    return headline.render(os.path.join(results_root, protocol))
   if experiment == REPORT:
     path = os.path.join(results_root, protocol, campaign_report.SUMMARY_NAME)
     if not os.path.exists(path):
@@ -50,7 +56,7 @@ def render(results_root: str, name: str) -> str:
   if experiment not in paper.EXPERIMENTS:
     raise ValueError(
       f'Unknown results block {name!r}; experiments: '
-      f'{", ".join(list(paper.EXPERIMENTS) + [COMPARISON, REPORT])}.'
+      f'{", ".join(list(paper.EXPERIMENTS) + [COMPARISON, REPORT, HEADLINE])}.'
     )
   data = tables.load(results_root, protocol, experiment)
   if data is None:
