@@ -182,7 +182,26 @@ def test_the_claims_use_campaign_runs_and_the_paper_s_numbers():
     campaign_report.STABILITY,
     campaign_report.IN_SCENE,
     campaign_report.BEZIER,
+    campaign_report.FIG5,
   }
+  # Fig. 5: ours against each of five methods on each of four scenes, each
+  # trained and tested there, beside Table IV's diagonal.
+  fig5 = [
+    (c.ours.describe(), c.theirs.method, c.paper)
+    for c in campaign_report.CLAIMS
+    if c.group == campaign_report.FIG5
+  ]
+  assert len(fig5) == 20
+  assert fig5[0] == (
+    'Ours (ARS + Bezier) (flat -> flat)',
+    'rahme',
+    (2.637, None),
+  )
+  assert fig5[-1] == (
+    'Ours (ARS + Bezier) (logs -> logs)',
+    'ppo_pos',
+    (1.932, None),
+  )
   # Table IV: each scene's diagonal against the three trained elsewhere.
   in_scene = [
     (c.ours.trained_on, c.theirs.trained_on, c.ours.tested_on, c.paper)
@@ -422,9 +441,7 @@ def test_the_claims_of_the_tiny_report(tiny_report):
     sum(bool(e['fell']) for e in hills) / len(hills)
   )
   assert fell['higher_is_better'] is False
-  flat = by_case[
-    (campaign_report.RAHME_FLAT, 'Ours (ARS + Bezier) (flat -> flat)')
-  ]
+  flat = by_case[(campaign_report.FIG5, 'Ours (ARS + Bezier) (flat -> flat)')]
   assert flat['verdict'] == verdicts.PENDING
   assert flat['text'] == 'pending (0 of 2 seeds)'
   assert flat['ours']['n'] == 1  # Seed 1 is cut off: not pooled.
@@ -519,7 +536,7 @@ def test_a_report_with_finished_ppo_runs(tmp_path):
   (claim,) = [
     c
     for c in data['claims']
-    if c['claim'] == campaign_report.PPO
+    if c['claim'] == campaign_report.FIG5
     and c['theirs_side'] == 'PPO-end (flat -> flat)'
   ]
   assert claim['verdict'] != verdicts.PENDING

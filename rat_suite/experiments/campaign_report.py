@@ -398,6 +398,9 @@ benchmark ... our method outperforms this benchmark in all scenarios"
 (docs/readings.md); its Fig. 5 draws the gait's advance on each scene as
 well, a lower bar on the obstacle scenes."""
 STABILITY = 'stability: ours steadier than Rahme et al. on flat'
+FIG5 = 'Fig. 5: ours ahead of every method in every scene'
+FIG5_BASELINES = ('rahme', 'ars_end', 'ars_pos', 'ppo_end', 'ppo_pos')
+"""The methods Fig. 5 sets against ours on each scene."""
 
 
 def _table5_claim(group: str, scene: str) -> Claim:
@@ -419,14 +422,6 @@ def _claims() -> tuple[Claim, ...]:
   claims = [
     _table5_claim(RAHME_RANDOM, RANDOM),
     _table5_claim(RAHME_FLAT, 'flat'),
-    Claim(
-      RAHME_FLAT,
-      'advance_distance',
-      Side('ours', 'flat', 'flat'),
-      Side('rahme', 'flat', 'flat'),
-      paper=(paper_numbers.TABLE4['flat']['flat'], None),
-      source='Fig. 5 flat panel; Table IV',
-    ),
   ]
   # Table V's obstacle scenes where the paper has ours ahead (on logs it
   # has Rahme et al. ahead: 0.844 against 0.732 m), and its Rahme et al.
@@ -498,17 +493,32 @@ def _claims() -> tuple[Claim, ...]:
         source='Fig. 5 and its text',
       )
     )
-  for task in paper.PPO_TASKS:
-    for ppo in ('ppo_end', 'ppo_pos'):
+  # Fig. 5: "our method outperforms ... in all scenarios": ours against
+  # each baseline trained and tested on each scene, by the final advance of
+  # each run's policy (ARS: the validation-best; PPO: the last).
+  for scene in SCENES:
+    for baseline in FIG5_BASELINES:
       claims.append(
         Claim(
-          PPO,
+          FIG5,
           'advance_distance',
-          Side('ours', task, task),
-          Side(ppo, task, task),
-          source='Fig. 5 (curves only)',
+          Side('ours', scene, scene),
+          Side(baseline, scene, scene),
+          paper=(paper_numbers.TABLE4[scene][scene], None),
+          source='Fig. 5',
         )
       )
+  # PPO on 'random' (not a panel of Fig. 5; the flat ones are above).
+  for ppo in ('ppo_end', 'ppo_pos'):
+    claims.append(
+      Claim(
+        PPO,
+        'advance_distance',
+        Side('ours', RANDOM, RANDOM),
+        Side(ppo, RANDOM, RANDOM),
+        source='Fig. 5 (curves only)',
+      )
+    )
   return tuple(claims)
 
 
