@@ -692,6 +692,19 @@ def test_the_cells_beyond_the_paper_are_reported_apart(tmp_path):
   text = pathlib.Path(report_dir, campaign_report.REPORT_NAME).read_text()
   assert '**Beyond the paper**' in text
   assert f'twin `{authors_twin}`' in text
+  # The curriculum runs' levels per epoch, from their progress.csv.
+  with open(os.path.join(report_dir, 'curriculum', 'curriculum.json')) as f:
+    levels = json.load(f)
+  assert [(r['task'], r['seed']) for r in levels['runs']] == [
+    ('logs', 0),
+    ('logs', 1),
+  ]
+  first = levels['runs'][0]
+  assert first['epochs'] == [1, 2] and first['heights'][0] == 0.01
+  assert os.path.exists(
+    os.path.join(report_dir, 'curriculum', 'curriculum.png')
+  )
+  assert "**The curriculum runs' levels**" in text
 
 
 def test_a_crossing_counts_only_on_course(tmp_path, monkeypatch):

@@ -33,11 +33,13 @@ from collections.abc import Sequence
 import dataclasses
 import datetime
 import functools
+import math
 import os
 from typing import Any
 
 import numpy as np
 
+from rat_suite.arenas import random_prisms
 from rat_suite.arenas import scenes
 from rat_suite.common import run_files
 from rat_suite.common import stops
@@ -313,6 +315,60 @@ def curves_result(
     'figure': lambda path: figures.training_curves(
       curves, {}, path, labels=labels, colors=colors
     ),
+  }
+
+
+CURRICULUM_METHOD = 'ours_curriculum'
+
+
+def curriculum_result(
+  ctx: paper.Context, states: dict[runs_lib.RunSpec, RunState]
+) -> dict[str, Any] | None:
+  """Each finished curriculum run's level per epoch (its progress.csv): the
+  obstacle height it trained at and the share of rollouts that passed;
+  None when none is finished."""
+  chosen = [s for s in states if s.method == CURRICULUM_METHOD]
+  finished, _ = split(chosen, states)
+  if not finished:
+    return None
+  trainer = methods_lib.get(CURRICULUM_METHOD).trainer
+  assert trainer is not None  # A trained method.
+  runs: list[dict[str, Any]] = []
+  rows: list[dict[str, Any]] = []
+  for spec in finished:
+    progress = trainer.progress(runs_lib.run_dir(ctx.root, spec))
+    epochs = [int(e) + 1 for e in progress['epoch']]
+    heights = [float(h) for h in progress['curriculum_value']]
+    passed = [float(x) for x in progress['curriculum_passed']]
+    runs.append(
+      dict(task=spec.task, seed=spec.seed, epochs=epochs, heights=heights)
+    )
+    rows += [
+      dict(task=spec.task, seed=spec.seed, epoch=e, height_m=h, passed=x)
+      for e, h, x in zip(epochs, heights, passed)
+    ]
+  scene_heights = {
+    'logs': float(scenes.Logs().proud_heights.max()),
+    RANDOM: float(random_prisms.DEFAULT_MAX_HEIGHT),
+  }
+  summary = [
+    dict(
+      task=r['task'],
+      seed=r['seed'],
+      top_height_m=max(r['heights']),
+      last_height_m=r['heights'][-1],
+      epochs_at_or_above_scene=sum(
+        h >= scene_heights.get(r['task'], math.inf) - 1e-12
+        for h in r['heights']
+      ),
+    )
+    for r in runs
+  ]
+  return {
+    'runs': runs,
+    'summary': summary,
+    'rows': rows,
+    'figure': lambda path: figures.curriculum_levels(runs, path, scene_heights),
   }
 
 
@@ -950,6 +1006,25 @@ def write_report(
       'drawn).\n\n'
       + curves_table(curves, protocol.num_epochs)
       + f'\n\nFigure: `{os.path.join(report_dir, "curves", "curves.png")}`.',
+    )
+  curriculum = curriculum_result(ctx, states)
+  if curriculum is not None:
+    summary_rows = curriculum['summary']
+    write_result(
+      os.path.join(report_dir, 'curriculum'), 'curriculum', curriculum
+    )
+    blocks.append(
+      "**The curriculum runs' levels** (the tallest obstacles each epoch "
+      'trained at; the scene as designed: 3 cm logs, 1 cm prisms).\n\n'
+      "| run | top height (cm) | last (cm) | epochs at the scene's height or "
+      'above |\n| --- | --- | --- | --- |\n'
+      + '\n'.join(
+        f'| ours_curriculum/{r["task"]}/seed_{r["seed"]} | '
+        f'{100 * r["top_height_m"]:.1f} | {100 * r["last_height_m"]:.1f} | '
+        f'{r["epochs_at_or_above_scene"]} |'
+        for r in summary_rows
+      )
+      + f'\n\nFigure: `{os.path.join(report_dir, "curriculum", "curriculum.png")}`.'
     )
   claims = claim_rows(ctx, states, rule)
   writers.write_csv(

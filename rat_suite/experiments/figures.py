@@ -358,3 +358,45 @@ def ablation_bars(rows: Sequence[Mapping[str, Any]], path: str) -> None:
     ax.grid(alpha=0.3, axis='x')
   axes[-1, 0].set_xlabel("advance on the 'random' test terrains (m)")
   _save(figure, path)
+
+
+def curriculum_levels(
+  runs: Sequence[Mapping[str, Any]],
+  path: str,
+  scene_heights: Mapping[str, float],
+) -> None:
+  """Each curriculum run's obstacle height (cm) against epoch, one line per
+  seed, a panel per training task; the scene's own height dotted.
+
+  Args:
+    runs: Dicts of task, seed, epochs, heights (metres).
+    path: The PNG to write.
+    scene_heights: Task -> the height of its obstacles as designed.
+  """
+  pyplot = _pyplot()
+  tasks = sorted({r['task'] for r in runs})
+  figure, axes = pyplot.subplots(
+    1, len(tasks), figsize=(5 * len(tasks), 3.2), squeeze=False
+  )
+  for ax, task in zip(axes[0], tasks):
+    for run in (r for r in runs if r['task'] == task):
+      ax.step(
+        run['epochs'],
+        100 * np.asarray(run['heights']),
+        where='post',
+        label=f'seed {run["seed"]}',
+        linewidth=1,
+      )
+    if task in scene_heights:
+      ax.axhline(
+        100 * scene_heights[task],
+        color='k',
+        linestyle=':',
+        linewidth=1,
+        label='the scene as designed',
+      )
+    ax.set_title(f'curriculum on {task}')
+    ax.set_xlabel('epoch')
+    ax.set_ylabel('tallest obstacles (cm)')
+    ax.legend(fontsize=7)
+  _save(figure, path)
