@@ -207,27 +207,34 @@ class RatArena(composer.Arena):
     del x, y
     return 0.0
 
+  # Set in `_build` by the scenes that take an obstacle height.
+  _obstacle_height: float | None = None
+  _obstacle_height_limit: float | None = None
+
   @property
   def obstacle_height(self) -> float | None:
     """The height of the scene's tallest obstacles in the coming episodes,
     metres; None: the scene as designed. A terrain curriculum's level
-    (docs/training.md): only scenes with obstacles to raise take one
+    (docs/training.md): on 'logs' the tallest logs' proud height, on
+    'random' the prisms' h_max (in place of `max_height`, drawn or not).
+    Scenes without obstacles to raise take only None
     (`obstacle_height_limit`)."""
-    return None
+    return self._obstacle_height
 
   @obstacle_height.setter
   def obstacle_height(self, height: float | None) -> None:
-    if height is not None:
+    if height is not None and self._obstacle_height_limit is None:
       raise ValueError(
         f'The {type(self).__name__} arena has no obstacle height to set '
         "(scenes that take one: 'logs', 'random')."
       )
+    self._obstacle_height = self._checked_obstacle_height(height)
 
   @property
   def obstacle_height_limit(self) -> float | None:
     """The tallest `obstacle_height` this arena was built for; None: it
     takes none."""
-    return None
+    return self._obstacle_height_limit
 
   def _checked_obstacle_height(self, height) -> float | None:
     """`height` as a float in [0, obstacle_height_limit], or None."""

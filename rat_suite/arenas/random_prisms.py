@@ -321,7 +321,7 @@ class RandomPrisms(floors.RatArena):
         )
     self._max_height = max_height
     self._height_limit = limit
-    self._obstacle_height: float | None = None
+    self._obstacle_height_limit = limit
     # Validates every size (ValueError naming the field).
     self._config = PrismConfig(
       tile_length=tile_length,
@@ -400,20 +400,6 @@ class RandomPrisms(floors.RatArena):
   def episode_ground(self) -> Callable[[float, float], float]:
     # The layout is frozen and replaced, never changed, at a new episode.
     return self._layout.height_at
-
-  @property
-  def obstacle_height(self) -> float | None:
-    """h_max of the coming episodes' terrains when set (a curriculum's
-    level), in place of `max_height`, drawn or not; None: `max_height`."""
-    return self._obstacle_height
-
-  @obstacle_height.setter
-  def obstacle_height(self, height: float | None) -> None:
-    self._obstacle_height = self._checked_obstacle_height(height)
-
-  @property
-  def obstacle_height_limit(self) -> float:
-    return self._height_limit
 
   def draw_layout(self, random_state) -> PrismLayout:
     """A terrain drawn from `random_state`: h_max (when it varies), then the

@@ -338,7 +338,7 @@ class Logs(_ObstacleArena):
           f'radius = {self._radius:g}], got {max_proud_height!r}.'
         )
       self._height_limit = float(limit)
-    self._obstacle_height: float | None = None
+    self._obstacle_height_limit = self._height_limit
     built = np.where(self._tall, self._height_limit, proud)
     self._ground = _LogsGround(
       self._axes_x, built - self._radius, self._radius, self._length / 2
@@ -373,20 +373,6 @@ class Logs(_ObstacleArena):
 
   @property
   def max_ground_height(self) -> float:
-    return self._height_limit
-
-  @property
-  def obstacle_height(self) -> float | None:
-    """The tallest logs' proud height in the coming episodes (a
-    curriculum's level), metres; None: `proud_heights` as designed."""
-    return self._obstacle_height
-
-  @obstacle_height.setter
-  def obstacle_height(self, height: float | None) -> None:
-    self._obstacle_height = self._checked_obstacle_height(height)
-
-  @property
-  def obstacle_height_limit(self) -> float:
     return self._height_limit
 
   def episode_proud_heights(self) -> np.ndarray:
