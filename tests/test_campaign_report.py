@@ -14,6 +14,7 @@ import test_reproduce
 from rat_suite import evaluation
 from rat_suite import training
 from rat_suite.experiments import campaign_report
+from rat_suite.experiments import claims
 from rat_suite.experiments import methods
 from rat_suite.experiments import protocol as protocol_lib
 from rat_suite.experiments import results_page
@@ -163,7 +164,7 @@ def test_ahead_of_a_fixed_reference_by_hand():
 
 def test_the_claims_use_campaign_runs_and_the_paper_s_numbers():
   specs = set(campaign_report.campaign_specs((0, 1, 2)))
-  for claim in campaign_report.CLAIMS:
+  for claim in claims.CLAIMS:
     assert not claim.ours.fixed
     for side in (claim.ours, claim.theirs):
       if side.fixed:  # Nothing to train: a fixed policy, no run.
@@ -172,24 +173,24 @@ def test_the_claims_use_campaign_runs_and_the_paper_s_numbers():
       assert runs.RunSpec(side.method, side.trained_on, 0) in specs
   for table in campaign_report.TABLES:
     assert set(table.specs((0, 1, 2))) <= specs, table.name
-  groups = {c.group for c in campaign_report.CLAIMS}
+  groups = {c.group for c in claims.CLAIMS}
   assert groups == {
-    campaign_report.RAHME_RANDOM,
-    campaign_report.RAHME_FLAT,
-    campaign_report.RAHME_OBSTACLES,
-    campaign_report.PPO,
-    campaign_report.TRANSFER,
-    campaign_report.STABILITY,
-    campaign_report.IN_SCENE,
-    campaign_report.BEZIER,
-    campaign_report.FIG5,
+    claims.RAHME_RANDOM,
+    claims.RAHME_FLAT,
+    claims.RAHME_OBSTACLES,
+    claims.PPO,
+    claims.TRANSFER,
+    claims.STABILITY,
+    claims.IN_SCENE,
+    claims.BEZIER,
+    claims.FIG5,
   }
   # Fig. 5: ours against each of five methods on each of four scenes, each
   # trained and tested there, beside Table IV's diagonal.
   fig5 = [
     (c.ours.describe(), c.theirs.method, c.paper)
-    for c in campaign_report.CLAIMS
-    if c.group == campaign_report.FIG5
+    for c in claims.CLAIMS
+    if c.group == claims.FIG5
   ]
   assert len(fig5) == 20
   assert fig5[0] == (
@@ -205,8 +206,8 @@ def test_the_claims_use_campaign_runs_and_the_paper_s_numbers():
   # Table IV: each scene's diagonal against the three trained elsewhere.
   in_scene = [
     (c.ours.trained_on, c.theirs.trained_on, c.ours.tested_on, c.paper)
-    for c in campaign_report.CLAIMS
-    if c.group == campaign_report.IN_SCENE
+    for c in claims.CLAIMS
+    if c.group == claims.IN_SCENE
   ]
   assert len(in_scene) == 12
   assert all(o == t for o, _, t, _ in in_scene)
@@ -214,22 +215,20 @@ def test_the_claims_use_campaign_runs_and_the_paper_s_numbers():
   assert ('flat', 'hills', 'flat', (2.637, 0.882)) in in_scene
   bezier = [
     (c.ours.describe(), c.theirs.describe())
-    for c in campaign_report.CLAIMS
-    if c.group == campaign_report.BEZIER
+    for c in claims.CLAIMS
+    if c.group == claims.BEZIER
   ]
   assert bezier[-1] == (
     'Ours (ARS + Bezier) (logs -> logs)',
     'Pure Bezier (untrained, on flat)',
   )
   assert len(bezier) == 4
-  (random,) = [
-    c for c in campaign_report.CLAIMS if c.group == campaign_report.RAHME_RANDOM
-  ]
+  (random,) = [c for c in claims.CLAIMS if c.group == claims.RAHME_RANDOM]
   assert random.paper == (1.344, 1.116) and random.measure == 'max_advance'
   obstacles = [
     (c.measure, c.ours.tested_on, c.paper, c.higher_is_better)
-    for c in campaign_report.CLAIMS
-    if c.group == campaign_report.RAHME_OBSTACLES
+    for c in claims.CLAIMS
+    if c.group == claims.RAHME_OBSTACLES
   ]
   # Where the paper has ours ahead (not logs: Rahme et al. 0.844 m there),
   # and Rahme et al.'s fall on the hills.
@@ -238,9 +237,7 @@ def test_the_claims_use_campaign_runs_and_the_paper_s_numbers():
     ('max_advance', 'hills', (0.8852, 'fall down'), True),
     ('fell', 'hills', (None, 'fall down'), False),
   ]
-  stability = [
-    c for c in campaign_report.CLAIMS if c.group == campaign_report.STABILITY
-  ]
+  stability = [c for c in claims.CLAIMS if c.group == claims.STABILITY]
   assert len(stability) == 8 and not any(c.higher_is_better for c in stability)
   assert stability[0].paper == (0.181, 0.252)  # Trained on flat, offset.
 
@@ -403,7 +400,7 @@ def test_the_claims_of_the_tiny_report(tiny_report):
   root, report_dir, data, _ = tiny_report
   by_case = {(c['claim'], c['ours_side']): c for c in data['claims']}
   on_random = by_case[
-    (campaign_report.RAHME_RANDOM, 'Ours (ARS + Bezier) (random -> random)')
+    (claims.RAHME_RANDOM, 'Ours (ARS + Bezier) (random -> random)')
   ]
   # Both seeds of both sides: a verdict by the 2-seed rule, from the seeds'
   # own test means.
@@ -430,7 +427,7 @@ def test_the_claims_of_the_tiny_report(tiny_report):
   (fell,) = [
     c
     for c in data['claims']
-    if c['claim'] == campaign_report.RAHME_OBSTACLES and c['measure'] == 'fell'
+    if c['claim'] == claims.RAHME_OBSTACLES and c['measure'] == 'fell'
   ]
   with open(
     os.path.join(report_dir, 'cache/runs/rahme/random/seed_1/test/hills.json')
@@ -441,12 +438,12 @@ def test_the_claims_of_the_tiny_report(tiny_report):
     sum(bool(e['fell']) for e in hills) / len(hills)
   )
   assert fell['higher_is_better'] is False
-  flat = by_case[(campaign_report.FIG5, 'Ours (ARS + Bezier) (flat -> flat)')]
+  flat = by_case[(claims.FIG5, 'Ours (ARS + Bezier) (flat -> flat)')]
   assert flat['verdict'] == verdicts.PENDING
   assert flat['text'] == 'pending (0 of 2 seeds)'
   assert flat['ours']['n'] == 1  # Seed 1 is cut off: not pooled.
   assert 'ours/flat/seed_1 (1/2 epochs)' in flat['pending']
-  assert sum(data['verdicts'].values()) == len(campaign_report.CLAIMS)
+  assert sum(data['verdicts'].values()) == len(claims.CLAIMS)
   text = pathlib.Path(report_dir, campaign_report.REPORT_NAME).read_text()
   assert text.startswith('# The paper-length campaign')
   assert '**4 of 4 runs finished.**' in text
@@ -464,7 +461,7 @@ def test_the_claims_of_the_tiny_report(tiny_report):
     f'{on_random["degrees_of_freedom"]:.1f} df)'
   )
   assert threshold in text
-  assert f'**Comparisons** ({len(campaign_report.CLAIMS)}: ' in text
+  assert f'**Comparisons** ({len(claims.CLAIMS)}: ' in text
   assert '`compared` (Tables V and VI; Fig. 5, flat panel): 5 of 8' in text
   assert 'the command' in pathlib.Path(report_dir, 'README.md').read_text()
   (twin,) = data['twin_fingerprints']
@@ -472,7 +469,7 @@ def test_the_claims_of_the_tiny_report(tiny_report):
     text
   )
   (csv,) = [p for p in pathlib.Path(report_dir).glob('claims.csv')]
-  assert csv.read_text().count('\n') == len(campaign_report.CLAIMS) + 1
+  assert csv.read_text().count('\n') == len(claims.CLAIMS) + 1
 
 
 def test_a_rerun_measures_nothing_and_the_results_page_shows_it(
@@ -510,7 +507,7 @@ def test_no_finished_run_no_table(tmp_path):
     log=lambda _: None,
   )
   assert all(v is None for v in data['tables'].values())
-  assert data['verdicts'][verdicts.PENDING] == len(campaign_report.CLAIMS)
+  assert data['verdicts'][verdicts.PENDING] == len(claims.CLAIMS)
   text = (tmp_path / 'report' / campaign_report.REPORT_NAME).read_text()
   assert '**0 of 8 runs finished.** Not started: ours/flat/seed_{0,1}' in text
   assert 'Not computed yet.' in text
@@ -536,7 +533,7 @@ def test_a_report_with_finished_ppo_runs(tmp_path):
   (claim,) = [
     c
     for c in data['claims']
-    if c['claim'] == campaign_report.FIG5
+    if c['claim'] == claims.FIG5
     and c['theirs_side'] == 'PPO-end (flat -> flat)'
   ]
   assert claim['verdict'] != verdicts.PENDING
@@ -564,7 +561,7 @@ def test_a_report_with_finished_ppo_runs(tmp_path):
   (bezier,) = [
     c
     for c in data['claims']
-    if c['claim'] == campaign_report.BEZIER
+    if c['claim'] == claims.BEZIER
     and c['ours_side'] == 'Ours (ARS + Bezier) (flat -> flat)'
   ]
   with open(
@@ -612,17 +609,17 @@ def test_the_logs_probe_is_reported_apart(tmp_path):
   data = campaign_report.write_report(
     root, TINY, report_dir, 'the command', RULE, log=lambda _: None
   )
-  assert sum(data['verdicts'].values()) == len(campaign_report.CLAIMS)
+  assert sum(data['verdicts'].values()) == len(claims.CLAIMS)
   (paper_twin,) = data['twin_fingerprints']
   (probe_twin,) = data['probe_twin_fingerprints']
   assert paper_twin != probe_twin
   rows = {r['measure']: r for r in data['probe_claims']}
   assert set(rows) == {
     'max_advance',
-    campaign_report.PAST_FIRST_3CM_LOG,
-    campaign_report.PAST_ALL_3CM_LOGS,
+    claims.PAST_FIRST_3CM_LOG,
+    claims.PAST_ALL_3CM_LOGS,
   }
-  crossed = rows[campaign_report.PAST_FIRST_3CM_LOG]
+  crossed = rows[claims.PAST_FIRST_3CM_LOG]
   assert crossed['verdict'] != verdicts.PENDING
   assert crossed['ours_side'] == 'Ours, ideal servo (probe) (logs -> logs)'
   with open(
@@ -666,22 +663,22 @@ def test_the_cells_beyond_the_paper_are_reported_apart(tmp_path):
   data = campaign_report.write_report(
     root, TINY, report_dir, 'the command', RULE, log=lambda _: None
   )
-  assert sum(data['verdicts'].values()) == len(campaign_report.CLAIMS)
+  assert sum(data['verdicts'].values()) == len(claims.CLAIMS)
   rows = data['beyond_claims']
-  assert len(rows) == len(campaign_report.BEYOND_CLAIMS)
+  assert len(rows) == len(claims.BEYOND_CLAIMS)
   on_logs = [
     r
     for r in rows
-    if r['claim'] == campaign_report.CURRICULUM_LOGS
+    if r['claim'] == claims.CURRICULUM_LOGS
     and r['theirs_side'] == 'Ours (ARS + Bezier) (logs -> logs)'
   ]
   assert [r['measure'] for r in on_logs] == [
     'advance_distance',
     'max_advance',
-    campaign_report.PAST_ALL_3CM_LOGS,
+    claims.PAST_ALL_3CM_LOGS,
   ]
   assert all(r['verdict'] != verdicts.PENDING for r in on_logs)
-  authors = [r for r in rows if r['claim'] == campaign_report.AUTHORS_SERVO]
+  authors = [r for r in rows if r['claim'] == claims.AUTHORS_SERVO]
   assert authors[0]['paper_ours'] == 1.932  # Table IV's logs diagonal.
   assert authors[0]['verdict'] != verdicts.PENDING
   assert authors[1]['verdict'] == verdicts.PENDING  # No flat runs.
@@ -719,8 +716,8 @@ def test_a_crossing_counts_only_on_course(tmp_path, monkeypatch):
   ]
   monkeypatch.setattr(campaign_report.paper, 'measured', lambda *args: episodes)
   for measure in (
-    campaign_report.PAST_FIRST_3CM_LOG,
-    campaign_report.PAST_ALL_3CM_LOGS,
+    claims.PAST_FIRST_3CM_LOG,
+    claims.PAST_ALL_3CM_LOGS,
   ):
     value = campaign_report._seed_value(None, 'ours', None, 'logs', measure)  # pylint: disable=protected-access
     assert value == pytest.approx(1 / 5)
@@ -730,10 +727,10 @@ def test_the_logs_crossing_threshold_by_hand():
   # The first 3 cm log's bump ends 0.75 + sqrt(0.1^2 - 0.07^2) = 0.8214 m
   # ahead of the start; the hind feet stand under the hind hips, 0.060 m
   # behind the torso: all four feet are past it at 0.8814 m of advance.
-  assert campaign_report.logs_cleared_m() == pytest.approx(
+  assert claims.logs_cleared_m() == pytest.approx(
     0.75 + np.sqrt(0.1**2 - 0.07**2) + 0.060, abs=1e-9
   )
   # The last one's axis is 1.2 m: 1.2 + 0.0714 + 0.060 = 1.3314 m.
-  assert campaign_report.all_logs_cleared_m() == pytest.approx(
+  assert claims.all_logs_cleared_m() == pytest.approx(
     1.2 + np.sqrt(0.1**2 - 0.07**2) + 0.060, abs=1e-9
   )

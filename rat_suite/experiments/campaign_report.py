@@ -13,7 +13,7 @@ tables, figures and verdicts that the finished runs give:
   ppo     PPO-end and PPO-pos against ours on flat and 'random';
   curves  the training curves of every ARS run of the campaign, 'random'
           included (Fig. 5 has no 'random' panel);
-  claims  a verdict on each claim these runs test (`CLAIMS`, `verdicts`).
+  claims  a verdict on each claim these runs test (`claims.CLAIMS`, `verdicts`).
 
 Honest about partial cells: a run counts only when it is finished (its
 checkpoint holds the protocol's epochs and no live process holds its lock);
@@ -32,22 +32,19 @@ from collections.abc import Callable
 from collections.abc import Sequence
 import dataclasses
 import datetime
-import functools
 import math
 import os
 from typing import Any
-
-import numpy as np
 
 from rat_suite.arenas import random_prisms
 from rat_suite.arenas import scenes
 from rat_suite.common import run_files
 from rat_suite.common import stops
 from rat_suite.experiments import campaign as campaign_lib
+from rat_suite.experiments import claims as claims_lib
 from rat_suite.experiments import figures
 from rat_suite.experiments import methods as methods_lib
 from rat_suite.experiments import paper
-from rat_suite.experiments import paper_numbers
 from rat_suite.experiments import protocol as protocol_lib
 from rat_suite.experiments import runs as runs_lib
 from rat_suite.experiments import statistics
@@ -394,341 +391,16 @@ def curves_table(data: dict[str, Any], num_epochs: int) -> str:
   return tables._table(header, out)  # pylint: disable=protected-access
 
 
-# ---------------------------------------------------------- the claims --
-@dataclasses.dataclass(frozen=True)
-class Side:
-  """One side of a claim: a method trained on a task, tested on a scene
-  (`trained_on` None for a method with nothing to train: the pure Bezier
-  gait, one fixed policy)."""
-
-  method: str
-  trained_on: str | None
-  tested_on: str
-
-  @property
-  def fixed(self) -> bool:
-    return self.trained_on is None
-
-  def describe(self) -> str:
-    label = methods_lib.get(self.method).label
-    if self.fixed:
-      return f'{label} (untrained, on {self.tested_on})'
-    return f'{label} ({self.trained_on} -> {self.tested_on})'
-
-
-@dataclasses.dataclass(frozen=True)
-class Claim:
-  """A claim of the paper that two sides of the campaign's runs test.
-
-  Attributes:
-    group: The claim, as the report groups it.
-    measure: The measure compared (a key of `statistics.outcome`).
-    ours: The side the paper says is better.
-    theirs: The other side.
-    higher_is_better: False for the stability measures.
-    paper: The paper's values for (ours, theirs), as printed (None where
-      it prints none).
-    source: Where in the paper.
-  """
-
-  group: str
-  measure: str
-  ours: Side
-  theirs: Side
-  higher_is_better: bool = True
-  paper: tuple[float | str | None, float | str | None] = (None, None)
-  source: str = ''
-
-
-RAHME_RANDOM = 'ours ahead of Rahme et al. on random terrain'
-RAHME_FLAT = 'ours ahead of Rahme et al. on flat'
-RAHME_OBSTACLES = 'ours ahead of Rahme et al. over obstacles'
-PPO = 'ours ahead of PPO'
-TRANSFER = 'randomisation transfers'
-IN_SCENE = 'a policy does best on the scene it was trained on'
-BEZIER = 'ours ahead of the pure Bezier benchmark'
-BEZIER_BENCHMARK_SCENE = 'flat'
-"""Where the pure Bezier benchmark is measured. The paper: "we take the
-advance distance of the pure Bezier trajectory in the flat scenario as a
-benchmark ... our method outperforms this benchmark in all scenarios"
-(docs/readings.md); its Fig. 5 draws the gait's advance on each scene as
-well, a lower bar on the obstacle scenes."""
-STABILITY = 'stability: ours steadier than Rahme et al. on flat'
-FIG5 = 'Fig. 5: ours ahead of every method in every scene'
-FIG5_BASELINES = ('rahme', 'ars_end', 'ars_pos', 'ppo_end', 'ppo_pos')
-"""The methods Fig. 5 sets against ours on each scene."""
-
-
-def _table5_claim(group: str, scene: str) -> Claim:
-  """Ours against Rahme et al., both trained on 'random', by Table V's
-  max advance on `scene`."""
-  t5 = paper_numbers.TABLE5[scene]
-  return Claim(
-    group,
-    'max_advance',
-    Side('ours', RANDOM, scene),
-    Side('rahme', RANDOM, scene),
-    paper=(t5['ours'][0], t5['rahme'][0]),
-    source='Table V',
-  )
-
-
-def _claims() -> tuple[Claim, ...]:
-  t5, t6 = paper_numbers.TABLE5, paper_numbers.TABLE6
-  claims = [
-    _table5_claim(RAHME_RANDOM, RANDOM),
-    _table5_claim(RAHME_FLAT, 'flat'),
-  ]
-  # Table V's obstacle scenes where the paper has ours ahead (on logs it
-  # has Rahme et al. ahead: 0.844 against 0.732 m), and its Rahme et al.
-  # "fall down" on the hills: the share of test episodes that fell.
-  claims += [_table5_claim(RAHME_OBSTACLES, s) for s in ('planks', 'hills')]
-  claims.append(
-    Claim(
-      RAHME_OBSTACLES,
-      'fell',
-      Side('ours', RANDOM, 'hills'),
-      Side('rahme', RANDOM, 'hills'),
-      higher_is_better=False,
-      paper=(None, t5['hills']['rahme'][0]),
-      source='Table V',
-    )
-  )
-  # The paper's Table IV: a policy trained on flat falls or strays on the
-  # obstacle scenes; Table V: ours trained on 'random' crosses them all.
-  for scene in ('planks', 'hills', 'logs'):
-    claims.append(
-      Claim(
-        TRANSFER,
-        'advance_distance',
-        Side('ours', RANDOM, scene),
-        Side('ours', 'flat', scene),
-        paper=(None, paper_numbers.TABLE4['flat'][scene]),
-        source='Tables IV and V',
-      )
-    )
-  for trained in paper.TABLE6_TRAINED_ON:
-    for k, measure in enumerate(paper_numbers.TABLE6_MEASURES):
-      claims.append(
-        Claim(
-          STABILITY,
-          measure,
-          Side('ours', trained, 'flat'),
-          Side('rahme', trained, 'flat'),
-          higher_is_better=False,
-          paper=(t6[trained]['ours'][k], t6[trained]['rahme'][k]),
-          source='Table VI',
-        )
-      )
-  # Table IV: "the strategy learned in one scenario is challenging to
-  # transfer to other scenarios": on each scene, the policy trained there
-  # ahead of each trained elsewhere (every column's diagonal is its best).
-  t4 = paper_numbers.TABLE4
-  for tested in SCENES:
-    for trained in SCENES:
-      if trained != tested:
-        claims.append(
-          Claim(
-            IN_SCENE,
-            'advance_distance',
-            Side('ours', tested, tested),
-            Side('ours', trained, tested),
-            paper=(t4[tested][tested], t4[trained][tested]),
-            source='Table IV',
-          )
-        )
-  # Fig. 5's text: ours, trained and tested on each scene, beyond the pure
-  # Bezier gait's advance on flat.
-  for scene in SCENES:
-    claims.append(
-      Claim(
-        BEZIER,
-        'advance_distance',
-        Side('ours', scene, scene),
-        Side(paper.BASELINE, None, BEZIER_BENCHMARK_SCENE),
-        source='Fig. 5 and its text',
-      )
-    )
-  # Fig. 5: "our method outperforms ... in all scenarios": ours against
-  # each baseline trained and tested on each scene, by the final advance of
-  # each run's policy (ARS: the validation-best; PPO: the last).
-  for scene in SCENES:
-    for baseline in FIG5_BASELINES:
-      claims.append(
-        Claim(
-          FIG5,
-          'advance_distance',
-          Side('ours', scene, scene),
-          Side(baseline, scene, scene),
-          paper=(paper_numbers.TABLE4[scene][scene], None),
-          source='Fig. 5',
-        )
-      )
-  # PPO on 'random' (not a panel of Fig. 5; the flat ones are above).
-  for ppo in ('ppo_end', 'ppo_pos'):
-    claims.append(
-      Claim(
-        PPO,
-        'advance_distance',
-        Side('ours', RANDOM, RANDOM),
-        Side(ppo, RANDOM, RANDOM),
-        source='Fig. 5 (curves only)',
-      )
-    )
-  return tuple(claims)
-
-
-CLAIMS = _claims()
-"""Every claim the campaign's cells test, in the order of the cells."""
-
-
-def _past_tall_log_m(which: int) -> float:
-  """How far the torso advances on logs before all four feet are past the
-  tall (3 cm) log `which` (0: the first, -1: the last): where its bump
-  meets the floor again plus how far the hind feet stand behind the torso
-  in the neutral pose (0.060 m). From the scene and the rat as built."""
-  logs = scenes.Logs()
-  tall = np.flatnonzero(logs.proud_heights == logs.proud_heights.max())
-  hind_feet_behind = -min(
-    hip[0] + foot[0]
-    for hip, foot in zip(
-      rat_constants.HIP_POSITIONS, rat_constants.NEUTRAL_FOOT_POSITION
-    )
-  )
-  start_x = logs.start_position[0]
-  return float(logs.bump_ends[tall[which]] + hind_feet_behind - start_x)
-
-
-@functools.cache
-def logs_cleared_m() -> float:
-  """All four feet past the first 3 cm log: its bump ends 0.821 m ahead of
-  the start (axis 0.75 m, radius 0.1 m, 3 cm proud), plus 0.060 m: 0.88 m
-  (docs/results.md, "The 3 cm logs")."""
-  return _past_tall_log_m(0)
-
-
-@functools.cache
-def all_logs_cleared_m() -> float:
-  """All four feet past the last 3 cm log (axis 1.2 m): 1.33 m."""
-  return _past_tall_log_m(-1)
-
-
-def on_course(episode: dict[str, Any]) -> bool:
-  """A test episode that neither fell nor deviated (`metrics`): only such
-  an episode's advance counts as a crossing."""
-  return not episode['fell'] and not episode['deviated']
-
-
-PAST_FIRST_3CM_LOG = 'past_first_3cm_log'
-"""A test episode's 1 when it is `on_course` and its max advance reaches
-`logs_cleared_m()`, else 0: its seed mean is the share of episodes that
-crossed the first 3 cm log on course."""
-PAST_ALL_3CM_LOGS = 'past_all_3cm_logs'
-"""The same past all four 3 cm logs (`all_logs_cleared_m()`)."""
-_CROSSING_DISTANCES = {
-  PAST_FIRST_3CM_LOG: logs_cleared_m,
-  PAST_ALL_3CM_LOGS: all_logs_cleared_m,
-}
-PROBE_LOGS = 'what crossing the 3 cm logs takes'
-
-
-def _probe_claims() -> tuple[Claim, ...]:
-  """The logs probe: ours trained on logs on the ideal servo against ours
-  on NeRmo's, by how far they get and how often they cross."""
-  return tuple(
-    Claim(
-      PROBE_LOGS,
-      measure,
-      Side('ours_ideal_servo', 'logs', 'logs'),
-      Side('ours', 'logs', 'logs'),
-      source="campaign cell 'logs_probe'",
-    )
-    for measure in ('max_advance', PAST_FIRST_3CM_LOG, PAST_ALL_3CM_LOGS)
-  )
-
-
-PROBE_CLAIMS = _probe_claims()
-"""Comparisons of the campaign's probe cells: questions about the twin, not
-claims of the paper, so never counted among the paper's verdicts."""
-
-CURRICULUM_LOGS = 'a terrain curriculum climbs the 3 cm logs'
-CURRICULUM_GENERAL = 'the curriculum generalist walks as ours on random'
-AUTHORS_SERVO = "the paper's own actuators walk farther"
-
-
-def _beyond_claims() -> tuple[Claim, ...]:
-  """Beyond the paper (issue 33): ours with a terrain curriculum on NeRmo's
-  servo, and ours on the paper's own actuators, each against ours as the
-  campaign trained it. Never counted among the paper's verdicts."""
-  t4 = paper_numbers.TABLE4
-  claims = [
-    Claim(
-      CURRICULUM_LOGS,
-      measure,
-      Side('ours_curriculum', 'logs', 'logs'),
-      Side('ours', 'logs', 'logs'),
-      source="campaign cell 'curriculum'",
-    )
-    for measure in ('advance_distance', 'max_advance', PAST_ALL_3CM_LOGS)
-  ]
-  claims.append(
-    Claim(
-      CURRICULUM_LOGS,
-      'advance_distance',
-      Side('ours_curriculum', 'logs', 'logs'),
-      Side(paper.BASELINE, None, BEZIER_BENCHMARK_SCENE),
-      source="campaign cell 'curriculum'; the paper's benchmark",
-    )
-  )
-  # Table V's measure on every scene: the generalist should not lose what
-  # ours trained on random walks (the issue: within its seed spread).
-  claims += [
-    Claim(
-      CURRICULUM_GENERAL,
-      'max_advance',
-      Side('ours_curriculum', RANDOM, scene),
-      Side('ours', RANDOM, scene),
-      source="campaign cell 'curriculum'",
-    )
-    for scene in (RANDOM, *SCENES)
-  ]
-  claims += [
-    Claim(
-      AUTHORS_SERVO,
-      'advance_distance',
-      Side('ours_authors_servo', scene, scene),
-      Side('ours', scene, scene),
-      paper=(t4[scene][scene], None),
-      source="campaign cell 'authors_servo'; Table IV's diagonal",
-    )
-    for scene in ('logs', 'flat')
-  ]
-  claims.append(
-    Claim(
-      AUTHORS_SERVO,
-      PAST_ALL_3CM_LOGS,
-      Side('ours_authors_servo', 'logs', 'logs'),
-      Side('ours', 'logs', 'logs'),
-      source="campaign cell 'authors_servo'",
-    )
-  )
-  return tuple(claims)
-
-
-BEYOND_CLAIMS = _beyond_claims()
-"""The comparisons of the cells beyond the paper (`_beyond_claims`)."""
-
-
 def _seed_value(
   ctx: paper.Context, method: str, spec, tested_on: str, measure: str
 ) -> float | None:
   """A seed's mean of `measure` over its test episodes on `tested_on`
   (`spec` None: a fixed method's)."""
   episodes = paper.measured(ctx, method, spec, tested_on)
-  if measure in _CROSSING_DISTANCES:
-    distance = _CROSSING_DISTANCES[measure]()
+  if measure in claims_lib.CROSSING_DISTANCES:
+    distance = claims_lib.CROSSING_DISTANCES[measure]()
     episodes = [
-      {measure: float(on_course(e) and e['max_advance'] >= distance)}
+      {measure: float(claims_lib.on_course(e) and e['max_advance'] >= distance)}
       for e in episodes
     ]
   return statistics.seed_mean(episodes, measure)
@@ -736,7 +408,7 @@ def _seed_value(
 
 def side_values(
   ctx: paper.Context,
-  side: Side,
+  side: claims_lib.Side,
   measure: str,
   states: dict[runs_lib.RunSpec, RunState],
 ) -> tuple[list[float], list[RunState]]:
@@ -762,7 +434,7 @@ def claim_rows(
   ctx: paper.Context,
   states: dict[runs_lib.RunSpec, RunState],
   rule: verdicts.Rule,
-  claims: Sequence[Claim] = CLAIMS,
+  claims: Sequence[claims_lib.Claim] = claims_lib.CLAIMS,
 ) -> list[dict[str, Any]]:
   """Each claim's verdict, with both sides' spreads and the paper's."""
   rows = []
@@ -817,12 +489,16 @@ def measure_name(measure: str) -> str:
   """How the claims table names a measure."""
   if measure == 'fell':
     return 'share of test episodes that fell'
-  if measure in _CROSSING_DISTANCES:
-    which = 'first 3 cm log' if measure == PAST_FIRST_3CM_LOG else '3 cm logs'
+  if measure in claims_lib.CROSSING_DISTANCES:
+    which = (
+      'first 3 cm log'
+      if measure == claims_lib.PAST_FIRST_3CM_LOG
+      else '3 cm logs'
+    )
     return (
       f'share of test episodes on course (neither fell nor deviated) with '
       f'all feet past the {which} (max advance >= '
-      f'{_CROSSING_DISTANCES[measure]():.2f} m)'
+      f'{claims_lib.CROSSING_DISTANCES[measure]():.2f} m)'
     )
   return measure.replace('_', ' ')
 
@@ -1038,11 +714,11 @@ def write_report(
   counts = verdict_counts(claims)
   paper_specs = campaign_specs(protocol.seeds, probes=False)
   twins = twin_fingerprints(ctx, split(paper_specs, states)[0])
-  probe_rows = claim_rows(ctx, states, rule, PROBE_CLAIMS)
+  probe_rows = claim_rows(ctx, states, rule, claims_lib.PROBE_CLAIMS)
   probe_finished = split(cell_specs('logs_probe', protocol.seeds), states)[0]
   probe_twins = twin_fingerprints(ctx, probe_finished)
   blocks.append(_probe_block(probe_rows, probe_twins))
-  beyond_rows = claim_rows(ctx, states, rule, BEYOND_CLAIMS)
+  beyond_rows = claim_rows(ctx, states, rule, claims_lib.BEYOND_CLAIMS)
   beyond_twins = {
     name: twin_fingerprints(
       ctx, split(cell_specs(name, protocol.seeds), states)[0]
@@ -1126,7 +802,7 @@ def _probe_block(rows: Sequence[dict[str, Any]], twins: Sequence[str]) -> str:
   )
   ideal, nermo = rat_constants.IDEAL_SERVO, rat_constants.NERMO_SERVO
   return (
-    f'**Probe: {PROBE_LOGS}** (not a claim of the paper, '
+    f'**Probe: {claims_lib.PROBE_LOGS}** (not a claim of the paper, '
     'not among the verdicts above; cell `logs_probe`, '
     f"{twin}). Ours trained on logs on `servo='ideal'` "
     f'({ideal.force_limit:g} N m, no speed limit, no gear train: '

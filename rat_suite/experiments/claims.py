@@ -1,0 +1,352 @@
+"""The claims the campaign's runs test: a catalogue of comparisons.
+
+A `Claim` compares two `Side`s (a method trained on a task, tested on a
+scene) by one measure; `campaign_report` measures both sides on their test
+episodes and judges each claim by the Welch rule of `verdicts`. Three
+catalogues: `CLAIMS`, the paper's (each with where the paper says it and
+its numbers); `PROBE_CLAIMS`, the logs probe's (a question about the twin);
+`BEYOND_CLAIMS`, the cells beyond the paper (a terrain curriculum, the
+paper's own actuators). The crossing measures of the 3 cm logs are defined
+here too: a crossing counts only on course.
+"""
+
+import dataclasses
+import functools
+from typing import Any
+
+import numpy as np
+
+from rat_suite.arenas import scenes
+from rat_suite.experiments import methods as methods_lib
+from rat_suite.experiments import paper
+from rat_suite.experiments import paper_numbers
+from rat_suite.experiments import protocol as protocol_lib
+from rat_suite.walkers import rat_constants
+
+SCENES = protocol_lib.SCENES
+RANDOM = protocol_lib.RANDOM
+
+
+# ---------------------------------------------------------- the claims --
+@dataclasses.dataclass(frozen=True)
+class Side:
+  """One side of a claim: a method trained on a task, tested on a scene
+  (`trained_on` None for a method with nothing to train: the pure Bezier
+  gait, one fixed policy)."""
+
+  method: str
+  trained_on: str | None
+  tested_on: str
+
+  @property
+  def fixed(self) -> bool:
+    return self.trained_on is None
+
+  def describe(self) -> str:
+    label = methods_lib.get(self.method).label
+    if self.fixed:
+      return f'{label} (untrained, on {self.tested_on})'
+    return f'{label} ({self.trained_on} -> {self.tested_on})'
+
+
+@dataclasses.dataclass(frozen=True)
+class Claim:
+  """A claim of the paper that two sides of the campaign's runs test.
+
+  Attributes:
+    group: The claim, as the report groups it.
+    measure: The measure compared (a key of `statistics.outcome`).
+    ours: The side the paper says is better.
+    theirs: The other side.
+    higher_is_better: False for the stability measures.
+    paper: The paper's values for (ours, theirs), as printed (None where
+      it prints none).
+    source: Where in the paper.
+  """
+
+  group: str
+  measure: str
+  ours: Side
+  theirs: Side
+  higher_is_better: bool = True
+  paper: tuple[float | str | None, float | str | None] = (None, None)
+  source: str = ''
+
+
+RAHME_RANDOM = 'ours ahead of Rahme et al. on random terrain'
+RAHME_FLAT = 'ours ahead of Rahme et al. on flat'
+RAHME_OBSTACLES = 'ours ahead of Rahme et al. over obstacles'
+PPO = 'ours ahead of PPO'
+TRANSFER = 'randomisation transfers'
+IN_SCENE = 'a policy does best on the scene it was trained on'
+BEZIER = 'ours ahead of the pure Bezier benchmark'
+BEZIER_BENCHMARK_SCENE = 'flat'
+"""Where the pure Bezier benchmark is measured. The paper: "we take the
+advance distance of the pure Bezier trajectory in the flat scenario as a
+benchmark ... our method outperforms this benchmark in all scenarios"
+(docs/readings.md); its Fig. 5 draws the gait's advance on each scene as
+well, a lower bar on the obstacle scenes."""
+STABILITY = 'stability: ours steadier than Rahme et al. on flat'
+FIG5 = 'Fig. 5: ours ahead of every method in every scene'
+FIG5_BASELINES = ('rahme', 'ars_end', 'ars_pos', 'ppo_end', 'ppo_pos')
+"""The methods Fig. 5 sets against ours on each scene."""
+
+
+def _table5_claim(group: str, scene: str) -> Claim:
+  """Ours against Rahme et al., both trained on 'random', by Table V's
+  max advance on `scene`."""
+  t5 = paper_numbers.TABLE5[scene]
+  return Claim(
+    group,
+    'max_advance',
+    Side('ours', RANDOM, scene),
+    Side('rahme', RANDOM, scene),
+    paper=(t5['ours'][0], t5['rahme'][0]),
+    source='Table V',
+  )
+
+
+def _claims() -> tuple[Claim, ...]:
+  t5, t6 = paper_numbers.TABLE5, paper_numbers.TABLE6
+  claims = [
+    _table5_claim(RAHME_RANDOM, RANDOM),
+    _table5_claim(RAHME_FLAT, 'flat'),
+  ]
+  # Table V's obstacle scenes where the paper has ours ahead (on logs it
+  # has Rahme et al. ahead: 0.844 against 0.732 m), and its Rahme et al.
+  # "fall down" on the hills: the share of test episodes that fell.
+  claims += [_table5_claim(RAHME_OBSTACLES, s) for s in ('planks', 'hills')]
+  claims.append(
+    Claim(
+      RAHME_OBSTACLES,
+      'fell',
+      Side('ours', RANDOM, 'hills'),
+      Side('rahme', RANDOM, 'hills'),
+      higher_is_better=False,
+      paper=(None, t5['hills']['rahme'][0]),
+      source='Table V',
+    )
+  )
+  # The paper's Table IV: a policy trained on flat falls or strays on the
+  # obstacle scenes; Table V: ours trained on 'random' crosses them all.
+  for scene in ('planks', 'hills', 'logs'):
+    claims.append(
+      Claim(
+        TRANSFER,
+        'advance_distance',
+        Side('ours', RANDOM, scene),
+        Side('ours', 'flat', scene),
+        paper=(None, paper_numbers.TABLE4['flat'][scene]),
+        source='Tables IV and V',
+      )
+    )
+  for trained in paper.TABLE6_TRAINED_ON:
+    for k, measure in enumerate(paper_numbers.TABLE6_MEASURES):
+      claims.append(
+        Claim(
+          STABILITY,
+          measure,
+          Side('ours', trained, 'flat'),
+          Side('rahme', trained, 'flat'),
+          higher_is_better=False,
+          paper=(t6[trained]['ours'][k], t6[trained]['rahme'][k]),
+          source='Table VI',
+        )
+      )
+  # Table IV: "the strategy learned in one scenario is challenging to
+  # transfer to other scenarios": on each scene, the policy trained there
+  # ahead of each trained elsewhere (every column's diagonal is its best).
+  t4 = paper_numbers.TABLE4
+  for tested in SCENES:
+    for trained in SCENES:
+      if trained != tested:
+        claims.append(
+          Claim(
+            IN_SCENE,
+            'advance_distance',
+            Side('ours', tested, tested),
+            Side('ours', trained, tested),
+            paper=(t4[tested][tested], t4[trained][tested]),
+            source='Table IV',
+          )
+        )
+  # Fig. 5's text: ours, trained and tested on each scene, beyond the pure
+  # Bezier gait's advance on flat.
+  for scene in SCENES:
+    claims.append(
+      Claim(
+        BEZIER,
+        'advance_distance',
+        Side('ours', scene, scene),
+        Side(paper.BASELINE, None, BEZIER_BENCHMARK_SCENE),
+        source='Fig. 5 and its text',
+      )
+    )
+  # Fig. 5: "our method outperforms ... in all scenarios": ours against
+  # each baseline trained and tested on each scene, by the final advance of
+  # each run's policy (ARS: the validation-best; PPO: the last).
+  for scene in SCENES:
+    for baseline in FIG5_BASELINES:
+      claims.append(
+        Claim(
+          FIG5,
+          'advance_distance',
+          Side('ours', scene, scene),
+          Side(baseline, scene, scene),
+          paper=(paper_numbers.TABLE4[scene][scene], None),
+          source='Fig. 5',
+        )
+      )
+  # PPO on 'random' (not a panel of Fig. 5; the flat ones are above).
+  for ppo in ('ppo_end', 'ppo_pos'):
+    claims.append(
+      Claim(
+        PPO,
+        'advance_distance',
+        Side('ours', RANDOM, RANDOM),
+        Side(ppo, RANDOM, RANDOM),
+        source='Fig. 5 (curves only)',
+      )
+    )
+  return tuple(claims)
+
+
+CLAIMS = _claims()
+"""Every claim the campaign's cells test, in the order of the cells."""
+
+
+def _past_tall_log_m(which: int) -> float:
+  """How far the torso advances on logs before all four feet are past the
+  tall (3 cm) log `which` (0: the first, -1: the last): where its bump
+  meets the floor again plus how far the hind feet stand behind the torso
+  in the neutral pose (0.060 m). From the scene and the rat as built."""
+  logs = scenes.Logs()
+  tall = np.flatnonzero(logs.proud_heights == logs.proud_heights.max())
+  hind_feet_behind = -min(
+    hip[0] + foot[0]
+    for hip, foot in zip(
+      rat_constants.HIP_POSITIONS, rat_constants.NEUTRAL_FOOT_POSITION
+    )
+  )
+  start_x = logs.start_position[0]
+  return float(logs.bump_ends[tall[which]] + hind_feet_behind - start_x)
+
+
+@functools.cache
+def logs_cleared_m() -> float:
+  """All four feet past the first 3 cm log: its bump ends 0.821 m ahead of
+  the start (axis 0.75 m, radius 0.1 m, 3 cm proud), plus 0.060 m: 0.88 m
+  (docs/results.md, "The 3 cm logs")."""
+  return _past_tall_log_m(0)
+
+
+@functools.cache
+def all_logs_cleared_m() -> float:
+  """All four feet past the last 3 cm log (axis 1.2 m): 1.33 m."""
+  return _past_tall_log_m(-1)
+
+
+def on_course(episode: dict[str, Any]) -> bool:
+  """A test episode that neither fell nor deviated (`metrics`): only such
+  an episode's advance counts as a crossing."""
+  return not episode['fell'] and not episode['deviated']
+
+
+PAST_FIRST_3CM_LOG = 'past_first_3cm_log'
+"""A test episode's 1 when it is `on_course` and its max advance reaches
+`logs_cleared_m()`, else 0: its seed mean is the share of episodes that
+crossed the first 3 cm log on course."""
+PAST_ALL_3CM_LOGS = 'past_all_3cm_logs'
+"""The same past all four 3 cm logs (`all_logs_cleared_m()`)."""
+CROSSING_DISTANCES = {
+  PAST_FIRST_3CM_LOG: logs_cleared_m,
+  PAST_ALL_3CM_LOGS: all_logs_cleared_m,
+}
+PROBE_LOGS = 'what crossing the 3 cm logs takes'
+
+
+def _probe_claims() -> tuple[Claim, ...]:
+  """The logs probe: ours trained on logs on the ideal servo against ours
+  on NeRmo's, by how far they get and how often they cross."""
+  return tuple(
+    Claim(
+      PROBE_LOGS,
+      measure,
+      Side('ours_ideal_servo', 'logs', 'logs'),
+      Side('ours', 'logs', 'logs'),
+      source="campaign cell 'logs_probe'",
+    )
+    for measure in ('max_advance', PAST_FIRST_3CM_LOG, PAST_ALL_3CM_LOGS)
+  )
+
+
+PROBE_CLAIMS = _probe_claims()
+"""Comparisons of the campaign's probe cells: questions about the twin, not
+claims of the paper, so never counted among the paper's verdicts."""
+
+CURRICULUM_LOGS = 'a terrain curriculum climbs the 3 cm logs'
+CURRICULUM_GENERAL = 'the curriculum generalist walks as ours on random'
+AUTHORS_SERVO = "the paper's own actuators walk farther"
+
+
+def _beyond_claims() -> tuple[Claim, ...]:
+  """Beyond the paper (issue 33): ours with a terrain curriculum on NeRmo's
+  servo, and ours on the paper's own actuators, each against ours as the
+  campaign trained it. Never counted among the paper's verdicts."""
+  t4 = paper_numbers.TABLE4
+  claims = [
+    Claim(
+      CURRICULUM_LOGS,
+      measure,
+      Side('ours_curriculum', 'logs', 'logs'),
+      Side('ours', 'logs', 'logs'),
+      source="campaign cell 'curriculum'",
+    )
+    for measure in ('advance_distance', 'max_advance', PAST_ALL_3CM_LOGS)
+  ]
+  claims.append(
+    Claim(
+      CURRICULUM_LOGS,
+      'advance_distance',
+      Side('ours_curriculum', 'logs', 'logs'),
+      Side(paper.BASELINE, None, BEZIER_BENCHMARK_SCENE),
+      source="campaign cell 'curriculum'; the paper's benchmark",
+    )
+  )
+  # Table V's measure on every scene: the generalist should not lose what
+  # ours trained on random walks (the issue: within its seed spread).
+  claims += [
+    Claim(
+      CURRICULUM_GENERAL,
+      'max_advance',
+      Side('ours_curriculum', RANDOM, scene),
+      Side('ours', RANDOM, scene),
+      source="campaign cell 'curriculum'",
+    )
+    for scene in (RANDOM, *SCENES)
+  ]
+  claims += [
+    Claim(
+      AUTHORS_SERVO,
+      'advance_distance',
+      Side('ours_authors_servo', scene, scene),
+      Side('ours', scene, scene),
+      paper=(t4[scene][scene], None),
+      source="campaign cell 'authors_servo'; Table IV's diagonal",
+    )
+    for scene in ('logs', 'flat')
+  ]
+  claims.append(
+    Claim(
+      AUTHORS_SERVO,
+      PAST_ALL_3CM_LOGS,
+      Side('ours_authors_servo', 'logs', 'logs'),
+      Side('ours', 'logs', 'logs'),
+      source="campaign cell 'authors_servo'",
+    )
+  )
+  return tuple(claims)
+
+
+BEYOND_CLAIMS = _beyond_claims()
+"""The comparisons of the cells beyond the paper (`_beyond_claims`)."""
