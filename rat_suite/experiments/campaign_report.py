@@ -593,9 +593,8 @@ def command(
   """The command that writes the report: with the flags of `rule`'s
   thresholds where they are not the defaults."""
   words = [
-    'python -m rat_suite.scripts.campaign',
-    f'--workdir={workdir} --protocol={protocol.name} --report',
-    f'--report_dir={report_dir}',
+    campaign_lib.command(workdir, protocol),
+    f'--report --report_dir={report_dir}',
   ]
   default = verdicts.Rule(seeds=rule.seeds) if rule else None
   for field in ('confidence', 'margin', 'min_difference'):
