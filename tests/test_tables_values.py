@@ -915,7 +915,7 @@ def test_an_unknown_block_names_the_known_ones():
   assert message.startswith(
     "Unknown results block 'tiny/table9'; experiments: "
   )
-  assert message.endswith(', paper_vs_ours, report.')
+  assert message.endswith(', paper_vs_ours, report, headline.')
   assert re.search(r'experiments: fig5, .*table4, ', message)
 
 

@@ -304,8 +304,7 @@ def curves_result(
       rows += curve_rows
   if not curves:
     return None
-  labels = {name: f'{m.label}' for name, m in methods_lib.METHODS.items()}
-  colors = {name: m.color for name, m in methods_lib.METHODS.items()}
+  labels, colors = methods_lib.labels(), methods_lib.colors()
   return {
     'curves': curves,
     'rows': rows,
@@ -373,7 +372,7 @@ def curves_table(data: dict[str, Any], num_epochs: int) -> str:
   """Each curve's seeds and its maximum advance at the first epoch, a tenth,
   half and all of `num_epochs` (m, mean ± std over finished seeds; the
   curves of finished runs are all `num_epochs` long)."""
-  labels = {name: m.label for name, m in methods_lib.METHODS.items()}
+  labels = methods_lib.labels()
   marks = sorted({1, max(1, num_epochs // 10), max(1, num_epochs // 2)})
   marks += [num_epochs] if marks[-1] != num_epochs else []
   out = []
@@ -388,7 +387,7 @@ def curves_table(data: dict[str, Any], num_epochs: int) -> str:
       ]
     )
   header = ['method', 'trained on', 'seeds'] + [f'epoch {e}' for e in marks]
-  return tables._table(header, out)  # pylint: disable=protected-access
+  return tables.markdown_table(header, out)
 
 
 def _seed_value(
@@ -471,7 +470,7 @@ def claim_rows(
 
 
 def _value(value, digits: int = 3) -> str:
-  return tables._number(value, digits)  # pylint: disable=protected-access
+  return tables.number(value, digits)
 
 
 def _spread_text(s: dict[str, Any], fixed: bool = False) -> str:
@@ -528,7 +527,7 @@ def claims_table(rows: Sequence[dict[str, Any]]) -> str:
         f'**{r["text"]}**',
       ]
     )
-  return tables._table(  # pylint: disable=protected-access
+  return tables.markdown_table(
     [
       'claim',
       'measure',

@@ -18,6 +18,7 @@ from rat_suite.experiments import methods as methods_lib
 from rat_suite.experiments import paper_numbers
 from rat_suite.experiments import protocol as protocol_lib
 from rat_suite.experiments import statistics
+from rat_suite.experiments import tables
 
 _METHOD_ORDER = ('ours', 'rahme', 'ars_end', 'ars_pos', 'ppo_end', 'ppo_pos')
 
@@ -74,13 +75,10 @@ def _scene_table(folder: str) -> str | None:
   scenes = protocol_lib.SCENES
   shown = [m for m in _METHOD_ORDER if any((m, s) in found for s in scenes)]
   labels = [methods_lib.get(m).label for m in shown] + ['pure Bezier']
-  lines = [
-    '| scene | ' + ' | '.join(labels) + ' |',
-    '| --- |' + ' --- |' * len(labels),
-  ]
   baseline = fig5.get('baseline', {}).get('by_task', {})
+  rows = []
   for scene in scenes:
-    row = [
+    row = [scene] + [
       cell(
         found.get((m, scene)),
         paper_numbers.TABLE4[scene][scene] if m == 'ours' else None,
@@ -89,8 +87,8 @@ def _scene_table(folder: str) -> str | None:
     ]
     bezier = baseline.get(scene)
     row.append('' if bezier is None else f'{bezier["mean"]:.2f}')
-    lines.append(f'| {scene} | ' + ' | '.join(row) + ' |')
-  return '\n'.join(lines)
+    rows.append(row)
+  return tables.markdown_table(['scene', *labels], rows)
 
 
 def _table5(folder: str) -> str | None:
@@ -100,19 +98,16 @@ def _table5(folder: str) -> str | None:
   rows = {(r['tested_on'], r['method']): r for r in table5['rows']}
   shown = [m for m in _METHOD_ORDER if any(k[1] == m for k in rows)]
   labels = [methods_lib.get(m).label for m in shown]
-  lines = [
-    '| tested on | ' + ' | '.join(labels) + ' |',
-    '| --- |' + ' --- |' * len(labels),
-  ]
+  lines = []
   for scene in (protocol_lib.RANDOM, *protocol_lib.SCENES):
-    row = []
+    row = [scene]
     for m in shown:
       r = rows.get((scene, m))
       row.append(
         '' if r is None else cell(r['max_advance'], r['paper_max_advance'])
       )
-    lines.append(f'| {scene} | ' + ' | '.join(row) + ' |')
-  return '\n'.join(lines)
+    lines.append(row)
+  return tables.markdown_table(['tested on', *labels], lines)
 
 
 def _verdicts(folder: str) -> str | None:

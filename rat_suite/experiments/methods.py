@@ -520,6 +520,16 @@ register(
 )
 
 
+def labels() -> dict[str, str]:
+  """Each method's name in tables and figures, by its short name."""
+  return {name: m.label for name, m in METHODS.items()}
+
+
+def colors() -> dict[str, str]:
+  """Each method's matplotlib colour in every figure, by its short name."""
+  return {name: m.color for name, m in METHODS.items()}
+
+
 def get(name: str) -> Method:
   """The named method; a ValueError lists the names."""
   if name not in METHODS:

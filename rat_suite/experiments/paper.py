@@ -273,8 +273,8 @@ def fig5(ctx: Context, specs: Runs) -> dict[str, Any]:
       curves,
       {t: b['mean'] for t, b in baselines.items()},
       path,
-      labels=_labels(),
-      colors=_colors(),
+      labels=methods_lib.labels(),
+      colors=methods_lib.colors(),
     ),
   }
 
@@ -332,7 +332,12 @@ def table5(ctx: Context, specs: Runs) -> dict[str, Any]:
   return {
     'rows': rows,
     'figure': lambda path: figures.obstacle_bars(
-      rows, TABLE5_SCENES, COMPARED, path, labels=_labels(), colors=_colors()
+      rows,
+      TABLE5_SCENES,
+      COMPARED,
+      path,
+      labels=methods_lib.labels(),
+      colors=methods_lib.colors(),
     ),
   }
 
@@ -355,8 +360,8 @@ def table6(ctx: Context, specs: Runs) -> dict[str, Any]:
       rows,
       paper_numbers.TABLE6_MEASURES,
       path,
-      labels=_labels(),
-      colors=_colors(),
+      labels=methods_lib.labels(),
+      colors=methods_lib.colors(),
     ),
   }
 
@@ -545,8 +550,8 @@ def ppo(ctx: Context, specs: Runs) -> dict[str, Any]:
       curves,
       {},
       path,
-      labels=_labels(),
-      colors=_colors(),
+      labels=methods_lib.labels(),
+      colors=methods_lib.colors(),
       x_key='steps',
       log_x=max(budget, ppo_budget) >= 10 * min(budget, ppo_budget),
     ),
@@ -620,14 +625,6 @@ def _terrain_profile(task: str, paths) -> tuple[np.ndarray, np.ndarray]:
   heights = np.array([env.task.arena.ground_height(x, 0.036) for x in xs])
   env.close()
   return xs, heights
-
-
-def _labels() -> dict[str, str]:
-  return {name: m.label for name, m in methods_lib.METHODS.items()}
-
-
-def _colors() -> dict[str, str]:
-  return {name: m.color for name, m in methods_lib.METHODS.items()}
 
 
 # ----------------------------------------------------------- the table --

@@ -25,7 +25,9 @@ def load(
     return json.load(f)
 
 
-def _number(value, digits: int = 3, scale: float = 1.0) -> str:
+def number(value, digits: int = 3, scale: float = 1.0) -> str:
+  """A table's number: '-' for None, text as it is, else `digits` decimals
+  of value * scale."""
   if value is None:
     return '-'
   if isinstance(value, str):
@@ -46,9 +48,9 @@ def cell(
       outcome['falls'] if label == statistics.FALL else outcome['deviations']
     )
     return f'{label} ({count}/{outcome["episodes"]})'
-  text = _number(label, digits, scale)
+  text = number(label, digits, scale)
   if outcome.get('std_over_seeds') is not None and outcome['seeds'] > 1:
-    text += f' ± {_number(outcome["std_over_seeds"], digits, scale)}'
+    text += f' ± {number(outcome["std_over_seeds"], digits, scale)}'
   notes = []
   if outcome['falls']:
     notes.append(f'{outcome["falls"]}/{outcome["episodes"]} fell')
@@ -57,7 +59,8 @@ def cell(
   return text + (f' ({", ".join(notes)})' if notes else '')
 
 
-def _table(header: list[str], rows: list[list[str]]) -> str:
+def markdown_table(header: list[str], rows: list[list[str]]) -> str:
+  """A Markdown table of `header` and `rows` (lists of cell texts)."""
   lines = [
     '| ' + ' | '.join(header) + ' |',
     '|' + '|'.join(' --- ' for _ in header) + '|',
@@ -103,12 +106,8 @@ def twin_line(data: dict[str, Any]) -> str:
   return 'Twins (mixed): ' + ', '.join(f'`{f}`' for f in found) + '.'
 
 
-def _labels() -> dict[str, str]:
-  return {name: m.label for name, m in methods.METHODS.items()}
-
-
 def fig5(data: dict[str, Any]) -> str:
-  labels = _labels()
+  labels = methods.labels()
   scenes = list(dict.fromkeys(e['task'] for e in data['end_points']))
   names = list(dict.fromkeys(e['method'] for e in data['end_points']))
   rows = []
@@ -127,8 +126,8 @@ def fig5(data: dict[str, Any]) -> str:
         row.append('-')
         continue
       row.append(
-        f'{_number(e["final_max_advance_mean"])} ± '
-        f'{_number(e["final_max_advance_std"])} / '
+        f'{number(e["final_max_advance_mean"])} ± '
+        f'{number(e["final_max_advance_std"])} / '
         f'{cell(e["test_advance"])}'
       )
     rows.append(row)
@@ -140,7 +139,7 @@ def fig5(data: dict[str, Any]) -> str:
   return (
     'Fig. 5 end points: max advance in the last epoch (m, over seeds) / '
     'final advance of the validation-best policy on test episodes of '
-    'its own scene (m).\n\n' + _table(['method'] + scenes, rows)
+    'its own scene (m).\n\n' + markdown_table(['method'] + scenes, rows)
   )
 
 
@@ -155,16 +154,17 @@ def table4(data: dict[str, Any]) -> str:
         for r in data['rows']
         if r['trained_on'] == trained and r['tested_on'] == tested
       )
-      row.append(f'{cell(r)} [{_number(r["paper"])}]')
+      row.append(f'{cell(r)} [{number(r["paper"])}]')
     rows.append(row)
   return (
     "Table IV: ours, final advance (m) on each scene; the paper's in "
-    'brackets.\n\n' + _table([''] + [f'tested on {s}' for s in scenes], rows)
+    'brackets.\n\n'
+    + markdown_table([''] + [f'tested on {s}' for s in scenes], rows)
   )
 
 
 def table5(data: dict[str, Any]) -> str:
-  labels = _labels()
+  labels = methods.labels()
   names = list(dict.fromkeys(r['method'] for r in data['rows']))
   rows = []
   for scene in dict.fromkeys(r['tested_on'] for r in data['rows']):
@@ -179,7 +179,7 @@ def table5(data: dict[str, Any]) -> str:
           for r in data['rows']
           if r['tested_on'] == scene and r['method'] == method
         )
-        row.append(f'{cell(r[key], digits, scale)} [{_number(r[paper_key])}]')
+        row.append(f'{cell(r[key], digits, scale)} [{number(r[paper_key])}]')
     rows.append(row)
   header = (
     ['scene']
@@ -188,12 +188,12 @@ def table5(data: dict[str, Any]) -> str:
   )
   return (
     "Table V: trained on random; the paper's in brackets (its "
-    'clearance has no stated unit).\n\n' + _table(header, rows)
+    'clearance has no stated unit).\n\n' + markdown_table(header, rows)
   )
 
 
 def table6(data: dict[str, Any]) -> str:
-  labels = _labels()
+  labels = methods.labels()
   columns = [(r['trained_on'], r['method']) for r in data['rows']]
   rows = []
   for measure in paper_numbers.TABLE6_MEASURES:
@@ -204,20 +204,20 @@ def table6(data: dict[str, Any]) -> str:
         for r in data['rows']
         if r['trained_on'] == trained and r['method'] == method
       )
-      row.append(f'{cell(r[measure])} [{_number(r["paper_" + measure])}]')
+      row.append(f'{cell(r[measure])} [{number(r["paper_" + measure])}]')
     rows.append(row)
   header = ['on flat'] + [
     f'{labels.get(m, m)}, trained on {t}' for t, m in columns
   ]
   return (
     "Table VI: stability on flat (m; m/s^2); the paper's in "
-    'brackets.\n\n' + _table(header, rows)
+    'brackets.\n\n' + markdown_table(header, rows)
   )
 
 
 def ppo(data: dict[str, Any]) -> str:
   """The PPO comparison: test advance and cost per (method, task)."""
-  labels = _labels()
+  labels = methods.labels()
   rows = []
   for c in data['cells']:
     rows.append(
@@ -249,7 +249,7 @@ def ppo(data: dict[str, Any]) -> str:
   return (
     caption
     + '\n\n'
-    + _table(
+    + markdown_table(
       [
         'method',
         'trained and tested on',
@@ -304,14 +304,16 @@ def ablation(data: dict[str, Any]) -> str:
       row = [f'`{r["method"]}`', r['reading']]
       row += [cell(r[f'advance_{t}'], 2) for t in tested]
       row += [
-        _number((r[key] or {}).get('mean'), *_GAIT_COLUMNS[key][1:])
+        number((r[key] or {}).get('mean'), *_GAIT_COLUMNS[key][1:])
         for key in ablation_lib.GAIT_MEASURES
       ]
       rows.append(row)
     header = ['run', 'reading']
     header += [f'advance on {t} (m)' for t in tested]
     header += [_GAIT_COLUMNS[key][0] for key in ablation_lib.GAIT_MEASURES]
-    blocks.append(f'**{factor}** (`{settings}`)\n\n' + _table(header, rows))
+    blocks.append(
+      f'**{factor}** (`{settings}`)\n\n' + markdown_table(header, rows)
+    )
   return (
     "Ablation, trained on 'random': final advance on the test episodes of "
     'each scene (mean ± std over seeds; falls and deviations counted), and '
@@ -321,19 +323,19 @@ def ablation(data: dict[str, Any]) -> str:
 
 
 def _figure_summary(data: dict[str, Any], key: str, extra: str) -> str:
-  labels = _labels()
+  labels = methods.labels()
   rows = [
     [
       labels.get(r['method'], r['method']),
       r['run'] or '(fixed)',
-      _number(r['advance_distance']),
+      number(r['advance_distance']),
       str(r['fell']),
     ]
-    + ([_number(r.get(extra), 1, 100.0)] if extra else [])
+    + ([number(r.get(extra), 1, 100.0)] if extra else [])
     for r in data[key]
   ]
   header = ['method', 'run (best validation seed)', 'advance (m)', 'fell']
-  return _table(
+  return markdown_table(
     header + (['front-left max clearance (cm)'] if extra else []), rows
   )
 
@@ -362,7 +364,7 @@ def paper_vs_ours(results_root: str, protocol: str) -> str:
         [
           f'IV: trained {r["trained_on"]}, tested {r["tested_on"]}',
           'final advance (m)',
-          _number(r['paper']),
+          number(r['paper']),
           cell(r),
         ]
       )
@@ -374,7 +376,7 @@ def paper_vs_ours(results_root: str, protocol: str) -> str:
         [
           f'V: {r["method"]}, tested {r["tested_on"]}',
           'max advance (m)',
-          _number(r['paper_max_advance']),
+          number(r['paper_max_advance']),
           cell(r['max_advance']),
         ]
       )
@@ -383,7 +385,7 @@ def paper_vs_ours(results_root: str, protocol: str) -> str:
           [
             f'V: {r["method"]}, tested {r["tested_on"]}',
             'max clearance (ours cm, paper unit unstated)',
-            _number(r['paper_max_clearance']),
+            number(r['paper_max_clearance']),
             cell(r['max_obstacle_clearance'], 1, 100.0),
           ]
         )
@@ -396,7 +398,7 @@ def paper_vs_ours(results_root: str, protocol: str) -> str:
           [
             f'VI: {r["method"]}, trained {r["trained_on"]}',
             measure.replace('_', ' '),
-            _number(r['paper_' + measure]),
+            number(r['paper_' + measure]),
             cell(r[measure]),
           ]
         )
@@ -409,5 +411,5 @@ def paper_vs_ours(results_root: str, protocol: str) -> str:
   return (
     f"_The paper's numbers beside ours, from {commands}; "
     f'{_protocol_of(found[0]).summary_line()}. {twin_line(pooled)}_\n\n'
-    + _table(['table, case', 'measure', 'paper', 'ours'], rows)
+    + markdown_table(['table, case', 'measure', 'paper', 'ours'], rows)
   )
