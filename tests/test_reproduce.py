@@ -759,3 +759,23 @@ def test_on_step_grid_by_hand():
   np.testing.assert_array_equal(got, [np.nan, 1.0, 1.0, 0.5, np.nan])
   empty = statistics.on_step_grid([], [], [100, 200])
   np.testing.assert_array_equal(empty, [np.nan, np.nan])
+
+
+def test_a_cache_entry_of_another_measure_revision_is_measured_again(tmp_path):
+  # An entry made by older measuring code (revision 1) with the same policy
+  # and episodes is stale: measured again and replaced, never reused.
+  policy = evaluation.fixed_policy('pure_bezier')
+  cache = str(tmp_path / 'cache')
+  fresh = measure.measure_test_episodes(policy, 'fixed', 'flat', TINY, cache)
+  path = os.path.join(cache, 'flat.json')
+  with open(path) as f:
+    saved = json.load(f)
+  assert saved['key']['measure_revision'] == measure.MEASURE_REVISION
+  saved['key']['measure_revision'] = measure.MEASURE_REVISION - 1
+  saved['value'] = [{'advance_distance': -1.0}]
+  with open(path, 'w') as f:
+    json.dump(saved, f)
+  again = measure.measure_test_episodes(policy, 'fixed', 'flat', TINY, cache)
+  assert again == fresh
+  with open(path) as f:
+    assert json.load(f)['key']['measure_revision'] == measure.MEASURE_REVISION
