@@ -308,3 +308,9 @@ def test_a_ppo_run_s_time_left_is_its_steps_at_the_ppo_rate():
   assert campaign.seconds_left(ars, protocol_lib.get('paper')) == (
     pytest.approx(400 * 2.7 * 35 / 33 * 1.5)
   )
+
+
+def test_a_fixed_policy_has_no_trainer():
+  assert methods.trainer_of('ours') is methods.get('ours').trainer
+  with pytest.raises(ValueError, match="'pure_bezier' is a fixed policy"):
+    methods.trainer_of('pure_bezier')

@@ -125,10 +125,10 @@ def seconds_left(
 ) -> float:
   """A run's training time left on 2 cores by its trainer's estimate
   (`methods.Trainer.seconds_left`)."""
-  trainer = methods_lib.get(status.spec.method).trainer
-  assert trainer is not None  # The cells hold trained methods only.
   left = status.num_epochs - status.epochs_done
-  return trainer.seconds_left(status.spec.task, protocol, left)
+  return methods_lib.trainer_of(status.spec.method).seconds_left(
+    status.spec.task, protocol, left
+  )
 
 
 def progress(
@@ -142,8 +142,7 @@ def progress(
       status = runs_lib.status(root, spec, protocol)
       left = seconds_left(status, protocol)
       total_left += left
-      trainer = methods_lib.get(spec.method).trainer
-      assert trainer is not None  # The cells hold trained methods only.
+      trainer = methods_lib.trainer_of(spec.method)
       summary = (
         trainer.summary(runs_lib.run_dir(root, spec))
         if status.epochs_done

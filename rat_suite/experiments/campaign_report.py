@@ -238,8 +238,7 @@ def _status_line(
 def _run_facts(ctx: paper.Context, specs) -> list[dict[str, Any]]:
   out = []
   for spec in specs:
-    trainer = methods_lib.get(spec.method).trainer
-    assert trainer is not None  # Campaign runs are trained.
+    trainer = methods_lib.trainer_of(spec.method)
     out.append(
       dict(run=spec.name, **trainer.summary(runs_lib.run_dir(ctx.root, spec)))
     )
@@ -327,8 +326,7 @@ def curriculum_result(
   finished, _ = split(chosen, states)
   if not finished:
     return None
-  trainer = methods_lib.get(CURRICULUM_METHOD).trainer
-  assert trainer is not None  # A trained method.
+  trainer = methods_lib.trainer_of(CURRICULUM_METHOD)
   runs: list[dict[str, Any]] = []
   rows: list[dict[str, Any]] = []
   for spec in finished:
@@ -564,8 +562,7 @@ def twin_fingerprints(
   report pools runs of different physics."""
   found = set()
   for spec in finished:
-    trainer = methods_lib.get(spec.method).trainer
-    assert trainer is not None  # Campaign runs are trained.
+    trainer = methods_lib.trainer_of(spec.method)
     summary = trainer.summary(runs_lib.run_dir(ctx.root, spec))
     found.add(summary.get('twin_fingerprint') or 'unknown')
   return sorted(found)

@@ -520,6 +520,17 @@ register(
 )
 
 
+def trainer_of(name: str) -> Trainer:
+  """The trainer of the method `name`; a ValueError for a fixed policy,
+  which has none (every run is of a trained method)."""
+  trainer = get(name).trainer
+  if trainer is None:
+    raise ValueError(
+      f'{name!r} is a fixed policy: it has no trainer and no runs.'
+    )
+  return trainer
+
+
 def labels() -> dict[str, str]:
   """Each method's name in tables and figures, by its short name."""
   return {name: m.label for name, m in METHODS.items()}

@@ -139,9 +139,7 @@ def _dir(ctx: Context, spec: runs_lib.RunSpec) -> str:
 
 
 def _trainer(spec: runs_lib.RunSpec) -> methods_lib.Trainer:
-  trainer = methods_lib.get(spec.method).trainer
-  assert trainer is not None  # Runs are of trained methods.
-  return trainer
+  return methods_lib.trainer_of(spec.method)
 
 
 def _policy(ctx: Context, method: str, spec: runs_lib.RunSpec | None):

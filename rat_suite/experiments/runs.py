@@ -79,10 +79,12 @@ def specs_for(
 def status(
   root: str, spec: RunSpec, protocol: protocol_lib.Protocol
 ) -> RunStatus:
-  method = methods_lib.get(spec.method)
-  assert method.trainer is not None  # Runs are of trained methods.
-  done = method.trainer.epochs_done(
-    method, spec.task, spec.seed, protocol, run_dir(root, spec)
+  done = methods_lib.trainer_of(spec.method).epochs_done(
+    methods_lib.get(spec.method),
+    spec.task,
+    spec.seed,
+    protocol,
+    run_dir(root, spec),
   )
   return RunStatus(spec, done, protocol.num_epochs)
 
@@ -261,8 +263,8 @@ def _ensure_one(
     return current
   left = protocol.num_epochs - current.epochs_done
   method = methods_lib.get(spec.method)
-  assert method.trainer is not None  # Runs are of trained methods.
-  estimate = method.trainer.seconds_left(spec.task, protocol, left)
+  trainer = methods_lib.trainer_of(spec.method)
+  estimate = trainer.seconds_left(spec.task, protocol, left)
   what = (
     f'resuming after epoch {current.epochs_done}'
     if current.epochs_done
@@ -273,7 +275,7 @@ def _ensure_one(
     f'{protocol_lib.format_seconds(estimate)}.'
   )
   started = time.perf_counter()
-  method.trainer.train(
+  trainer.train(
     method,
     spec.task,
     spec.seed,

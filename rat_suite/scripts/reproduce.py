@@ -86,9 +86,7 @@ def plan(names, protocol: protocol_lib.Protocol, root: str) -> list[str]:
       done += current.finished
       if spec not in counted:
         counted.add(spec)
-        trainer = methods.get(spec.method).trainer
-        assert trainer is not None  # Runs are of trained methods.
-        seconds += trainer.seconds_left(
+        seconds += methods.trainer_of(spec.method).seconds_left(
           spec.task, protocol, protocol.num_epochs - current.epochs_done
         )
     total += seconds
