@@ -252,18 +252,18 @@ def test_runs_text_groups_seeds():
 
 def test_a_run_counts_when_all_epochs_are_done_and_its_lock_is_free():
   spec = runs.RunSpec('ours', 'flat', 0)
-  assert campaign_report.RunState(spec, 500, 500).finished
-  assert not campaign_report.RunState(spec, 499, 500).finished
-  held = campaign_report.RunState(spec, 500, 500, trained_by=123)
+  assert runs.RunStatus(spec, 500, 500).finished
+  assert not runs.RunStatus(spec, 499, 500).finished
+  held = runs.RunStatus(spec, 500, 500, trained_by=123)
   assert not held.finished
   assert held.describe() == 'ours/flat/seed_0 (500/500 epochs, in training)'
-  assert campaign_report.RunState(spec, 0, 500).describe() == (
+  assert runs.RunStatus(spec, 0, 500).describe() == (
     'ours/flat/seed_0 (not started)'
   )
   # Started: epochs done, or a runner holding it before its first epoch.
-  assert not campaign_report.RunState(spec, 0, 500).started
-  assert campaign_report.RunState(spec, 0, 500, trained_by=7).started
-  assert campaign_report.RunState(spec, 3, 500).started
+  assert not runs.RunStatus(spec, 0, 500).started
+  assert runs.RunStatus(spec, 0, 500, trained_by=7).started
+  assert runs.RunStatus(spec, 3, 500).started
 
 
 def test_the_report_command_names_the_rule_where_it_is_not_the_default():

@@ -97,7 +97,7 @@ def test_evaluate_pure_bezier_and_usage_errors(tmp_path):
     ),
     (
       ['--policy=zero', '--walker_json={"servo": "x"}'],
-      "--walker_json: servo must be one of ['ideal', 'nermo'], got 'x'.",
+      "--walker_json: servo must be one of ['authors', 'ideal', 'nermo'], got 'x'.",
     ),
     (
       ['--policy=zero', '--walker_json={"sevro": 1}'],

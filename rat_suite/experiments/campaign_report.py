@@ -71,58 +71,6 @@ CURVE_METHODS = (
 
 
 # ------------------------------------------------------------ the runs --
-@dataclasses.dataclass(frozen=True)
-class RunState:
-  """Where one run of the campaign stands, read from its folder.
-
-  Attributes:
-    spec: The run.
-    epochs_done: Epochs its checkpoint holds (0: not started).
-    num_epochs: The protocol's epochs.
-    trained_by: The live process that holds its lock, or None.
-  """
-
-  spec: runs_lib.RunSpec
-  epochs_done: int
-  num_epochs: int
-  trained_by: int | None = None
-
-  @property
-  def finished(self) -> bool:
-    """All epochs done and let go by its trainer: a lock still held means
-    the runner may not have written its last files yet."""
-    return self.epochs_done >= self.num_epochs and self.trained_by is None
-
-  @property
-  def started(self) -> bool:
-    """Whether it has epochs done or a runner training it (0 epochs yet)."""
-    return bool(self.epochs_done) or self.trained_by is not None
-
-  def describe(self) -> str:
-    """E.g. 'ours/random/seed_1 (173/500 epochs, in training)'."""
-    if self.finished:
-      return f'{self.spec.name} ({self.epochs_done} epochs)'
-    if not self.epochs_done:
-      where = 'not started'
-    else:
-      where = f'{self.epochs_done}/{self.num_epochs} epochs'
-    if self.trained_by is not None:
-      where += ', in training'
-    return f'{self.spec.name} ({where})'
-
-
-def run_state(
-  root: str, spec: runs_lib.RunSpec, protocol: protocol_lib.Protocol
-) -> RunState:
-  status = runs_lib.status(root, spec, protocol)
-  return RunState(
-    spec,
-    status.epochs_done,
-    status.num_epochs,
-    runs_lib.lock_holder(runs_lib.run_dir(root, spec)),
-  )
-
-
 def campaign_specs(
   seeds: Sequence[int], probes: bool | None = None
 ) -> list[runs_lib.RunSpec]:
@@ -143,8 +91,9 @@ def cell_specs(name: str, seeds: Sequence[int]) -> list[runs_lib.RunSpec]:
 
 
 def split(
-  specs: Sequence[runs_lib.RunSpec], states: dict[runs_lib.RunSpec, RunState]
-) -> tuple[list[runs_lib.RunSpec], list[RunState]]:
+  specs: Sequence[runs_lib.RunSpec],
+  states: dict[runs_lib.RunSpec, runs_lib.RunStatus],
+) -> tuple[list[runs_lib.RunSpec], list[runs_lib.RunStatus]]:
   """(finished runs, states of the pending ones) of `specs`."""
   finished = [s for s in specs if states[s].finished]
   pending = [states[s] for s in specs if not states[s].finished]
@@ -218,7 +167,7 @@ def runs_text(specs: Sequence[runs_lib.RunSpec]) -> str:
 
 
 def _status_line(
-  finished: Sequence[runs_lib.RunSpec], pending: Sequence[RunState]
+  finished: Sequence[runs_lib.RunSpec], pending: Sequence[runs_lib.RunStatus]
 ) -> str:
   """Which runs a table pools and which are pending: started ones with
   their epochs, the others grouped."""
@@ -248,7 +197,7 @@ def _run_facts(ctx: paper.Context, specs) -> list[dict[str, Any]]:
 def table_result(
   ctx: paper.Context,
   table: Table,
-  states: dict[runs_lib.RunSpec, RunState],
+  states: dict[runs_lib.RunSpec, runs_lib.RunStatus],
   command: str,
 ) -> dict[str, Any] | None:
   """Experiment `table.name` on the finished runs alone (None when none is
@@ -284,7 +233,7 @@ def write_result(folder: str, name: str, result: dict[str, Any]) -> None:
 
 # ---------------------------------------------------------- the curves --
 def curves_result(
-  ctx: paper.Context, states: dict[runs_lib.RunSpec, RunState]
+  ctx: paper.Context, states: dict[runs_lib.RunSpec, runs_lib.RunStatus]
 ) -> dict[str, Any] | None:
   """Max advance per epoch of every finished ARS run of the campaign, mean
   and std over its finished seeds, per training task; None when no ARS run
@@ -317,7 +266,7 @@ CURRICULUM_METHOD = 'ours_curriculum'
 
 
 def curriculum_result(
-  ctx: paper.Context, states: dict[runs_lib.RunSpec, RunState]
+  ctx: paper.Context, states: dict[runs_lib.RunSpec, runs_lib.RunStatus]
 ) -> dict[str, Any] | None:
   """Each finished curriculum run's level per epoch (its progress.csv): the
   obstacle height it trained at and the share of rollouts that passed;
@@ -407,8 +356,8 @@ def side_values(
   ctx: paper.Context,
   side: claims_lib.Side,
   measure: str,
-  states: dict[runs_lib.RunSpec, RunState],
-) -> tuple[list[float], list[RunState]]:
+  states: dict[runs_lib.RunSpec, runs_lib.RunStatus],
+) -> tuple[list[float], list[runs_lib.RunStatus]]:
   """(each finished seed's mean of `measure` on its test episodes, the
   pending runs) of one side of a claim; a fixed side's one value is its
   mean over the same test episodes."""
@@ -429,7 +378,7 @@ def side_values(
 
 def claim_rows(
   ctx: paper.Context,
-  states: dict[runs_lib.RunSpec, RunState],
+  states: dict[runs_lib.RunSpec, runs_lib.RunStatus],
   rule: verdicts.Rule,
   claims: Sequence[claims_lib.Claim] = claims_lib.CLAIMS,
 ) -> list[dict[str, Any]]:
@@ -601,7 +550,7 @@ def command(
 
 
 def _cells_lines(
-  states: dict[runs_lib.RunSpec, RunState], seeds: Sequence[int]
+  states: dict[runs_lib.RunSpec, runs_lib.RunStatus], seeds: Sequence[int]
 ) -> list[str]:
   lines = []
   for cell in campaign_lib.CELLS:
@@ -641,7 +590,7 @@ def write_report(
     cache_root=os.path.join(report_dir, 'cache'),
   )
   specs = campaign_specs(protocol.seeds)
-  states = {s: run_state(root, s, protocol) for s in specs}
+  states = {s: runs_lib.status(root, s, protocol) for s in specs}
   os.makedirs(report_dir, exist_ok=True)
   blocks = []
   made: dict[str, Any] = {}

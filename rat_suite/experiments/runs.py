@@ -49,13 +49,44 @@ class RunSpec:
 
 @dataclasses.dataclass(frozen=True)
 class RunStatus:
+  """Where one run stands, read from its folder.
+
+  Attributes:
+    spec: The run.
+    epochs_done: Epochs its checkpoint holds (0: not started).
+    num_epochs: The protocol's epochs.
+    trained_by: Another live process that holds its lock, or None (this
+      process's own lock counts as none: `lock_holder`).
+  """
+
   spec: RunSpec
   epochs_done: int
   num_epochs: int
+  trained_by: int | None = None
 
   @property
   def finished(self) -> bool:
-    return self.epochs_done >= self.num_epochs
+    """All epochs done and let go by any other runner: a lock still held
+    means that runner may not have written its last files yet. The one
+    rule of "finished" (runner, progress file, report)."""
+    return self.epochs_done >= self.num_epochs and self.trained_by is None
+
+  @property
+  def started(self) -> bool:
+    """Whether it has epochs done or a runner training it (0 epochs yet)."""
+    return bool(self.epochs_done) or self.trained_by is not None
+
+  def describe(self) -> str:
+    """E.g. 'ours/random/seed_1 (173/500 epochs, in training)'."""
+    if self.finished:
+      return f'{self.spec.name} ({self.epochs_done} epochs)'
+    if not self.epochs_done:
+      where = 'not started'
+    else:
+      where = f'{self.epochs_done}/{self.num_epochs} epochs'
+    if self.trained_by is not None:
+      where += ', in training'
+    return f'{self.spec.name} ({where})'
 
 
 def run_dir(root: str, spec: RunSpec) -> str:
@@ -86,7 +117,9 @@ def status(
     protocol,
     run_dir(root, spec),
   )
-  return RunStatus(spec, done, protocol.num_epochs)
+  return RunStatus(
+    spec, done, protocol.num_epochs, lock_holder(run_dir(root, spec))
+  )
 
 
 LOCK_NAME = 'training.lock'
