@@ -9,6 +9,7 @@ environment is a tiny dm_env used only for its sizes and fingerprint.
 """
 
 import csv
+import json
 import math
 import os
 import shutil
@@ -353,7 +354,8 @@ def test_five_epochs_by_hand(tmp_path, reward_std, step_along):
   assert saved.best_theta.tobytes() == state.best_theta.tobytes()
   assert saved.twin_fingerprint == 'twin-test-a'
   assert (saved.task_name, saved.controller_name) == ('task-x', 'controller-y')
-  assert saved.config == config.to_dict()
+  # As JSON keeps it (a tuple setting is a list there).
+  assert saved.config == json.loads(run_files.config_json(config))
   assert saved.wall_time_s == 10.0
   assert sorted(os.listdir(workdir)) == [
     'checkpoint.npz',
@@ -744,7 +746,7 @@ def test_the_initial_state():
   assert (state.task_name, state.controller_name) == ('', '')
   assert state.twin_fingerprint == ''
   assert state.wall_time_s == 0.0
-  assert state.config == config.to_dict()
+  assert state.config == json.loads(run_files.config_json(config))
   named = trainer.initial_state(_config(), 3, 2, 'twin-x')
   assert (named.task_name, named.controller_name) == ('task-x', 'controller-y')
   assert named.twin_fingerprint == 'twin-x'
