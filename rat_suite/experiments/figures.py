@@ -366,7 +366,9 @@ def curriculum_levels(
   scene_heights: Mapping[str, float],
 ) -> None:
   """Each curriculum run's obstacle height (cm) against epoch, one line per
-  seed, a panel per training task; the scene's own height dotted.
+  seed (its mean over the last 20 epochs; each epoch's level faint behind
+  it: a level that moves every epoch is a solid band), a panel per training
+  task; the scene's own height dotted.
 
   Args:
     runs: Dicts of task, seed, epochs, heights (metres).
@@ -379,13 +381,27 @@ def curriculum_levels(
     1, len(tasks), figsize=(5 * len(tasks), 3.2), squeeze=False
   )
   for ax, task in zip(axes[0], tasks):
-    for run in (r for r in runs if r['task'] == task):
+    for k, run in enumerate(r for r in runs if r['task'] == task):
+      heights = 100 * np.asarray(run['heights'], dtype=np.float64)
+      color = f'C{k}'
       ax.step(
         run['epochs'],
-        100 * np.asarray(run['heights']),
+        heights,
         where='post',
-        label=f'seed {run["seed"]}',
-        linewidth=1,
+        color=color,
+        alpha=0.2,
+        linewidth=0.6,
+      )
+      window = min(20, len(heights))
+      # Sums in order (not np.convolve's BLAS dot).
+      total = np.concatenate([[0.0], np.cumsum(heights)])
+      running = (total[window:] - total[:-window]) / window
+      ax.plot(
+        run['epochs'][window - 1 :],
+        running,
+        color=color,
+        linewidth=1.5,
+        label=f'seed {run["seed"]} (mean of 20 epochs)',
       )
     if task in scene_heights:
       ax.axhline(
