@@ -4,9 +4,9 @@ The campaign (`campaign`) trains for many hours across sessions; this module
 reads what it has made and writes, for each experiment its cells feed, the
 tables, figures and verdicts that the finished runs give:
 
-  fig5    Fig. 5 restricted to the campaign's runs: ours on the four scenes,
-          Rahme et al. on flat (the paper's Fig. 5 has ARS-end and ARS-pos
-          too, which the campaign does not train);
+  fig5    Fig. 5: ours, Rahme et al., ARS-end and ARS-pos on the four scenes
+          (the runs of cells 'compared', 'scenes' and 'fig5_*'; PPO's
+          curves, by steps, are the ppo table's);
   table4  ours trained on each scene, tested on each;
   table5  ours and Rahme et al. trained on 'random', tested on every scene;
   table6  both trained on flat and on 'random', tested on flat;
@@ -101,14 +101,6 @@ def split(
 
 
 # ---------------------------------------------------------- the tables --
-def fig5_specs(seeds: Sequence[int]) -> list[runs_lib.RunSpec]:
-  """Fig. 5's runs that the campaign trains: ours on the four scenes, Rahme
-  et al. on flat."""
-  return runs_lib.specs_for(('ours',), SCENES, seeds) + runs_lib.specs_for(
-    ('rahme',), ('flat',), seeds
-  )
-
-
 @dataclasses.dataclass(frozen=True)
 class Table:
   """One experiment of `paper` on the campaign's runs.
@@ -139,9 +131,8 @@ TABLES = (
   Table('table6', 'Table VI: stability on flat', _experiment_specs('table6')),
   Table(
     'fig5',
-    "Fig. 5, the campaign's runs (ours on the four scenes, Rahme et al. on "
-    'flat)',
-    fig5_specs,
+    'Fig. 5: ours, Rahme et al., ARS-end and ARS-pos on the four scenes',
+    _experiment_specs('fig5'),
   ),
   Table(
     'table4',
