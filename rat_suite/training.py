@@ -102,6 +102,9 @@ CURRICULUM_LEVELS = (0.01, 0.015, 0.02, 0.025, 0.03, 0.035, 0.04)
 'logs' the four tall logs' proud height (the paper's 3 cm is level 4), on
 'random' the prisms' h_max (the paper's 1 cm is level 0)."""
 
+CURRICULUM_FINE_LEVELS = tuple(round(0.01 + 0.0025 * i, 4) for i in range(13))
+"""The same heights in steps of 0.25 cm (a lever of issue 33)."""
+
 CURRICULUM_PASS_DISTANCE = 1.33
 """A training rollout passes its level when it advances this far in its
 episode: on 'logs', all four feet past the last 3 cm log (docs/results.md);

@@ -30,11 +30,16 @@ def test_the_campaign_cells_are_the_issue_s():
     ('logs_probe', ('ours_ideal_servo',), ('logs',)),
     ('curriculum', ('ours_curriculum',), ('logs', 'random')),
     ('authors_servo', ('ours_authors_servo',), ('logs', 'flat')),
+    (
+      'curriculum_levers',
+      ('ours_curriculum_hold', 'ours_curriculum_fine'),
+      ('logs',),
+    ),
     ('fig5_ars', ('ars_end', 'ars_pos'), ('flat', 'planks', 'hills', 'logs')),
     ('fig5_rahme', ('rahme',), ('planks', 'hills', 'logs')),
     ('fig5_ppo', ('ppo_end', 'ppo_pos'), ('planks', 'hills', 'logs')),
   ]
-  assert [c.probe for c in campaign.CELLS] == [False] * 3 + [True] * 3 + [
+  assert [c.probe for c in campaign.CELLS] == [False] * 3 + [True] * 4 + [
     False
   ] * 3
   probe = methods.get('ours_ideal_servo')
@@ -63,11 +68,18 @@ def test_the_campaign_cells_are_the_issue_s():
   config = authors.trainer.config(authors, 'flat', 0, paper)
   assert config.walker.servo == 'authors'
   assert config.arena.noslip_iterations == 5
-  # 21 ARS runs and 12 PPO runs, then the probe's 3; the curriculum's 6 and
-  # the authors' servo's 6; Fig. 5 in full: 24 + 9 ARS runs and 18 PPO
-  # runs. PPO at 500 episodes of 5000 steps.
+  hold = methods.get('ours_curriculum_hold')
+  config = hold.trainer.config(hold, 'logs', 0, paper)
+  assert config.curriculum.demote_share == 0.0
+  fine = methods.get('ours_curriculum_fine')
+  config = fine.trainer.config(fine, 'logs', 0, paper)
+  assert len(config.curriculum.levels) == 13
+  assert config.curriculum.levels[1] == 0.0125
+  # 21 ARS runs and 12 PPO runs, then the probe's 3; the curriculum's 6,
+  # the authors' servo's 6 and the levers' 6; Fig. 5 in full: 24 + 9 ARS
+  # runs and 18 PPO runs. PPO at 500 episodes of 5000 steps.
   specs = [s for c in campaign.CELLS for s in c.specs(paper.seeds)]
-  assert len(specs) == 99
+  assert len(specs) == 105
   assert methods.ppo_budget_steps(paper) == 2_500_000
 
 
@@ -222,14 +234,15 @@ def test_the_hours_left_of_a_fresh_paper_campaign_by_hand(tmp_path):
   # episodes x 5000 steps at 4,000 steps/s = 12 x 625 = 7,500 s.
   # 'logs_probe': 3 seeds x 1.4 x 500 = 2,100 flat epochs, 6,013.6 s; so far
   # 50,454.6 s. 'curriculum': 3 x (1.4 + 1.3) x 500 = 4,050 flat epochs;
-  # 'authors_servo': 3 x (1.4 + 1.0) x 500 = 3,600; 'fig5_ars': 2 x 3 x
-  # (1.0 + 1.1 + 1.5 + 1.4) x 500 = 15,000; 'fig5_rahme': 3 x (1.1 + 1.5 +
-  # 1.4) x 500 = 6,000; together 28,650 x 2.8636 = 82,043.2 s; 'fig5_ppo':
-  # 18 x 625 = 11,250 s. In all 143,747.8 s = 39.93 h.
+  # 'authors_servo': 3 x (1.4 + 1.0) x 500 = 3,600; 'curriculum_levers': 2
+  # x 3 x 1.4 x 500 = 4,200; 'fig5_ars': 2 x 3 x (1.0 + 1.1 + 1.5 + 1.4) x
+  # 500 = 15,000; 'fig5_rahme': 3 x (1.1 + 1.5 + 1.4) x 500 = 6,000;
+  # together 32,850 x 2.8636 = 94,070.5 s; 'fig5_ppo': 18 x 625 = 11,250 s.
+  # In all 155,775.0 s = 43.27 h.
   paper = protocol_lib.get('paper')
   data = campaign.progress(str(tmp_path), paper, 'results')
-  assert data['seconds_left_estimate'] == pytest.approx(143_747.8, abs=1)
-  assert data['hours_left_estimate'] == 39.93
+  assert data['seconds_left_estimate'] == pytest.approx(155_775.0, abs=1)
+  assert data['hours_left_estimate'] == 43.27
   assert data['protocol'] == paper.describe()
   assert data['twin_fingerprints'] == [] and data['finished'] is False
   first = data['cells'][0]

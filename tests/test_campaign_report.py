@@ -670,6 +670,7 @@ def test_the_cells_beyond_the_paper_are_reported_apart(tmp_path):
     r
     for r in rows
     if r['claim'] == claims.CURRICULUM_LOGS
+    and r['ours_side'] == 'Ours, terrain curriculum (logs -> logs)'
     and r['theirs_side'] == 'Ours (ARS + Bezier) (logs -> logs)'
   ]
   assert [r['measure'] for r in on_logs] == [

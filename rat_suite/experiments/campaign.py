@@ -19,7 +19,10 @@ leaves whole comparisons behind, earliest first:
      curriculum on logs and on 'random' (NeRmo's servo, the frozen twin);
   6. 'authors_servo' (beyond the paper, issue 33): ours on the paper's own
      actuators on logs and flat, a twin of its own;
-  7. to 9. Fig. 5 in full (issue 34): ARS-end and ARS-pos on the four
+  7. 'curriculum_levers' (beyond the paper, issue 33): the curriculum's
+     levers, one at a time, on logs (a level held until passed; steps of
+     0.25 cm);
+  8. to 10. Fig. 5 in full (issue 34): ARS-end and ARS-pos on the four
      scenes, Rahme et al. on planks, hills and logs, PPO-end and PPO-pos on
      planks, hills and logs.
 
@@ -87,6 +90,13 @@ CELLS = (
     ('ours_authors_servo',),
     ('logs', 'flat'),
     "the paper's own actuators: ours on the authors' servo",
+    probe=True,
+  ),
+  Cell(
+    'curriculum_levers',
+    ('ours_curriculum_hold', 'ours_curriculum_fine'),
+    ('logs',),
+    "climbing the 3 cm logs: the curriculum's levers, one at a time",
     probe=True,
   ),
   Cell(

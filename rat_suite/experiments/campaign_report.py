@@ -253,32 +253,45 @@ def curves_result(
   }
 
 
-CURRICULUM_METHOD = 'ours_curriculum'
-
-
 def curriculum_result(
   ctx: paper.Context, states: dict[runs_lib.RunSpec, runs_lib.RunStatus]
 ) -> dict[str, Any] | None:
   """Each finished curriculum run's level per epoch (its progress.csv): the
   obstacle height it trained at and the share of rollouts that passed;
   None when none is finished."""
-  chosen = [s for s in states if s.method == CURRICULUM_METHOD]
+  methods = [method for method, _ in claims_lib.CURRICULUM_METHODS]
+  chosen = [s for s in states if s.method in methods]
   finished, _ = split(chosen, states)
   if not finished:
     return None
-  trainer = methods_lib.trainer_of(CURRICULUM_METHOD)
   runs: list[dict[str, Any]] = []
   rows: list[dict[str, Any]] = []
   for spec in finished:
+    trainer = methods_lib.trainer_of(spec.method)
     progress = trainer.progress(runs_lib.run_dir(ctx.root, spec))
     epochs = [int(e) + 1 for e in progress['epoch']]
     heights = [float(h) for h in progress['curriculum_value']]
     passed = [float(x) for x in progress['curriculum_passed']]
+    label = methods_lib.get(spec.method).label
     runs.append(
-      dict(task=spec.task, seed=spec.seed, epochs=epochs, heights=heights)
+      dict(
+        method=spec.method,
+        label=label,
+        task=spec.task,
+        seed=spec.seed,
+        epochs=epochs,
+        heights=heights,
+      )
     )
     rows += [
-      dict(task=spec.task, seed=spec.seed, epoch=e, height_m=h, passed=x)
+      dict(
+        method=spec.method,
+        task=spec.task,
+        seed=spec.seed,
+        epoch=e,
+        height_m=h,
+        passed=x,
+      )
       for e, h, x in zip(epochs, heights, passed)
     ]
   scene_heights = {
@@ -287,6 +300,7 @@ def curriculum_result(
   }
   summary = [
     dict(
+      method=r['method'],
       task=r['task'],
       seed=r['seed'],
       top_height_m=max(r['heights']),
@@ -630,7 +644,7 @@ def write_report(
       "| run | top height (cm) | last (cm) | epochs at the scene's height or "
       'above |\n| --- | --- | --- | --- |\n'
       + '\n'.join(
-        f'| ours_curriculum/{r["task"]}/seed_{r["seed"]} | '
+        f'| {r["method"]}/{r["task"]}/seed_{r["seed"]} | '
         f'{100 * r["top_height_m"]:.1f} | {100 * r["last_height_m"]:.1f} | '
         f'{r["epochs_at_or_above_scene"]} |'
         for r in summary_rows

@@ -285,6 +285,12 @@ PROBE_CLAIMS = _probe_claims()
 claims of the paper, so never counted among the paper's verdicts."""
 
 CURRICULUM_LOGS = 'a terrain curriculum climbs the 3 cm logs'
+CURRICULUM_METHODS = (
+  ('ours_curriculum', 'curriculum'),
+  ('ours_curriculum_hold', 'curriculum_levers'),
+  ('ours_curriculum_fine', 'curriculum_levers'),
+)
+"""The curriculum methods (and their cells) the report sets against ours."""
 CURRICULUM_GENERAL = 'the curriculum generalist walks as ours on random'
 AUTHORS_SERVO = "the paper's own actuators walk farther"
 
@@ -298,10 +304,11 @@ def _beyond_claims() -> tuple[Claim, ...]:
     Claim(
       CURRICULUM_LOGS,
       measure,
-      Side('ours_curriculum', 'logs', 'logs'),
+      Side(method, 'logs', 'logs'),
       Side('ours', 'logs', 'logs'),
-      source="campaign cell 'curriculum'",
+      source=f"campaign cell '{cell}'",
     )
+    for method, cell in CURRICULUM_METHODS
     for measure in ('advance_distance', 'max_advance', PAST_ALL_3CM_LOGS)
   ]
   claims.append(

@@ -371,17 +371,19 @@ def curriculum_levels(
   task; the scene's own height dotted.
 
   Args:
-    runs: Dicts of task, seed, epochs, heights (metres).
+    runs: Dicts of label (the method's), task, seed, epochs, heights
+      (metres).
     path: The PNG to write.
     scene_heights: Task -> the height of its obstacles as designed.
   """
   pyplot = _pyplot()
-  tasks = sorted({r['task'] for r in runs})
+  panels = sorted({(r['label'], r['task']) for r in runs})
   figure, axes = pyplot.subplots(
-    1, len(tasks), figsize=(5 * len(tasks), 3.2), squeeze=False
+    1, len(panels), figsize=(5 * len(panels), 3.2), squeeze=False
   )
-  for ax, task in zip(axes[0], tasks):
-    for k, run in enumerate(r for r in runs if r['task'] == task):
+  for ax, (label, task) in zip(axes[0], panels):
+    chosen = (r for r in runs if (r['label'], r['task']) == (label, task))
+    for k, run in enumerate(chosen):
       heights = 100 * np.asarray(run['heights'], dtype=np.float64)
       color = f'C{k}'
       ax.step(
@@ -411,7 +413,7 @@ def curriculum_levels(
         linewidth=1,
         label='the scene as designed',
       )
-    ax.set_title(f'curriculum on {task}')
+    ax.set_title(f'{label} on {task}', fontsize=9)
     ax.set_xlabel('epoch')
     ax.set_ylabel('tallest obstacles (cm)')
     ax.legend(fontsize=7)

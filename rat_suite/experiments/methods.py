@@ -506,6 +506,36 @@ register(
     overrides=training.curriculum_settings(),
   )
 )
+# Issue 33's levers, one at a time against 'ours_curriculum' (which
+# oscillates between 1 and 1.5 cm logs): a level held until it is passed
+# (never down), and steps of 0.25 cm instead of 0.5 cm.
+register(
+  dataclasses.replace(
+    METHODS['ours_curriculum'],
+    name='ours_curriculum_hold',
+    label='Ours, curriculum held until passed',
+    color='tab:gray',
+    overrides=training.curriculum_settings()
+    + (('curriculum.demote_share', 0.0),),
+  )
+)
+register(
+  dataclasses.replace(
+    METHODS['ours_curriculum'],
+    name='ours_curriculum_fine',
+    label='Ours, curriculum in 0.25 cm steps',
+    color='tab:purple',
+    overrides=tuple(
+      (
+        path,
+        training.CURRICULUM_FINE_LEVELS
+        if path == 'curriculum.levels'
+        else value,
+      )
+      for path, value in training.curriculum_settings()
+    ),
+  )
+)
 # The paper's own actuators (`rat_constants.AUTHORS_SERVO`) with its contact
 # solver's 5 noslip iterations: a twin of its own, to tell how much of the
 # gap to the paper's distances is the actuator.
