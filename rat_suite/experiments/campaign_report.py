@@ -244,6 +244,9 @@ def curves_result(
   if not curves:
     return None
   labels, colors = methods_lib.labels(), methods_lib.colors()
+  # A curriculum run's training episodes are at its level, not the scene's.
+  for method, _ in claims_lib.CURRICULUM_METHODS:
+    labels[method] += ' (at its training level)'
   return {
     'curves': curves,
     'rows': rows,

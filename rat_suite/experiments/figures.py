@@ -108,7 +108,11 @@ def training_curves(
     ax.grid(alpha=0.3)
   for ax in list(axes.flat)[len(tasks) :]:
     ax.axis('off')
-  axes.flat[0].legend(fontsize=8)
+  # A legend in the first panel, and in each whose methods differ from it.
+  first = set(axes.flat[0].get_legend_handles_labels()[1])
+  for k, ax in enumerate(list(axes.flat)[: len(tasks)]):
+    if k == 0 or set(ax.get_legend_handles_labels()[1]) != first:
+      ax.legend(fontsize=7 if k else 8)
   _save(figure, path)
 
 
