@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from dm_control import composer
+from dm_control import mjcf
 from dm_control.composer import variation
 from dm_control.composer.observation import observable
 from dm_control.composer.variation import base as variation_base
@@ -545,10 +546,13 @@ class Locomotion(composer.Task):
     start_x, start_y = self._arena.start_position
     ground = self._arena.ground_height(start_x, start_y)
     self._walker.set_pose(
-      physics,
-      position=(start_x, start_y, ground + standing_height() + 0.001),
-      quaternion=(1.0, 0.0, 0.0, 0.0),
+      physics, position=(start_x, start_y, ground + standing_height() + 0.001)
     )
+    # Upright, written as it is: `set_pose(quaternion=...)` normalises with
+    # np.linalg.norm, a BLAS dot (exact for this quaternion, but the one
+    # BLAS call left on the step's path: docs/twin.md, section 6).
+    root = mjcf.get_frame_freejoint(self._walker.mjcf_model)
+    physics.bind(root).qpos[3:] = (1.0, 0.0, 0.0, 0.0)
     self._walker.set_velocity(
       physics, velocity=np.zeros(3), angular_velocity=np.zeros(3)
     )
