@@ -17,6 +17,7 @@ from rat_suite.experiments import campaign_report
 from rat_suite.experiments import claims
 from rat_suite.experiments import methods
 from rat_suite.experiments import protocol as protocol_lib
+from rat_suite.experiments import report_text
 from rat_suite.experiments import results_page
 from rat_suite.experiments import runs
 from rat_suite.experiments import verdicts
@@ -245,7 +246,7 @@ def test_the_claims_use_campaign_runs_and_the_paper_s_numbers():
 def test_runs_text_groups_seeds():
   specs = [runs.RunSpec('ours', 'flat', s) for s in (0, 1, 2)]
   specs.append(runs.RunSpec('rahme', 'random', 2))
-  assert campaign_report.runs_text(specs) == (
+  assert report_text.runs_text(specs) == (
     'ours/flat/seed_{0,1,2}, rahme/random/seed_2'
   )
 
@@ -705,7 +706,7 @@ def test_the_cells_beyond_the_paper_are_reported_apart(tmp_path):
   assert "**The curriculum runs' levels**" in text
 
 
-def test_a_crossing_counts_only_on_course(tmp_path, monkeypatch):
+def test_a_crossing_counts_only_on_course():
   # Four episodes past all four 3 cm logs (1.4 m): one clean, one that
   # fell, one that deviated, one both; and one short of the first log.
   episodes = [
@@ -715,13 +716,11 @@ def test_a_crossing_counts_only_on_course(tmp_path, monkeypatch):
     dict(max_advance=1.4, fell=True, deviated=True),
     dict(max_advance=0.8, fell=False, deviated=False),
   ]
-  monkeypatch.setattr(campaign_report.paper, 'measured', lambda *args: episodes)
   for measure in (
     claims.PAST_FIRST_3CM_LOG,
     claims.PAST_ALL_3CM_LOGS,
   ):
-    value = campaign_report._seed_value(None, 'ours', None, 'logs', measure)  # pylint: disable=protected-access
-    assert value == pytest.approx(1 / 5)
+    assert claims.seed_value(episodes, measure) == pytest.approx(1 / 5)
 
 
 def test_the_logs_crossing_threshold_by_hand():

@@ -24,9 +24,11 @@ from rat_suite.experiments import figures
 from rat_suite.experiments import measure
 from rat_suite.experiments import methods
 from rat_suite.experiments import paper
+from rat_suite.experiments import pipeline
 from rat_suite.experiments import protocol as protocol_lib
 from rat_suite.experiments import results_page
 from rat_suite.experiments import runs
+from rat_suite.experiments import scores as scores_lib
 from rat_suite.experiments import statistics
 from rat_suite.experiments import tables
 from rat_suite.experiments import video
@@ -50,7 +52,7 @@ SERIAL = methods.Execution(backend='serial')
 
 
 def _context(root, log=None):
-  return paper.Context(
+  return pipeline.Context(
     TINY,
     str(root / 'work' / TINY.name),  # As reproduce lays out --workdir.
     str(root / 'results'),
@@ -167,7 +169,7 @@ def tiny_results(tmp_path_factory):
   log = []
   ctx = _context(root, log)
   for name in ('table6', 'table5', 'fig6', 'fig7'):
-    paper.run_experiment(name, ctx)
+    pipeline.run_experiment(name, ctx)
   return root, log
 
 
@@ -219,7 +221,7 @@ def test_a_rerun_recomputes_nothing(tiny_results, monkeypatch):
   monkeypatch.setattr(evaluation, 'evaluate', refuse)
   monkeypatch.setattr(measure, 'trace_episode', refuse)
   before = (root / 'results' / 'table5' / 'table5.csv').read_text()
-  paper.run_experiment('table5', _context(root))
+  pipeline.run_experiment('table5', _context(root))
   assert (root / 'results' / 'table5' / 'table5.csv').read_text() == before
 
 
@@ -244,7 +246,7 @@ def test_a_stop_while_an_experiment_writes_waits_for_the_whole_set(
   try:
     with pytest.raises(stops.Stopped):
       with stops.handling_signals():
-        paper.run_experiments(['table5'], ctx)
+        pipeline.run_experiments(['table5'], ctx)
   finally:
     for s, handler in previous.items():
       signal.signal(s, handler)
@@ -257,7 +259,7 @@ def test_several_experiments_train_every_run_before_writing_any(tmp_path):
   # Table V's runs are four of Table VI's eight: written one by one, Table V
   # would be written before Table VI's flat runs are trained.
   log = []
-  paper.run_experiments(['table5', 'table6'], _context(tmp_path, log))
+  pipeline.run_experiments(['table5', 'table6'], _context(tmp_path, log))
   assert log[0] == (
     '2 experiments: training their 8 runs, then measuring each; no result '
     'is written until all are measured.'
@@ -489,7 +491,7 @@ def test_ppo_experiment_trains_at_the_ars_budget_and_tests_like_ars(tmp_path):
   assert config.ppo.total_steps == budget
   assert config.controller == 'joint' and config.seed == 0
   assert config.env.initial_joint_noise == tiny.start_noise
-  ctx = paper.Context(
+  ctx = pipeline.Context(
     tiny,
     str(tmp_path / 'work'),
     str(tmp_path / 'results'),
@@ -498,7 +500,7 @@ def test_ppo_experiment_trains_at_the_ars_budget_and_tests_like_ars(tmp_path):
   )
   spec = runs.RunSpec('ppo_end', 'flat', 0)
   assert runs.status(ctx.root, spec, tiny).epochs_done == 0
-  result = paper.run_experiment('ppo', ctx)
+  result = pipeline.run_experiment('ppo', ctx)
   assert {c['method'] for c in result['cells']} == set(paper.PPO_METHODS)
   for cell in result['cells']:
     assert cell['steps_per_run'] >= budget
@@ -530,7 +532,9 @@ def test_ppo_experiment_trains_at_the_ars_budget_and_tests_like_ars(tmp_path):
     for _ in range(2)
   ]
   assert runs_of[0] == runs_of[1]
-  cached = paper.measured(ctx, 'ppo_end', spec, 'flat')
+  cached = ctx.measurer().measure_one(
+    scores_lib.Need(spec, 'flat'), ctx.protocol
+  )
   assert [e['advance_distance'] for e in cached] == runs_of[0]
 
 
@@ -630,14 +634,14 @@ def test_ablation_tables_each_factor_beside_the_baselines(
     dataclasses.replace(paper.get('ablation'), methods=ablation.methods()),
   )
   tiny = protocol_lib.Protocol(**{**TINY.__dict__, 'seeds': (0,)})
-  ctx = paper.Context(
+  ctx = pipeline.Context(
     tiny,
     str(tmp_path / 'work'),
     str(tmp_path / 'results'),
     SERIAL,
     log=lambda _: None,
   )
-  result = paper.run_experiment('ablation', ctx)
+  result = pipeline.run_experiment('ablation', ctx)
   by_factor = {}
   for row in result['rows']:
     by_factor.setdefault(row['factor'], []).append(row['method'])
@@ -656,20 +660,14 @@ def test_ablation_tables_each_factor_beside_the_baselines(
   assert 'advance on random (m) | advance on flat (m)' in text
 
 
-class _StandInTrainer:
+def _stand_in_run(total_steps) -> scores_lib.RunFacts:
   """A trained run's progress and summary, without a run folder."""
-
-  def __init__(self, total_steps):
-    self.total_steps = np.asarray(total_steps, dtype=float)
-
-  def progress(self, run_dir):
-    del run_dir
-    advance = np.linspace(0.1, 1.0, len(self.total_steps))
-    return {'total_steps': self.total_steps, 'max_advance': advance}
-
-  def summary(self, run_dir):
-    del run_dir
-    return {'wall_time_s': 2.0}
+  total_steps = np.asarray(total_steps, dtype=float)
+  advance = np.linspace(0.1, 1.0, len(total_steps))
+  return scores_lib.RunFacts(
+    {'wall_time_s': 2.0},
+    {'total_steps': total_steps, 'max_advance': advance},
+  )
 
 
 @pytest.mark.parametrize('ppo_episodes', [None, 1])
@@ -690,24 +688,27 @@ def test_ppo_curves_each_end_at_their_methods_budget(
   assert methods.budget_steps('ppo_pos', tiny) == ppo_budget
   # ARS's 2 epochs of 180 steps; PPO's updates of 16 steps, the last one
   # past its budget as SB3's whole rollouts go.
-  trainers = {
-    'ours': _StandInTrainer([180, 360]),
-    'ppo_end': _StandInTrainer(np.arange(16, ppo_budget + 16, 16)),
-    'ppo_pos': _StandInTrainer(np.arange(16, ppo_budget + 16, 16)),
+  runs_of = {
+    'ours': _stand_in_run([180, 360]),
+    'ppo_end': _stand_in_run(np.arange(16, ppo_budget + 16, 16)),
+    'ppo_pos': _stand_in_run(np.arange(16, ppo_budget + 16, 16)),
   }
-  monkeypatch.setattr(paper, '_trainer', lambda spec: trainers[spec.method])
-  monkeypatch.setattr(paper, 'measured', lambda *_: [{'advance_distance': 1.0}])
   drawn = {}
   monkeypatch.setattr(
     figures, 'training_curves', lambda *args, **kwargs: drawn.update(kwargs)
   )
-  ctx = paper.Context(
-    tiny, str(tmp_path / 'w'), str(tmp_path / 'r'), SERIAL, log=print
+  # A hand-made scores object: the derivation reads nothing else.
+  scores = scores_lib.Scores(
+    tiny,
+    {
+      runs.RunSpec(m, t, 0): runs_of[m]
+      for m in paper.PPO_METHODS
+      for t in paper.PPO_TASKS
+    },
   )
-  specs = [
-    runs.RunSpec(m, t, 0) for m in paper.PPO_METHODS for t in paper.PPO_TASKS
-  ]
-  result = paper.ppo(ctx, specs)
+  for need in paper.ppo_needs(scores):
+    scores.measured[need] = [{'advance_distance': 1.0}]
+  result = paper.ppo(scores)
   assert len(result['curves']) == 6
   for curve in result['curves']:
     budget = ars_budget if curve['method'] == 'ours' else ppo_budget

@@ -20,8 +20,9 @@ checkpoint holds the protocol's epochs and no live process holds its lock);
 every table lists the runs it pooled and the runs still pending, and a table
 none of whose runs is finished is not computed at all. Selection and test
 never meet: each run's policy is its validation-best (chosen on the
-validation stream by the trainer, `paper._policy`), measured on the test
-stream (`measure.measure_test_episodes`), as `reproduce` does.
+validation stream by the trainer), measured on the test stream, through
+the same pipeline as `reproduce` (`pipeline`: read the runs, measure
+their needs, derive, write).
 
 Test measurements are cached under `<report_dir>/cache/` (keyed by the
 policy and the protocol, `measure`), never in the runs' folders, which
@@ -45,21 +46,18 @@ from rat_suite.experiments import claims as claims_lib
 from rat_suite.experiments import figures
 from rat_suite.experiments import methods as methods_lib
 from rat_suite.experiments import paper
+from rat_suite.experiments import pipeline
 from rat_suite.experiments import protocol as protocol_lib
+from rat_suite.experiments import report_text
 from rat_suite.experiments import runs as runs_lib
-from rat_suite.experiments import statistics
-from rat_suite.experiments import tables
+from rat_suite.experiments import scores as scores_lib
 from rat_suite.experiments import verdicts
 from rat_suite.experiments import writers
-from rat_suite.walkers import rat_constants
 
 SCENES = protocol_lib.SCENES
 RANDOM = protocol_lib.RANDOM
-REPORT_NAME = 'report.md'
-"""The whole report, with a title."""
-SUMMARY_NAME = 'summary.md'
-"""The report without its title: the block of docs/results.md
-(`results_page`)."""
+REPORT_NAME = report_text.REPORT_NAME
+SUMMARY_NAME = report_text.SUMMARY_NAME
 CURVE_METHODS = (
   'ours',
   'rahme',
@@ -100,6 +98,16 @@ def split(
   return finished, pending
 
 
+def campaign_scores(
+  ctx: pipeline.Context,
+  states: dict[runs_lib.RunSpec, runs_lib.RunStatus],
+) -> scores_lib.Scores:
+  """The scores of the campaign's finished runs (in the cells' order), its
+  other runs pending; nothing measured yet."""
+  finished, pending = split(list(states), states)
+  return ctx.read_runs(finished, pending)
+
+
 # ---------------------------------------------------------- the tables --
 @dataclasses.dataclass(frozen=True)
 class Table:
@@ -108,139 +116,66 @@ class Table:
   Attributes:
     name: The experiment's name (`paper.EXPERIMENTS`), and its folder here.
     title: Its heading in the report.
-    specs: The runs it needs, from the protocol's seeds.
   """
 
   name: str
   title: str
-  specs: Callable[[Sequence[int]], list[runs_lib.RunSpec]]
 
-
-def _experiment_specs(
-  name: str,
-) -> Callable[[Sequence[int]], list[runs_lib.RunSpec]]:
-  return lambda seeds: paper.required_runs(name, seeds)
+  def specs(self, seeds: Sequence[int]) -> list[runs_lib.RunSpec]:
+    """The runs it needs, from the protocol's seeds."""
+    return paper.required_runs(self.name, seeds)
 
 
 TABLES = (
+  Table('table5', "Table V: trained on 'random', tested on every scene"),
+  Table('table6', 'Table VI: stability on flat'),
   Table(
-    'table5',
-    "Table V: trained on 'random', tested on every scene",
-    _experiment_specs('table5'),
+    'fig5', 'Fig. 5: ours, Rahme et al., ARS-end and ARS-pos on the four scenes'
   ),
-  Table('table6', 'Table VI: stability on flat', _experiment_specs('table6')),
-  Table(
-    'fig5',
-    'Fig. 5: ours, Rahme et al., ARS-end and ARS-pos on the four scenes',
-    _experiment_specs('fig5'),
-  ),
-  Table(
-    'table4',
-    'Table IV: ours trained on one scene, tested on each',
-    _experiment_specs('table4'),
-  ),
-  Table('ppo', 'PPO against ours', _experiment_specs('ppo')),
+  Table('table4', 'Table IV: ours trained on one scene, tested on each'),
+  Table('ppo', 'PPO against ours'),
 )
 """The report's tables, in the order of the cells that feed them."""
 
 
-def runs_text(specs: Sequence[runs_lib.RunSpec]) -> str:
-  """Runs named compactly, seeds grouped: 'ours/flat/seed_{0,1,2}'."""
-  seeds: dict[tuple[str, str], list[int]] = {}
-  for spec in specs:
-    seeds.setdefault((spec.method, spec.task), []).append(spec.seed)
-  return ', '.join(
-    f'{method}/{task}/seed_{s[0]}'
-    if len(s) == 1
-    else f'{method}/{task}/seed_{{{",".join(str(n) for n in s)}}}'
-    for (method, task), s in seeds.items()
-  )
-
-
-def _status_line(
-  finished: Sequence[runs_lib.RunSpec], pending: Sequence[runs_lib.RunStatus]
-) -> str:
-  """Which runs a table pools and which are pending: started ones with
-  their epochs, the others grouped."""
-  total = len(finished) + len(pending)
-  parts = [f'**{len(finished)} of {total} runs finished.**']
-  if finished:
-    parts.append(f'Pooled: {runs_text(finished)}.')
-  started = [p.describe() for p in pending if p.started]
-  waiting = [p.spec for p in pending if not p.started]
-  if started:
-    parts.append(f'Under way (not in the numbers): {", ".join(started)}.')
-  if waiting:
-    parts.append(f'Not started: {runs_text(waiting)}.')
-  return ' '.join(parts)
-
-
-def _run_facts(ctx: paper.Context, specs) -> list[dict[str, Any]]:
-  out = []
-  for spec in specs:
-    trainer = methods_lib.trainer_of(spec.method)
-    out.append(
-      dict(run=spec.name, **trainer.summary(runs_lib.run_dir(ctx.root, spec)))
-    )
-  return out
-
-
 def table_result(
-  ctx: paper.Context,
+  ctx: pipeline.Context,
   table: Table,
-  states: dict[runs_lib.RunSpec, runs_lib.RunStatus],
+  scores: scores_lib.Scores,
   command: str,
 ) -> dict[str, Any] | None:
   """Experiment `table.name` on the finished runs alone (None when none is
   finished), with the runs it pooled and those pending; its figure still
   to draw ('figure')."""
-  finished, pending = split(table.specs(ctx.protocol.seeds), states)
-  if not finished:
+  specs = table.specs(ctx.protocol.seeds)
+  own = scores.only(specs)
+  if not own.runs:
     return None
-  result = paper.get(table.name).run(ctx, finished)
-  facts = _run_facts(ctx, finished)
+  result = pipeline.derive(table.name, own, ctx.measurer())
+  result.update(pipeline.result_facts(table.name, command, own))
   result.update(
-    experiment=table.name,
-    command=command,
-    protocol=ctx.protocol.describe(),
-    runs=facts,
-    runs_finished=[s.name for s in finished],
-    runs_pending=[p.describe() for p in pending],
-    training_wall_time_s=float(sum(f['wall_time_s'] for f in facts)),
-    measures='rat_suite/metrics.py; docs/reproduce.md',
-    seed_spread=statistics.SEED_SPREAD,
-    versions=writers.versions(),
+    runs_finished=[s.name for s in own.runs],
+    runs_pending=[p.describe() for p in scores.pending_of(specs)],
   )
   return result
 
 
 def write_result(folder: str, name: str, result: dict[str, Any]) -> None:
-  """`<folder>/<name>.{json,csv,png}`, as `paper.run_experiment` writes
-  them (no policies copied: the runs keep theirs)."""
+  """`<folder>/<name>.{json,csv,png}`, as `pipeline.write` writes them (no
+  policies copied: the runs keep theirs)."""
   draw = result.pop('figure', None)
   with stops.deferred():
     writers.write_result_files(folder, name, result, result['rows'], draw)
 
 
-# ---------------------------------------------------------- the curves --
-def curves_result(
-  ctx: paper.Context, states: dict[runs_lib.RunSpec, runs_lib.RunStatus]
-) -> dict[str, Any] | None:
+# --------------------------------------------- curves and curriculum --
+def curves_result(scores: scores_lib.Scores) -> dict[str, Any] | None:
   """Max advance per epoch of every finished ARS run of the campaign, mean
   and std over its finished seeds, per training task; None when no ARS run
   is finished."""
-  tasks = (RANDOM,) + SCENES
-  specs = [s for s in states if s.method in CURVE_METHODS]
-  curves, rows = [], []
-  for task in tasks:
-    for method in CURVE_METHODS:
-      chosen = [s for s in specs if s.method == method and s.task == task]
-      finished, _ = split(chosen, states)
-      if not finished:
-        continue
-      curve, curve_rows = paper.training_curve(ctx, finished)
-      curves.append(curve)
-      rows += curve_rows
+  curves, rows = paper.training_curves(
+    scores, CURVE_METHODS, (RANDOM,) + SCENES
+  )
   if not curves:
     return None
   labels, colors = methods_lib.labels(), methods_lib.colors()
@@ -256,22 +191,18 @@ def curves_result(
   }
 
 
-def curriculum_result(
-  ctx: paper.Context, states: dict[runs_lib.RunSpec, runs_lib.RunStatus]
-) -> dict[str, Any] | None:
-  """Each finished curriculum run's level per epoch (its progress.csv): the
+def curriculum_result(scores: scores_lib.Scores) -> dict[str, Any] | None:
+  """Each finished curriculum run's level per epoch (its progress): the
   obstacle height it trained at and the share of rollouts that passed;
   None when none is finished."""
   methods = [method for method, _ in claims_lib.CURRICULUM_METHODS]
-  chosen = [s for s in states if s.method in methods]
-  finished, _ = split(chosen, states)
+  finished = [s for s in scores.specs() if s.method in methods]
   if not finished:
     return None
   runs: list[dict[str, Any]] = []
   rows: list[dict[str, Any]] = []
   for spec in finished:
-    trainer = methods_lib.trainer_of(spec.method)
-    progress = trainer.progress(runs_lib.run_dir(ctx.root, spec))
+    progress = scores.progress(spec)
     epochs = [int(e) + 1 for e in progress['epoch']]
     heights = [float(h) for h in progress['curriculum_value']]
     passed = [float(x) for x in progress['curriculum_passed']]
@@ -323,217 +254,17 @@ def curriculum_result(
   }
 
 
-def curves_table(data: dict[str, Any], num_epochs: int) -> str:
-  """Each curve's seeds and its maximum advance at the first epoch, a tenth,
-  half and all of `num_epochs` (m, mean ± std over finished seeds; the
-  curves of finished runs are all `num_epochs` long)."""
-  labels = methods_lib.labels()
-  marks = sorted({1, max(1, num_epochs // 10), max(1, num_epochs // 2)})
-  marks += [num_epochs] if marks[-1] != num_epochs else []
-  out = []
-  for c in data['curves']:
-    out.append(
-      [labels.get(c['method'], c['method']), c['task'], str(c['seeds'])]
-      + [
-        f'{c["mean"][e - 1]:.3f} ± {c["std"][e - 1]:.3f}'
-        if e <= len(c['mean'])
-        else '-'
-        for e in marks
-      ]
-    )
-  header = ['method', 'trained on', 'seeds'] + [f'epoch {e}' for e in marks]
-  return tables.markdown_table(header, out)
-
-
-def _seed_value(
-  ctx: paper.Context, method: str, spec, tested_on: str, measure: str
-) -> float | None:
-  """A seed's mean of `measure` over its test episodes on `tested_on`
-  (`spec` None: a fixed method's)."""
-  episodes = paper.measured(ctx, method, spec, tested_on)
-  if measure in claims_lib.CROSSING_DISTANCES:
-    distance = claims_lib.CROSSING_DISTANCES[measure]()
-    episodes = [
-      {measure: float(claims_lib.on_course(e) and e['max_advance'] >= distance)}
-      for e in episodes
-    ]
-  return statistics.seed_mean(episodes, measure)
-
-
-def side_values(
-  ctx: paper.Context,
-  side: claims_lib.Side,
-  measure: str,
-  states: dict[runs_lib.RunSpec, runs_lib.RunStatus],
-) -> tuple[list[float], list[runs_lib.RunStatus]]:
-  """(each finished seed's mean of `measure` on its test episodes, the
-  pending runs) of one side of a claim; a fixed side's one value is its
-  mean over the same test episodes."""
-  if side.trained_on is None:  # A fixed side.
-    value = _seed_value(ctx, side.method, None, side.tested_on, measure)
-    return ([] if value is None else [value]), []
-  specs = runs_lib.specs_for(
-    (side.method,), (side.trained_on,), ctx.protocol.seeds
-  )
-  finished, pending = split(specs, states)
-  values = []
-  for spec in finished:
-    value = _seed_value(ctx, side.method, spec, side.tested_on, measure)
-    if value is not None:
-      values.append(value)
-  return values, pending
-
-
-def claim_rows(
-  ctx: paper.Context,
-  states: dict[runs_lib.RunSpec, runs_lib.RunStatus],
-  rule: verdicts.Rule,
-  claims: Sequence[claims_lib.Claim] = claims_lib.CLAIMS,
-) -> list[dict[str, Any]]:
-  """Each claim's verdict, with both sides' spreads and the paper's."""
-  rows = []
-  for claim in claims:
-    ours, ours_pending = side_values(ctx, claim.ours, claim.measure, states)
-    theirs, theirs_pending = side_values(
-      ctx, claim.theirs, claim.measure, states
-    )
-    if claim.theirs.fixed:
-      (reference,) = theirs
-      verdict = verdicts.ahead_of_reference(
-        ours, reference, claim.higher_is_better, rule
-      )
-    else:
-      verdict = verdicts.ahead(ours, theirs, claim.higher_is_better, rule)
-    rows.append(
-      {
-        'claim': claim.group,
-        'measure': claim.measure,
-        'higher_is_better': claim.higher_is_better,
-        'ours_side': claim.ours.describe(),
-        'theirs_side': claim.theirs.describe(),
-        'ours_values': ours,
-        'theirs_values': theirs,
-        'theirs_fixed': claim.theirs.fixed,
-        'pending': [p.describe() for p in ours_pending + theirs_pending],
-        'paper_ours': claim.paper[0],
-        'paper_theirs': claim.paper[1],
-        'source': claim.source,
-        **verdict,
-      }
-    )
-  return rows
-
-
-def _value(value, digits: int = 3) -> str:
-  return tables.number(value, digits)
-
-
-def _spread_text(s: dict[str, Any], fixed: bool = False) -> str:
-  if fixed:
-    return f'{_value(s["mean"])} (fixed gait: no seeds)'
-  if not s['n']:
-    return '- (0 seeds)'
-  text = _value(s['mean'])
-  if s['n'] > 1:
-    text += f' [{_value(s["min"])}, {_value(s["max"])}]'
-  return text + f' ({s["n"]} seed{"s" if s["n"] > 1 else ""})'
-
-
-def measure_name(measure: str) -> str:
-  """How the claims table names a measure."""
-  if measure == 'fell':
-    return 'share of test episodes that fell'
-  if measure in claims_lib.CROSSING_DISTANCES:
-    which = (
-      'first 3 cm log'
-      if measure == claims_lib.PAST_FIRST_3CM_LOG
-      else '3 cm logs'
-    )
-    return (
-      f'share of test episodes on course (neither fell nor deviated) with '
-      f'all feet past the {which} (max advance >= '
-      f'{claims_lib.CROSSING_DISTANCES[measure]():.2f} m)'
-    )
-  return measure.replace('_', ' ')
-
-
-def claims_table(rows: Sequence[dict[str, Any]]) -> str:
-  """The verdicts: each side's mean [min, max] over seeds, the difference
-  in the claim's favour ± its standard error, the paper's values."""
-  out = []
-  for r in rows:
-    difference = _value(r['difference'])
-    if r['standard_error'] is not None:
-      difference += f' ± {_value(r["standard_error"])}'
-    if r.get('threshold') is not None:
-      difference += (
-        f' (needs {_value(r["threshold"])}; {r["degrees_of_freedom"]:.1f} df)'
-      )
-    better = 'higher' if r['higher_is_better'] else 'lower'
-    out.append(
-      [
-        r['claim'],
-        f'{measure_name(r["measure"])} ({better} is better)',
-        f'{r["ours_side"]}: {_spread_text(r["ours"])}',
-        f'{r["theirs_side"]}: {_spread_text(r["theirs"], r["theirs_fixed"])}',
-        difference,
-        f'{_value(r["paper_ours"])} / {_value(r["paper_theirs"])} '
-        f'({r["source"]})',
-        f'**{r["text"]}**',
-      ]
-    )
-  return tables.markdown_table(
-    [
-      'claim',
-      'measure',
-      'ours: mean [min, max] over seeds',
-      'theirs',
-      "difference in the claim's favour ± se (the threshold; Welch df)",
-      'paper: ours / theirs',
-      'verdict',
-    ],
-    out,
-  )
-
-
-def verdict_counts(rows: Sequence[dict[str, Any]]) -> dict[str, int]:
-  out = {
-    v: 0
-    for v in (
-      verdicts.CONFIRMED,
-      verdicts.REFUTED,
-      verdicts.NOT_SEPARABLE,
-      verdicts.PENDING,
-    )
-  }
-  for r in rows:
-    out[r['verdict']] += 1
-  return out
-
-
 # ---------------------------------------------------------- the report --
 def twin_fingerprints(
-  ctx: paper.Context, finished: Sequence[runs_lib.RunSpec]
+  scores: scores_lib.Scores, specs: Sequence[runs_lib.RunSpec]
 ) -> list[str]:
-  """The distinct twin fingerprints of the finished runs: one, or the
-  report pools runs of different physics."""
-  found = set()
-  for spec in finished:
-    trainer = methods_lib.trainer_of(spec.method)
-    summary = trainer.summary(runs_lib.run_dir(ctx.root, spec))
-    found.add(summary.get('twin_fingerprint') or 'unknown')
-  return sorted(found)
-
-
-def _twins_text(twins: Sequence[str]) -> str:
-  if not twins:
-    return 'no run finished yet'
-  if len(twins) == 1:
-    return f'every finished run on twin `{twins[0]}`'
-  return (
-    '**WARNING: the finished runs are of different twins, '
-    + ', '.join(f'`{t}`' for t in twins)
-    + '; the tables mix them**'
+  """The distinct twin fingerprints of the finished runs among `specs`:
+  one, or the report pools runs of different physics."""
+  return sorted(
+    {
+      scores.summary(s).get('twin_fingerprint') or 'unknown'
+      for s in scores.only(specs).runs
+    }
   )
 
 
@@ -557,22 +288,15 @@ def command(
   return ' '.join(words)
 
 
-def _cells_lines(
-  states: dict[runs_lib.RunSpec, runs_lib.RunStatus], seeds: Sequence[int]
-) -> list[str]:
-  lines = []
-  for cell in campaign_lib.CELLS:
-    finished, pending = split(cell.specs(seeds), states)
-    total = len(finished) + len(pending)
-    line = (
-      f'- `{cell.name}` ({cell.claims}): {len(finished)} of {total} runs '
-      'finished'
-    )
-    started = [p.describe() for p in pending if p.started]
-    if started:
-      line += '; under way: ' + ', '.join(started)
-    lines.append(line + '.')
-  return lines
+def judged(
+  claims: Sequence[claims_lib.Claim],
+  scores: scores_lib.Scores,
+  ctx: pipeline.Context,
+  rule: verdicts.Rule,
+) -> list[dict[str, Any]]:
+  """`claims` measured (their needs) and judged."""
+  scores_lib.measure(scores, claims_lib.needs(claims, scores), ctx.measurer())
+  return claims_lib.claim_rows(claims, scores, rule)
 
 
 def write_report(
@@ -590,7 +314,7 @@ def write_report(
     What `<report_dir>/report.json` holds: the runs' states, each table's
     finished and pending runs, the claims' verdicts.
   """
-  ctx = paper.Context(
+  ctx = pipeline.Context(
     protocol=protocol,
     root=root,
     results_dir=report_dir,
@@ -599,6 +323,7 @@ def write_report(
   )
   specs = campaign_specs(protocol.seeds)
   states = {s: runs_lib.status(root, s, protocol) for s in specs}
+  scores = campaign_scores(ctx, states)
   os.makedirs(report_dir, exist_ok=True)
   blocks = []
   made: dict[str, Any] = {}
@@ -608,8 +333,8 @@ def write_report(
       f'{table.name}: {len(finished)} of {len(finished) + len(pending)} '
       'runs finished.'
     )
-    result = table_result(ctx, table, states, report_command)
-    status = _status_line(finished, pending)
+    result = table_result(ctx, table, scores, report_command)
+    status = report_text.status_line(finished, pending)
     if result is None:
       blocks.append(f'**{table.title}.** {status} Not computed yet.')
       made[table.name] = None
@@ -624,37 +349,30 @@ def write_report(
       f'**{table.title}.** {status}\n\n{paper.get(table.name).table(result)}'
       f'\n\nFiles: `{folder}/{table.name}.{{json,csv,png}}`.'
     )
-  curves = curves_result(ctx, states)
+  curves = curves_result(scores)
   if curves is not None:
     write_result(os.path.join(report_dir, 'curves'), 'curves', curves)
     blocks.insert(
       0,
-      "**Training curves of the campaign's ARS runs** (max advance per "
-      'epoch, m, mean ± std over the finished seeds; pending runs not '
-      'drawn).\n\n'
-      + curves_table(curves, protocol.num_epochs)
-      + f'\n\nFigure: `{os.path.join(report_dir, "curves", "curves.png")}`.',
+      report_text.curves_block(
+        curves,
+        protocol.num_epochs,
+        os.path.join(report_dir, 'curves', 'curves.png'),
+      ),
     )
-  curriculum = curriculum_result(ctx, states)
+  curriculum = curriculum_result(scores)
   if curriculum is not None:
     summary_rows = curriculum['summary']
     write_result(
       os.path.join(report_dir, 'curriculum'), 'curriculum', curriculum
     )
     blocks.append(
-      "**The curriculum runs' levels** (the tallest obstacles each epoch "
-      'trained at; the scene as designed: 3 cm logs, 1 cm prisms).\n\n'
-      "| run | top height (cm) | last (cm) | epochs at the scene's height or "
-      'above |\n| --- | --- | --- | --- |\n'
-      + '\n'.join(
-        f'| {r["method"]}/{r["task"]}/seed_{r["seed"]} | '
-        f'{100 * r["top_height_m"]:.1f} | {100 * r["last_height_m"]:.1f} | '
-        f'{r["epochs_at_or_above_scene"]} |'
-        for r in summary_rows
+      report_text.curriculum_block(
+        summary_rows,
+        os.path.join(report_dir, 'curriculum', 'curriculum.png'),
       )
-      + f'\n\nFigure: `{os.path.join(report_dir, "curriculum", "curriculum.png")}`.'
     )
-  claims = claim_rows(ctx, states, rule)
+  claims = judged(claims_lib.CLAIMS, scores, ctx, rule)
   writers.write_csv(
     os.path.join(report_dir, 'claims.csv'),
     [
@@ -663,21 +381,19 @@ def write_report(
       for r in claims
     ],
   )
-  counts = verdict_counts(claims)
-  paper_specs = campaign_specs(protocol.seeds, probes=False)
-  twins = twin_fingerprints(ctx, split(paper_specs, states)[0])
-  probe_rows = claim_rows(ctx, states, rule, claims_lib.PROBE_CLAIMS)
-  probe_finished = split(cell_specs('logs_probe', protocol.seeds), states)[0]
-  probe_twins = twin_fingerprints(ctx, probe_finished)
-  blocks.append(_probe_block(probe_rows, probe_twins))
-  beyond_rows = claim_rows(ctx, states, rule, claims_lib.BEYOND_CLAIMS)
+  counts = claims_lib.verdict_counts(claims)
+  twins = twin_fingerprints(scores, campaign_specs(protocol.seeds, False))
+  probe_rows = judged(claims_lib.PROBE_CLAIMS, scores, ctx, rule)
+  probe_twins = twin_fingerprints(
+    scores, cell_specs('logs_probe', protocol.seeds)
+  )
+  blocks.append(report_text.probe_block(probe_rows, probe_twins))
+  beyond_rows = judged(claims_lib.BEYOND_CLAIMS, scores, ctx, rule)
   beyond_twins = {
-    name: twin_fingerprints(
-      ctx, split(cell_specs(name, protocol.seeds), states)[0]
-    )
+    name: twin_fingerprints(scores, cell_specs(name, protocol.seeds))
     for name in ('curriculum', 'authors_servo')
   }
-  blocks.append(_beyond_block(beyond_rows, beyond_twins))
+  blocks.append(report_text.beyond_block(beyond_rows, beyond_twins))
   summary = '\n'.join(
     [
       f'_Provisional: made by `{report_command}` on '
@@ -688,9 +404,9 @@ def write_report(
       'validation-best policy on the test episodes; means over seeds '
       "(± sample std over seeds) of each seed's mean over its test episodes._",
       '',
-      f'Where the campaign stands ({_twins_text(twins)}):',
+      f'Where the campaign stands ({report_text.twins_text(twins)}):',
       '',
-      *_cells_lines(states, protocol.seeds),
+      *report_text.cells_lines(states, protocol.seeds),
       '',
       f'**Comparisons** ({len(claims)}: {counts[verdicts.CONFIRMED]} confirmed, '
       f'{counts[verdicts.REFUTED]} refuted, '
@@ -698,7 +414,7 @@ def write_report(
       f'{counts[verdicts.PENDING]} pending). Rule: {rule.describe()} '
       '(docs/results.md, "Paper-length campaign").',
       '',
-      claims_table(claims),
+      report_text.claims_table(claims),
       '',
       '\n\n'.join(blocks),
     ]
@@ -739,80 +455,7 @@ def write_report(
   }
   writers.write_json(os.path.join(report_dir, 'report.json'), data)
   run_files.write_text_atomically(
-    os.path.join(report_dir, 'README.md'), _readme(report_command)
+    os.path.join(report_dir, 'README.md'), report_text.readme(report_command)
   )
   log(f'report in {report_dir}: {counts}')
   return data
-
-
-def _probe_block(rows: Sequence[dict[str, Any]], twins: Sequence[str]) -> str:
-  """The probe cells' comparisons, apart from the paper's claims."""
-  twin = (
-    f'on twin {", ".join(f"`{t}`" for t in twins)}'
-    if twins
-    else 'no probe run finished yet'
-  )
-  ideal, nermo = rat_constants.IDEAL_SERVO, rat_constants.NERMO_SERVO
-  return (
-    f'**Probe: {claims_lib.PROBE_LOGS}** (not a claim of the paper, '
-    'not among the verdicts above; cell `logs_probe`, '
-    f"{twin}). Ours trained on logs on `servo='ideal'` "
-    f'({ideal.force_limit:g} N m, no speed limit, no gear train: '
-    "docs/twin.md) against ours on NeRmo's servo "
-    f'({nermo.force_limit:g} N m, {nermo.max_speed:g} rad/s); "ours" below '
-    'is the ideal servo. If it '
-    "crosses where NeRmo's does not, the servo is what stops the rat; if "
-    "neither crosses, the generator's reach may (docs/results.md, "
-    '"The 3 cm logs").\n\n' + claims_table(rows)
-  )
-
-
-def _beyond_block(
-  rows: Sequence[dict[str, Any]], twins: dict[str, list[str]]
-) -> str:
-  """The comparisons of the cells beyond the paper, apart from its claims."""
-
-  def twin(name: str) -> str:
-    found = twins.get(name) or []
-    return (
-      f'twin {", ".join(f"`{t}`" for t in found)}'
-      if found
-      else 'no run finished yet'
-    )
-
-  authors = rat_constants.AUTHORS_SERVO
-  return (
-    '**Beyond the paper** (not claims of the paper, not among the verdicts '
-    'above). Cell `curriculum` '
-    f'({twin("curriculum")}): ours with a terrain curriculum '
-    '(docs/training.md: the tallest obstacles from 1 to 4 cm, validation '
-    "and test on the scene as designed) on NeRmo's servo, on logs and on "
-    "'random', against ours as the campaign trained it. Cell "
-    f"`authors_servo` ({twin('authors_servo')}): ours on the paper's own "
-    f'actuators (kp {authors.gain:g} fore, {authors.hind_gain:g} hind, '
-    f'{authors.force_limit:g} N m, no speed limit, 5 noslip iterations), '
-    "its distances beside the paper's. A crossing counts only on course "
-    '(neither fell nor deviated).\n\n' + claims_table(rows)
-  )
-
-
-def _readme(report_command: str) -> str:
-  return f"""# The paper-length campaign's report (provisional)
-
-Made by, from the repository root (it trains nothing; rerun it as cells
-finish, then `python -m rat_suite.scripts.results_tables` for
-docs/results.md):
-
-```bash
-{report_command}
-```
-
-`{REPORT_NAME}`: where the campaign stands, the verdict on each claim and
-the tables, each naming the finished runs it pools and the pending ones.
-`report.json` and `claims.csv`: the same as data. `<table>/<table>.{{json,csv,
-png}}`: each experiment on the finished runs (as `reproduce` writes them).
-`cache/`: the test episodes measured, keyed by policy and protocol, so that
-a rerun measures only the runs finished since. How it is made:
-`rat_suite/experiments/campaign_report.py`; the rule of the verdicts:
-`rat_suite/experiments/verdicts.py` and docs/results.md.
-"""

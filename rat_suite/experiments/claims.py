@@ -10,6 +10,7 @@ paper's own actuators). The crossing measures of the 3 cm logs are defined
 here too: a crossing counts only on course.
 """
 
+from collections.abc import Sequence
 import dataclasses
 import functools
 from typing import Any
@@ -21,6 +22,10 @@ from rat_suite.experiments import methods as methods_lib
 from rat_suite.experiments import paper
 from rat_suite.experiments import paper_numbers
 from rat_suite.experiments import protocol as protocol_lib
+from rat_suite.experiments import runs as runs_lib
+from rat_suite.experiments import scores as scores_lib
+from rat_suite.experiments import statistics
+from rat_suite.experiments import verdicts
 from rat_suite.walkers import rat_constants
 
 SCENES = protocol_lib.SCENES
@@ -92,127 +97,121 @@ FIG5_BASELINES = ('rahme', 'ars_end', 'ars_pos', 'ppo_end', 'ppo_pos')
 """The methods Fig. 5 sets against ours on each scene."""
 
 
+T4, T5, T6 = paper_numbers.TABLE4, paper_numbers.TABLE5, paper_numbers.TABLE6
+
+
 def _table5_claim(group: str, scene: str) -> Claim:
   """Ours against Rahme et al., both trained on 'random', by Table V's
   max advance on `scene`."""
-  t5 = paper_numbers.TABLE5[scene]
   return Claim(
     group,
     'max_advance',
     Side('ours', RANDOM, scene),
     Side('rahme', RANDOM, scene),
-    paper=(t5['ours'][0], t5['rahme'][0]),
+    paper=(T5[scene]['ours'][0], T5[scene]['rahme'][0]),
     source='Table V',
   )
 
 
-def _claims() -> tuple[Claim, ...]:
-  t5, t6 = paper_numbers.TABLE5, paper_numbers.TABLE6
-  claims = [
-    _table5_claim(RAHME_RANDOM, RANDOM),
-    _table5_claim(RAHME_FLAT, 'flat'),
-  ]
+CLAIMS = (
+  _table5_claim(RAHME_RANDOM, RANDOM),
+  _table5_claim(RAHME_FLAT, 'flat'),
   # Table V's obstacle scenes where the paper has ours ahead (on logs it
   # has Rahme et al. ahead: 0.844 against 0.732 m), and its Rahme et al.
   # "fall down" on the hills: the share of test episodes that fell.
-  claims += [_table5_claim(RAHME_OBSTACLES, s) for s in ('planks', 'hills')]
-  claims.append(
-    Claim(
-      RAHME_OBSTACLES,
-      'fell',
-      Side('ours', RANDOM, 'hills'),
-      Side('rahme', RANDOM, 'hills'),
-      higher_is_better=False,
-      paper=(None, t5['hills']['rahme'][0]),
-      source='Table V',
-    )
-  )
+  *(_table5_claim(RAHME_OBSTACLES, s) for s in ('planks', 'hills')),
+  Claim(
+    RAHME_OBSTACLES,
+    'fell',
+    Side('ours', RANDOM, 'hills'),
+    Side('rahme', RANDOM, 'hills'),
+    higher_is_better=False,
+    paper=(None, T5['hills']['rahme'][0]),
+    source='Table V',
+  ),
   # The paper's Table IV: a policy trained on flat falls or strays on the
   # obstacle scenes; Table V: ours trained on 'random' crosses them all.
-  for scene in ('planks', 'hills', 'logs'):
-    claims.append(
-      Claim(
-        TRANSFER,
-        'advance_distance',
-        Side('ours', RANDOM, scene),
-        Side('ours', 'flat', scene),
-        paper=(None, paper_numbers.TABLE4['flat'][scene]),
-        source='Tables IV and V',
-      )
+  *(
+    Claim(
+      TRANSFER,
+      'advance_distance',
+      Side('ours', RANDOM, scene),
+      Side('ours', 'flat', scene),
+      paper=(None, T4['flat'][scene]),
+      source='Tables IV and V',
     )
-  for trained in paper.TABLE6_TRAINED_ON:
-    for k, measure in enumerate(paper_numbers.TABLE6_MEASURES):
-      claims.append(
-        Claim(
-          STABILITY,
-          measure,
-          Side('ours', trained, 'flat'),
-          Side('rahme', trained, 'flat'),
-          higher_is_better=False,
-          paper=(t6[trained]['ours'][k], t6[trained]['rahme'][k]),
-          source='Table VI',
-        )
-      )
+    for scene in ('planks', 'hills', 'logs')
+  ),
+  *(
+    Claim(
+      STABILITY,
+      measure,
+      Side('ours', trained, 'flat'),
+      Side('rahme', trained, 'flat'),
+      higher_is_better=False,
+      paper=(T6[trained]['ours'][k], T6[trained]['rahme'][k]),
+      source='Table VI',
+    )
+    for trained in paper.TABLE6_TRAINED_ON
+    for k, measure in enumerate(paper_numbers.TABLE6_MEASURES)
+  ),
   # Table IV: "the strategy learned in one scenario is challenging to
   # transfer to other scenarios": on each scene, the policy trained there
   # ahead of each trained elsewhere (every column's diagonal is its best).
-  t4 = paper_numbers.TABLE4
-  for tested in SCENES:
-    for trained in SCENES:
-      if trained != tested:
-        claims.append(
-          Claim(
-            IN_SCENE,
-            'advance_distance',
-            Side('ours', tested, tested),
-            Side('ours', trained, tested),
-            paper=(t4[tested][tested], t4[trained][tested]),
-            source='Table IV',
-          )
-        )
+  *(
+    Claim(
+      IN_SCENE,
+      'advance_distance',
+      Side('ours', tested, tested),
+      Side('ours', trained, tested),
+      paper=(T4[tested][tested], T4[trained][tested]),
+      source='Table IV',
+    )
+    for tested in SCENES
+    for trained in SCENES
+    if trained != tested
+  ),
   # Fig. 5's text: ours, trained and tested on each scene, beyond the pure
   # Bezier gait's advance on flat.
-  for scene in SCENES:
-    claims.append(
-      Claim(
-        BEZIER,
-        'advance_distance',
-        Side('ours', scene, scene),
-        Side(paper.BASELINE, None, BEZIER_BENCHMARK_SCENE),
-        source='Fig. 5 and its text',
-      )
+  *(
+    Claim(
+      BEZIER,
+      'advance_distance',
+      Side('ours', scene, scene),
+      Side(paper.BASELINE, None, BEZIER_BENCHMARK_SCENE),
+      source='Fig. 5 and its text',
     )
+    for scene in SCENES
+  ),
   # Fig. 5: "our method outperforms ... in all scenarios": ours against
   # each baseline trained and tested on each scene, by the final advance of
   # each run's policy (ARS: the validation-best; PPO: the last).
-  for scene in SCENES:
-    for baseline in FIG5_BASELINES:
-      claims.append(
-        Claim(
-          FIG5,
-          'advance_distance',
-          Side('ours', scene, scene),
-          Side(baseline, scene, scene),
-          paper=(paper_numbers.TABLE4[scene][scene], None),
-          source='Fig. 5',
-        )
-      )
-  # PPO on 'random' (not a panel of Fig. 5; the flat ones are above).
-  for ppo in ('ppo_end', 'ppo_pos'):
-    claims.append(
-      Claim(
-        PPO,
-        'advance_distance',
-        Side('ours', RANDOM, RANDOM),
-        Side(ppo, RANDOM, RANDOM),
-        source='Fig. 5 (curves only)',
-      )
+  *(
+    Claim(
+      FIG5,
+      'advance_distance',
+      Side('ours', scene, scene),
+      Side(baseline, scene, scene),
+      paper=(T4[scene][scene], None),
+      source='Fig. 5',
     )
-  return tuple(claims)
-
-
-CLAIMS = _claims()
-"""Every claim the campaign's cells test, in the order of the cells."""
+    for scene in SCENES
+    for baseline in FIG5_BASELINES
+  ),
+  # PPO on 'random' (not a panel of Fig. 5; the flat ones are above).
+  *(
+    Claim(
+      PPO,
+      'advance_distance',
+      Side('ours', RANDOM, RANDOM),
+      Side(ppo, RANDOM, RANDOM),
+      source='Fig. 5 (curves only)',
+    )
+    for ppo in ('ppo_end', 'ppo_pos')
+  ),
+)
+"""Every claim of the paper the campaign's cells test, in the order of the
+cells: one entry a claim, or a family of claims over scenes or baselines."""
 
 
 def _past_tall_log_m(which: int) -> float:
@@ -265,24 +264,20 @@ CROSSING_DISTANCES = {
 PROBE_LOGS = 'what crossing the 3 cm logs takes'
 
 
-def _probe_claims() -> tuple[Claim, ...]:
-  """The logs probe: ours trained on logs on the ideal servo against ours
-  on NeRmo's, by how far they get and how often they cross."""
-  return tuple(
-    Claim(
-      PROBE_LOGS,
-      measure,
-      Side('ours_ideal_servo', 'logs', 'logs'),
-      Side('ours', 'logs', 'logs'),
-      source="campaign cell 'logs_probe'",
-    )
-    for measure in ('max_advance', PAST_FIRST_3CM_LOG, PAST_ALL_3CM_LOGS)
+PROBE_CLAIMS = tuple(
+  Claim(
+    PROBE_LOGS,
+    measure,
+    Side('ours_ideal_servo', 'logs', 'logs'),
+    Side('ours', 'logs', 'logs'),
+    source="campaign cell 'logs_probe'",
   )
-
-
-PROBE_CLAIMS = _probe_claims()
-"""Comparisons of the campaign's probe cells: questions about the twin, not
-claims of the paper, so never counted among the paper's verdicts."""
+  for measure in ('max_advance', PAST_FIRST_3CM_LOG, PAST_ALL_3CM_LOGS)
+)
+"""The logs probe: ours trained on logs on the ideal servo against ours on
+NeRmo's, by how far they get and how often they cross. Questions about the
+twin, not claims of the paper, so never counted among the paper's
+verdicts."""
 
 CURRICULUM_LOGS = 'a terrain curriculum climbs the 3 cm logs'
 CURRICULUM_METHODS = (
@@ -295,12 +290,8 @@ CURRICULUM_GENERAL = 'the curriculum generalist walks as ours on random'
 AUTHORS_SERVO = "the paper's own actuators walk farther"
 
 
-def _beyond_claims() -> tuple[Claim, ...]:
-  """Beyond the paper (issue 33): ours with a terrain curriculum on NeRmo's
-  servo, and ours on the paper's own actuators, each against ours as the
-  campaign trained it. Never counted among the paper's verdicts."""
-  t4 = paper_numbers.TABLE4
-  claims = [
+BEYOND_CLAIMS = (
+  *(
     Claim(
       CURRICULUM_LOGS,
       measure,
@@ -310,19 +301,17 @@ def _beyond_claims() -> tuple[Claim, ...]:
     )
     for method, cell in CURRICULUM_METHODS
     for measure in ('advance_distance', 'max_advance', PAST_ALL_3CM_LOGS)
-  ]
-  claims.append(
-    Claim(
-      CURRICULUM_LOGS,
-      'advance_distance',
-      Side('ours_curriculum', 'logs', 'logs'),
-      Side(paper.BASELINE, None, BEZIER_BENCHMARK_SCENE),
-      source="campaign cell 'curriculum'; the paper's benchmark",
-    )
-  )
+  ),
+  Claim(
+    CURRICULUM_LOGS,
+    'advance_distance',
+    Side('ours_curriculum', 'logs', 'logs'),
+    Side(paper.BASELINE, None, BEZIER_BENCHMARK_SCENE),
+    source="campaign cell 'curriculum'; the paper's benchmark",
+  ),
   # Table V's measure on every scene: the generalist should not lose what
   # ours trained on random walks (the issue: within its seed spread).
-  claims += [
+  *(
     Claim(
       CURRICULUM_GENERAL,
       'max_advance',
@@ -331,29 +320,132 @@ def _beyond_claims() -> tuple[Claim, ...]:
       source="campaign cell 'curriculum'",
     )
     for scene in (RANDOM, *SCENES)
-  ]
-  claims += [
+  ),
+  *(
     Claim(
       AUTHORS_SERVO,
       'advance_distance',
       Side('ours_authors_servo', scene, scene),
       Side('ours', scene, scene),
-      paper=(t4[scene][scene], None),
+      paper=(T4[scene][scene], None),
       source="campaign cell 'authors_servo'; Table IV's diagonal",
     )
     for scene in ('logs', 'flat')
+  ),
+  Claim(
+    AUTHORS_SERVO,
+    PAST_ALL_3CM_LOGS,
+    Side('ours_authors_servo', 'logs', 'logs'),
+    Side('ours', 'logs', 'logs'),
+    source="campaign cell 'authors_servo'",
+  ),
+)
+"""Beyond the paper (issue 33): ours with a terrain curriculum on NeRmo's
+servo, and ours on the paper's own actuators, each against ours as the
+campaign trained it. Never counted among the paper's verdicts."""
+
+
+# ------------------------------------------------------------ derive --
+def sources(side: Side, scores: scores_lib.Scores) -> list[scores_lib.Source]:
+  """The runs of `side` that `scores` holds (its finished seeds), or its
+  fixed policy."""
+  if side.fixed:
+    return [scores_lib.Fixed(side.method)]
+  return scores.specs(side.method, side.trained_on)
+
+
+def needs(
+  claims: Sequence[Claim], scores: scores_lib.Scores
+) -> list[scores_lib.Need]:
+  """The test episodes that judging `claims` on `scores` reads."""
+  return [
+    scores_lib.Need(source, side.tested_on)
+    for claim in claims
+    for side in (claim.ours, claim.theirs)
+    for source in sources(side, scores)
   ]
-  claims.append(
-    Claim(
-      AUTHORS_SERVO,
-      PAST_ALL_3CM_LOGS,
-      Side('ours_authors_servo', 'logs', 'logs'),
-      Side('ours', 'logs', 'logs'),
-      source="campaign cell 'authors_servo'",
-    )
+
+
+def seed_value(episodes: scores_lib.Episodes, measure: str) -> float | None:
+  """One seed's mean of `measure` over its test episodes; a crossing
+  measure (`CROSSING_DISTANCES`) counts an episode as 1 when it is on
+  course and gets that far."""
+  if measure in CROSSING_DISTANCES:
+    distance = CROSSING_DISTANCES[measure]()
+    episodes = [
+      {measure: float(on_course(e) and e['max_advance'] >= distance)}
+      for e in episodes
+    ]
+  return statistics.seed_mean(episodes, measure)
+
+
+def side_values(
+  side: Side, measure: str, scores: scores_lib.Scores
+) -> tuple[list[float], list[runs_lib.RunStatus]]:
+  """(each finished seed's mean of `measure` on its test episodes, the
+  pending runs) of one side of a claim; a fixed side's one value is its
+  mean over the same test episodes."""
+  values = [
+    value
+    for source in sources(side, scores)
+    if (value := seed_value(scores.get(source, side.tested_on), measure))
+    is not None
+  ]
+  if side.fixed:
+    return values, []
+  specs = runs_lib.specs_for(
+    (side.method,), (side.trained_on,), scores.protocol.seeds
   )
-  return tuple(claims)
+  return values, scores.pending_of(specs)
 
 
-BEYOND_CLAIMS = _beyond_claims()
-"""The comparisons of the cells beyond the paper (`_beyond_claims`)."""
+def claim_rows(
+  claims: Sequence[Claim], scores: scores_lib.Scores, rule: verdicts.Rule
+) -> list[dict[str, Any]]:
+  """Each claim's verdict, with both sides' spreads and the paper's; the
+  claims' `needs` measured."""
+  rows = []
+  for claim in claims:
+    ours, ours_pending = side_values(claim.ours, claim.measure, scores)
+    theirs, theirs_pending = side_values(claim.theirs, claim.measure, scores)
+    if claim.theirs.fixed:
+      (reference,) = theirs
+      verdict = verdicts.ahead_of_reference(
+        ours, reference, claim.higher_is_better, rule
+      )
+    else:
+      verdict = verdicts.ahead(ours, theirs, claim.higher_is_better, rule)
+    rows.append(
+      {
+        'claim': claim.group,
+        'measure': claim.measure,
+        'higher_is_better': claim.higher_is_better,
+        'ours_side': claim.ours.describe(),
+        'theirs_side': claim.theirs.describe(),
+        'ours_values': ours,
+        'theirs_values': theirs,
+        'theirs_fixed': claim.theirs.fixed,
+        'pending': [p.describe() for p in ours_pending + theirs_pending],
+        'paper_ours': claim.paper[0],
+        'paper_theirs': claim.paper[1],
+        'source': claim.source,
+        **verdict,
+      }
+    )
+  return rows
+
+
+def verdict_counts(rows: Sequence[dict[str, Any]]) -> dict[str, int]:
+  """How many rows have each verdict (every verdict named, 0 or more)."""
+  out = {
+    v: 0
+    for v in (
+      verdicts.CONFIRMED,
+      verdicts.REFUTED,
+      verdicts.NOT_SEPARABLE,
+      verdicts.PENDING,
+    )
+  }
+  for r in rows:
+    out[r['verdict']] += 1
+  return out

@@ -24,6 +24,7 @@ import re
 from rat_suite.experiments import campaign_report
 from rat_suite.experiments import headline
 from rat_suite.experiments import paper
+from rat_suite.experiments import pipeline
 from rat_suite.experiments import tables
 
 _BLOCK = re.compile(
@@ -60,7 +61,7 @@ def render(results_root: str, name: str) -> str:
     )
   data = tables.load(results_root, protocol, experiment)
   if data is None:
-    command = paper.reproduce_command(experiment, protocol, 'runs/reproduce')
+    command = pipeline.reproduce_command(experiment, protocol, 'runs/reproduce')
     return f'_Not run yet: `{command}`._'
   figure = f'{protocol}/{experiment}/{experiment}.png'
   return (

@@ -36,6 +36,7 @@ from rat_suite.ars import backends
 from rat_suite.common import stops
 from rat_suite.experiments import methods
 from rat_suite.experiments import paper
+from rat_suite.experiments import pipeline
 from rat_suite.experiments import protocol as protocol_lib
 from rat_suite.experiments import runs
 
@@ -120,13 +121,13 @@ def _reproduce():
   if _DRY_RUN.value:
     print('\n'.join(plan(names, protocol, root)))
     return
-  ctx = paper.Context(
+  ctx = pipeline.Context(
     protocol=protocol,
     root=root,
     results_dir=_RESULTS.value or os.path.join('results', protocol.name),
     execution=methods.Execution(_BACKEND.value, _WORKERS.value, _RAY.value),
   )
-  paper.run_experiments(names, ctx)
+  pipeline.run_experiments(names, ctx)
 
 
 if __name__ == '__main__':
