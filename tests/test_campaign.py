@@ -44,7 +44,9 @@ def test_the_campaign_cells_are_the_issue_s():
   ] * 3
   probe = methods.get('ours_ideal_servo')
   assert probe.overrides == (('walker.servo', 'ideal'),)
-  config = probe.trainer.config(probe, 'logs', 0, protocol_lib.get('paper'))
+  config = probe.trainer.config(
+    runs.RunSpec(probe.name, 'logs', 0), protocol_lib.get('paper')
+  )
   assert config.walker.servo == 'ideal' and config.controller == 'bezier'
   paper = protocol_lib.get('paper')
   assert (paper.num_epochs, paper.seeds, paper.ppo_episodes) == (
@@ -53,7 +55,9 @@ def test_the_campaign_cells_are_the_issue_s():
     500,
   )
   curriculum = methods.get('ours_curriculum')
-  config = curriculum.trainer.config(curriculum, 'logs', 0, paper)
+  config = curriculum.trainer.config(
+    runs.RunSpec(curriculum.name, 'logs', 0), paper
+  )
   assert config.curriculum.enabled and config.curriculum.pass_metric == 1.33
   assert tuple(config.curriculum.levels) == (
     0.01,
@@ -65,14 +69,14 @@ def test_the_campaign_cells_are_the_issue_s():
     0.04,
   )
   authors = methods.get('ours_authors_servo')
-  config = authors.trainer.config(authors, 'flat', 0, paper)
+  config = authors.trainer.config(runs.RunSpec(authors.name, 'flat', 0), paper)
   assert config.walker.servo == 'authors'
   assert config.arena.noslip_iterations == 5
   hold = methods.get('ours_curriculum_hold')
-  config = hold.trainer.config(hold, 'logs', 0, paper)
+  config = hold.trainer.config(runs.RunSpec(hold.name, 'logs', 0), paper)
   assert config.curriculum.demote_share == 0.0
   fine = methods.get('ours_curriculum_fine')
-  config = fine.trainer.config(fine, 'logs', 0, paper)
+  config = fine.trainer.config(runs.RunSpec(fine.name, 'logs', 0), paper)
   assert len(config.curriculum.levels) == 13
   assert config.curriculum.levels[1] == 0.0125
   # 21 ARS runs and 12 PPO runs, then the probe's 3; the curriculum's 6,

@@ -285,7 +285,7 @@ def test_the_report_command_names_the_rule_where_it_is_not_the_default():
 # ------------------------------------------- a report on tiny runs --
 def _train(root, spec, epochs=None):
   method = methods.get(spec.method)
-  config = method.trainer.config(method, spec.task, spec.seed, TINY, SERIAL)
+  config = method.trainer.config(spec, TINY, SERIAL)
   training.train(
     config,
     runs.run_dir(root, spec),

@@ -94,7 +94,9 @@ def test_runs_resume_unfinished_and_skip_finished(tmp_path, monkeypatch):
   root = str(tmp_path)
   spec = runs.RunSpec('ours', 'flat', 0)
   method = methods.get('ours')
-  config = method.trainer.config(method, 'flat', 0, TINY, SERIAL)
+  config = method.trainer.config(
+    runs.RunSpec(method.name, 'flat', 0), TINY, SERIAL
+  )
   # A run killed after its first epoch.
   training.train(
     config, runs.run_dir(root, spec), log=lambda _: None, max_epochs_this_call=1
@@ -130,7 +132,9 @@ def test_run_configs_are_the_config_files_plus_the_protocol():
     module = importlib.util.module_from_spec(module_spec)
     module_spec.loader.exec_module(module)
     expected = module.get_config('planks')
-    config = method.trainer.config(method, 'planks', 2, TINY, SERIAL)
+    config = method.trainer.config(
+      runs.RunSpec(method.name, 'planks', 2), TINY, SERIAL
+    )
     training.validate_config(config)
     assert config.controller == expected.controller
     assert config.controller_config == expected.controller_config
@@ -487,7 +491,7 @@ def test_ppo_experiment_trains_at_the_ars_budget_and_tests_like_ars(tmp_path):
   budget = methods.ars_budget_steps(tiny)
   assert budget == 2 * (2 * 2 + 2) * 30  # epochs x (2N + validation) x steps
   method = methods.get('ppo_end')
-  config = method.trainer.config(method, 'flat', 0, tiny)
+  config = method.trainer.config(runs.RunSpec(method.name, 'flat', 0), tiny)
   assert config.ppo.total_steps == budget
   assert config.controller == 'joint' and config.seed == 0
   assert config.env.initial_joint_noise == tiny.start_noise
@@ -611,8 +615,12 @@ def test_ablation_tables_each_factor_beside_the_baselines(
   for variant in ablation.VARIANTS:
     method = methods.get(variant.method)
     base = methods.get(variant.base)
-    config = method.trainer.config(method, 'random', 0, TINY, SERIAL)
-    expected = base.trainer.config(base, 'random', 0, TINY, SERIAL)
+    config = method.trainer.config(
+      runs.RunSpec(method.name, 'random', 0), TINY, SERIAL
+    )
+    expected = base.trainer.config(
+      runs.RunSpec(base.name, 'random', 0), TINY, SERIAL
+    )
     for path, value in variant.overrides:
       parent = expected
       *parents, leaf = path.split('.')

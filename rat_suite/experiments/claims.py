@@ -346,10 +346,12 @@ campaign trained it. Never counted among the paper's verdicts."""
 
 
 # ------------------------------------------------------------ derive --
-def sources(side: Side, scores: scores_lib.Scores) -> list[scores_lib.Source]:
+def sources(
+  side: Side, scores: scores_lib.Scores
+) -> Sequence[scores_lib.Source]:
   """The runs of `side` that `scores` holds (its finished seeds), or its
   fixed policy."""
-  if side.fixed:
+  if side.trained_on is None:
     return [scores_lib.Fixed(side.method)]
   return scores.specs(side.method, side.trained_on)
 
@@ -391,7 +393,7 @@ def side_values(
     if (value := seed_value(scores.get(source, side.tested_on), measure))
     is not None
   ]
-  if side.fixed:
+  if side.trained_on is None:
     return values, []
   specs = runs_lib.specs_for(
     (side.method,), (side.trained_on,), scores.protocol.seeds

@@ -57,11 +57,7 @@ def protocol_policy(
   here, so that every method meets the same episodes.
   """
   kwargs = dict(policy.task_kwargs)
-  kwargs['initial_joint_noise'] = float(protocol.start_noise)
-  if protocol.episode_steps is not None:
-    kwargs['episode_steps'] = protocol.episode_steps
-  if protocol.settle_steps is not None:
-    kwargs['settle_steps'] = protocol.settle_steps
+  kwargs.update(protocol.task_settings())
   return policy.with_task_kwargs(kwargs)
 
 

@@ -24,7 +24,7 @@ from collections.abc import Callable
 import dataclasses
 import math
 import os
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -34,6 +34,9 @@ from rat_suite.ars import backends
 from rat_suite.ars import checkpoint as checkpoint_lib
 from rat_suite.ars import trainer as ars_trainer
 from rat_suite.experiments import protocol as protocol_lib
+
+if TYPE_CHECKING:  # `runs` builds on this module.
+  from rat_suite.experiments import runs
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,26 +66,23 @@ class Trainer(abc.ABC):
   @abc.abstractmethod
   def epochs_done(
     self,
-    method: 'Method',
-    task: str,
-    seed: int,
+    spec: 'runs.RunSpec',
     protocol: protocol_lib.Protocol,
     run_dir: str,
   ) -> int:
-    """Epochs already in `run_dir`; raises if they belong to another run."""
+    """Epochs of run `spec` already in `run_dir`; raises if they belong to
+    another run."""
 
   @abc.abstractmethod
   def train(
     self,
-    method: 'Method',
-    task: str,
-    seed: int,
+    spec: 'runs.RunSpec',
     protocol: protocol_lib.Protocol,
     execution: Execution,
     run_dir: str,
     log: Callable[[str], None],
   ) -> None:
-    """Trains (or resumes) the run to `protocol.num_epochs` epochs."""
+    """Trains (or resumes) run `spec` to `protocol.num_epochs` epochs."""
 
   @abc.abstractmethod
   def policy(self, run_dir: str) -> evaluation.Policy:
@@ -106,16 +106,15 @@ class ArsTrainer(Trainer):
 
   def config(
     self,
-    method: 'Method',
-    task: str,
-    seed: int,
+    spec: 'runs.RunSpec',
     protocol: protocol_lib.Protocol,
     execution: Execution = Execution(),
   ):
-    """The run's training config: the method's config file plus the
+    """Run `spec`'s training config: its method's config file plus the
     protocol's settings."""
-    config = training.default_config(method.controller, task)
-    _set_run(config, seed, protocol)
+    method = get(spec.method)
+    config = training.default_config(method.controller, spec.task)
+    _set_run(config, spec.seed, protocol)
     config.ars.num_epochs = protocol.num_epochs
     config.ars.validation_episodes = protocol.validation_episodes
     if protocol.num_directions is not None:
@@ -139,7 +138,7 @@ class ArsTrainer(Trainer):
   def _checkpoint(self, run_dir: str) -> str:
     return os.path.join(run_dir, ars_trainer.CHECKPOINT_NAME)
 
-  def epochs_done(self, method, task, seed, protocol, run_dir) -> int:
+  def epochs_done(self, spec, protocol, run_dir) -> int:
     path = self._checkpoint(run_dir)
     if not os.path.exists(path):
       return 0
@@ -147,14 +146,12 @@ class ArsTrainer(Trainer):
     # A finished run is skipped without `train`'s own check: make it here,
     # so that a changed protocol never passes off an old run as its own.
     ars_trainer.check_same_run(
-      state.config_json, self.config(method, task, seed, protocol), path
+      state.config_json, self.config(spec, protocol), path
     )
     return state.epoch
 
-  def train(self, method, task, seed, protocol, execution, run_dir, log):
-    training.train(
-      self.config(method, task, seed, protocol, execution), run_dir, log=log
-    )
+  def train(self, spec, protocol, execution, run_dir, log):
+    training.train(self.config(spec, protocol, execution), run_dir, log=log)
 
   def policy(self, run_dir):
     return evaluation.from_checkpoint(self._checkpoint(run_dir), 'best')
@@ -212,11 +209,8 @@ def _set_run(config, seed: int, protocol: protocol_lib.Protocol) -> None:
   """What every learner's run takes from the protocol: its seed, the start
   noise and the episode's length and settling."""
   config.seed = int(seed)
-  config.env.initial_joint_noise = float(protocol.start_noise)
-  if protocol.episode_steps is not None:
-    config.env.episode_steps = protocol.episode_steps
-  if protocol.settle_steps is not None:
-    config.env.settle_steps = protocol.settle_steps
+  for name, value in protocol.task_settings().items():
+    config.env[name] = value
 
 
 class PpoTrainer(Trainer):
@@ -245,19 +239,18 @@ class PpoTrainer(Trainer):
 
   def config(
     self,
-    method: 'Method',
-    task: str,
-    seed: int,
+    spec: 'runs.RunSpec',
     protocol: protocol_lib.Protocol,
     execution: Execution = Execution(),
   ):
-    """The run's PPO config: the method's config file plus the protocol's
-    settings and the ARS run's step budget."""
+    """Run `spec`'s PPO config: its method's config file plus the
+    protocol's settings and the ARS run's step budget."""
     del execution  # One process; see the class docstring.
     from rat_suite.ppo import rat_env  # pylint: disable=g-import-not-at-top
 
-    config = rat_env.default_config(method.controller, task)
-    _set_run(config, seed, protocol)
+    method = get(spec.method)
+    config = rat_env.default_config(method.controller, spec.task)
+    _set_run(config, spec.seed, protocol)
     config.ppo.total_steps = ppo_budget_steps(protocol)
     apply_overrides(config, method.overrides)
     return config
@@ -267,7 +260,7 @@ class PpoTrainer(Trainer):
 
     return os.path.join(run_dir, ppo_checkpoint.CHECKPOINT_NAME)
 
-  def epochs_done(self, method, task, seed, protocol, run_dir) -> int:
+  def epochs_done(self, spec, protocol, run_dir) -> int:
     from rat_suite.common import run_files  # pylint: disable=g-import-not-at-top
     from rat_suite.ppo import checkpoint as ppo_checkpoint  # pylint: disable=g-import-not-at-top
     from rat_suite.ppo import config as ppo_config  # pylint: disable=g-import-not-at-top
@@ -276,7 +269,7 @@ class PpoTrainer(Trainer):
     if not os.path.exists(path):
       return 0
     saved = ppo_checkpoint.load(path)
-    config = self.config(method, task, seed, protocol)
+    config = self.config(spec, protocol)
     run_files.check_same_run(
       saved.config,
       config,
@@ -289,12 +282,10 @@ class PpoTrainer(Trainer):
       return protocol.num_epochs
     return steps * protocol.num_epochs // config.ppo.total_steps
 
-  def train(self, method, task, seed, protocol, execution, run_dir, log):
+  def train(self, spec, protocol, execution, run_dir, log):
     from rat_suite.ppo import rat_env  # pylint: disable=g-import-not-at-top
 
-    rat_env.train(
-      self.config(method, task, seed, protocol, execution), run_dir, log=log
-    )
+    rat_env.train(self.config(spec, protocol, execution), run_dir, log=log)
 
   def policy(self, run_dir):
     return evaluation.from_ppo_checkpoint(self._checkpoint(run_dir))

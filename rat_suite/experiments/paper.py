@@ -42,11 +42,10 @@ from typing import Any
 
 import numpy as np
 
-from rat_suite.common import seeding
 from rat_suite.experiments import ablation as ablation_lib
 from rat_suite.experiments import figures
-from rat_suite.experiments import measure
 from rat_suite.experiments import methods as methods_lib
+from rat_suite.experiments import montage
 from rat_suite.experiments import paper_numbers
 from rat_suite.experiments import protocol as protocol_lib
 from rat_suite.experiments import runs as runs_lib
@@ -60,14 +59,12 @@ RANDOM = protocol_lib.RANDOM
 FIG5_METHODS = ('ours', 'rahme', 'ars_end', 'ars_pos')
 """Trained methods of Fig. 5; add a new learner's name here (e.g. PPO)."""
 TABLE4_METHOD = 'ours'
-COMPARED = ('ours', 'rahme')
-"""Tables V, VI and Figs. 6, 7 compare these two (with the pure Bezier gait
-in the figures)."""
-BASELINE = 'pure_bezier'
+COMPARED = montage.COMPARED
+BASELINE = montage.BASELINE
 TABLE5_SCENES = (RANDOM,) + SCENES
 CLEARANCE_SCENES = ('planks', 'hills', 'logs')
 TABLE6_TRAINED_ON = ('flat', RANDOM)
-MONTAGE_SCENE = 'planks'
+MONTAGE_SCENE = montage.MONTAGE_SCENE
 PPO_METHODS = ('ours', 'ppo_end', 'ppo_pos')
 """The PPO comparison: PPO on the paper's two PPO interfaces against ours."""
 PPO_TASKS = ('flat', RANDOM)
@@ -75,7 +72,7 @@ PPO_TASKS = ('flat', RANDOM)
 Scores = scores_lib.Scores
 Need = scores_lib.Need
 Fixed = scores_lib.Fixed
-BASELINE_POLICY = Fixed(BASELINE)
+BASELINE_POLICY = montage.BASELINE_POLICY
 
 
 # --------------------------------------------------------------- helpers --
@@ -88,17 +85,6 @@ def _on_own_scene(
     for s in scores.specs()
     if s.method in methods and s.task in tasks
   ]
-
-
-def chosen_run(scores: Scores, method: str, task: str) -> runs_lib.RunSpec:
-  """The run of `method` on `task` with the best validation advance: chosen
-  without looking at a test episode (the first of equals, in seed order)."""
-
-  def score(spec: runs_lib.RunSpec) -> float:
-    value = scores.summary(spec).get('best_validation_advance')
-    return -np.inf if value is None else value
-
-  return max(scores.specs(method, task), key=score)
 
 
 def training_curve(
@@ -293,111 +279,6 @@ def table6(scores: Scores) -> dict[str, Any]:
   }
 
 
-def montage_sources(scores: Scores) -> list[scores_lib.Source]:
-  """Figs. 6 and 7's policies: the pure Bezier gait, then each compared
-  method's validation-best run on 'random'."""
-  return [BASELINE_POLICY] + [chosen_run(scores, m, RANDOM) for m in COMPARED]
-
-
-def _run_name(source: scores_lib.Source) -> str | None:
-  return None if isinstance(source, Fixed) else source.name
-
-
-def fig6_needs(scores: Scores) -> list[Need]:
-  return [
-    Need(s, MONTAGE_SCENE, scores_lib.MONTAGE) for s in montage_sources(scores)
-  ]
-
-
-def fig6(scores: Scores) -> dict[str, Any]:
-  """Montage on planks: one row per method, test episode 0."""
-  seed = seeding.test_seed(scores.protocol.evaluation_seed, 0)
-  rows, strips = [], []
-  for source in montage_sources(scores):
-    pictures = scores.get(source, MONTAGE_SCENE, scores_lib.MONTAGE)
-    trace = pictures.trace
-    rows.append(
-      {
-        'method': source.method,
-        'run': _run_name(source),
-        'test_episode': 0,
-        'seed': seed,
-        'steps': trace.steps,
-        'fell': trace.fell,
-        'advance_distance': trace.advance_distance,
-        'frame_times_s': [s * trace.dt for s in pictures.frame_steps],
-      }
-    )
-    strips.append(
-      (methods_lib.get(source.method).label, trace.frames, trace.dt)
-    )
-  return {
-    'rows': rows,
-    'figure': lambda path: figures.montage(strips, path),
-  }
-
-
-def fig7_needs(scores: Scores) -> list[Need]:
-  return [
-    Need(s, MONTAGE_SCENE, scores_lib.EPISODE_TRACE)
-    for s in montage_sources(scores)
-  ]
-
-
-def fig7(scores: Scores) -> dict[str, Any]:
-  """The front-left foot's measured path on planks, test episode 0."""
-  seed = seeding.test_seed(scores.protocol.evaluation_seed, 0)
-  rows, paths, summary = [], [], []
-  foot = measure.FRONT_LEFT
-  for source in montage_sources(scores):
-    method = source.method
-    trace = scores.get(source, MONTAGE_SCENE, scores_lib.EPISODE_TRACE)
-    clearances = trace.clearances()[:, foot]
-    summary.append(
-      {
-        'method': method,
-        'run': _run_name(source),
-        'test_episode': 0,
-        'seed': seed,
-        'steps': trace.steps,
-        'fell': trace.fell,
-        'advance_distance': trace.advance_distance,
-        'front_left_max_clearance': (
-          float(np.nanmax(clearances))
-          if np.any(np.isfinite(clearances))
-          else None
-        ),
-      }
-    )
-    # Every 5th step (10 ms): the path's shape at a fifth of the size.
-    for t in range(0, trace.steps + 1, 5):
-      rows.append(
-        {
-          'method': method,
-          'time_s': t * trace.dt,
-          'x': trace.feet[t, foot, 0],
-          'z': trace.feet[t, foot, 2],
-          'ground': trace.ground[t, foot],
-          'touching': bool(trace.touching[t, foot]),
-        }
-      )
-    paths.append(
-      (
-        methods_lib.get(method).label,
-        methods_lib.get(method).color,
-        trace.feet[:, foot, 0],
-        trace.feet[:, foot, 2],
-      )
-    )
-  return {
-    'rows': rows,
-    'summary': summary,
-    'figure': lambda path: figures.foot_paths(
-      paths, _terrain_profile(MONTAGE_SCENE, paths), path
-    ),
-  }
-
-
 def ppo_needs(scores: Scores) -> list[Need]:
   return _on_own_scene(scores, PPO_METHODS, PPO_TASKS)
 
@@ -544,22 +425,6 @@ def _total_steps(progress: dict[str, np.ndarray]) -> float:
   return float(steps[-1]) if steps is not None and len(steps) else 0.0
 
 
-def _terrain_profile(task: str, paths) -> tuple[np.ndarray, np.ndarray]:
-  """The scene's height along the path at the front-left foot's mean y
-  (drawn with Fig. 7: read from the scene, not from a run)."""
-  import rat_suite  # pylint: disable=g-import-not-at-top
-
-  env = rat_suite.load(task)
-  env.reset()
-  lo = min(float(x.min()) for _, _, x, _ in paths) - 0.05
-  hi = max(float(x.max()) for _, _, x, _ in paths) + 0.05
-  xs = np.linspace(lo, hi, 600)
-  # The front-left foot walks at y = +0.036 m, well inside the obstacles.
-  heights = np.array([env.task.arena.ground_height(x, 0.036) for x in xs])
-  env.close()
-  return xs, heights
-
-
 # ----------------------------------------------------------- the table --
 @dataclasses.dataclass(frozen=True)
 class Experiment:
@@ -605,11 +470,13 @@ EXPERIMENTS = {
     Experiment(
       'table6', table6, table6_needs, COMPARED, TABLE6_TRAINED_ON, tables.table6
     ),
-    Experiment('fig6', fig6, fig6_needs, COMPARED, (RANDOM,), tables.fig6),
+    Experiment(
+      'fig6', montage.fig6, montage.fig6_needs, COMPARED, (RANDOM,), tables.fig6
+    ),
     Experiment(
       'fig7',
-      fig7,
-      fig7_needs,
+      montage.fig7,
+      montage.fig7_needs,
       COMPARED,
       (RANDOM,),
       tables.fig7,

@@ -132,6 +132,20 @@ class Protocol:
   def steps_per_episode(self) -> int:
     return self.episode_steps or 5000
 
+  def task_settings(self) -> dict[str, float | int]:
+    """The task's settings every episode of the protocol's runs and tests
+    takes (a run's `config.env`, a fixed policy's task kwargs): the start
+    noise, and the episode's length and settling where it sets them. The
+    one rule of both (`methods`, `measure.protocol_policy`)."""
+    settings: dict[str, float | int] = {
+      'initial_joint_noise': float(self.start_noise)
+    }
+    if self.episode_steps is not None:
+      settings['episode_steps'] = self.episode_steps
+    if self.settle_steps is not None:
+      settings['settle_steps'] = self.settle_steps
+    return settings
+
   def describe(self) -> dict:
     """The protocol as JSON-ready data, with the seed streams spelled out."""
     out = dataclasses.asdict(self)

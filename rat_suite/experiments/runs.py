@@ -111,11 +111,7 @@ def status(
   root: str, spec: RunSpec, protocol: protocol_lib.Protocol
 ) -> RunStatus:
   done = methods_lib.trainer_of(spec.method).epochs_done(
-    methods_lib.get(spec.method),
-    spec.task,
-    spec.seed,
-    protocol,
-    run_dir(root, spec),
+    spec, protocol, run_dir(root, spec)
   )
   return RunStatus(
     spec, done, protocol.num_epochs, lock_holder(run_dir(root, spec))
@@ -295,7 +291,6 @@ def _ensure_one(
     log(f'{prefix} finished ({current.epochs_done} epochs): skipped.')
     return current
   left = protocol.num_epochs - current.epochs_done
-  method = methods_lib.get(spec.method)
   trainer = methods_lib.trainer_of(spec.method)
   estimate = trainer.seconds_left(spec.task, protocol, left)
   what = (
@@ -309,9 +304,7 @@ def _ensure_one(
   )
   started = time.perf_counter()
   trainer.train(
-    method,
-    spec.task,
-    spec.seed,
+    spec,
     protocol,
     execution,
     run_dir(root, spec),
