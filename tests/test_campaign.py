@@ -32,7 +32,7 @@ def test_the_campaign_cells_are_the_issue_s():
     ('authors_servo', ('ours_authors_servo',), ('logs', 'flat')),
     (
       'curriculum_levers',
-      ('ours_curriculum_hold', 'ours_curriculum_fine'),
+      ('ours_curriculum_k35', 'ours_curriculum_hold', 'ours_curriculum_fine'),
       ('logs',),
     ),
     ('fig5_ars', ('ars_end', 'ars_pos'), ('flat', 'planks', 'hills', 'logs')),
@@ -79,11 +79,14 @@ def test_the_campaign_cells_are_the_issue_s():
   config = fine.trainer.config(runs.RunSpec(fine.name, 'logs', 0), paper)
   assert len(config.curriculum.levels) == 13
   assert config.curriculum.levels[1] == 0.0125
+  k35 = methods.get('ours_curriculum_k35')
+  config = k35.trainer.config(runs.RunSpec(k35.name, 'logs', 0), paper)
+  assert config.controller_config.k == 0.035 and config.curriculum.enabled
   # 21 ARS runs and 12 PPO runs, then the probe's 3; the curriculum's 6,
-  # the authors' servo's 6 and the levers' 6; Fig. 5 in full: 24 + 9 ARS
+  # the authors' servo's 6 and the levers' 9; Fig. 5 in full: 24 + 9 ARS
   # runs and 18 PPO runs. PPO at 500 episodes of 5000 steps.
   specs = [s for c in campaign.CELLS for s in c.specs(paper.seeds)]
-  assert len(specs) == 105
+  assert len(specs) == 108
   assert methods.ppo_budget_steps(paper) == 2_500_000
 
 
@@ -238,15 +241,15 @@ def test_the_hours_left_of_a_fresh_paper_campaign_by_hand(tmp_path):
   # episodes x 5000 steps at 4,000 steps/s = 12 x 625 = 7,500 s.
   # 'logs_probe': 3 seeds x 1.4 x 500 = 2,100 flat epochs, 6,013.6 s; so far
   # 50,454.6 s. 'curriculum': 3 x (1.4 + 1.3) x 500 = 4,050 flat epochs;
-  # 'authors_servo': 3 x (1.4 + 1.0) x 500 = 3,600; 'curriculum_levers': 2
-  # x 3 x 1.4 x 500 = 4,200; 'fig5_ars': 2 x 3 x (1.0 + 1.1 + 1.5 + 1.4) x
+  # 'authors_servo': 3 x (1.4 + 1.0) x 500 = 3,600; 'curriculum_levers': 3
+  # x 3 x 1.4 x 500 = 6,300; 'fig5_ars': 2 x 3 x (1.0 + 1.1 + 1.5 + 1.4) x
   # 500 = 15,000; 'fig5_rahme': 3 x (1.1 + 1.5 + 1.4) x 500 = 6,000;
-  # together 32,850 x 2.8636 = 94,070.5 s; 'fig5_ppo': 18 x 625 = 11,250 s.
-  # In all 155,775.0 s = 43.27 h.
+  # together 34,950 x 2.8636 = 100,084.1 s; 'fig5_ppo': 18 x 625 = 11,250
+  # s. In all 161,788.6 s = 44.94 h.
   paper = protocol_lib.get('paper')
   data = campaign.progress(str(tmp_path), paper, 'results')
-  assert data['seconds_left_estimate'] == pytest.approx(155_775.0, abs=1)
-  assert data['hours_left_estimate'] == 43.27
+  assert data['seconds_left_estimate'] == pytest.approx(161_788.6, abs=1)
+  assert data['hours_left_estimate'] == 44.94
   assert data['protocol'] == paper.describe()
   assert data['twin_fingerprints'] == [] and data['finished'] is False
   first = data['cells'][0]

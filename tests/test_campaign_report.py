@@ -15,6 +15,7 @@ from rat_suite import evaluation
 from rat_suite import training
 from rat_suite.experiments import campaign_report
 from rat_suite.experiments import claims
+from rat_suite.experiments import measure
 from rat_suite.experiments import methods
 from rat_suite.experiments import protocol as protocol_lib
 from rat_suite.experiments import report_text
@@ -483,7 +484,7 @@ def test_a_rerun_measures_nothing_and_the_results_page_shows_it(
 
   monkeypatch.setattr(evaluation, 'evaluate', refuse)
   monkeypatch.setattr(training, 'train', refuse)
-  monkeypatch.setattr(campaign_report.paper.measure, 'trace_episode', refuse)
+  monkeypatch.setattr(measure, 'trace_episode', refuse)
   again = campaign_report.write_report(
     root, TINY, report_dir, 'the command', RULE, log=lambda _: None
   )
@@ -716,11 +717,11 @@ def test_a_crossing_counts_only_on_course():
     dict(max_advance=1.4, fell=True, deviated=True),
     dict(max_advance=0.8, fell=False, deviated=False),
   ]
-  for measure in (
+  for crossing in (
     claims.PAST_FIRST_3CM_LOG,
     claims.PAST_ALL_3CM_LOGS,
   ):
-    assert claims.seed_value(episodes, measure) == pytest.approx(1 / 5)
+    assert claims.seed_value(episodes, crossing) == pytest.approx(1 / 5)
 
 
 def test_the_logs_crossing_threshold_by_hand():

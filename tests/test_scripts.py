@@ -365,6 +365,25 @@ def test_every_config_file_is_valid(config_file):
   )
 
 
+@pytest.mark.filterwarnings(
+  r'ignore:the load_module\(\) method is deprecated:DeprecationWarning'
+)
+def test_the_lowered_logs_config_lowers_the_four_tall_logs_only():
+  from ml_collections import config_flags  # pylint: disable=g-import-not-at-top
+
+  module = config_flags.config_flags._LoadConfigModule(  # pylint: disable=protected-access
+    'lowered', str(ROOT / 'configs' / 'ars_bezier_lowered_logs.py')
+  )
+  config = module.get_config('0.02')
+  assert config.task == 'logs'
+  assert list(config.arena.proud_heights) == [0.01] * 3 + [0.02] * 4
+  assert list(module.get_config().arena.proud_heights) == (
+    [0.01] * 3 + [0.03] * 4
+  )
+  with pytest.raises(ValueError, match=r'proud height must be in \(0, 0.1\]'):
+    module.get_config('0.2')
+
+
 def test_viewer_loader_and_policy(tmp_path):
   # The script itself imports and defines its flags (absl's --helpfull
   # exits with status 1 after printing them).

@@ -272,9 +272,9 @@ class Logs(_ObstacleArena):
   first log's axis is 0.3 m ahead of the torso (its bump begins 0.256 m
   ahead, 0.19 m ahead of the front feet), so the rat starts on the floor and
   meets the first 3 cm log with its front feet when the torso is at about
-  0.61 m. The authors' template went 0.72 m; this rat's crosses the 1 cm
-  logs and is stopped for good at the first 3 cm one (0.61 m in 10 s). The
-  logs are 1 m long, so the rat cannot walk round them.
+  0.61 m. How far the template gait and the trained policies get is
+  measured in docs/results.md ("The 3 cm logs"). The logs are 1 m long, so
+  the rat cannot walk round them.
   """
 
   OBSTACLE_HEIGHT_LIMIT_SETTING = 'max_proud_height'

@@ -94,7 +94,7 @@ CELLS = (
   ),
   Cell(
     'curriculum_levers',
-    ('ours_curriculum_hold', 'ours_curriculum_fine'),
+    ('ours_curriculum_k35', 'ours_curriculum_hold', 'ours_curriculum_fine'),
     ('logs',),
     "climbing the 3 cm logs: the curriculum's levers, one at a time",
     probe=True,

@@ -1,8 +1,9 @@
 """The claims the campaign's runs test: a catalogue of comparisons.
 
 A `Claim` compares two `Side`s (a method trained on a task, tested on a
-scene) by one measure; `campaign_report` measures both sides on their test
-episodes and judges each claim by the Welch rule of `verdicts`. Three
+scene) by one measure; `needs` says which test episodes its sides read,
+and `claim_rows` judges each claim by the Welch rule of `verdicts`, a pure
+function of the `scores.Scores` (the campaign report measures them). Three
 catalogues: `CLAIMS`, the paper's (each with where the paper says it and
 its numbers); `PROBE_CLAIMS`, the logs probe's (a question about the twin);
 `BEYOND_CLAIMS`, the cells beyond the paper (a terrain curriculum, the
@@ -282,6 +283,7 @@ verdicts."""
 CURRICULUM_LOGS = 'a terrain curriculum climbs the 3 cm logs'
 CURRICULUM_METHODS = (
   ('ours_curriculum', 'curriculum'),
+  ('ours_curriculum_k35', 'curriculum_levers'),
   ('ours_curriculum_hold', 'curriculum_levers'),
   ('ours_curriculum_fine', 'curriculum_levers'),
 )

@@ -527,6 +527,19 @@ register(
     ),
   )
 )
+# The generator's height range (k, metres: Table II's ranges scale with it)
+# one step up, 3 cm to 3.5 cm, with the same curriculum: the lever the short
+# probes of docs/results.md ("The terrain curriculum") picked.
+register(
+  dataclasses.replace(
+    METHODS['ours_curriculum'],
+    name='ours_curriculum_k35',
+    label='Ours, curriculum, k = 3.5 cm',
+    color='darkgoldenrod',
+    overrides=training.curriculum_settings()
+    + (('controller_config.k', 0.035),),
+  )
+)
 # The paper's own actuators (`rat_constants.AUTHORS_SERVO`) with its contact
 # solver's 5 noslip iterations: a twin of its own, to tell how much of the
 # gap to the paper's distances is the actuator.
