@@ -5,8 +5,8 @@ is a SHA-256 over what decides the dynamics of a rat_suite task:
 
 - the MuJoCo and dm_control versions (another release changes the physics in
   its last bits);
-- the rat's MJCF as the task built it (bodies, masses, joints, servos, gear
-  trains, sensors: every walker setting lands here);
+- the rat's MJCF as the walker built it (bodies, masses, joints, servos,
+  gear trains, sensors: every walker setting lands here);
 - the model's options (timestep, integrator, solver) and the physics and
   control timesteps;
 - the task's dynamics settings: servo timing (command period, latency), the

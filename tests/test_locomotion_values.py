@@ -17,6 +17,7 @@ import pytest
 import rat_suite
 from rat_suite.control import fixed_policies
 from rat_suite.tasks import falls
+from rat_suite.tasks import layout
 from rat_suite.tasks import locomotion
 from rat_suite.tasks import randomisation
 from rat_suite.walkers import rat
@@ -296,9 +297,9 @@ def test_the_goal_direction_is_a_unit_vector():
   np.testing.assert_allclose(task.goal_direction, (0.6, 0.8), rtol=1e-15)
 
 
-def test_the_tasks_own_sensors_by_name():
-  # Read by element, but named for a user's `physics.named` (the rat's own
-  # IMU and foot sensors come first).
+def test_the_walkers_sensors_by_name_and_the_task_reads_them():
+  # The task reads the walker's sensors by element, but they are named for a
+  # user's `physics.named` (the model's own IMU and foot sensors come first).
   env = rat_suite.load('flat')
   env.reset()
   model = env.physics.model
@@ -315,3 +316,19 @@ def test_the_tasks_own_sensors_by_name():
     + [f'rat/{j}_force' for j in legs]
     + [f'rat/{leg}_foot_position' for leg in ('fl', 'fr', 'rl', 'rr')]
   )
+  # The task's reading is the walker's sensors' values, in layout order.
+  env.step(np.zeros(env.action_spec().shape))
+  walker, physics = env.task.walker, env.physics
+  reading = physics.data.sensordata[env.task.index.reading]
+  for part, sensors in (
+    ('torso_position', [walker.torso_position_sensor]),
+    ('torso_zaxis', [walker.torso_zaxis_sensor]),
+    ('joint_angles', walker.joint_angle_sensors),
+    ('joint_velocities', walker.joint_speed_sensors),
+    ('actuator_forces', walker.actuator_force_sensors),
+    ('foot_positions', walker.foot_position_sensors),
+  ):
+    np.testing.assert_array_equal(
+      reading[layout.READING[part]], physics.bind(sensors).sensordata
+    )
+  np.testing.assert_array_equal(env.task.rule.episode.readings[0], reading)

@@ -111,6 +111,72 @@ def test_sensors_present(walker, physics):
     assert kinds[site] == t.mjSENS_TOUCH
 
 
+def test_the_rat_owns_its_torso_and_gait_sensors(walker):
+  # A bare rat, no task: the sensors the task reads are the walker's own,
+  # after the model's IMU and foot sensors. (Its own physics: this test
+  # moves the joints.)
+  physics = mjcf.Physics.from_mjcf_model(walker.mjcf_model)
+  model = physics.model.ptr
+  names = [model.sensor(i).name for i in range(model.nsensor)]
+  joints = [j.name for j in walker.observable_joints]
+  feet = [f'{leg}_foot' for leg in consts.LEG_NAMES]
+  assert names[9:] == (
+    ['torso_position', 'torso_zaxis']
+    + [f'{j}_angle' for j in joints]
+    + [f'{j}_speed' for j in joints]
+    + [f'{a.name}_force' for a in walker.actuators]
+    + [f'{foot}_position' for foot in feet]
+  )
+  assert [s.name for s in walker.gait_sensors] == names[11:]
+  t = mujoco.mjtSensor
+  for sensors, kind in (
+    ([walker.torso_position_sensor], t.mjSENS_FRAMEPOS),
+    ([walker.torso_zaxis_sensor], t.mjSENS_FRAMEZAXIS),
+    (walker.joint_angle_sensors, t.mjSENS_JOINTPOS),
+    (walker.joint_speed_sensors, t.mjSENS_JOINTVEL),
+    (walker.actuator_force_sensors, t.mjSENS_ACTUATORFRC),
+    (walker.foot_position_sensors, t.mjSENS_FRAMEPOS),
+  ):
+    assert (physics.bind(sensors).type == kind).all()
+  # What they read: the torso's and feet's frames, the servos' joints and
+  # forces (the servos, not their gear trains).
+  physics.bind(walker.observable_joints).qpos = np.linspace(-0.4, 0.4, 8)
+  physics.bind(walker.observable_joints).qvel = np.linspace(1.0, 2.0, 8)
+  physics.forward()
+  torso = physics.bind(walker.root_body)
+  np.testing.assert_array_equal(
+    physics.bind(walker.torso_position_sensor).sensordata, torso.xpos
+  )
+  np.testing.assert_array_equal(
+    physics.bind(walker.torso_zaxis_sensor).sensordata,
+    torso.xmat.reshape(3, 3)[:, 2],
+  )
+  bound_joints = physics.bind(walker.observable_joints)
+  np.testing.assert_array_equal(
+    physics.bind(walker.joint_angle_sensors).sensordata, bound_joints.qpos
+  )
+  np.testing.assert_array_equal(
+    physics.bind(walker.joint_speed_sensors).sensordata, bound_joints.qvel
+  )
+  np.testing.assert_array_equal(
+    physics.bind(walker.actuator_force_sensors).sensordata,
+    physics.bind(walker.actuators).force,
+  )
+  np.testing.assert_array_equal(
+    physics.bind(walker.foot_position_sensors).sensordata.reshape(4, 3),
+    physics.bind(walker.end_effectors).xpos,
+  )
+
+
+def test_a_rat_without_gear_trains_has_the_same_sensors():
+  ideal = rat.Rat(servo='ideal')
+  assert ideal.gears == ()
+  assert [s.actuator for s in ideal.actuator_force_sensors] == list(
+    ideal.actuators
+  )
+  assert len(ideal.gait_sensors) == 8 + 8 + 8 + 4
+
+
 def test_accessors(walker):
   assert walker.root_body.name == consts.TORSO_BODY
   assert len(walker.observable_joints) == 8

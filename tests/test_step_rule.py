@@ -405,6 +405,9 @@ class _FakeWalker:
   framequat_sensor = 'quat'
   foot_touch_sensors = ('t0', 't1', 't2', 't3')
   accelerometer_sensor = 'accel'
+  torso_position_sensor = 'position'
+  torso_zaxis_sensor = 'zaxis'
+  gait_sensors = ('angles', 'speeds', 'forces', 'feet')
   body_geoms = ('trunk', 'head')
   actuators = ('a0', 'a1')
 
@@ -430,13 +433,7 @@ def _fake_physics():
 
 
 def test_sensor_index_gathers_the_addresses_in_reading_order():
-  index = layout.SensorIndex.build(
-    _fake_physics(),
-    _FakeWalker(),
-    'position',
-    'zaxis',
-    ['angles', 'speeds', 'forces', 'feet'],
-  )
+  index = layout.SensorIndex.build(_fake_physics(), _FakeWalker())
   # Each sensor's adr .. adr + dim - 1, in READING_LAYOUT order; the touch
   # sensors are 1 value each at their own addresses.
   expected = [
@@ -462,19 +459,17 @@ def test_sensor_index_gathers_the_addresses_in_reading_order():
   assert index.actuator_ids.tolist() == [6, 2]
 
 
+class _FakeWalkerWithoutFeet(_FakeWalker):
+  gait_sensors = ('angles', 'speeds', 'forces')
+
+
 def test_sensor_index_refuses_a_reading_of_another_size():
   # Without the 12 foot positions: 59 - 12 = 47 values.
   with pytest.raises(
     ValueError,
     match=r"^The rat's sensors give 47 values, the reading layout 59\.$",
   ):
-    layout.SensorIndex.build(
-      _fake_physics(),
-      _FakeWalker(),
-      'position',
-      'zaxis',
-      ['angles', 'speeds', 'forces'],
-    )
+    layout.SensorIndex.build(_fake_physics(), _FakeWalkerWithoutFeet())
 
 
 def test_servo_kernel_steps_every_rat_of_the_batch():

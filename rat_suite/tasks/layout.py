@@ -136,14 +136,9 @@ class SensorIndex:
   """(ngeom,) True for the rat's trunk and head geoms."""
 
   @classmethod
-  def build(
-    cls,
-    physics,
-    walker,
-    torso_position_sensor,
-    torso_zaxis_sensor,
-    gait_sensors,
-  ) -> 'SensorIndex':
+  def build(cls, physics, walker) -> 'SensorIndex':
+    """The addresses of `walker`'s sensors and elements in `physics`."""
+
     def addresses(sensor) -> np.ndarray:
       binding = physics.bind(sensor)
       start = int(binding.adr)
@@ -157,10 +152,10 @@ class SensorIndex:
         addresses(walker.framequat_sensor),
         touch,
         addresses(walker.accelerometer_sensor),
-        addresses(torso_position_sensor),
-        addresses(torso_zaxis_sensor),
+        addresses(walker.torso_position_sensor),
+        addresses(walker.torso_zaxis_sensor),
       ]
-      + [addresses(sensor) for sensor in gait_sensors]
+      + [addresses(sensor) for sensor in walker.gait_sensors]
     )
     if len(reading) != READING_SIZE:
       raise ValueError(

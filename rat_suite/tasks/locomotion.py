@@ -2,7 +2,8 @@
 
 Shaped like dm_control's `locomotion.tasks.corridors.RunThroughCorridor`:
 `__init__` attaches the walker and enables the observables, episode logic
-lives in the composer hooks. The action goes through a pluggable action
+lives in the composer hooks. The walker owns its sensors (`rat.Rat`); the
+task reads them, in one gather of `layout.SensorIndex`. The action goes through a pluggable action
 interface (`rat_suite.control.interfaces`): the task never cares whether the
 policy chose Bezier parameters, foot positions or joint angles.
 
@@ -61,6 +62,60 @@ def standing_height() -> float:
   """Height of the torso origin above flat ground in the standing pose."""
   fore = -consts.NEUTRAL_FOOT_POSITION[0][1] - consts.HIP_POSITIONS[0][2]
   return fore + consts.FOOT_RADIUS
+
+
+def _check_controller(controller: object) -> None:
+  if not isinstance(controller, interfaces.ActionInterface):
+    raise TypeError(
+      'controller must be a rat_suite.control ActionInterface, '
+      f'got {type(controller).__name__}.'
+    )
+
+
+def _largest_latency(
+  latency_steps: int | variation_base.Variation,
+  max_latency_steps: int | None,
+) -> int:
+  """The largest servo latency an episode may have, in control steps (it
+  sizes the servo buffer): the fixed latency, or a variation's bound."""
+  if isinstance(latency_steps, variation_base.Variation):
+    if max_latency_steps is None:
+      raise ValueError(
+        'max_latency_steps must be given when latency_steps '
+        'is a variation: it sizes the servo buffer.'
+      )
+    return validation.count(max_latency_steps, 'max_latency_steps')
+  fixed = validation.count(latency_steps, 'latency_steps')
+  if max_latency_steps is not None:
+    # Silently ignored, it would look like a bound that holds.
+    raise ValueError(
+      'max_latency_steps bounds a latency_steps variation only; '
+      f'latency_steps is fixed at {latency_steps!r}: leave it out.'
+    )
+  return fixed
+
+
+def _unit_goal_direction(goal_direction: Sequence[float]) -> np.ndarray:
+  """u_dir of Eq. 7: the (x, y) goal scaled to length 1."""
+  direction = np.asarray(goal_direction, dtype=np.float64)
+  if (
+    direction.shape != (2,)
+    or not np.all(np.isfinite(direction))
+    or not (fixed_order.norm(direction) > 0)
+  ):
+    raise ValueError(
+      f'goal_direction must be a non-zero (x, y) pair, got {goal_direction!r}.'
+    )
+  return direction / fixed_order.norm(direction)
+
+
+def _check_action_filter(action_filter: float) -> None:
+  validation.non_negative(action_filter, 'action_filter')
+  if not action_filter < 1:
+    raise ValueError(
+      'action_filter (the weight of the previous command) '
+      f'must be in [0, 1), got {action_filter!r}.'
+    )
 
 
 class Locomotion(composer.Task):
@@ -139,55 +194,30 @@ class Locomotion(composer.Task):
         then costs no pose update each step (docs/speed.md), and a moving
         rat's trajectory is unchanged bit for bit.
     """
-    if not isinstance(controller, interfaces.ActionInterface):
-      raise TypeError(
-        'controller must be a rat_suite.control ActionInterface, '
-        f'got {type(controller).__name__}.'
-      )
+    _check_controller(controller)
     validation.count(episode_steps, 'episode_steps', minimum=1)
     validation.count(settle_steps, 'settle_steps')
     validation.non_negative(
       initial_joint_noise, 'initial_joint_noise (radians)'
     )
     validation.count(command_period_steps, 'command_period_steps', minimum=1)
-    if isinstance(latency_steps, variation_base.Variation):
-      if max_latency_steps is None:
-        raise ValueError(
-          'max_latency_steps must be given when latency_steps '
-          'is a variation: it sizes the servo buffer.'
-        )
-      max_latency = validation.count(max_latency_steps, 'max_latency_steps')
-    else:
-      max_latency = validation.count(latency_steps, 'latency_steps')
-      if max_latency_steps is not None:
-        # Silently ignored, it would look like a bound that holds.
-        raise ValueError(
-          'max_latency_steps bounds a latency_steps variation only; '
-          f'latency_steps is fixed at {latency_steps!r}: leave it out.'
-        )
-    direction = np.asarray(goal_direction, dtype=np.float64)
-    if (
-      direction.shape != (2,)
-      or not np.all(np.isfinite(direction))
-      or not (fixed_order.norm(direction) > 0)
-    ):
-      raise ValueError(
-        'goal_direction must be a non-zero (x, y) pair, got '
-        f'{goal_direction!r}.'
-      )
+    max_latency = _largest_latency(latency_steps, max_latency_steps)
+    goal = _unit_goal_direction(goal_direction)
+    _check_action_filter(action_filter)
 
     self._walker = walker
     self._arena = arena
     self._controller = controller
     self._episode_steps = int(episode_steps)
     self._reward_config = reward_config
-    self._goal_direction = direction / fixed_order.norm(direction)
+    self._goal_direction = goal
     self._terminate_on_fall = bool(terminate_on_fall)
     self._fall_rule = fall_rule
     self._randomisation = randomisation
     self._hold_steps = int(command_period_steps)
     self._latency_setting = latency_steps
-    self._max_latency_steps = int(max_latency)
+    self._max_latency_steps = max_latency
+    # A variation's latency is drawn per episode; until then, none.
     self._latency_steps = (
       0
       if isinstance(latency_steps, variation_base.Variation)
@@ -197,13 +227,8 @@ class Locomotion(composer.Task):
     self._settle_steps = int(settle_steps)
     self._initial_joint_noise = float(initial_joint_noise)
     self._standing_angles = standing_joint_angles()
-    validation.non_negative(action_filter, 'action_filter')
-    if not action_filter < 1:
-      raise ValueError(
-        'action_filter (the weight of the previous command) '
-        f'must be in [0, 1), got {action_filter!r}.'
-      )
     self._action_filter = float(action_filter)
+    self._sleep = bool(sleep)
 
     start_x, start_y = arena.start_position
     frame = arena.add_free_entity(walker)
@@ -214,66 +239,30 @@ class Locomotion(composer.Task):
     self._control_timestep_s = float(control_timestep)
 
     self._action_size = controller.action_size
+    self._action_spec = controller.action_spec()
+    # Built at each compile (`after_compile`): they hold model addresses.
     self._index: layout.SensorIndex | None = None
     self._rule: step_rule.StepRule | None = None
-    self._action_spec = controller.action_spec()
-    self._sleep = bool(sleep)
-    # Two frame sensors of the torso, so that one `sensordata` gather gives
-    # everything the step rule reads (see `layout.READING_LAYOUT`).
-    self._torso_position_sensor = walker.mjcf_model.sensor.add(
-      'framepos',
-      name='torso_position',
-      objtype='xbody',
-      objname=walker.root_body,
-    )
-    self._torso_zaxis_sensor = walker.mjcf_model.sensor.add(
-      'framezaxis',
-      name='torso_zaxis',
-      objtype='xbody',
-      objname=walker.root_body,
-    )
-    # The gait-realism report's traces (metrics.gait_realism), read with the
-    # rest in one gather.
-    sensors = walker.mjcf_model.sensor
-    self._gait_sensors = (
-      [
-        sensors.add('jointpos', name=f'{j.name}_angle', joint=j)
-        for j in walker.observable_joints
-      ]
-      + [
-        sensors.add('jointvel', name=f'{j.name}_speed', joint=j)
-        for j in walker.observable_joints
-      ]
-      + [
-        sensors.add('actuatorfrc', name=f'{a.name}_force', actuator=a)
-        for a in walker.actuators
-      ]
-      + [
-        sensors.add(
-          'framepos', name=f'{b.name}_position', objtype='xbody', objname=b
-        )
-        for b in walker.end_effectors
-      ]
-    )
     self._sensor_draw: randomisation_lib.SensorDraw | None = None
     self._noisy = not randomisation_lib.sensor_noise_is_off(randomisation)
-    if self._noisy:
-      # The policy sees this episode's noisy sensors: the step rule draws
-      # them into the state, the observables show them.
-      for name, part in layout.STATE_SENSOR_OBSERVABLES.items():
-        getattr(
-          walker.observables, name.split('/', 1)[1]
-        ).corruptor = self._shown_sensors(part)
+    self._enable_state_observables()
+    self._task_observables = self._build_task_observables()
 
-    for name in (
-      'sensors_world_linvel',
-      'sensors_gyro',
-      'sensors_framequat',
-      'sensors_foot_touch',
-    ):
-      getattr(walker.observables, name).enabled = True
+  def _enable_state_observables(self) -> None:
+    """Turns on the walker's observables of the paper's state (Eq. 6); with
+    sensor noise, they show the noisy values the step rule drew."""
+    for name, part in layout.STATE_SENSOR_OBSERVABLES.items():
+      walker_observable = getattr(
+        self._walker.observables, name.split('/', 1)[1]
+      )
+      if self._noisy:
+        walker_observable.corruptor = self._shown_sensors(part)
+      walker_observable.enabled = True
+
+  def _build_task_observables(self) -> dict[str, observable.Observable]:
+    """The state's last action and reward, and the optional leg phases."""
     n = self._action_size
-    self._task_observables = {
+    task_observables = {
       'prev_action': observable.Generic(
         lambda _: self.rule.episode.state[0, :n].copy()
       ),
@@ -284,9 +273,10 @@ class Locomotion(composer.Task):
         lambda _: self._controller.leg_phases(self._elapsed_time())
       ),
     }
-    self._task_observables['prev_action'].enabled = True
-    self._task_observables['prev_reward'].enabled = True
-    self._task_observables[PHASE_OBSERVABLE].enabled = self._include_phases
+    task_observables['prev_action'].enabled = True
+    task_observables['prev_reward'].enabled = True
+    task_observables[PHASE_OBSERVABLE].enabled = self._include_phases
+    return task_observables
 
   # Properties used by environments, scripts and the batched environment.
   @property
@@ -498,13 +488,7 @@ class Locomotion(composer.Task):
   # Episode logic.
   def after_compile(self, physics, random_state) -> None:
     del random_state
-    self._index = layout.SensorIndex.build(
-      physics,
-      self._walker,
-      self._torso_position_sensor,
-      self._torso_zaxis_sensor,
-      self._gait_sensors,
-    )
+    self._index = layout.SensorIndex.build(physics, self._walker)
     self._nominal = randomisation_lib.Nominal.capture(physics, self._walker)
     # The composer environment has no use for the metric traces.
     self._rule = self.make_step_rule(1, record_traces=False)

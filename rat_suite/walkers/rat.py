@@ -1,8 +1,9 @@
 """The rat: a composer walker of a NeRmo-like rat robot.
 
-Shaped like dm_control's `locomotion.walkers.rodent`: `_build` loads the MJCF,
-every element accessor is a cached `find`/`find_all`, and the observables live
-in `RatObservables`. The model itself is `third_party_assets/rat/rat.xml`.
+Shaped like dm_control's `locomotion.walkers.rodent`: `_build` loads the MJCF
+and adds the sensors it lacks (the torso's frame, the gait traces), every
+element accessor is a cached `find`/`find_all`, and the observables live in
+`RatObservables`. The model itself is `third_party_assets/rat/rat.xml`.
 """
 
 from collections.abc import Sequence
@@ -109,6 +110,39 @@ class Rat(base.Walker):
         # No back-drive resistance: no gear actuators at all, so that the
         # model is the plain servo's.
         gear.remove()
+    self._add_state_sensors()
+
+  def _add_state_sensors(self) -> None:
+    """The torso's frame and the gait's traces, as sensors of the rat.
+
+    The task's step rule reads them with the model's IMU and foot sensors
+    in one `sensordata` gather (`layout.READING_LAYOUT`); the torso's frame
+    feeds the fall rule and the position traces, the gait sensors the
+    gait-realism report (`metrics.gait_realism`). Added after the model's
+    own sensors and in this order, which a compiled model keeps
+    (`rat/torso_position`, `rat/torso_zaxis`, then `rat/fl_hip_angle` ...):
+    every result's twin fingerprint hashes this MJCF.
+    """
+    sensors = self._mjcf_root.sensor
+    torso = self.root_body
+    sensors.add(
+      'framepos', name='torso_position', objtype='xbody', objname=torso
+    )
+    sensors.add(
+      'framezaxis', name='torso_zaxis', objtype='xbody', objname=torso
+    )
+    for joint in self.observable_joints:
+      sensors.add('jointpos', name=f'{joint.name}_angle', joint=joint)
+    for joint in self.observable_joints:
+      sensors.add('jointvel', name=f'{joint.name}_speed', joint=joint)
+    for actuator in self.actuators:
+      sensors.add(
+        'actuatorfrc', name=f'{actuator.name}_force', actuator=actuator
+      )
+    for foot in self.end_effectors:
+      sensors.add(
+        'framepos', name=f'{foot.name}_position', objtype='xbody', objname=foot
+      )
 
   def _all_gears(self) -> list[mjcf.Element]:
     return [
@@ -212,6 +246,57 @@ class Rat(base.Walker):
   @composer.cached_property
   def accelerometer_sensor(self) -> mjcf.Element:
     return self._sensor('imu_accelerometer')
+
+  @composer.cached_property
+  def torso_position_sensor(self) -> mjcf.Element:
+    """The torso origin's position in the world frame (m)."""
+    return self._sensor('torso_position')
+
+  @composer.cached_property
+  def torso_zaxis_sensor(self) -> mjcf.Element:
+    """The torso's z axis in the world frame: its third value is the
+    up-ness the fall rule tests."""
+    return self._sensor('torso_zaxis')
+
+  @composer.cached_property
+  def joint_angle_sensors(self) -> Sequence[mjcf.Element]:
+    """The 8 servo joints' angles (rad), in ACTUATOR_NAMES order."""
+    return tuple(
+      self._sensor(f'{joint.name}_angle') for joint in self.observable_joints
+    )
+
+  @composer.cached_property
+  def joint_speed_sensors(self) -> Sequence[mjcf.Element]:
+    """The 8 servo joints' speeds (rad/s), in ACTUATOR_NAMES order."""
+    return tuple(
+      self._sensor(f'{joint.name}_speed') for joint in self.observable_joints
+    )
+
+  @composer.cached_property
+  def actuator_force_sensors(self) -> Sequence[mjcf.Element]:
+    """The 8 servos' torques (N m), in ACTUATOR_NAMES order."""
+    return tuple(
+      self._sensor(f'{actuator.name}_force') for actuator in self.actuators
+    )
+
+  @composer.cached_property
+  def foot_position_sensors(self) -> Sequence[mjcf.Element]:
+    """The 4 foot bodies' positions in the world frame (m), [FL, FR, RL,
+    RR]."""
+    return tuple(
+      self._sensor(f'{foot.name}_position') for foot in self.end_effectors
+    )
+
+  @property
+  def gait_sensors(self) -> Sequence[mjcf.Element]:
+    """The gait-realism traces' sensors in reading order: joint angles,
+    joint speeds, servo torques, foot positions (`layout.READING_LAYOUT`)."""
+    return (
+      *self.joint_angle_sensors,
+      *self.joint_speed_sensors,
+      *self.actuator_force_sensors,
+      *self.foot_position_sensors,
+    )
 
 
 class RatObservables(base.WalkerObservables):
