@@ -252,19 +252,21 @@ def _kernel_step(offset, times_s, actions, latch, swing_actions, in_swing):
   kernels.curve_joint_targets_kernel(
     actions,
     times_s,
-    np.zeros((offset.size, actions.shape[1])),
-    offset,
-    1.0,
-    0.5,
-    np.array([0.0]),
-    np.array([1.0]),
-    1.0,
-    2.0,
     latch,
     swing_actions,
     in_swing,
     joints,
     clamped,
+    *kernels.CurveStep(
+      matrix=np.zeros((offset.size, actions.shape[1])),
+      offset=offset,
+      period_s=1.0,
+      duty_factor=0.5,
+      cycle_shifts=np.array([0.0]),
+      knee_signs=np.array([1.0]),
+      thigh_length=1.0,
+      shank_length=2.0,
+    ),
   )
   return joints, clamped
 

@@ -126,26 +126,12 @@ def joint_targets_batch(
   return joints, clamped
 
 
-class CurveStep(NamedTuple):
-  """`kernels.curve_joint_targets_kernel`'s arguments between the times and
-  the latch flag: the curve map, the clock and the leg geometry, in the
-  kernel's order (callers splat it)."""
-
-  matrix: np.ndarray
-  offset: np.ndarray
-  period_s: float
-  duty_factor: float
-  cycle_shifts: np.ndarray
-  knee_signs: np.ndarray
-  thigh_length: float
-  shank_length: float
-
-
 def curve_kernel_arguments(
   curve_map: AffineMap, clock, legs: geometry.LegGeometry
-) -> CurveStep:
-  """The curve kernel's arguments of a curve map, a clock and the legs."""
-  return CurveStep(
+) -> kernels.CurveStep:
+  """The curve kernel's step (`kernels.curve_joint_targets_kernel`) of a
+  curve map, a clock and the legs."""
+  return kernels.CurveStep(
     curve_map.matrix,
     curve_map.offset,
     float(clock.period_s),
@@ -160,7 +146,7 @@ def curve_kernel_arguments(
 def curve_joint_targets_batch(
   actions: np.ndarray,
   times_s: np.ndarray,
-  step: CurveStep,
+  step: kernels.CurveStep,
   swing_memory: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
   """The whole step of a curve interface in one compiled call: servo
@@ -189,11 +175,11 @@ def curve_joint_targets_batch(
   kernels.curve_joint_targets_kernel(
     np.ascontiguousarray(actions, np.float64),
     np.ascontiguousarray(times_s, np.float64),
-    *step,
     swing_memory is not None,
     swing_actions,
     in_swing,
     joints,
     clamped,
+    *step,
   )
   return joints, clamped

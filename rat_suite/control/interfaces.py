@@ -34,6 +34,7 @@ from rat_suite import validation
 from rat_suite.control import fast_path
 from rat_suite.control import generators
 from rat_suite.control import geometry as geometry_lib
+from rat_suite.control import kernels
 from rat_suite.control import kinematics
 from rat_suite.control import phase
 
@@ -136,7 +137,7 @@ class ActionInterface(abc.ABC):
     """The legs this interface drives."""
     return self._geometry
 
-  def compiled_step(self) -> fast_path.CurveStep | None:
+  def compiled_step(self) -> kernels.CurveStep | None:
     """The compiled curve step's arguments (`_CurveInterface`); None where
     the batch path computes the targets itself."""
     return None
@@ -237,7 +238,7 @@ class _CurveInterface(ActionInterface):
       actions, times_s, self._curve_step
     )
 
-  def compiled_step(self) -> fast_path.CurveStep | None:
+  def compiled_step(self) -> kernels.CurveStep | None:
     """`fast_path.curve_kernel_arguments` when the whole step is the curve
     kernel on the action as given (no clip), else None. A held swing
     (`latches_swing`) is the same kernel with the caller's swing memory."""
@@ -297,7 +298,7 @@ class BezierInterface(_CurveInterface):
       return actions
     return np.clip(actions, self._clip[0], self._clip[1])
 
-  def compiled_step(self) -> fast_path.CurveStep | None:
+  def compiled_step(self) -> kernels.CurveStep | None:
     return None if self._clip is not None else super().compiled_step()
 
   def curve(self, action) -> generators.FootCurve:

@@ -16,9 +16,17 @@ another by their module names, which numba resolves when it compiles one, so
 they get the compiled versions.
 
 No fast-math: every operation rounds as IEEE says, row by row.
+
+A kernel that takes a structure (a NamedTuple such as `CurveStep`) takes
+its fields as its last, star parameter and names them in its first line,
+`step = CurveStep(*curve_step)`; callers splat the structure. So the list
+of its fields is written once, in the NamedTuple, and numba types each
+field as a plain argument, at C speed (a NamedTuple argument it types in
+Python at every call).
 """
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -149,39 +157,54 @@ def joint_targets_kernel(
 joint_targets_kernel = jit(joint_targets_kernel)
 
 
+class CurveStep(NamedTuple):
+  """What a curve interface's compiled step is made of: its curve map, its
+  clock and the leg geometry (`fast_path.curve_kernel_arguments` builds
+  it once per interface)."""
+
+  matrix: np.ndarray
+  offset: np.ndarray
+  """The curve vector of an action: matrix @ action + offset."""
+  period_s: float
+  duty_factor: float
+  cycle_shifts: np.ndarray
+  """(legs,) each leg's phase offset in cycles."""
+  knee_signs: np.ndarray
+  thigh_length: float
+  shank_length: float
+
+
 def curve_joint_targets_kernel(
   actions,
   times_s,
-  matrix,
-  offset,
-  period_s,
-  duty_factor,
-  cycle_shifts,
-  knee_signs,
-  thigh_length,
-  shank_length,
   latch,
   swing_actions,
   in_swing,
   joints_out,
   clamped_out,
+  *curve_step,
 ):
   """The whole curve-interface step for a batch, in one call:
 
   action -> curve vector -> phases -> foot targets -> IK -> servo targets.
 
+  `curve_step` is a `CurveStep`'s fields, in order (see the module doc).
   With `latch` ('at_lift_off') each leg's swing curve is held from its
   lift-off: a leg entering swing stores the action in swing_actions[b, leg]
   and follows that action's curve until touch-down; in stance it follows the
   current action. swing_actions (B, legs, n) and in_swing (B, legs) are then
   updated in place; without `latch` they are not read (pass empty arrays).
   """
+  step = CurveStep(*curve_step)
+  matrix, offset = step.matrix, step.offset
   vector = np.empty(matrix.shape[0])
   held = np.empty(matrix.shape[0])
   for b in range(actions.shape[0]):
     affine(matrix, offset, actions[b], vector)
-    for leg in range(cycle_shifts.shape[0]):
-      phase = leg_phase(times_s[b], period_s, duty_factor, cycle_shifts[leg])
+    for leg in range(step.cycle_shifts.shape[0]):
+      phase = leg_phase(
+        times_s[b], step.period_s, step.duty_factor, step.cycle_shifts[leg]
+      )
       if latch and phase >= 1.0:
         if not in_swing[b, leg]:
           swing_actions[b, leg, :] = actions[b]
@@ -193,7 +216,7 @@ def curve_joint_targets_kernel(
           in_swing[b, leg] = False
         x, y = foot_target(vector, phase, leg)
       hip, knee, clamped = leg_inverse_kinematics(
-        x, y, knee_signs[leg], thigh_length, shank_length
+        x, y, step.knee_signs[leg], step.thigh_length, step.shank_length
       )
       joints_out[b, 2 * leg] = hip
       joints_out[b, 2 * leg + 1] = knee

@@ -94,22 +94,16 @@ def _curve_targets_kernel(
   commands,
   step_counts,
   control_timestep,
-  matrix,
-  offset,
-  period_s,
-  duty_factor,
-  cycle_shifts,
-  knee_signs,
-  thigh_length,
-  shank_length,
   latch,
   swing_actions,
   in_swing,
   targets,
   clamped,
+  *curve_step,
 ):
   """The compiled controller for rats `rows`: each row's curve kernel call
-  at its own time, on its own swing memory (`kernels`)."""
+  at its own time, on its own swing memory (`kernels`; `curve_step` is the
+  interface's `kernels.CurveStep`, splatted)."""
   times = np.empty(1)
   for k in range(rows.shape[0]):
     i = rows[k]
@@ -117,19 +111,12 @@ def _curve_targets_kernel(
     kernels.curve_joint_targets_kernel(
       commands[k : k + 1],
       times,
-      matrix,
-      offset,
-      period_s,
-      duty_factor,
-      cycle_shifts,
-      knee_signs,
-      thigh_length,
-      shank_length,
       latch,
       swing_actions[i : i + 1],
       in_swing[i : i + 1],
       targets[k : k + 1],
       clamped[k : k + 1],
+      *curve_step,
     )
 
 
@@ -741,12 +728,12 @@ class StepRule:
         commands,
         episode.step_counts,
         self._settings.control_timestep,
-        *self._curve,
         self._latches,
         memory.swing_actions,
         memory.in_swing,
         targets,
         self._clamped[:m],
+        *self._curve,
       )
     else:
       targets = self._python_targets(rows, commands)
