@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import step_rule_fakes
 
+from rat_suite.control import kernels
 from rat_suite.tasks import falls
 from rat_suite.tasks import layout
 from rat_suite.tasks import step_rule
@@ -234,18 +235,23 @@ def test_body_contacts_are_asked_of_the_driver_rat_by_rat():
 
 
 @pytest.mark.parametrize(
-  'kernel, fields',
+  'kernel, structure, star',
   [
-    (step_rule._outcome_kernel, step_rule.OutcomeNumbers._fields),
-    (step_rule._record_kernel, step_rule.EpisodeArrays._fields),
+    (step_rule._outcome_kernel, 'OutcomeNumbers', 'outcome_numbers'),
+    (step_rule._record_kernel, 'EpisodeArrays', 'episode_arrays'),
+    (kernels.curve_joint_targets_kernel, 'CurveStep', 'curve_step'),
   ],
 )
-def test_the_kernels_take_the_named_structures_fields_in_order(kernel, fields):
-  # Callers splat the NamedTuples into the kernels' last parameters: one
-  # definition of each layout, the kernel's parameter names follow it.
+def test_the_kernels_take_a_structures_fields_as_their_star_parameter(
+  kernel, structure, star
+):
+  # Callers splat the NamedTuple into the kernel's last, star parameter, and
+  # the kernel names the fields by the NamedTuple: one definition of each
+  # list of fields.
   function = getattr(kernel, 'py_func', kernel)
-  names = tuple(inspect.signature(function).parameters)
-  assert names[-len(fields) :] == fields
+  last = list(inspect.signature(function).parameters.values())[-1]
+  assert (last.name, last.kind) == (star, inspect.Parameter.VAR_POSITIONAL)
+  assert f'= {structure}(*{star})' in inspect.getsource(function)
 
 
 def test_the_rules_arrays_have_their_documented_shapes():

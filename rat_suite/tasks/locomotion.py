@@ -3,9 +3,10 @@
 Shaped like dm_control's `locomotion.tasks.corridors.RunThroughCorridor`:
 `__init__` attaches the walker and enables the observables, episode logic
 lives in the composer hooks. The walker owns its sensors (`rat.Rat`); the
-task reads them, in one gather of `layout.SensorIndex`. The action goes through a pluggable action
-interface (`rat_suite.control.interfaces`): the task never cares whether the
-policy chose Bezier parameters, foot positions or joint angles.
+task reads them, in one gather of `layout.SensorIndex`. The action goes
+through a pluggable action interface (`rat_suite.control.interfaces`): the
+task never cares whether the policy chose Bezier parameters, foot positions
+or joint angles.
 
 Per-step work is a `step_rule.StepRule`, built from this task's settings:
 the hooks here drive it with a batch of one, the batched environment

@@ -20,9 +20,9 @@ the same bits alone, in a batch of any size and through either driver.
 
 Every kernel is elementwise along the rows: row k never depends on the
 others. Numbers that cross module lines travel as NamedTuples
-(`OutcomeNumbers`, `EpisodeArrays`, `ControllerArrays`), splatted into the
-kernels, whose last parameters are their fields in order
-(`tests/test_step_rule_object.py` checks the names).
+(`OutcomeNumbers`, `EpisodeArrays`, `ControllerArrays`); a kernel takes a
+structure's fields as its last, star parameter, which callers splat
+(`kernels` says why), so each structure's fields are written once.
 """
 
 from collections.abc import Callable
@@ -268,38 +268,41 @@ def _outcome_kernel(
   fallen,
   new_low_steps,
   candidates,
-  # `OutcomeNumbers`, in its order (callers splat it: numba types a
-  # NamedTuple argument in Python at every call, plain ones at C speed).
-  goal_x,
-  goal_y,
-  velocity_weight,
-  velocity_threshold,
-  overspeed_penalty,
-  min_up_z,
-  min_height_m,
-  low_limit,
-  stuck_steps,
+  *outcome_numbers,
 ):
   """Reading, reward and fall test of rats `rows` after the physics (row k:
   rat rows[k]); True if some torso is low enough to be low above some
   ground (its height above z = 0 stands in for that until the caller asks
-  the ground: `fix_low_candidates`)."""
+  the ground: `fix_low_candidates`). `outcome_numbers`: an `OutcomeNumbers`
+  splatted (see `kernels`)."""
+  numbers = OutcomeNumbers(*outcome_numbers)
   any_candidate = False
   for k in range(rows.shape[0]):
     i = rows[k]
     for j in range(reading_index.shape[0]):
       readings[k, j] = sensordata[i, reading_index[j]]
-    v = readings[k, _LINVEL] * goal_x + readings[k, _LINVEL + 1] * goal_y
+    v = (
+      readings[k, _LINVEL] * numbers.goal_x
+      + readings[k, _LINVEL + 1] * numbers.goal_y
+    )
     velocity[k] = v
     forward, penalty = _eq7_terms(
-      v, velocity_weight, velocity_threshold, overspeed_penalty
+      v,
+      numbers.velocity_weight,
+      numbers.velocity_threshold,
+      numbers.overspeed_penalty,
     )
     reward[k] = forward + penalty
     z = readings[k, _TORSO_Z]
-    candidates[k] = z < low_limit
+    candidates[k] = z < numbers.low_limit
     any_candidate = any_candidate or candidates[k]
     fallen[k], new_low_steps[k] = _fall_update(
-      readings[k, _UP_Z], z, low_steps[i], min_up_z, min_height_m, stuck_steps
+      readings[k, _UP_Z],
+      z,
+      low_steps[i],
+      numbers.min_up_z,
+      numbers.min_height_m,
+      numbers.stuck_steps,
     )
   return any_candidate
 
@@ -434,59 +437,48 @@ def _record_kernel(
   record_traces,
   step_type,
   step_discount,
-  # `EpisodeArrays`, in its order (callers splat it; see `_outcome_kernel`).
-  state,
-  readings,
-  step_counts,
-  low_steps,
-  fallen,
-  fell,
-  ended,
-  discount,
-  velocity,
-  positions,
-  heights,
-  accelerations,
-  gait,
+  *episode_arrays,
 ):
-  """Writes a step of rats `rows` (row k: rat rows[k]) into their episodes:
+  """Writes a step of rats `rows` (row k: rat rows[k]) into their episodes
+  (`episode_arrays`: the rule's `EpisodeArrays` splatted, see `kernels`):
   the flat state (its sensor block: the first values of `sensors`' rows,
   the readings themselves or their noisy block), the counts, the traces,
   the episode's end; fills step_type (1 MID, 2 LAST) and step_discount.
   True if some episode ended or a reward is not finite (the driver then
   checks the physics)."""
+  episode = EpisodeArrays(*episode_arrays)
   check = False
   n = actions.shape[1]
-  record_gait = gait.shape[0] > 0
+  record_gait = episode.gait.shape[0] > 0
   for k in range(rows.shape[0]):
     i = rows[k]
-    readings[i] = step_readings[k]
-    velocity[i] = step_velocity[k]
-    low_steps[i] = step_low_steps[k]
+    episode.readings[i] = step_readings[k]
+    episode.velocity[i] = step_velocity[k]
+    episode.low_steps[i] = step_low_steps[k]
     for j in range(n):
-      state[i, j] = actions[k, j]
-    state[i, n] = step_reward[k]
+      episode.state[i, j] = actions[k, j]
+    episode.state[i, n] = step_reward[k]
     for j in range(_SENSOR_BLOCK):  # The block opens `sensors`' rows.
-      state[i, n + 1 + j] = sensors[k, j]
-    t = step_counts[i] + 1
-    step_counts[i] = t
+      episode.state[i, n + 1 + j] = sensors[k, j]
+    t = episode.step_counts[i] + 1
+    episode.step_counts[i] = t
     if record_traces:
-      positions[i, t, 0] = step_readings[k, _POSITION]
-      positions[i, t, 1] = step_readings[k, _POSITION + 1]
-      heights[i, t] = step_readings[k, _TORSO_Z]
+      episode.positions[i, t, 0] = step_readings[k, _POSITION]
+      episode.positions[i, t, 1] = step_readings[k, _POSITION + 1]
+      episode.heights[i, t] = step_readings[k, _TORSO_Z]
       for j in range(3):
-        accelerations[i, t - 1, j] = step_readings[k, _ACCELERATION + j]
+        episode.accelerations[i, t - 1, j] = step_readings[k, _ACCELERATION + j]
     if record_gait:
-      gait[i, t - 1] = step_readings[k]
-    fallen[i] = step_fallen[k]
-    fell[i] = fell[i] or step_fallen[k]
+      episode.gait[i, t - 1] = step_readings[k]
+    episode.fallen[i] = step_fallen[k]
+    episode.fell[i] = episode.fell[i] or step_fallen[k]
     is_end = t >= episode_steps or (terminate_on_fall and step_fallen[k])
-    ended[i] = is_end
+    episode.ended[i] = is_end
     step_type[k] = 2 if is_end else 1
     step_discount[k] = (
-      0.0 if (is_end and terminate_on_fall and fell[i]) else 1.0
+      0.0 if (is_end and terminate_on_fall and episode.fell[i]) else 1.0
     )
-    discount[i] = step_discount[k]
+    episode.discount[i] = step_discount[k]
     if is_end or not np.isfinite(step_reward[k]):
       check = True
   return check
