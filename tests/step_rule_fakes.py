@@ -5,6 +5,7 @@ import numpy as np
 from rat_suite.control import interfaces
 from rat_suite.tasks import falls
 from rat_suite.tasks import layout
+from rat_suite.tasks import outcome
 from rat_suite.tasks import rewards
 from rat_suite.tasks import step_rule
 from rat_suite.walkers import rat_constants
@@ -39,7 +40,7 @@ def rule_settings(
     control_timestep=0.002,
     episode_steps=episode_steps,
     terminate_on_fall=True,
-    numbers=step_rule.outcome_numbers(
+    numbers=outcome.outcome_numbers(
       np.array(goal), rewards.RewardConfig(), rule, 0.002, max_ground
     ),
     body_contact=rule.body_contact,

@@ -7,8 +7,10 @@ import pytest
 import step_rule_fakes
 
 import rat_suite
+from rat_suite.tasks import actuation
 from rat_suite.tasks import falls
 from rat_suite.tasks import layout
+from rat_suite.tasks import outcome
 from rat_suite.tasks import rewards
 from rat_suite.tasks import step_rule
 
@@ -19,7 +21,7 @@ def _servo_sequence(hold, latency, steps=8):
   standing = np.array([-1.0])
   out = []
   for t in range(steps):
-    applied = step_rule.servo_commands(
+    applied = actuation.servo_commands(
       np.array([[t + 1.0]]),
       history,
       np.array([t]),
@@ -157,11 +159,11 @@ def test_step_outcome_falls_after_one_second_low(low_before, fallen):
 
 def test_filter_command_hand_worked():
   # Rahme's 0.7 / 0.3: 0.7 * 1 + 0.3 * -1 = 0.4; 0.7 * 0 + 0.3 * 1 = 0.3.
-  assert step_rule.filter_command(1.0, -1.0, 0.7) == pytest.approx(0.4)
-  assert step_rule.filter_command(0.0, 1.0, 0.7) == pytest.approx(0.3)
+  assert actuation.filter_command(1.0, -1.0, 0.7) == pytest.approx(0.4)
+  assert actuation.filter_command(0.0, 1.0, 0.7) == pytest.approx(0.3)
   # Weight 0 passes the new action through, weight 1 keeps the old one.
-  assert step_rule.filter_command(5.0, 2.0, 0.0) == 2.0
-  assert step_rule.filter_command(5.0, 2.0, 1.0) == 5.0
+  assert actuation.filter_command(5.0, 2.0, 0.0) == 2.0
+  assert actuation.filter_command(5.0, 2.0, 1.0) == 5.0
 
 
 def test_state_size_hand_worked():
@@ -253,7 +255,7 @@ def test_servo_hold_two_without_latency():
 def test_servo_pass_through_acts_on_the_targets_at_once():
   targets = np.array([[1.0, 2.0]])
   history = np.zeros((1, 1, 2))
-  applied = step_rule.servo_commands(
+  applied = actuation.servo_commands(
     targets, history, np.array([7]), 1, np.array([0]), np.zeros(2)
   )
   np.testing.assert_array_equal(applied, targets)
@@ -266,7 +268,7 @@ def test_servo_counts_given_as_floats_index_whole_steps():
   history = np.zeros((1, 3, 1))
   out = []
   for t in range(4):
-    applied = step_rule.servo_commands(
+    applied = actuation.servo_commands(
       np.array([[t + 1.0]]),
       history,
       np.array([float(t)]),
@@ -325,7 +327,7 @@ def test_low_candidates_ask_the_ground_at_the_torso_x_and_y():
 def test_outcome_numbers_hand_worked():
   # Table III's weights; 60 deg: up_z 0.5; 3 cm low plus a 5 cm ground: a
   # torso under 8 cm may be low; 1 s at 2 ms: 500 steps.
-  numbers = step_rule.outcome_numbers(
+  numbers = outcome.outcome_numbers(
     np.array([0.6, 0.8]),
     rewards.RewardConfig(),
     falls.DEFAULT_RULE,
@@ -361,7 +363,7 @@ def test_noisy_state_sensors_adds_each_rats_own_bias():
       randomisation.SensorDraw(randomisation.STATE_SENSORS, bias, np.zeros(14))
     )
   states = [np.random.RandomState(0), np.random.RandomState(1)]
-  noisy = step_rule.noisy_state_sensors(readings, draws, states)
+  noisy = outcome.noisy_state_sensors(readings, draws, states)
   expected = readings[:, :14].copy()
   expected[0, 3:6] = (1.5, 2.5, 3.5)
   expected[1, 3:6] = (0.0, 1.0, 2.0)
@@ -373,7 +375,7 @@ def test_noisy_state_sensors_adds_each_rats_own_bias():
       randomisation.STATE_SENSORS, np.zeros(14), np.eye(14)[0]
     )
   ] * 2
-  noisy = step_rule.noisy_state_sensors(readings, draws, states)
+  noisy = outcome.noisy_state_sensors(readings, draws, states)
   np.testing.assert_array_equal(noisy[:, 1:], readings[:, 1:14])
   assert np.all(np.isfinite(noisy[:, 0])) and np.all(noisy[:, 0] != 0.0)
 
@@ -477,7 +479,7 @@ def test_servo_kernel_steps_every_rat_of_the_batch():
   # step of latency still holds the standing pose at step 0, rat 1 without
   # latency acts on its own step-0 targets at once.
   targets = np.array([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]])
-  applied = step_rule.servo_commands(
+  applied = actuation.servo_commands(
     targets,
     np.zeros((2, 2, 3)),
     np.array([0, 0]),

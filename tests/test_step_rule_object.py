@@ -11,6 +11,7 @@ import step_rule_fakes
 from rat_suite.control import kernels
 from rat_suite.tasks import falls
 from rat_suite.tasks import layout
+from rat_suite.tasks import outcome
 from rat_suite.tasks import step_rule
 from rat_suite.walkers import rat_constants
 
@@ -237,9 +238,9 @@ def test_body_contacts_are_asked_of_the_driver_rat_by_rat():
 @pytest.mark.parametrize(
   'kernel, structure, star',
   [
-    (step_rule._outcome_kernel, 'OutcomeNumbers', 'outcome_numbers'),
-    (step_rule._record_kernel, 'EpisodeArrays', 'episode_arrays'),
-    (kernels.curve_joint_targets_kernel, 'CurveStep', 'curve_step'),
+    (outcome.outcome_kernel, 'OutcomeNumbers', 'number_fields'),
+    (outcome.record_kernel, 'EpisodeArrays', 'episode_fields'),
+    (kernels.curve_joint_targets_kernel, 'CurveStep', 'step_fields'),
   ],
 )
 def test_the_kernels_take_a_structures_fields_as_their_star_parameter(

@@ -19,7 +19,7 @@ No fast-math: every operation rounds as IEEE says, row by row.
 
 A kernel that takes a structure (a NamedTuple such as `CurveStep`) takes
 its fields as its last, star parameter and names them in its first line,
-`step = CurveStep(*curve_step)`; callers splat the structure. So the list
+`step = CurveStep(*step_fields)`; callers splat the structure. So the list
 of its fields is written once, in the NamedTuple, and numba types each
 field as a plain argument, at C speed (a NamedTuple argument it types in
 Python at every call).
@@ -182,20 +182,20 @@ def curve_joint_targets_kernel(
   in_swing,
   joints_out,
   clamped_out,
-  *curve_step,
+  *step_fields,
 ):
   """The whole curve-interface step for a batch, in one call:
 
   action -> curve vector -> phases -> foot targets -> IK -> servo targets.
 
-  `curve_step` is a `CurveStep`'s fields, in order (see the module doc).
+  `step_fields` are a `CurveStep`'s fields, in order (see the module doc).
   With `latch` ('at_lift_off') each leg's swing curve is held from its
   lift-off: a leg entering swing stores the action in swing_actions[b, leg]
   and follows that action's curve until touch-down; in stance it follows the
   current action. swing_actions (B, legs, n) and in_swing (B, legs) are then
   updated in place; without `latch` they are not read (pass empty arrays).
   """
-  step = CurveStep(*curve_step)
+  step = CurveStep(*step_fields)
   matrix, offset = step.matrix, step.offset
   vector = np.empty(matrix.shape[0])
   held = np.empty(matrix.shape[0])

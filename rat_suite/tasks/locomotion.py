@@ -33,6 +33,7 @@ from rat_suite.control import interfaces
 from rat_suite.control import kinematics
 from rat_suite.tasks import falls
 from rat_suite.tasks import layout
+from rat_suite.tasks import outcome
 from rat_suite.tasks import randomisation as randomisation_lib
 from rat_suite.tasks import rewards
 from rat_suite.tasks import step_rule
@@ -375,7 +376,7 @@ class Locomotion(composer.Task):
       control_timestep=self._control_timestep_s,
       episode_steps=self._episode_steps,
       terminate_on_fall=self._terminate_on_fall,
-      numbers=step_rule.outcome_numbers(
+      numbers=outcome.outcome_numbers(
         self._goal_direction,
         self._reward_config,
         self._fall_rule,

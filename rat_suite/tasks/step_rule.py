@@ -1,6 +1,6 @@
 """The locomotion task's per-step rule, one object for a batch of rats.
 
-`StepRule` is built once from the task's settings (`Locomotion.step_rule`)
+`StepRule` is built once from the task's settings (`Locomotion.make_step_rule`)
 and owns everything a step does besides the physics: the action check, the
 controller (with its memory: Rahme et al.'s action filter, swing curves held
 from lift-off) and the servo timing before the physics; the sensor reading,
@@ -18,15 +18,17 @@ timed servos, sensor noise, body contacts, a controller that is not
 compiled) are flags or a Python call in the same sequence, so a rat gives
 the same bits alone, in a batch of any size and through either driver.
 
+The rule holds the arrays and the order; the kernels of its two halves
+live by subject, `actuation` (before the physics) and `outcome` (after it).
 Every kernel is elementwise along the rows: row k never depends on the
 others. Numbers that cross module lines travel as NamedTuples
-(`OutcomeNumbers`, `EpisodeArrays`, `ControllerArrays`); a kernel takes a
-structure's fields as its last, star parameter, which callers splat
-(`kernels` says why), so each structure's fields are written once.
+(`outcome.OutcomeNumbers`, `outcome.EpisodeArrays`, `ControllerArrays`,
+`kernels.CurveStep`); a kernel takes a structure's fields as its last, star
+parameter, which callers splat (`kernels` says why), so each structure's
+fields are written once.
 """
 
 from collections.abc import Callable
-from collections.abc import Sequence
 import dataclasses
 import enum
 from typing import NamedTuple, cast
@@ -34,13 +36,10 @@ from typing import NamedTuple, cast
 import numpy as np
 
 from rat_suite.control import interfaces
-from rat_suite.control import kernels
+from rat_suite.tasks import actuation
 from rat_suite.tasks import falls
 from rat_suite.tasks import layout
-from rat_suite.tasks import rewards
-
-GroundHeight = Callable[[float, float], float]
-"""A rat's ground height at (x, y) in its episode (`RatArena.episode_ground`)."""
+from rat_suite.tasks import outcome
 
 ContactGeoms = Callable[[int], np.ndarray]
 """Row i -> its simulation's active contacts' geom pairs (ncon, 2)."""
@@ -52,439 +51,6 @@ class StepStatus(enum.IntEnum):
   STEPPED = 0
   CHECK = 1
   """Some episode ended or a reward is not finite: check the physics."""
-
-
-def filter_command(previous: float, action: float, weight: float) -> float:
-  """Rahme et al.'s action filter, one value: weight * previous + (1 -
-  weight) * action (their 0.7 and 0.3 is weight 0.7). The state's previous
-  action stays the policy's own output; the filtered command is what the
-  controller gets. Compiled as it stands for `_commands_kernel`."""
-  return weight * previous + (1.0 - weight) * action
-
-
-_filter_command = kernels.jit(filter_command)
-
-
-def _commands_kernel(rows, actions, filter_weight, previous, commands):
-  """False, nothing written, if an action is outside [-1, 1] (or NaN);
-  else the commands of rats `rows` (row k: rat rows[k]), filtered when the
-  weight is positive, the filter's memory updated."""
-  m, n = actions.shape
-  for k in range(m):
-    for j in range(n):
-      if not (actions[k, j] >= -1.0 and actions[k, j] <= 1.0):
-        return False
-  for k in range(m):
-    i = rows[k]
-    for j in range(n):
-      if filter_weight > 0.0:
-        command = _filter_command(previous[i, j], actions[k, j], filter_weight)
-        previous[i, j] = command
-        commands[k, j] = command
-      else:
-        commands[k, j] = actions[k, j]
-  return True
-
-
-_commands_kernel = kernels.jit(_commands_kernel)
-
-
-def _curve_targets_kernel(
-  rows,
-  commands,
-  step_counts,
-  control_timestep,
-  latch,
-  swing_actions,
-  in_swing,
-  targets,
-  clamped,
-  *curve_step,
-):
-  """The compiled controller for rats `rows`: each row's curve kernel call
-  at its own time, on its own swing memory (`kernels`; `curve_step` is the
-  interface's `kernels.CurveStep`, splatted)."""
-  times = np.empty(1)
-  for k in range(rows.shape[0]):
-    i = rows[k]
-    times[0] = step_counts[i] * control_timestep
-    kernels.curve_joint_targets_kernel(
-      commands[k : k + 1],
-      times,
-      latch,
-      swing_actions[i : i + 1],
-      in_swing[i : i + 1],
-      targets[k : k + 1],
-      clamped[k : k + 1],
-      *curve_step,
-    )
-
-
-_curve_targets_kernel = kernels.jit(_curve_targets_kernel)
-
-
-def _servo_kernel(
-  rows,
-  targets,
-  history,
-  step_counts,
-  hold_steps,
-  latency_steps,
-  standing,
-  timed,
-  actuator_ids,
-  ctrl,
-):
-  """What each servo of rats `rows` acts on, into their ctrl.
-
-  Timed servos take a new command every `hold_steps` control steps and act
-  on it `latency_steps[i]` steps later, the standing pose until the first
-  arrives (`history[i]` holds the recent targets); untimed ones act on the
-  targets at once."""
-  size = history.shape[1]
-  for k in range(rows.shape[0]):
-    i = rows[k]
-    if not timed:
-      for j in range(actuator_ids.shape[0]):
-        ctrl[i, actuator_ids[j]] = targets[k, j]
-      continue
-    t = step_counts[i]
-    history[i, t % size] = targets[k]
-    late = t - latency_steps[i]
-    for j in range(actuator_ids.shape[0]):
-      if late < 0:
-        applied = standing[j]
-      else:
-        applied = history[i, ((late // hold_steps) * hold_steps) % size, j]
-      ctrl[i, actuator_ids[j]] = applied
-
-
-_servo_kernel = kernels.jit(_servo_kernel)
-
-
-def servo_commands(
-  targets: np.ndarray,
-  history: np.ndarray,
-  step_counts: np.ndarray,
-  hold_steps: int,
-  latency_steps: np.ndarray,
-  standing: np.ndarray,
-) -> np.ndarray:
-  """What each servo acts on this step, given the controller's targets
-  (`_servo_kernel` on its own, for rats 0 .. B-1).
-
-  A servo takes a new command every `hold_steps` control steps (zero-order
-  hold: a 20 ms analogue pulse is 10 steps of 2 ms) and acts on it
-  `latency_steps` steps later; before its first command arrives it holds the
-  standing pose it settled in.
-
-  Args:
-    targets: (B, joints) the controller's targets at this step.
-    history: (B, hold_steps + the largest latency, joints) each rat's recent
-      targets, updated in place (zeros at an episode's start).
-    step_counts: (B,) the steps taken so far this episode.
-    hold_steps: Control steps per command pulse, >= 1.
-    latency_steps: (B,) each rat's latency this episode, in control steps.
-    standing: (joints,) the settled pose's servo targets.
-  """
-  targets = np.ascontiguousarray(targets, dtype=np.float64)
-  applied = np.empty_like(targets)
-  rows = np.arange(len(targets), dtype=np.int64)
-  _servo_kernel(
-    rows,
-    targets,
-    history,
-    np.ascontiguousarray(step_counts, np.int64),
-    int(hold_steps),
-    np.ascontiguousarray(latency_steps, np.int64),
-    np.ascontiguousarray(standing, np.float64),
-    True,
-    np.arange(targets.shape[1], dtype=np.int64),
-    applied,
-  )
-  return applied
-
-
-class OutcomeNumbers(NamedTuple):
-  """The outcome kernel's settings, as plain numbers."""
-
-  goal_x: float
-  goal_y: float
-  velocity_weight: float
-  velocity_threshold: float
-  overspeed_penalty: float
-  min_up_z: float
-  min_height_m: float
-  """NaN: never low."""
-  low_limit: float
-  """Torso heights above z = 0 under which it may be low above some ground
-  (the scene's highest ground plus min_height_m; NaN: none)."""
-  stuck_steps: int
-
-
-def outcome_numbers(
-  goal_direction: np.ndarray,
-  reward_config: rewards.RewardConfig,
-  fall_rule: falls.FallRule,
-  control_timestep: float,
-  max_ground_height: float,
-) -> OutcomeNumbers:
-  """The numbers of a task's reward and fall rule (Eq. 7, `falls`)."""
-  min_up_z, min_height, stuck = falls.rule_numbers(fall_rule, control_timestep)
-  return OutcomeNumbers(
-    goal_x=float(goal_direction[0]),
-    goal_y=float(goal_direction[1]),
-    velocity_weight=reward_config.velocity_weight,
-    velocity_threshold=reward_config.velocity_threshold,
-    overspeed_penalty=reward_config.overspeed_penalty,
-    min_up_z=min_up_z,
-    min_height_m=min_height,
-    low_limit=min_height + max_ground_height,  # NaN stays NaN.
-    stuck_steps=stuck,
-  )
-
-
-_eq7_terms = kernels.jit(rewards.eq7_terms)
-_fall_update = kernels.jit(falls.fall_update)
-_LINVEL = layout.READING['world_linvel'].start
-_UP_Z = layout.READING['torso_zaxis'].start + 2
-_POSITION = layout.READING['torso_position'].start
-_TORSO_Z = _POSITION + 2
-_ACCELERATION = layout.READING['accelerometer'].start
-_SENSOR_BLOCK = layout.SENSOR_BLOCK_SIZE
-# The kernels copy the state's sensor block as the reading's first values.
-if layout.STATE_SENSORS.start != 0:
-  raise ImportError('The state sensor block must open the reading.')
-
-
-def _outcome_kernel(
-  rows,
-  sensordata,
-  reading_index,
-  low_steps,
-  readings,
-  velocity,
-  reward,
-  fallen,
-  new_low_steps,
-  candidates,
-  *outcome_numbers,
-):
-  """Reading, reward and fall test of rats `rows` after the physics (row k:
-  rat rows[k]); True if some torso is low enough to be low above some
-  ground (its height above z = 0 stands in for that until the caller asks
-  the ground: `fix_low_candidates`). `outcome_numbers`: an `OutcomeNumbers`
-  splatted (see `kernels`)."""
-  numbers = OutcomeNumbers(*outcome_numbers)
-  any_candidate = False
-  for k in range(rows.shape[0]):
-    i = rows[k]
-    for j in range(reading_index.shape[0]):
-      readings[k, j] = sensordata[i, reading_index[j]]
-    v = (
-      readings[k, _LINVEL] * numbers.goal_x
-      + readings[k, _LINVEL + 1] * numbers.goal_y
-    )
-    velocity[k] = v
-    forward, penalty = _eq7_terms(
-      v,
-      numbers.velocity_weight,
-      numbers.velocity_threshold,
-      numbers.overspeed_penalty,
-    )
-    reward[k] = forward + penalty
-    z = readings[k, _TORSO_Z]
-    candidates[k] = z < numbers.low_limit
-    any_candidate = any_candidate or candidates[k]
-    fallen[k], new_low_steps[k] = _fall_update(
-      readings[k, _UP_Z],
-      z,
-      low_steps[i],
-      numbers.min_up_z,
-      numbers.min_height_m,
-      numbers.stuck_steps,
-    )
-  return any_candidate
-
-
-_outcome_kernel = kernels.jit(_outcome_kernel)
-
-
-def _fall_kernel(
-  up_z,
-  heights,
-  low_steps,
-  min_up_z,
-  min_height_m,
-  stuck_steps,
-  fallen,
-  new_low_steps,
-):
-  for b in range(up_z.shape[0]):
-    fallen[b], new_low_steps[b] = _fall_update(
-      up_z[b], heights[b], low_steps[b], min_up_z, min_height_m, stuck_steps
-    )
-
-
-_fall_kernel = kernels.jit(_fall_kernel)
-
-
-def fix_low_candidates(
-  candidates: np.ndarray,
-  readings: np.ndarray,
-  low_steps: np.ndarray,
-  fallen: np.ndarray,
-  new_low_steps: np.ndarray,
-  numbers: OutcomeNumbers,
-  ground_heights: Sequence[GroundHeight],
-) -> None:
-  """Redoes the fall test of the rows `_outcome_kernel` marked as candidates
-  (torso low enough to be low above some ground) with each one's ground
-  height below it (`ground_heights[k]`: row k's terrain); `low_steps[k]`
-  is row k's count before the step. `fallen` and `new_low_steps` are
-  updated in place."""
-  rows = np.flatnonzero(candidates)
-  position = readings[rows][:, layout.READING['torso_position']]
-  heights = np.array(
-    [
-      z - ground_heights[k](float(x), float(y))
-      for k, (x, y, z) in zip(rows.tolist(), position)
-    ]
-  )
-  some_fallen = np.empty(len(rows), dtype=np.bool_)
-  some_low = np.empty(len(rows), dtype=np.int64)
-  _fall_kernel(
-    readings[rows, _UP_Z],
-    heights,
-    np.ascontiguousarray(low_steps[rows], dtype=np.int64),
-    numbers.min_up_z,
-    numbers.min_height_m,
-    numbers.stuck_steps,
-    some_fallen,
-    some_low,
-  )
-  fallen[rows], new_low_steps[rows] = some_fallen, some_low
-
-
-def noisy_state_sensors(
-  readings: np.ndarray, draws, random_states
-) -> np.ndarray:
-  """The state's sensor block with each rat's episode noise (B, 14).
-
-  Args:
-    readings: (B, READING_SIZE).
-    draws: B `randomisation.SensorDraw`s (this episode's bias and std of
-      each rat).
-    random_states: B random states, rat i's own, so that its noise never
-      depends on the batch (the composer task's is its environment's).
-  """
-  from rat_suite.tasks import randomisation  # pylint: disable=g-import-not-at-top
-
-  clean = readings[:, layout.STATE_SENSORS]
-  return np.stack(
-    [
-      randomisation.noisy_sensors(
-        clean[b : b + 1], draw.bias, draw.std, random_state
-      )[0]
-      for b, (draw, random_state) in enumerate(zip(draws, random_states))
-    ]
-  )
-
-
-class EpisodeArrays(NamedTuple):
-  """Each rat's episode so far (row i: rat i), updated in place."""
-
-  state: np.ndarray
-  """(B, state size) the flat state (Eq. 6) the policy sees next: the last
-  action, the last reward, the sensor block (`layout.STATE_LAYOUT`)."""
-  readings: np.ndarray
-  """(B, READING_SIZE) the last reading."""
-  step_counts: np.ndarray
-  low_steps: np.ndarray
-  """Consecutive steps the torso has been low (the fall rule's count)."""
-  fallen: np.ndarray
-  """Whether the last step was a fall."""
-  fell: np.ndarray
-  """Whether the episode had a fall."""
-  ended: np.ndarray
-  """Whether the last step ended the episode."""
-  discount: np.ndarray
-  """The last step's discount."""
-  velocity: np.ndarray
-  """The last step's velocity along the goal."""
-  positions: np.ndarray
-  """(B, steps + 1, 2) torso x, y after each step (0: the start)."""
-  heights: np.ndarray
-  """(B, steps + 1) torso z above z = 0 after each step."""
-  accelerations: np.ndarray
-  """(B, steps, 3) the accelerometer at each step."""
-  gait: np.ndarray
-  """(B, steps, READING_SIZE) every reading, or (0, 0, READING_SIZE) when
-  the rule does not record the gait."""
-
-
-def _record_kernel(
-  rows,
-  actions,
-  step_readings,
-  step_velocity,
-  step_reward,
-  step_fallen,
-  step_low_steps,
-  sensors,
-  episode_steps,
-  terminate_on_fall,
-  record_traces,
-  step_type,
-  step_discount,
-  *episode_arrays,
-):
-  """Writes a step of rats `rows` (row k: rat rows[k]) into their episodes
-  (`episode_arrays`: the rule's `EpisodeArrays` splatted, see `kernels`):
-  the flat state (its sensor block: the first values of `sensors`' rows,
-  the readings themselves or their noisy block), the counts, the traces,
-  the episode's end; fills step_type (1 MID, 2 LAST) and step_discount.
-  True if some episode ended or a reward is not finite (the driver then
-  checks the physics)."""
-  episode = EpisodeArrays(*episode_arrays)
-  check = False
-  n = actions.shape[1]
-  record_gait = episode.gait.shape[0] > 0
-  for k in range(rows.shape[0]):
-    i = rows[k]
-    episode.readings[i] = step_readings[k]
-    episode.velocity[i] = step_velocity[k]
-    episode.low_steps[i] = step_low_steps[k]
-    for j in range(n):
-      episode.state[i, j] = actions[k, j]
-    episode.state[i, n] = step_reward[k]
-    for j in range(_SENSOR_BLOCK):  # The block opens `sensors`' rows.
-      episode.state[i, n + 1 + j] = sensors[k, j]
-    t = episode.step_counts[i] + 1
-    episode.step_counts[i] = t
-    if record_traces:
-      episode.positions[i, t, 0] = step_readings[k, _POSITION]
-      episode.positions[i, t, 1] = step_readings[k, _POSITION + 1]
-      episode.heights[i, t] = step_readings[k, _TORSO_Z]
-      for j in range(3):
-        episode.accelerations[i, t - 1, j] = step_readings[k, _ACCELERATION + j]
-    if record_gait:
-      episode.gait[i, t - 1] = step_readings[k]
-    episode.fallen[i] = step_fallen[k]
-    episode.fell[i] = episode.fell[i] or step_fallen[k]
-    is_end = t >= episode_steps or (terminate_on_fall and step_fallen[k])
-    episode.ended[i] = is_end
-    step_type[k] = 2 if is_end else 1
-    step_discount[k] = (
-      0.0 if (is_end and terminate_on_fall and episode.fell[i]) else 1.0
-    )
-    episode.discount[i] = step_discount[k]
-    if is_end or not np.isfinite(step_reward[k]):
-      check = True
-  return check
-
-
-_record_kernel = kernels.jit(_record_kernel)
 
 
 class ControllerArrays(NamedTuple):
@@ -511,7 +77,7 @@ class RuleSettings:
   control_timestep: float
   episode_steps: int
   terminate_on_fall: bool
-  numbers: OutcomeNumbers
+  numbers: outcome.OutcomeNumbers
   body_contact: bool
   """The fall rule counts trunk and head contacts (needs `contacts`)."""
   action_filter: float
@@ -569,7 +135,7 @@ class StepRule:
     self._latches = bool(getattr(controller, 'latches_swing', False))
     # Only an interface that has the latched step sets `latches_swing`.
     self._latched = cast(interfaces.SwingLatching, controller)
-    self.episode = EpisodeArrays(
+    self.episode = outcome.EpisodeArrays(
       state=np.zeros((b, layout.state_size(n))),
       readings=np.zeros((b, layout.READING_SIZE)),
       step_counts=np.zeros(b, dtype=np.int64),
@@ -610,7 +176,7 @@ class StepRule:
     without noise)."""
     self.random_states: list = [None] * b
     """Each rat's random state (its sensor noise draws from it)."""
-    self.grounds: list[GroundHeight] = [lambda x, y: 0.0] * b
+    self.grounds: list[outcome.GroundHeight] = [lambda x, y: 0.0] * b
     """Each rat's episode ground, for the fall test."""
     # Scratch for a step of up to B rats.
     self._actions = np.zeros((b, n))
@@ -635,7 +201,7 @@ class StepRule:
     *,
     latency_steps: int,
     draw,
-    ground: GroundHeight,
+    ground: outcome.GroundHeight,
     random_state: np.random.RandomState,
     sensors: np.ndarray | None = None,
   ) -> None:
@@ -657,7 +223,9 @@ class StepRule:
     episode.readings[i] = reading
     if sensors is None:
       if self._settings.noisy:
-        sensors = noisy_state_sensors(reading[None], [draw], [random_state])[0]
+        sensors = outcome.noisy_state_sensors(
+          reading[None], [draw], [random_state]
+        )[0]
       else:
         sensors = reading[layout.STATE_SENSORS]
     episode.state[i] = 0.0
@@ -669,8 +237,9 @@ class StepRule:
     episode.ended[i] = False
     episode.discount[i] = 1.0
     episode.velocity[i] = 0.0
-    episode.positions[i, 0] = reading[_POSITION : _POSITION + 2]
-    episode.heights[i, 0] = reading[_TORSO_Z]
+    torso = reading[layout.READING['torso_position']]
+    episode.positions[i, 0] = torso[:2]
+    episode.heights[i, 0] = torso[2]
     memory = self.memory
     memory.commands[i] = 0.0
     memory.swing_actions[i] = 0.0
@@ -704,18 +273,22 @@ class StepRule:
     commands = self._commands[:m]
     weight = self._settings.action_filter
     memory = self.memory
-    if not _commands_kernel(rows, actions, weight, memory.commands, commands):
+    if not actuation.commands_kernel(
+      rows, actions, weight, memory.commands, commands
+    ):
       # Out of range or NaN: `validate_action` names it, or clips.
       spec = self._controller.action_spec()
       actions = np.stack(
         [interfaces.validate_action(row, spec) for row in actions]
       )
-      _commands_kernel(rows, actions, weight, memory.commands, commands)
+      actuation.commands_kernel(
+        rows, actions, weight, memory.commands, commands
+      )
     self._actions[:m] = actions
     episode = self.episode
     if self._curve is not None:
       targets = self._targets[:m]
-      _curve_targets_kernel(
+      actuation.curve_targets_kernel(
         rows,
         commands,
         episode.step_counts,
@@ -729,7 +302,7 @@ class StepRule:
       )
     else:
       targets = self._python_targets(rows, commands)
-    _servo_kernel(
+    actuation.servo_kernel(
       rows,
       targets,
       memory.servo_history,
@@ -780,7 +353,7 @@ class StepRule:
     readings, fallen = self._readings[:m], self._fallen[:m]
     new_low_steps = self._new_low_steps[:m]
     reward = np.empty(m)
-    if _outcome_kernel(
+    if outcome.outcome_kernel(
       rows,
       sensordata,
       self._reading_index,
@@ -793,7 +366,7 @@ class StepRule:
       self._candidates[:m],
       *settings.numbers,
     ):
-      fix_low_candidates(
+      outcome.fix_low_candidates(
         self._candidates[:m],
         readings,
         episode.low_steps[rows],
@@ -811,14 +384,14 @@ class StepRule:
     sensors = readings  # Its rows open with the sensor block.
     if settings.noisy:
       ids = rows.tolist()
-      sensors = noisy_state_sensors(
+      sensors = outcome.noisy_state_sensors(
         readings,
         [self.draws[i] for i in ids],
         [self.random_states[i] for i in ids],
       )
     step_type = np.empty(m, dtype=np.int32)
     discount = np.empty(m)
-    check = _record_kernel(
+    check = outcome.record_kernel(
       rows,
       self._actions[:m],
       readings,
