@@ -216,9 +216,9 @@ def test_the_campaigns_time_left_is_the_sum_of_its_runs(tmp_path, monkeypatch):
 
   monkeypatch.setattr(campaign, 'seconds_left', lambda status, protocol: 3600.0)
   data = campaign.progress(str(tmp_path), protocol_lib.get('paper'), 'w')
-  # 105 runs of an hour each (the campaign's cells: tests/test_campaign.py).
-  assert data['seconds_left_estimate'] == 378_000.0
-  assert data['hours_left_estimate'] == 105.0
+  # 108 runs of an hour each (the campaign's cells: tests/test_campaign.py).
+  assert data['seconds_left_estimate'] == 388_800.0
+  assert data['hours_left_estimate'] == 108.0
   monkeypatch.setattr(campaign, 'seconds_left', lambda status, protocol: 0.0)
   data = campaign.progress(str(tmp_path), protocol_lib.get('paper'), 'w')
   assert data['seconds_left_estimate'] == 0.0
