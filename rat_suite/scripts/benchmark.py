@@ -26,6 +26,7 @@ Rates are measured in interleaved rounds, the best of each kept, so that the
 ratios compare figures taken side by side.
 """
 
+import dataclasses
 import multiprocessing
 import queue
 import threading
@@ -362,29 +363,24 @@ def epoch_time(config, backend, hooks) -> float:
   return time.perf_counter() - start
 
 
-def main(argv):
-  del argv
-  steps, repeats = _STEPS.value, _REPEATS.value
-  env = rat_suite.load(
-    _TASK.value, controller=_CONTROLLER.value, episode_steps=steps
-  )
-  env.reset()
-  n_substeps = round(env.control_timestep() / env.physics.model.opt.timestep)
-  reset_s = reset_time(env)
-  config = training.default_config(_CONTROLLER.value, _TASK.value)
-  config.env.episode_steps = steps
-  config.ars.num_directions = _DIRECTIONS.value
-  config.ars.top_directions = min(config.ars.top_directions, _DIRECTIONS.value)
-  workers = _WORKERS.value or backends.default_num_workers()
-  batch = -(-(2 * _DIRECTIONS.value + 1) // workers)
-  other = None
-  if _COMPARE.value and _COMPARE.value != _TASK.value:
-    other = rat_suite.load(
-      _COMPARE.value, controller=_CONTROLLER.value, episode_steps=steps
-    )
-  # Every rate is measured once per round, the rounds interleaved, and the
-  # best of each kept: a burst of the machine's noise then hits one round of
-  # every figure rather than every round of one.
+@dataclasses.dataclass
+class Rates:
+  """The best of each rate over the interleaved rounds, steps/s."""
+
+  raw: float
+  parallel: float
+  parallel_each: list[float]
+  """Each process's rate in the round of the best parallel total."""
+  composer: float
+  batched: float
+  compare: float | None
+
+
+def measure_rates(env, other, config, batch: int, workers: int) -> Rates:
+  """Every rate measured once per round, the rounds interleaved, and the
+  best of each kept: a burst of the machine's noise then hits one round of
+  every figure rather than every round of one."""
+  steps = _STEPS.value
   rates: dict[str, list[float]] = {
     'raw': [],
     'parallel': [],
@@ -396,7 +392,7 @@ def main(argv):
   with ParallelRawPhysics(
     _TASK.value, _CONTROLLER.value, steps, workers, _FLOOR_SECONDS.value
   ) as parallel_raw:
-    for _ in range(repeats):
+    for _ in range(_REPEATS.value):
       rates['raw'].append(raw_physics_rate(env, steps, 1))
       parallel_each.append(parallel_raw.measure())
       rates['parallel'].append(sum(parallel_each[-1]))
@@ -404,19 +400,30 @@ def main(argv):
         rates['compare'].append(raw_physics_rate(other, steps, 1))
       rates['composer'].append(composer_rate(env, steps, 1))
       rates['batched'].append(batched_rate(config, batch, steps, 1))
-  raw, parallel, composer, engine = (
-    max(rates['raw']),
-    max(rates['parallel']),
-    max(rates['composer']),
-    max(rates['batched']),
+  parallel = max(rates['parallel'])
+  return Rates(
+    raw=max(rates['raw']),
+    parallel=parallel,
+    parallel_each=parallel_each[rates['parallel'].index(parallel)],
+    composer=max(rates['composer']),
+    batched=max(rates['batched']),
+    compare=max(rates['compare']) if other is not None else None,
   )
-  best_round = parallel_each[rates['parallel'].index(parallel)]
+
+
+def print_rates(
+  env, reset_s: float, rates: Rates, batch: int, workers: int
+) -> None:
+  """The reset's time and the rates side by side, as ratios of the raw
+  physics."""
   model = env.physics.model
+  n_substeps = _substeps(env)
+  raw, composer, engine = rates.raw, rates.composer, rates.batched
   print(
     f'task {_TASK.value!r}, controller {_CONTROLLER.value!r}: '
     f'{model.nbody} bodies, {model.ngeom} geoms, {model.nv} dofs, '
-    f'{n_substeps} physics step(s) per control step; best of {repeats} '
-    'interleaved rounds'
+    f'{n_substeps} physics step(s) per control step; best of '
+    f'{_REPEATS.value} interleaved rounds'
   )
   print(
     f'env.reset():                  {reset_s * 1e3:10.2f} ms (mean of 20; '
@@ -424,15 +431,15 @@ def main(argv):
   )
   print(f'raw mujoco.mj_step:           {raw:10.0f} physics steps/s')
   print(
-    f'raw mujoco.mj_step, {workers} processes at once: {parallel:8.0f} '
-    f'physics steps/s in all ({", ".join(f"{r:.0f}" for r in best_round)}; '
-    f'{parallel / raw:.2f}x one core)'
+    f'raw mujoco.mj_step, {workers} processes at once: '
+    f'{rates.parallel:8.0f} physics steps/s in all '
+    f'({", ".join(f"{r:.0f}" for r in rates.parallel_each)}; '
+    f'{rates.parallel / raw:.2f}x one core)'
   )
-  if other is not None:
-    compare = max(rates['compare'])
+  if rates.compare is not None:
     print(
-      f'raw mujoco.mj_step on {_COMPARE.value!r}: {compare:6.0f} physics '
-      f'steps/s ({compare / raw:.2f}x this task)'
+      f'raw mujoco.mj_step on {_COMPARE.value!r}: {rates.compare:6.0f} '
+      f'physics steps/s ({rates.compare / raw:.2f}x this task)'
     )
   print(
     f'composer env.step:            {composer:10.0f} control steps/s = '
@@ -445,17 +452,15 @@ def main(argv):
     f'({engine * n_substeps / raw:.2f} of raw, '
     f'{engine / composer:.1f}x composer)'
   )
-  if _BREAKDOWN.value:
-    print(f'one batched step (B={batch}), each part timed in the loop:')
-    for part, micros, share in step_breakdown(config, batch, steps):
-      print(f'  {part:44s} {micros:7.1f} us  {share:4.2f}')
-  if not _EPOCH.value:
-    return
+
+
+def print_epochs(config, batch: int, workers: int, rates: Rates, env) -> None:
+  """ARS epochs with one worker and with `workers`, each with the batch its
+  training run would use (one worker runs the whole epoch as one batch,
+  each of W workers its share), against the parallel physics floor."""
   config.env.episode_steps = _EPISODE_STEPS.value
   episodes = 2 * _DIRECTIONS.value + 1
   hooks = training.make_hooks(config, batch)
-  # Each with the batch its training run would use: one worker runs the
-  # whole epoch as one batch, each of W workers its share.
   serial_hooks = training.make_hooks(config, episodes)
   ones, manys = [], []
   with backends.SerialBackend(serial_hooks) as serial:
@@ -465,7 +470,7 @@ def main(argv):
         ones.append(epoch_time(config, serial, serial_hooks))
         manys.append(epoch_time(config, pool, hooks))
   one, many = min(ones), min(manys)
-  physics_steps = episodes * _EPISODE_STEPS.value * n_substeps
+  physics_steps = episodes * _EPISODE_STEPS.value * _substeps(env)
   print(
     f'ARS epoch ({episodes} episodes x {_EPISODE_STEPS.value} steps, best of '
     f'{_EPOCH_REPEATS.value}): {one:6.2f} s with 1 worker, {many:6.2f} s with '
@@ -474,8 +479,42 @@ def main(argv):
   )
   print(
     f'  {workers} workers: '
-    + floor_summary(many, physics_steps, workers, parallel, raw)
+    + floor_summary(many, physics_steps, workers, rates.parallel, rates.raw)
   )
+
+
+def _substeps(env) -> int:
+  return round(env.control_timestep() / env.physics.model.opt.timestep)
+
+
+def _load(task: str):
+  return rat_suite.load(
+    task, controller=_CONTROLLER.value, episode_steps=_STEPS.value
+  )
+
+
+def main(argv):
+  del argv
+  env = _load(_TASK.value)
+  env.reset()
+  reset_s = reset_time(env)
+  config = training.default_config(_CONTROLLER.value, _TASK.value)
+  config.env.episode_steps = _STEPS.value
+  config.ars.num_directions = _DIRECTIONS.value
+  config.ars.top_directions = min(config.ars.top_directions, _DIRECTIONS.value)
+  workers = _WORKERS.value or backends.default_num_workers()
+  batch = -(-(2 * _DIRECTIONS.value + 1) // workers)
+  other = None
+  if _COMPARE.value and _COMPARE.value != _TASK.value:
+    other = _load(_COMPARE.value)
+  rates = measure_rates(env, other, config, batch, workers)
+  print_rates(env, reset_s, rates, batch, workers)
+  if _BREAKDOWN.value:
+    print(f'one batched step (B={batch}), each part timed in the loop:')
+    for part, micros, share in step_breakdown(config, batch, _STEPS.value):
+      print(f'  {part:44s} {micros:7.1f} us  {share:4.2f}')
+  if _EPOCH.value:
+    print_epochs(config, batch, workers, rates, env)
 
 
 if __name__ == '__main__':
