@@ -51,6 +51,7 @@ from rat_suite.experiments import protocol as protocol_lib
 from rat_suite.experiments import report_text
 from rat_suite.experiments import runs as runs_lib
 from rat_suite.experiments import scores as scores_lib
+from rat_suite.experiments import tables
 from rat_suite.experiments import verdicts
 from rat_suite.experiments import writers
 
@@ -160,14 +161,6 @@ def table_result(
   return result
 
 
-def write_result(folder: str, name: str, result: dict[str, Any]) -> None:
-  """`<folder>/<name>.{json,csv,png}`, as `pipeline.write` writes them (no
-  policies copied: the runs keep theirs)."""
-  draw = result.pop('figure', None)
-  with stops.deferred():
-    writers.write_result_files(folder, name, result, result['rows'], draw)
-
-
 # --------------------------------------------- curves and curriculum --
 def curves_result(scores: scores_lib.Scores) -> dict[str, Any] | None:
   """Max advance per epoch of every finished ARS run of the campaign, mean
@@ -260,12 +253,7 @@ def twin_fingerprints(
 ) -> list[str]:
   """The distinct twin fingerprints of the finished runs among `specs`:
   one, or the report pools runs of different physics."""
-  return sorted(
-    {
-      scores.summary(s).get('twin_fingerprint') or 'unknown'
-      for s in scores.only(specs).runs
-    }
-  )
+  return tables.twins_of(scores.summary(s) for s in scores.only(specs).runs)
 
 
 def command(
@@ -324,9 +312,10 @@ def write_report(
   specs = campaign_specs(protocol.seeds)
   states = {s: runs_lib.status(root, s, protocol) for s in specs}
   scores = campaign_scores(ctx, states)
-  os.makedirs(report_dir, exist_ok=True)
   blocks = []
   made: dict[str, Any] = {}
+  # Everything is measured and derived first, then written as one set.
+  to_write: list[pipeline.Derived] = []
   for table in TABLES:
     finished, pending = split(table.specs(protocol.seeds), states)
     log(
@@ -340,7 +329,6 @@ def write_report(
       made[table.name] = None
       continue
     folder = os.path.join(report_dir, table.name)
-    write_result(folder, table.name, result)
     made[table.name] = {
       'finished': result['runs_finished'],
       'pending': result['runs_pending'],
@@ -349,9 +337,15 @@ def write_report(
       f'**{table.title}.** {status}\n\n{paper.get(table.name).table(result)}'
       f'\n\nFiles: `{folder}/{table.name}.{{json,csv,png}}`.'
     )
+    to_write.append(
+      pipeline.derived(
+        table.name, scores.only(table.specs(protocol.seeds)), result
+      )
+    )
   curves = curves_result(scores)
   if curves is not None:
-    write_result(os.path.join(report_dir, 'curves'), 'curves', curves)
+    # The curves' points in the CSV only: the JSON has them as 'curves'.
+    to_write.append(pipeline.derived('curves', scores, curves, json_rows=False))
     blocks.insert(
       0,
       report_text.curves_block(
@@ -363,8 +357,8 @@ def write_report(
   curriculum = curriculum_result(scores)
   if curriculum is not None:
     summary_rows = curriculum['summary']
-    write_result(
-      os.path.join(report_dir, 'curriculum'), 'curriculum', curriculum
+    to_write.append(
+      pipeline.derived('curriculum', scores, curriculum, json_rows=False)
     )
     blocks.append(
       report_text.curriculum_block(
@@ -373,14 +367,6 @@ def write_report(
       )
     )
   claims = judged(claims_lib.CLAIMS, scores, ctx, rule)
-  writers.write_csv(
-    os.path.join(report_dir, 'claims.csv'),
-    [
-      {k: v for k, v in r.items() if k not in ('ours', 'theirs')}
-      | {'ours_mean': r['ours']['mean'], 'theirs_mean': r['theirs']['mean']}
-      for r in claims
-    ],
-  )
   counts = claims_lib.verdict_counts(claims)
   twins = twin_fingerprints(scores, campaign_specs(protocol.seeds, False))
   probe_rows = judged(claims_lib.PROBE_CLAIMS, scores, ctx, rule)
@@ -419,15 +405,6 @@ def write_report(
       '\n\n'.join(blocks),
     ]
   )
-  run_files.write_text_atomically(
-    os.path.join(report_dir, SUMMARY_NAME), summary + '\n'
-  )
-  run_files.write_text_atomically(
-    os.path.join(report_dir, REPORT_NAME),
-    '# The paper-length campaign: what its finished runs show\n\n'
-    + summary
-    + '\n',
-  )
   data = {
     'command': report_command,
     'protocol': protocol.describe(),
@@ -453,9 +430,30 @@ def write_report(
     'beyond_claims': beyond_rows,
     'versions': writers.versions(),
   }
-  writers.write_json(os.path.join(report_dir, 'report.json'), data)
-  run_files.write_text_atomically(
-    os.path.join(report_dir, 'README.md'), report_text.readme(report_command)
-  )
+  with stops.deferred():
+    os.makedirs(report_dir, exist_ok=True)
+    for one in to_write:
+      pipeline.write(one, report_dir)
+    writers.write_csv(
+      os.path.join(report_dir, 'claims.csv'),
+      [
+        {k: v for k, v in r.items() if k not in ('ours', 'theirs')}
+        | {'ours_mean': r['ours']['mean'], 'theirs_mean': r['theirs']['mean']}
+        for r in claims
+      ],
+    )
+    run_files.write_text_atomically(
+      os.path.join(report_dir, SUMMARY_NAME), summary + '\n'
+    )
+    run_files.write_text_atomically(
+      os.path.join(report_dir, REPORT_NAME),
+      '# The paper-length campaign: what its finished runs show\n\n'
+      + summary
+      + '\n',
+    )
+    writers.write_json(os.path.join(report_dir, 'report.json'), data)
+    run_files.write_text_atomically(
+      os.path.join(report_dir, 'README.md'), report_text.readme(report_command)
+    )
   log(f'report in {report_dir}: {counts}')
   return data

@@ -440,8 +440,8 @@ class Experiment:
       of `tasks` with every seed of the protocol.
     tasks: Their training tasks.
     table: Its Markdown table from its JSON (`tables`; the results page).
-    json_rows: Whether the JSON keeps 'rows' too (Fig. 7's path is in the
-      CSV only).
+    json_rows: Whether the JSON keeps 'rows' too (Fig. 5's curve points and
+      Fig. 7's path are in the CSV only: the JSON has the curves as lists).
   """
 
   name: str
@@ -460,7 +460,16 @@ class Experiment:
 EXPERIMENTS = {
   e.name: e
   for e in (
-    Experiment('fig5', fig5, fig5_needs, FIG5_METHODS, SCENES, tables.fig5),
+    # Curves: their points in the CSV only (the JSON has them as 'curves').
+    Experiment(
+      'fig5',
+      fig5,
+      fig5_needs,
+      FIG5_METHODS,
+      SCENES,
+      tables.fig5,
+      json_rows=False,
+    ),
     Experiment(
       'table4', table4, table4_needs, (TABLE4_METHOD,), SCENES, tables.table4
     ),

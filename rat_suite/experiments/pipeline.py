@@ -144,13 +144,18 @@ class Derived:
 
 
 def derived(
-  name: str, scores: scores_lib.Scores, result: dict[str, Any]
+  name: str,
+  scores: scores_lib.Scores,
+  result: dict[str, Any],
+  json_rows: bool | None = None,
 ) -> Derived:
   """`result` split into what is written where: the JSON (without the
-  figure, and without the rows where the experiment keeps them in the CSV
-  only), the CSV's rows and the figure."""
+  figure, and without the rows where they go in the CSV only: an
+  experiment's `json_rows`, or as given), the CSV's rows and the figure."""
+  if json_rows is None:
+    json_rows = paper.get(name).json_rows
   draw = result.pop('figure', None)
-  rows = result['rows'] if paper.get(name).json_rows else result.pop('rows')
+  rows = result['rows'] if json_rows else result.pop('rows')
   return Derived(name, list(scores.runs), result, rows, draw)
 
 

@@ -91,15 +91,25 @@ def caption(data: dict[str, Any]) -> str:
   )
 
 
-def twin_line(data: dict[str, Any]) -> str:
-  """Which twin (docs/twin.md) trained the runs of the results: their
-  checkpoints' fingerprints, as the results JSON lists its runs."""
-  found = sorted(
-    {r.get('twin_fingerprint') or 'not recorded' for r in data.get('runs', [])}
+NOT_RECORDED = 'not recorded'
+
+
+def twins_of(run_facts) -> list[str]:
+  """The distinct twin fingerprints (docs/twin.md) of runs, from their
+  facts (`Trainer.summary`, as a result's JSON lists its runs), sorted; one,
+  or the runs are of different physics. The one rule of the results'
+  captions and the campaign report."""
+  return sorted(
+    {facts.get('twin_fingerprint') or NOT_RECORDED for facts in run_facts}
   )
+
+
+def twin_line(data: dict[str, Any]) -> str:
+  """Which twin trained the runs of the results (`twins_of`)."""
+  found = twins_of(data.get('runs', []))
   if not found:
     return 'Twin: no runs.'
-  if found == ['not recorded']:
+  if found == [NOT_RECORDED]:
     return 'Twin: not recorded (runs trained before the twin fingerprint).'
   if len(found) == 1:
     return f'Twin: `{found[0]}`.'
