@@ -1,6 +1,7 @@
 """The terrain curriculum: its rule, the arenas' obstacle heights, ARS."""
 
 import csv
+import math
 import os
 
 import numpy as np
@@ -71,6 +72,51 @@ def test_bad_settings_name_the_field(settings, message):
     curriculum_lib.Curriculum(**settings)
 
 
+def test_the_edges_of_the_settings_are_allowed():
+  # Up only when every rollout passes; never down (demote_share 0, the
+  # campaign's 'hold' lever); down exactly where up begins.
+  assert curriculum_lib.Curriculum(levels=(1,), promote_share=1.0)
+  assert curriculum_lib.Curriculum(levels=(1,), demote_share=0.0)
+  assert curriculum_lib.Curriculum(
+    levels=(1,), promote_share=0.3, demote_share=0.3
+  )
+  with pytest.raises(ValueError, match=r'promote_share must be in \(0, 1\]'):
+    curriculum_lib.Curriculum(levels=(1,), promote_share=1.5)
+  # Levels are kept as a tuple of floats; a level index is an int.
+  levels = curriculum_lib.Curriculum(levels=[1, 2]).levels
+  assert levels == (1.0, 2.0) and isinstance(levels, tuple)
+  assert all(type(v) is float for v in levels)
+  for start in (True, 1.0):
+    with pytest.raises(ValueError, match='start_level must be an integer'):
+      curriculum_lib.Curriculum(levels=(1, 2), start_level=start)
+
+
+@pytest.mark.parametrize(
+  ('settings', 'message'),
+  [
+    (
+      dict(levels=()),
+      'config.curriculum.levels must be a non-empty tuple of finite numbers',
+    ),
+    (
+      dict(levels=(1,), pass_metric=math.nan),
+      'config.curriculum.pass_metric must be a finite number, got nan',
+    ),
+    (
+      dict(levels=(1,), promote_share=2.0),
+      r'config.curriculum.promote_share must be in \(0, 1\], got 2.0',
+    ),
+    (
+      dict(levels=(1,), demote_share=0.6),
+      r'config.curriculum.demote_share must be in \[0, promote_share = 0.5\], got 0.6',
+    ),
+  ],
+)
+def test_the_messages_name_the_config_field_whole(settings, message):
+  with pytest.raises(ValueError, match='^' + message):
+    curriculum_lib.Curriculum(**settings)
+
+
 def test_off_by_default_and_from_config():
   config = training.default_config('bezier', 'logs')
   assert curriculum_lib.Curriculum.from_config(config) is None
@@ -80,6 +126,22 @@ def test_off_by_default_and_from_config():
   assert curriculum_lib.Curriculum.from_config(config) == (
     curriculum_lib.Curriculum(levels=(0.01, 0.02), pass_metric=1.33)
   )
+  # Every setting is taken from the config, not from the defaults.
+  config.curriculum.start_level = 1
+  config.curriculum.promote_share = 0.8
+  config.curriculum.demote_share = 0.0
+  assert curriculum_lib.Curriculum.from_config(config) == (
+    curriculum_lib.Curriculum(
+      levels=(0.01, 0.02),
+      start_level=1,
+      pass_metric=1.33,
+      promote_share=0.8,
+      demote_share=0.0,
+    )
+  )
+  # A curriculum section without 'enabled' is off.
+  del config.curriculum['enabled']
+  assert curriculum_lib.Curriculum.from_config(config) is None
 
 
 # ------------------------------------------------------------------ arenas --

@@ -94,13 +94,34 @@ def test_linear_tanh_by_hand_and_rows_independent_of_the_batch():
 def test_dense_is_a_torch_linear_layer():
   inputs = np.array([[1.0, 2.0]])
   weight = np.array([[1.0, 1.0], [2.0, -1.0], [0.0, 3.0]])  # (out 3, in 2)
-  bias = np.array([0.5, 0.0, -6.0])
+  bias = np.array([0.5, 0.0, -5.0])
+  # Every output its own value: a loop over the wrong axis leaves one out.
   np.testing.assert_array_equal(
-    fixed_order.dense(inputs, weight, bias, False), [[3.5, 0.0, 0.0]]
+    fixed_order.dense(inputs, weight, bias, False), [[3.5, 0.0, 1.0]]
   )
   np.testing.assert_array_equal(
     fixed_order.dense(inputs, weight, bias, True),
-    [[math.tanh(3.5), 0.0, 0.0]],
+    [[math.tanh(3.5), 0.0, math.tanh(1.0)]],
+  )
+
+
+def test_each_policy_row_takes_its_own_statistics():
+  # Two policies, the same theta and observation, their own normaliser
+  # rows: (3 - 1) * 0.5 = 1 and (3 - 2) * 2 = 2.
+  thetas = np.ones((2, 1, 1))
+  obs = np.array([[3.0], [3.0]])
+  means = np.array([[1.0], [2.0]])
+  inv_stds = np.array([[0.5], [2.0]])
+  np.testing.assert_array_equal(
+    fixed_order.linear_tanh(thetas, means, inv_stds, obs),
+    [[math.tanh(1.0)], [math.tanh(2.0)]],
+  )
+
+
+def test_the_arithmetic_is_float64_whatever_comes_in():
+  assert fixed_order.tanh(np.array([0, 1])).dtype == np.float64
+  assert fixed_order.matmul(np.eye(2, dtype=int), np.ones(2, int)).dtype == (
+    np.float64
   )
 
 
@@ -113,5 +134,21 @@ def test_bad_shapes_are_named():
     fixed_order.matmul(np.ones((2, 2)), np.ones((2, 2, 2)))
   with pytest.raises(ValueError, match='vectors of 2 and 3'):
     fixed_order.dot(np.ones(2), np.ones(3))
+  with pytest.raises(
+    ValueError, match=r'shapes \(2, 3\) and \(2, 5\) .*3 columns, right 2 rows'
+  ):
+    fixed_order.matmul(np.ones((2, 3)), np.ones((2, 5)))
+  with pytest.raises(ValueError, match=r'shapes \(2, 3\) and \(2,\) do not'):
+    fixed_order.matmul(np.ones((2, 3)), np.ones(2))
+  with pytest.raises(ValueError, match='^left must be 1-D'):
+    fixed_order.dot(np.ones((2, 2)), np.ones(2))
+  with pytest.raises(ValueError, match='^right must be 1-D'):
+    fixed_order.dot(np.ones(2), np.ones((2, 2)))
+  with pytest.raises(ValueError, match='^inputs must be 2-D'):
+    fixed_order.dense(np.ones(2), np.ones((3, 2)), np.ones(3), False)
+  with pytest.raises(ValueError, match='^weight must be 2-D'):
+    fixed_order.dense(np.ones((1, 2)), np.ones(2), np.ones(3), False)
+  with pytest.raises(ValueError, match='^bias must be 1-D'):
+    fixed_order.dense(np.ones((1, 2)), np.ones((3, 2)), np.ones((3, 1)), False)
   with pytest.raises(ValueError, match=r'weight is \(out, in\)'):
     fixed_order.dense(np.ones((1, 2)), np.ones((3, 3)), np.ones(3), False)
