@@ -287,34 +287,29 @@ def judged(
   return claims_lib.claim_rows(claims, scores, rule)
 
 
-def write_report(
-  root: str,
-  protocol: protocol_lib.Protocol,
-  report_dir: str,
-  report_command: str,
-  rule: verdicts.Rule,
-  log: Callable[[str], None] = print,
-) -> dict[str, Any]:
-  """Measures the campaign's finished runs in `root` and writes the report
-  to `report_dir`; trains nothing, writes nothing in `root`.
+@dataclasses.dataclass
+class _Parts:
+  """The report's tables, curves and levels derived, not yet written."""
 
-  Returns:
-    What `<report_dir>/report.json` holds: the runs' states, each table's
-    finished and pending runs, the claims' verdicts.
-  """
-  ctx = pipeline.Context(
-    protocol=protocol,
-    root=root,
-    results_dir=report_dir,
-    log=log,
-    cache_root=os.path.join(report_dir, 'cache'),
-  )
-  specs = campaign_specs(protocol.seeds)
-  states = {s: runs_lib.status(root, s, protocol) for s in specs}
-  scores = campaign_scores(ctx, states)
+  blocks: list[str]
+  """Markdown blocks, in the report's order."""
+  made: dict[str, Any]
+  """Each table's finished and pending runs (None: not computed)."""
+  to_write: list[pipeline.Derived]
+  has_curves: bool
+
+
+def _derive_tables(
+  ctx: pipeline.Context,
+  scores: scores_lib.Scores,
+  states: dict[runs_lib.RunSpec, runs_lib.RunStatus],
+  report_command: str,
+) -> _Parts:
+  """Every table of `TABLES` on the finished runs, the curves and the
+  curriculum's levels: their blocks and their files to write."""
+  protocol, report_dir, log = ctx.protocol, ctx.results_dir, ctx.log
   blocks = []
   made: dict[str, Any] = {}
-  # Everything is measured and derived first, then written as one set.
   to_write: list[pipeline.Derived] = []
   for table in TABLES:
     finished, pending = split(table.specs(protocol.seeds), states)
@@ -366,21 +361,22 @@ def write_report(
         os.path.join(report_dir, 'curriculum', 'curriculum.png'),
       )
     )
-  claims = judged(claims_lib.CLAIMS, scores, ctx, rule)
+  return _Parts(blocks, made, to_write, curves is not None)
+
+
+def _summary(
+  report_command: str,
+  root: str,
+  protocol: protocol_lib.Protocol,
+  states: dict[runs_lib.RunSpec, runs_lib.RunStatus],
+  twins: Sequence[str],
+  claims: Sequence[dict[str, Any]],
+  rule: verdicts.Rule,
+  blocks: Sequence[str],
+) -> str:
+  """The report's Markdown without its title (docs/results.md's block)."""
   counts = claims_lib.verdict_counts(claims)
-  twins = twin_fingerprints(scores, campaign_specs(protocol.seeds, False))
-  probe_rows = judged(claims_lib.PROBE_CLAIMS, scores, ctx, rule)
-  probe_twins = twin_fingerprints(
-    scores, cell_specs('logs_probe', protocol.seeds)
-  )
-  blocks.append(report_text.probe_block(probe_rows, probe_twins))
-  beyond_rows = judged(claims_lib.BEYOND_CLAIMS, scores, ctx, rule)
-  beyond_twins = {
-    name: twin_fingerprints(scores, cell_specs(name, protocol.seeds))
-    for name in ('curriculum', 'authors_servo')
-  }
-  blocks.append(report_text.beyond_block(beyond_rows, beyond_twins))
-  summary = '\n'.join(
+  return '\n'.join(
     [
       f'_Provisional: made by `{report_command}` on '
       f'{datetime.datetime.now(datetime.UTC):%Y-%m-%d} '
@@ -405,31 +401,18 @@ def write_report(
       '\n\n'.join(blocks),
     ]
   )
-  data = {
-    'command': report_command,
-    'protocol': protocol.describe(),
-    'rule': dataclasses.asdict(rule),
-    'runs': [
-      {
-        'run': s.name,
-        'epochs_done': states[s].epochs_done,
-        'num_epochs': states[s].num_epochs,
-        'finished': states[s].finished,
-        'in_training': states[s].trained_by is not None,
-      }
-      for s in specs
-    ],
-    'tables': made,
-    'curves': curves is not None,
-    'twin_fingerprints': twins,
-    'claims': claims,
-    'verdicts': counts,
-    'probe_twin_fingerprints': probe_twins,
-    'probe_claims': probe_rows,
-    'beyond_twin_fingerprints': beyond_twins,
-    'beyond_claims': beyond_rows,
-    'versions': writers.versions(),
-  }
+
+
+def _write_files(
+  report_dir: str,
+  parts: _Parts,
+  claims: Sequence[dict[str, Any]],
+  summary: str,
+  data: dict[str, Any],
+  report_command: str,
+) -> None:
+  """Every file of the report, as one set: a stop waits for the last."""
+  to_write = parts.to_write
   with stops.deferred():
     os.makedirs(report_dir, exist_ok=True)
     for one in to_write:
@@ -455,5 +438,78 @@ def write_report(
     run_files.write_text_atomically(
       os.path.join(report_dir, 'README.md'), report_text.readme(report_command)
     )
+
+
+def write_report(
+  root: str,
+  protocol: protocol_lib.Protocol,
+  report_dir: str,
+  report_command: str,
+  rule: verdicts.Rule,
+  log: Callable[[str], None] = print,
+) -> dict[str, Any]:
+  """Measures the campaign's finished runs in `root` and writes the report
+  to `report_dir`; trains nothing, writes nothing in `root`.
+
+  Returns:
+    What `<report_dir>/report.json` holds: the runs' states, each table's
+    finished and pending runs, the claims' verdicts.
+  """
+  ctx = pipeline.Context(
+    protocol=protocol,
+    root=root,
+    results_dir=report_dir,
+    log=log,
+    cache_root=os.path.join(report_dir, 'cache'),
+  )
+  specs = campaign_specs(protocol.seeds)
+  states = {s: runs_lib.status(root, s, protocol) for s in specs}
+  scores = campaign_scores(ctx, states)
+  # Everything is measured and derived first, then written as one set.
+  parts = _derive_tables(ctx, scores, states, report_command)
+  blocks = parts.blocks
+  claims = judged(claims_lib.CLAIMS, scores, ctx, rule)
+  counts = claims_lib.verdict_counts(claims)
+  twins = twin_fingerprints(scores, campaign_specs(protocol.seeds, False))
+  probe_rows = judged(claims_lib.PROBE_CLAIMS, scores, ctx, rule)
+  probe_twins = twin_fingerprints(
+    scores, cell_specs('logs_probe', protocol.seeds)
+  )
+  blocks.append(report_text.probe_block(probe_rows, probe_twins))
+  beyond_rows = judged(claims_lib.BEYOND_CLAIMS, scores, ctx, rule)
+  beyond_twins = {
+    name: twin_fingerprints(scores, cell_specs(name, protocol.seeds))
+    for name in ('curriculum', 'authors_servo')
+  }
+  blocks.append(report_text.beyond_block(beyond_rows, beyond_twins))
+  summary = _summary(
+    report_command, root, protocol, states, twins, claims, rule, blocks
+  )
+  data = {
+    'command': report_command,
+    'protocol': protocol.describe(),
+    'rule': dataclasses.asdict(rule),
+    'runs': [
+      {
+        'run': s.name,
+        'epochs_done': states[s].epochs_done,
+        'num_epochs': states[s].num_epochs,
+        'finished': states[s].finished,
+        'in_training': states[s].trained_by is not None,
+      }
+      for s in specs
+    ],
+    'tables': parts.made,
+    'curves': parts.has_curves,
+    'twin_fingerprints': twins,
+    'claims': claims,
+    'verdicts': counts,
+    'probe_twin_fingerprints': probe_twins,
+    'probe_claims': probe_rows,
+    'beyond_twin_fingerprints': beyond_twins,
+    'beyond_claims': beyond_rows,
+    'versions': writers.versions(),
+  }
+  _write_files(report_dir, parts, claims, summary, data, report_command)
   log(f'report in {report_dir}: {counts}')
   return data
