@@ -20,6 +20,7 @@ from rat_suite.ars import checkpoint
 from rat_suite.common import seeding
 from rat_suite.common import stops
 from rat_suite.experiments import ablation
+from rat_suite.experiments import campaign_report
 from rat_suite.experiments import figures
 from rat_suite.experiments import measure
 from rat_suite.experiments import methods
@@ -729,6 +730,58 @@ def test_ppo_curves_each_end_at_their_methods_budget(
   result['figure'](str(tmp_path / 'ppo.png'))
   assert drawn['x_key'] == 'steps'
   assert drawn['log_x'] is (ppo_episodes is not None)
+
+
+def test_fig5_draws_ppo_by_episode_beside_ars_epochs(monkeypatch):
+  """PPO's curve in Fig. 5 at episode n is the max advance of the last
+  update that ended by n episodes' steps, averaged where seeds have one."""
+  protocol = protocol_lib.Protocol(
+    **{**TINY.__dict__, 'episode_steps': 5000, 'ppo_episodes': 3}
+  )
+
+  def ppo_run(values):
+    return scores_lib.RunFacts(
+      {'wall_time_s': 1.0},
+      {
+        'total_steps': np.array([5000.0, 10000.0, 15000.0]),
+        'max_advance': np.array(values),
+      },
+    )
+
+  scores = scores_lib.Scores(
+    protocol,
+    {
+      runs.RunSpec('ppo_end', 'flat', 0): ppo_run([np.nan, 0.5, 0.8]),
+      runs.RunSpec('ppo_end', 'flat', 1): ppo_run([0.2, np.nan, 1.0]),
+    },
+  )
+  for need in paper.fig5_needs(scores):
+    scores.measured[need] = [{'advance_distance': 1.0}]
+  drawn = {}
+  monkeypatch.setattr(
+    figures, 'training_curves', lambda *args, **kwargs: drawn.update(kwargs)
+  )
+  result = paper.fig5(scores)
+  (curve,) = result['curves']
+  assert curve['method'] == 'ppo_end' and curve['epochs'] == [1, 2, 3]
+  # Episode 1: seed 1 alone (0.2); 2: 0.5 and seed 1's 0.2 kept; 3: 0.8, 1.0.
+  np.testing.assert_allclose(curve['mean'], [0.2, 0.35, 0.9])
+  np.testing.assert_allclose(
+    curve['std'], [0.0, np.std([0.5, 0.2], ddof=1), np.std([0.8, 1.0], ddof=1)]
+  )
+  (end,) = result['end_points']
+  assert end['final_max_advance_mean'] == pytest.approx(0.9)
+  result['figure']('unused.png')
+  assert drawn['x_label'] == 'epoch (ARS) / episode (PPO)'
+
+
+def test_the_report_s_fig5_takes_ppo_runs_on_every_scene():
+  (fig5,) = [t for t in campaign_report.TABLES if t.name == 'fig5']
+  specs = fig5.specs((0,))
+  for method in ('ours', 'rahme', 'ars_end', 'ars_pos', 'ppo_end', 'ppo_pos'):
+    assert [s.task for s in specs if s.method == method] == list(paper.SCENES)
+  # reproduce's fig5 trains the ARS methods only.
+  assert not [s for s in paper.required_runs('fig5', (0,)) if 'ppo' in s.method]
 
 
 @pytest.mark.parametrize('log_x', [False, True])

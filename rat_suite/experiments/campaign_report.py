@@ -4,9 +4,9 @@ The campaign (`campaign`) trains for many hours across sessions; this module
 reads what it has made and writes, for each experiment its cells feed, the
 tables, figures and verdicts that the finished runs give:
 
-  fig5    Fig. 5: ours, Rahme et al., ARS-end and ARS-pos on the four scenes
-          (the runs of cells 'compared', 'scenes' and 'fig5_*'; PPO's
-          curves, by steps, are the ppo table's);
+  fig5    Fig. 5: ours, Rahme et al., ARS-end, ARS-pos, PPO-end and PPO-pos
+          on the four scenes (the runs of cells 'compared', 'scenes', 'ppo'
+          and 'fig5_*'; PPO by episodes on the axis of ARS's epochs);
   table4  ours trained on each scene, tested on each;
   table5  ours and Rahme et al. trained on 'random', tested on every scene;
   table6  both trained on flat and on 'random', tested on flat;
@@ -121,17 +121,25 @@ class Table:
 
   name: str
   title: str
+  extra_methods: tuple[str, ...] = ()
+  """Methods the report adds beside the experiment's own, on its tasks
+  (Fig. 5's PPO, which `reproduce` trains for the 'ppo' experiment)."""
 
   def specs(self, seeds: Sequence[int]) -> list[runs_lib.RunSpec]:
     """The runs it needs, from the protocol's seeds."""
-    return paper.required_runs(self.name, seeds)
+    own = paper.required_runs(self.name, seeds)
+    tasks = paper.get(self.name).tasks
+    return own + runs_lib.specs_for(self.extra_methods, tasks, seeds)
 
 
 TABLES = (
   Table('table5', "Table V: trained on 'random', tested on every scene"),
   Table('table6', 'Table VI: stability on flat'),
   Table(
-    'fig5', 'Fig. 5: ours, Rahme et al., ARS-end and ARS-pos on the four scenes'
+    'fig5',
+    'Fig. 5: ours, Rahme et al., ARS-end, ARS-pos, PPO-end and PPO-pos on '
+    'the four scenes',
+    extra_methods=paper.FIG5_PPO_METHODS,
   ),
   Table('table4', 'Table IV: ours trained on one scene, tested on each'),
   Table('ppo', 'PPO against ours'),

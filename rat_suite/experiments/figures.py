@@ -50,6 +50,7 @@ def training_curves(
   colors: Mapping[str, str],
   x_key: str = 'epochs',
   log_x: bool = False,
+  x_label: str | None = None,
 ) -> None:
   """Fig. 5: per scene, each method's mean over seeds of the maximum advance
   per epoch, shaded +-1 std; the pure Bezier gait's test advance dashed.
@@ -64,6 +65,8 @@ def training_curves(
       PPO share).
     log_x: A logarithmic x axis, for curves whose spans differ tenfold or
       more (the paper's PPO budget against its ARS runs').
+    x_label: The x axis' name where it is not the `x_key`'s ('epoch', or
+      'environment steps').
   """
   plt = _pyplot()
   tasks = list(dict.fromkeys(c['task'] for c in curves))
@@ -98,8 +101,12 @@ def training_curves(
     ax.set_title(task)
     if x_key == 'epochs':
       ax.xaxis.get_major_locator().set_params(integer=True)
-      ax.set_xlabel('epoch')
-      ax.set_ylabel('max advance per epoch (m)')
+      ax.set_xlabel(x_label or 'epoch')
+      ax.set_ylabel(
+        'max advance per epoch (m)'
+        if x_label is None
+        else 'max advance of the training episodes (m)'
+      )
     else:
       ax.set_xlabel('environment steps' + (' (log scale)' if log_x else ''))
       ax.set_ylabel('max advance of the training episodes (m)')

@@ -57,7 +57,12 @@ SCENES = protocol_lib.SCENES
 RANDOM = protocol_lib.RANDOM
 
 FIG5_METHODS = ('ours', 'rahme', 'ars_end', 'ars_pos')
-"""Trained methods of Fig. 5; add a new learner's name here (e.g. PPO)."""
+"""Trained methods of Fig. 5; add a new learner's name here."""
+FIG5_PPO_METHODS = ('ppo_end', 'ppo_pos')
+"""PPO in Fig. 5's panels where the scores hold its runs (the campaign's
+cells 'ppo' and 'fig5_ppo'), by its episodes on the axis of ARS's epochs:
+the paper's 500 PPO episodes beside 500 ARS epochs. `reproduce`'s fig5
+trains the ARS methods only (its PPO runs are the 'ppo' experiment's)."""
 TABLE4_METHOD = 'ours'
 COMPARED = montage.COMPARED
 BASELINE = montage.BASELINE
@@ -137,16 +142,59 @@ def training_curves(
 
 
 # ----------------------------------------------------------- experiments --
+def episode_curve(
+  scores: Scores, seeds: Sequence[runs_lib.RunSpec]
+) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+  """`training_curve` of PPO runs by episode: at episode n, the max advance
+  of the last update that ended by n episodes' worth of steps
+  (`statistics.on_step_grid`), up to the protocol's PPO budget; mean and
+  std over seeds where they have a value."""
+  method, task = seeds[0].method, seeds[0].task
+  per_episode = scores.protocol.steps_per_episode
+  episodes = methods_lib.ppo_budget_steps(scores.protocol) // per_episode
+  grid = per_episode * np.arange(1, episodes + 1, dtype=float)
+  mean, std = statistics.nan_over_seeds(
+    [
+      statistics.on_step_grid(
+        scores.progress(s)['total_steps'],
+        scores.progress(s)['max_advance'],
+        grid,
+      )
+      for s in seeds
+    ]
+  )
+  curve = {
+    'method': method,
+    'task': task,
+    'epochs': list(range(1, episodes + 1)),
+    'mean': mean.tolist(),
+    'std': std.tolist(),
+    'seeds': len(seeds),
+  }
+  rows = [
+    {
+      'method': method,
+      'task': task,
+      'epoch': e + 1,
+      'max_advance_mean': mean[e],
+      'max_advance_std': std[e],
+      'seeds': len(seeds),
+    }
+    for e in range(episodes)
+  ]
+  return curve, rows
+
+
 def fig5_needs(scores: Scores) -> list[Need]:
   return scores_lib.test_needs([BASELINE_POLICY], SCENES) + _on_own_scene(
-    scores, FIG5_METHODS, SCENES
+    scores, FIG5_METHODS + FIG5_PPO_METHODS, SCENES
   )
 
 
 def fig5(scores: Scores) -> dict[str, Any]:
-  """Training curves per scene and method (max advance per epoch), each
-  curve's end point and its runs' test advance, and the pure Bezier gait's
-  test advance on each scene."""
+  """Training curves per scene and method (max advance per epoch; PPO's
+  per episode, `episode_curve`), each curve's end point and its runs' test
+  advance, and the pure Bezier gait's test advance on each scene."""
   curves, rows, end_points = [], [], []
   baselines = {}
   for task in SCENES:
@@ -154,6 +202,11 @@ def fig5(scores: Scores) -> dict[str, Any]:
       [BASELINE_POLICY], task, 'advance_distance'
     )
     task_curves, task_rows = training_curves(scores, FIG5_METHODS, (task,))
+    for method in FIG5_PPO_METHODS:
+      if scores.specs(method, task):
+        curve, curve_rows = episode_curve(scores, scores.specs(method, task))
+        task_curves.append(curve)
+        task_rows += curve_rows
     curves += task_curves
     rows += task_rows
     for curve in task_curves:
@@ -180,6 +233,11 @@ def fig5(scores: Scores) -> dict[str, Any]:
       path,
       labels=methods_lib.labels(),
       colors=methods_lib.colors(),
+      x_label=(
+        'epoch (ARS) / episode (PPO)'
+        if any(c['method'] in FIG5_PPO_METHODS for c in curves)
+        else None
+      ),
     ),
   }
 

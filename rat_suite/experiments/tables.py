@@ -146,10 +146,16 @@ def fig5(data: dict[str, Any]) -> str:
     [labels.get(baseline['method'], baseline['method'])]
     + ['- / ' + cell(baseline['by_task'][s]) for s in scenes]
   )
+  ppo = (
+    ' PPO: max advance of the update that ended its last episode / its '
+    'last policy on the same test episodes.'
+    if any(e['method'].startswith('ppo_') for e in data['end_points'])
+    else ''
+  )
   return (
     'Fig. 5 end points: max advance in the last epoch (m, over seeds) / '
     'final advance of the validation-best policy on test episodes of '
-    'its own scene (m).\n\n' + markdown_table(['method'] + scenes, rows)
+    f'its own scene (m).{ppo}\n\n' + markdown_table(['method'] + scenes, rows)
   )
 
 
