@@ -190,10 +190,6 @@ class Scores:
 
 
 # ------------------------------------------------------------ measure --
-def fixed_sources(methods: Iterable[str]) -> list[Fixed]:
-  return [Fixed(m) for m in methods]
-
-
 def test_needs(
   sources: Iterable[Source], scenes: Iterable[str], kind: str = TEST
 ) -> list[Need]:
@@ -287,8 +283,9 @@ def montage_frame_steps(
 def measure(
   scores: Scores, needs: Iterable[Need], measurer: Measurer
 ) -> Scores:
-  """`scores` with every need of `needs` measured (once each; those of
-  runs not taken are skipped: a derivation sees only the runs it has)."""
+  """`scores`, filled in place, with every need of `needs` measured (once
+  each: the scores of one report share their measures; those of runs not
+  taken are skipped, so a derivation sees only the runs it has)."""
   for need in needs:
     if need in scores.measured:
       continue
