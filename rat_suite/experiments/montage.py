@@ -50,8 +50,19 @@ def montage_sources(scores: Scores) -> list[scores_lib.Source]:
   return [BASELINE_POLICY] + [chosen_run(scores, m, RANDOM) for m in COMPARED]
 
 
-def _run_name(source: scores_lib.Source) -> str | None:
-  return None if isinstance(source, Fixed) else source.name
+def _episode_facts(
+  source: scores_lib.Source, protocol: protocol_lib.Protocol, trace
+) -> dict[str, Any]:
+  """What Figs. 6 and 7 say of the traced test episode 0 of `source`."""
+  return {
+    'method': source.method,
+    'run': None if isinstance(source, Fixed) else source.name,
+    'test_episode': 0,
+    'seed': seeding.test_seed(protocol.evaluation_seed, 0),
+    'steps': trace.steps,
+    'fell': trace.fell,
+    'advance_distance': trace.advance_distance,
+  }
 
 
 def fig6_needs(scores: Scores) -> list[Need]:
@@ -62,22 +73,13 @@ def fig6_needs(scores: Scores) -> list[Need]:
 
 def fig6(scores: Scores) -> dict[str, Any]:
   """Montage on planks: one row per method, test episode 0."""
-  seed = seeding.test_seed(scores.protocol.evaluation_seed, 0)
   rows, strips = [], []
   for source in montage_sources(scores):
     pictures = scores.get(source, MONTAGE_SCENE, scores_lib.MONTAGE)
     trace = pictures.trace
     rows.append(
-      {
-        'method': source.method,
-        'run': _run_name(source),
-        'test_episode': 0,
-        'seed': seed,
-        'steps': trace.steps,
-        'fell': trace.fell,
-        'advance_distance': trace.advance_distance,
-        'frame_times_s': [s * trace.dt for s in pictures.frame_steps],
-      }
+      _episode_facts(source, scores.protocol, trace)
+      | {'frame_times_s': [s * trace.dt for s in pictures.frame_steps]}
     )
     strips.append(
       (methods_lib.get(source.method).label, trace.frames, trace.dt)
@@ -97,7 +99,6 @@ def fig7_needs(scores: Scores) -> list[Need]:
 
 def fig7(scores: Scores) -> dict[str, Any]:
   """The front-left foot's measured path on planks, test episode 0."""
-  seed = seeding.test_seed(scores.protocol.evaluation_seed, 0)
   rows, paths, summary = [], [], []
   foot = measure.FRONT_LEFT
   for source in montage_sources(scores):
@@ -105,19 +106,13 @@ def fig7(scores: Scores) -> dict[str, Any]:
     trace = scores.get(source, MONTAGE_SCENE, scores_lib.EPISODE_TRACE)
     clearances = trace.clearances()[:, foot]
     summary.append(
-      {
-        'method': method,
-        'run': _run_name(source),
-        'test_episode': 0,
-        'seed': seed,
-        'steps': trace.steps,
-        'fell': trace.fell,
-        'advance_distance': trace.advance_distance,
+      _episode_facts(source, scores.protocol, trace)
+      | {
         'front_left_max_clearance': (
           float(np.nanmax(clearances))
           if np.any(np.isfinite(clearances))
           else None
-        ),
+        )
       }
     )
     # Every 5th step (10 ms): the path's shape at a fifth of the size.

@@ -103,13 +103,20 @@ def training_curve(
   mean, std = statistics.over_seeds(
     [p['max_advance'][:length] for p in progress]
   )
+  return _curve(method, task, mean, std, len(seeds))
+
+
+def _curve(
+  method: str, task: str, mean: np.ndarray, std: np.ndarray, seeds: int
+) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+  """A curve over epochs 1, 2, ... (PPO's: episodes) and its CSV rows."""
   curve = {
     'method': method,
     'task': task,
-    'epochs': list(range(1, length + 1)),
+    'epochs': list(range(1, len(mean) + 1)),
     'mean': mean.tolist(),
     'std': std.tolist(),
-    'seeds': len(seeds),
+    'seeds': seeds,
   }
   rows = [
     {
@@ -118,9 +125,9 @@ def training_curve(
       'epoch': e + 1,
       'max_advance_mean': mean[e],
       'max_advance_std': std[e],
-      'seeds': len(seeds),
+      'seeds': seeds,
     }
-    for e in range(length)
+    for e in range(len(mean))
   ]
   return curve, rows
 
@@ -163,26 +170,7 @@ def episode_curve(
       for s in seeds
     ]
   )
-  curve = {
-    'method': method,
-    'task': task,
-    'epochs': list(range(1, episodes + 1)),
-    'mean': mean.tolist(),
-    'std': std.tolist(),
-    'seeds': len(seeds),
-  }
-  rows = [
-    {
-      'method': method,
-      'task': task,
-      'epoch': e + 1,
-      'max_advance_mean': mean[e],
-      'max_advance_std': std[e],
-      'seeds': len(seeds),
-    }
-    for e in range(episodes)
-  ]
-  return curve, rows
+  return _curve(method, task, mean, std, len(seeds))
 
 
 def fig5_needs(scores: Scores) -> list[Need]:
