@@ -95,6 +95,7 @@ def walker_defaults() -> ml_collections.ConfigDict:
 # Runs trained before these settings existed computed with these values.
 run_files.register_added_setting('env.action_filter', 0.0)
 run_files.register_added_setting('arena.max_proud_height', None)
+run_files.register_added_setting('controller_config.stance_depth_scale', 1.0)
 
 
 CURRICULUM_LEVELS = (0.01, 0.015, 0.02, 0.025, 0.03, 0.035, 0.04)

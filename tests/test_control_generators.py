@@ -448,3 +448,30 @@ def test_foot_reach_scales_with_k_and_refuses_a_bad_one():
     generators.foot_reach('authors', -1.0)
   with pytest.raises(ValueError, match='Unknown convention'):
     generators.foot_reach('paper', 0.03)
+
+
+def test_stance_depth_scale_multiplies_a11_alone_and_is_exact_at_one():
+  k = 0.03
+  plain = generators.parameter_map('authors', k)
+  same = generators.parameter_map('authors', k, stance_depth_scale=1.0)
+  np.testing.assert_array_equal(same.offset, plain.offset)
+  np.testing.assert_array_equal(same.slope, plain.slope)
+  deeper = generators.parameter_map('authors', k, stance_depth_scale=2.0)
+  # p11 = 0.2 k (a - 1) becomes 0.4 k (a - 1): offset -0.4k, slope 0.4k.
+  assert deeper.offset[11] == pytest.approx(-0.4 * k)
+  assert deeper.slope[11] == pytest.approx(0.4 * k)
+  np.testing.assert_array_equal(deeper.offset[:11], plain.offset[:11])
+  np.testing.assert_array_equal(deeper.slope[:11], plain.slope[:11])
+  # The deepest stance doubles (-0.4k -> -0.8k), the apex is untouched.
+  apex, depth = generators.foot_reach('authors', k, stance_depth_scale=2.0)
+  assert apex == generators.foot_reach('authors', k)[0]
+  assert depth == pytest.approx(-0.8 * k)
+  # Table II's a11 range [-0.2k, 0] becomes [-0.1k, 0] at a half.
+  ranges = generators.parameter_ranges('table_ii', k, stance_depth_scale=0.5)
+  np.testing.assert_allclose(ranges[11], [-0.1 * k, 0.0], atol=1e-15)
+
+
+@pytest.mark.parametrize('bad', [0.0, -1.0, float('nan'), True, 'deep'])
+def test_stance_depth_scale_refuses_a_bad_one(bad):
+  with pytest.raises(ValueError, match='stance_depth_scale must be a positive'):
+    generators.parameter_map('authors', 0.03, stance_depth_scale=bad)

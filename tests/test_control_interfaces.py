@@ -217,6 +217,29 @@ def test_default_config_builds_the_default_interface(name):
   )
 
 
+def test_stance_depth_scale_deepens_the_template_stance_only():
+  template = interfaces.make_interface('bezier', geometry=LEGS)
+  deeper = interfaces.make_interface(
+    'bezier',
+    ml_collections.ConfigDict(dict(stance_depth_scale=2.0)),
+    geometry=LEGS,
+  )
+  action = np.zeros(12)
+  # Mid-stance of the fore-left leg (offset 0: S = 0.5 at t = 0.2 s of the
+  # 0.8 s period at duty 0.5) presses 2 x 0.2k = 1.2 cm below its neutral
+  # point, not 0.6 cm; mid-swing (t = 0.6 s) is the same for both.
+  neutral_y = LEGS.neutral_foot_positions[0][1]
+  assert template.foot_targets(action, 0.2)[0, 1] == pytest.approx(
+    neutral_y - 0.006
+  )
+  assert deeper.foot_targets(action, 0.2)[0, 1] == pytest.approx(
+    neutral_y - 0.012
+  )
+  np.testing.assert_array_equal(
+    deeper.foot_targets(action, 0.6)[0], template.foot_targets(action, 0.6)[0]
+  )
+
+
 def test_config_overrides_are_used():
   config = ml_collections.ConfigDict(
     dict(
@@ -241,6 +264,7 @@ def test_config_overrides_are_used():
     ('bezier', dict(convention='paper'), 'config.convention.*authors'),
     ('bezier', dict(continuity='smooth'), 'config.continuity.*tie_swing_ends'),
     ('bezier', dict(period_s=0.0), 'period_s'),
+    ('bezier', dict(stance_depth_scale=0.0), 'config.stance_depth_scale'),
     ('bezier', dict(duty_factor=1.5), 'duty_factor'),
     ('bezier', dict(phase_offsets=(0.0, 1.0)), 'phase_offsets.*need 4'),
     ('bezier', dict(residual_scale_m=0.01), 'Unknown setting.*residual'),

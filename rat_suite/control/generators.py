@@ -57,6 +57,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from rat_suite import validation
 from rat_suite.control import bezier
 
 ACTION_SIZE = 12
@@ -152,15 +153,28 @@ def _check_choice(value: str, name: str, allowed: tuple[str, ...]) -> str:
 
 
 def parameter_map(
-  convention: str = 'authors', k: float = DEFAULT_K
+  convention: str = 'authors',
+  k: float = DEFAULT_K,
+  stance_depth_scale: float = 1.0,
 ) -> ParameterMap:
-  """The affine map action -> parameters of a range convention (see top)."""
+  """The affine map action -> parameters of a range convention (see top).
+
+  `stance_depth_scale` multiplies the stance depth p11 (a11's whole range,
+  so the template's depth too): a lever of its own beside k, which scales
+  every parameter (issue 33). At 1 the map is the convention's, bit for bit.
+  """
   _check_choice(convention, 'convention', CONVENTIONS)
   k = _check_k(k)
+  depth_scale = validation.positive(stance_depth_scale, 'stance_depth_scale')
   if convention in ('authors', 'authors_clipped'):
-    return ParameterMap(k * AUTHORS_TEMPLATE_IN_K, k * AUTHORS_SLOPE_IN_K)
-  low, high = TABLE_II_RANGES_IN_K[:, 0], TABLE_II_RANGES_IN_K[:, 1]
-  return ParameterMap(k * (low + high) / 2.0, k * (high - low) / 2.0)
+    offset, slope = k * AUTHORS_TEMPLATE_IN_K, k * AUTHORS_SLOPE_IN_K
+  else:
+    low, high = TABLE_II_RANGES_IN_K[:, 0], TABLE_II_RANGES_IN_K[:, 1]
+    offset, slope = k * (low + high) / 2.0, k * (high - low) / 2.0
+  if depth_scale != 1.0:
+    offset[11] *= depth_scale  # a11: the stance depth.
+    slope[11] *= depth_scale
+  return ParameterMap(offset, slope)
 
 
 def action_bounds(convention: str = 'authors') -> np.ndarray:
@@ -178,10 +192,12 @@ def action_bounds(convention: str = 'authors') -> np.ndarray:
 
 
 def parameter_ranges(
-  convention: str = 'authors', k: float = DEFAULT_K
+  convention: str = 'authors',
+  k: float = DEFAULT_K,
+  stance_depth_scale: float = 1.0,
 ) -> np.ndarray:
   """(12, 2) (min, max) of each parameter over actions in [-1, 1], metres."""
-  offset, slope = parameter_map(convention, k)
+  offset, slope = parameter_map(convention, k, stance_depth_scale)
   low, high = action_bounds(convention).T
   return np.stack([offset + slope * low, offset + slope * high], axis=-1)
 
@@ -256,7 +272,9 @@ def swing_apex_height(swing_points, samples: int = 2001) -> float:
 
 
 def foot_reach(
-  convention: str = 'authors', k: float = DEFAULT_K
+  convention: str = 'authors',
+  k: float = DEFAULT_K,
+  stance_depth_scale: float = 1.0,
 ) -> tuple[float, float]:
   """(highest swing apex, deepest stance) over every action, in metres.
 
@@ -266,7 +284,7 @@ def foot_reach(
   stance presses at most to a11's lowest value. The pair bounds the
   obstacles a foot can step over (docs/trajectory_generator.md).
   """
-  ranges = parameter_ranges(convention, k)
+  ranges = parameter_ranges(convention, k, stance_depth_scale)
   apex = swing_apex_height(paper_control_points(ranges[:, 1]))
   return apex, float(ranges[11, 0])  # a11: the stance depth.
 

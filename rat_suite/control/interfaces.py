@@ -274,8 +274,11 @@ class BezierInterface(_CurveInterface):
     convention: str = 'authors',
     continuity: str = 'none',
     clock: phase.GaitClock = phase.GaitClock(),
+    stance_depth_scale: float = 1.0,
   ):
-    self.parameter_map = generators.parameter_map(convention, k)
+    self.parameter_map = generators.parameter_map(
+      convention, k, stance_depth_scale
+    )
     self.convention = convention
     self.continuity = continuity  # Checked by the first `curve` below.
     self.latches_swing = continuity == 'at_lift_off'
@@ -474,16 +477,19 @@ class ClockSettings(abc.ABC):
 @dataclasses.dataclass(frozen=True)
 class BezierSettings(ClockSettings):
   """`BezierInterface`'s arguments: k in metres, the range convention
-  ('authors' | 'table_ii' | 'authors_clipped') and the continuity ('none' |
-  'tie_swing_ends' | 'at_lift_off')."""
+  ('authors' | 'table_ii' | 'authors_clipped'), the continuity ('none' |
+  'tie_swing_ends' | 'at_lift_off') and the stance depth's scale (> 0; 1 is
+  the convention's)."""
 
   k: float = generators.DEFAULT_K
   convention: str = 'authors'
   continuity: str = 'none'
+  stance_depth_scale: float = 1.0
 
   def __post_init__(self):
     super().__post_init__()
     validation.positive(self.k, 'config.k')
+    validation.positive(self.stance_depth_scale, 'config.stance_depth_scale')
     validation.choice(
       self.convention, 'config.convention', generators.CONVENTIONS
     )
@@ -498,6 +504,7 @@ class BezierSettings(ClockSettings):
       convention=self.convention,
       continuity=self.continuity,
       clock=self.clock(),
+      stance_depth_scale=float(self.stance_depth_scale),
     )
 
 
