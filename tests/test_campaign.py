@@ -7,6 +7,7 @@ import os
 import pytest
 import test_reproduce
 
+from rat_suite.common import run_files
 from rat_suite.experiments import campaign
 from rat_suite.experiments import methods
 from rat_suite.experiments import protocol as protocol_lib
@@ -334,3 +335,27 @@ def test_a_fixed_policy_has_no_trainer():
   assert methods.trainer_of('ours') is methods.get('ours').trainer
   with pytest.raises(ValueError, match="'pure_bezier' is a fixed policy"):
     methods.trainer_of('pure_bezier')
+
+
+def test_a_finished_run_s_progress_is_compressed_read_and_resumed(tmp_path):
+  campaign.run(str(tmp_path), TINY, SERIAL, lambda _: None, CELLS[:1])
+  run_dir = str(tmp_path / 'tiny/runs/ours/flat/seed_0')
+  assert 'progress.csv' not in os.listdir(run_dir)
+  assert 'progress.csv.gz' in os.listdir(run_dir)
+  trainer = methods.trainer_of('ours')
+  assert trainer.progress(run_dir)['epoch'].tolist() == [0.0]
+  # Two epochs now: the run resumes from its compressed progress, writes the
+  # plain CSV while it trains, and is compressed again once finished.
+  longer = dataclasses.replace(TINY, num_epochs=2)
+  campaign.run(str(tmp_path), longer, SERIAL, lambda _: None, CELLS[:1])
+  assert 'progress.csv' not in os.listdir(run_dir)
+  assert trainer.progress(run_dir)['epoch'].tolist() == [0.0, 1.0]
+  # Nothing plain is left to compress; under a longer protocol the run is
+  # unfinished, and an unfinished run is never compressed.
+  assert campaign.compress_finished(str(tmp_path / 'tiny'), longer) == 0
+  run_files.write_progress(
+    os.path.join(run_dir, 'progress.csv'), ('epoch',), [{'epoch': 0}]
+  )
+  unfinished = dataclasses.replace(TINY, num_epochs=3)
+  assert campaign.compress_finished(str(tmp_path / 'tiny'), unfinished) == 0
+  assert campaign.compress_finished(str(tmp_path / 'tiny'), longer) == 1

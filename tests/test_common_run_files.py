@@ -1,5 +1,7 @@
 """A run's files: resume only the same run, progress written atomically."""
 
+import gzip
+
 import ml_collections
 import pytest
 
@@ -131,3 +133,48 @@ def test_check_same_twin_messages_whole():
   with pytest.raises(ValueError) as error:
     run_files.check_same_twin('twin-a', '', 'ck', ValueError)
   assert 'this code builds twin none. Resuming' in str(error.value)
+
+
+def test_a_compressed_progress_reads_as_the_plain_one(tmp_path):
+  path = str(tmp_path / 'progress.csv')
+  rows = [{'epoch': i, 'value': i * 1.5, 'fell': i == 2} for i in range(4)]
+  run_files.write_progress(path, ('epoch', 'value', 'fell'), rows)
+  plain = run_files.progress_rows(path)
+  with open(path, 'rb') as f:
+    data = f.read()
+  assert run_files.compress_progress(path)
+  assert sorted(p.name for p in tmp_path.iterdir()) == ['progress.csv.gz']
+  assert run_files.progress_rows(path) == plain
+  assert run_files.read_progress(path, 'epoch', 2) == plain[:2]
+  # No name and no time in the header: the same rows give the same bytes.
+  with open(path + '.gz', 'rb') as f:
+    packed = f.read()
+  assert packed == gzip.compress(data, compresslevel=9, mtime=0)
+  assert packed[4:8] == b'\0\0\0\0'  # mtime
+  assert not run_files.compress_progress(path)  # Nothing plain left.
+  assert run_files.progress_rows(str(tmp_path / 'none.csv')) is None
+
+
+def test_progress_numbers_by_hand():
+  rows = [
+    {'epoch': '1', 'advance': '0.5', 'fell': 'False'},
+    {'epoch': '2', 'advance': '-1e-3', 'fell': 'True'},
+  ]
+  assert run_files.progress_numbers(rows) == {
+    'epoch': [1.0, 2.0],
+    'advance': [0.5, -0.001],
+    'fell': [0.0, 1.0],
+  }
+  assert run_files.progress_numbers([]) == {}
+
+
+def test_writing_a_resumed_runs_progress_removes_its_stale_compressed_copy(
+  tmp_path,
+):
+  path = str(tmp_path / 'progress.csv')
+  run_files.write_progress(path, ('epoch',), [{'epoch': 0}])
+  run_files.compress_progress(path)
+  rows = run_files.read_progress(path, 'epoch', 1) + [{'epoch': 1}]
+  run_files.write_progress(path, ('epoch',), rows)
+  assert sorted(p.name for p in tmp_path.iterdir()) == ['progress.csv']
+  assert [r['epoch'] for r in run_files.progress_rows(path)] == ['0', '1']

@@ -7,6 +7,11 @@ trainer and the PPO trainer (`rat_suite.ppo`) both keep their runs this way.
 
 A write that fails (a full disk, a read-only directory) leaves no temporary
 file and raises `WriteError`, which names the file and the cause.
+
+A finished run's progress may be kept compressed beside where the CSV was
+(`compress_progress`: the campaign does so, to keep its results small);
+every reader takes either, and a trainer that resumes such a run writes the
+plain CSV again.
 """
 
 from collections.abc import Callable
@@ -15,6 +20,7 @@ from collections.abc import Mapping
 from collections.abc import Sequence
 import contextlib
 import csv
+import gzip
 import json
 import os
 import shutil
@@ -115,18 +121,60 @@ def check_same_twin(
   )
 
 
+COMPRESSED_SUFFIX = '.gz'
+"""A compressed progress CSV is the CSV's path with this added."""
+
+
+def progress_rows(path: str) -> list[dict[str, str]] | None:
+  """Every row of the progress CSV at `path`, or of its compressed copy
+  (`path` + COMPRESSED_SUFFIX); None when there is neither."""
+  for name, opener in ((path, open), (path + COMPRESSED_SUFFIX, gzip.open)):
+    try:
+      with opener(name, 'rt', newline='') as f:
+        return list(csv.DictReader(f))
+    except FileNotFoundError:
+      continue
+  return None
+
+
+def progress_numbers(rows: Sequence[Mapping[str, str]]) -> dict[str, list]:
+  """The columns of progress rows as floats (True/False as 1/0), by name."""
+
+  def number(text: str) -> float:
+    return float(text == 'True') if text in ('True', 'False') else float(text)
+
+  if not rows:
+    return {}
+  return {key: [number(row[key]) for row in rows] for key in rows[0]}
+
+
 def read_progress(path: str, index_field: str, keep: int) -> list[dict]:
   """Rows of an earlier progress CSV whose `index_field` is below `keep`
   (the iterations a checkpoint holds); [] when there is no file."""
-  if not os.path.exists(path):
-    return []
-  with open(path, newline='') as f:
-    return [
-      row
-      for row in csv.DictReader(f)
-      # A short row has None for its missing fields: not a row to keep.
-      if (row.get(index_field) or '').isdigit() and int(row[index_field]) < keep
-    ]
+  return [
+    row
+    for row in progress_rows(path) or []
+    # A short row has None for its missing fields: not a row to keep.
+    if (row.get(index_field) or '').isdigit() and int(row[index_field]) < keep
+  ]
+
+
+def compress_progress(path: str) -> bool:
+  """Replaces the progress CSV at `path` by its gzip copy, `path` +
+  COMPRESSED_SUFFIX (level 9, no name or time in the header: the same rows
+  give the same bytes); False when there is no plain CSV. For finished
+  runs: a resumed one writes the plain CSV again (`write_progress`)."""
+  try:
+    with open(path, 'rb') as f:
+      data = f.read()
+  except FileNotFoundError:
+    return False
+  packed = gzip.compress(data, compresslevel=9, mtime=0)
+  write_atomically(
+    path + COMPRESSED_SUFFIX, lambda f: f.write(packed), binary=True
+  )
+  os.remove(path)
+  return True
 
 
 class WriteError(OSError):
@@ -205,7 +253,8 @@ def copy_atomically(source: str, destination: str) -> None:
 def write_progress(
   path: str, fields: Sequence[str], rows: Sequence[Mapping[str, Any]]
 ) -> None:
-  """Writes the progress CSV atomically."""
+  """Writes the progress CSV atomically (a compressed copy from before, now
+  stale, is removed)."""
 
   def write(f):
     writer = csv.DictWriter(f, fieldnames=list(fields))
@@ -213,6 +262,8 @@ def write_progress(
     writer.writerows(rows)
 
   write_atomically(path, write)
+  with contextlib.suppress(FileNotFoundError):
+    os.remove(path + COMPRESSED_SUFFIX)
 
 
 def write_config(path: str, config: ml_collections.ConfigDict) -> None:

@@ -210,6 +210,23 @@ def write_progress(root: str, protocol, workdir: str) -> dict[str, Any]:
   return data
 
 
+def compress_finished(
+  root: str, protocol: protocol_lib.Protocol, cells: Sequence[Cell] = CELLS
+) -> int:
+  """Compresses the progress CSV of every finished run of `cells` under
+  `root` (`run_files.compress_progress`; every reader takes either): a
+  finished run's progress is only read, and compressed it takes under half
+  the room, so the committed results stay small. Returns how many."""
+  count = 0
+  for cell in cells:
+    for spec in cell.specs(protocol.seeds):
+      if runs_lib.status(root, spec, protocol).finished:
+        trainer = methods_lib.trainer_of(spec.method)
+        run_dir = runs_lib.run_dir(root, spec)
+        count += run_files.compress_progress(trainer.progress_path(run_dir))
+  return count
+
+
 def run(
   workdir: str,
   protocol: protocol_lib.Protocol,
@@ -229,12 +246,18 @@ def run(
   and after the last cell it waits for the runs others hold and takes over
   any whose runner dies. A PPO run keeps one
   core busy, so during the 'ppo' cell a second runner on a 2-core machine
-  trains two at once (docs/reproduce.md). The progress file is rewritten
-  after every run. `poll_seconds`: how often a runner left with only other
+  trains two at once (docs/reproduce.md). The progress file is rewritten,
+  and every finished run's progress CSV compressed (`compress_finished`),
+  at the start and after every run. `poll_seconds`: how often a runner left with only other
   runners' runs looks at them again.
   """
   root = os.path.join(workdir, protocol.name)
-  write_progress(root, protocol, workdir)
+
+  def after_each_run(_=None) -> None:
+    compress_finished(root, protocol, cells)
+    write_progress(root, protocol, workdir)
+
+  after_each_run()
 
   def ensure(specs: Sequence[runs_lib.RunSpec], wait_for_others: bool):
     runs_lib.ensure_runs(
@@ -244,7 +267,7 @@ def run(
       execution,
       log,
       poll_seconds,
-      after_each=lambda _: write_progress(root, protocol, workdir),
+      after_each=after_each_run,
       wait_for_others=wait_for_others,
     )
 

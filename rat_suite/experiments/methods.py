@@ -33,6 +33,7 @@ from rat_suite import training
 from rat_suite.ars import backends
 from rat_suite.ars import checkpoint as checkpoint_lib
 from rat_suite.ars import trainer as ars_trainer
+from rat_suite.common import run_files
 from rat_suite.experiments import protocol as protocol_lib
 
 if TYPE_CHECKING:  # `runs` builds on this module.
@@ -87,6 +88,11 @@ class Trainer(abc.ABC):
   @abc.abstractmethod
   def policy(self, run_dir: str) -> evaluation.Policy:
     """The run's chosen policy (for ARS the validation-best one)."""
+
+  @abc.abstractmethod
+  def progress_path(self, run_dir: str) -> str:
+    """The run's progress CSV (`run_files.progress_rows` finds it plain or
+    compressed)."""
 
   @abc.abstractmethod
   def progress(self, run_dir: str) -> dict[str, np.ndarray]:
@@ -156,9 +162,11 @@ class ArsTrainer(Trainer):
   def policy(self, run_dir):
     return evaluation.from_checkpoint(self._checkpoint(run_dir), 'best')
 
+  def progress_path(self, run_dir):
+    return os.path.join(run_dir, ars_trainer.PROGRESS_NAME)
+
   def progress(self, run_dir):
-    path = os.path.join(run_dir, ars_trainer.PROGRESS_NAME)
-    return read_progress(path)
+    return read_progress(self.progress_path(run_dir))
 
   def summary(self, run_dir):
     state = checkpoint_lib.load_checkpoint(self._checkpoint(run_dir))
@@ -290,10 +298,13 @@ class PpoTrainer(Trainer):
   def policy(self, run_dir):
     return evaluation.from_ppo_checkpoint(self._checkpoint(run_dir))
 
-  def progress(self, run_dir):
+  def progress_path(self, run_dir):
     from rat_suite.ppo import trainer as ppo_trainer  # pylint: disable=g-import-not-at-top
 
-    progress = read_progress(os.path.join(run_dir, ppo_trainer.PROGRESS_NAME))
+    return os.path.join(run_dir, ppo_trainer.PROGRESS_NAME)
+
+  def progress(self, run_dir):
+    progress = read_progress(self.progress_path(run_dir))
     progress['epoch'] = progress.get('update', np.zeros(0)) + 1
     return progress
 
@@ -334,18 +345,19 @@ def apply_overrides(config, overrides) -> None:
 
 
 def read_progress(path: str) -> dict[str, np.ndarray]:
-  """The numeric columns of a progress.csv (True/False as 1/0)."""
-  import csv  # pylint: disable=g-import-not-at-top
-
-  with open(path, newline='') as f:
-    rows = list(csv.DictReader(f))
+  """The numeric columns of a progress.csv, plain or compressed (True/False
+  as 1/0)."""
+  rows = run_files.progress_rows(path)
+  if rows is None:
+    raise FileNotFoundError(
+      f'No progress CSV at {path} (nor {path}{run_files.COMPRESSED_SUFFIX}).'
+    )
   if not rows:
     return {'epoch': np.zeros(0), 'max_advance': np.zeros(0)}
-
-  def number(text: str) -> float:
-    return float(text == 'True') if text in ('True', 'False') else float(text)
-
-  return {key: np.array([number(row[key]) for row in rows]) for key in rows[0]}
+  return {
+    key: np.array(values)
+    for key, values in run_files.progress_numbers(rows).items()
+  }
 
 
 @dataclasses.dataclass(frozen=True)

@@ -16,12 +16,13 @@ when any run is PPO's, else epochs; --x_axis chooses. Needs matplotlib
 (`pip install -e '.[plot]'`).
 """
 
-import csv
 import math
 import os
 
 from absl import app
 from absl import flags
+
+from rat_suite.common import run_files
 
 _WORKDIRS = flags.DEFINE_list(
   'workdirs', None, 'Training work directories.', required=True
@@ -40,25 +41,17 @@ _X_AXIS = flags.DEFINE_enum(
 
 
 def read_progress(workdir: str) -> dict[str, list[float]]:
-  """The columns of `workdir/progress.csv` as float lists."""
+  """The columns of `workdir/progress.csv` (or a finished campaign run's
+  compressed copy) as float lists."""
   path = os.path.join(workdir, 'progress.csv')
-  if not os.path.exists(path):
+  rows = run_files.progress_rows(path)
+  if rows is None:
     raise FileNotFoundError(
       f'No progress.csv in {workdir!r}: is it a training work directory?'
     )
-  with open(path, newline='') as f:
-    rows = list(csv.DictReader(f))
   if not rows:
     raise ValueError(f'{path} has no epochs yet.')
-  return {
-    key: [
-      float(row[key] == 'True')
-      if row[key] in ('True', 'False')
-      else float(row[key])
-      for row in rows
-    ]
-    for key in rows[0]
-  }
+  return run_files.progress_numbers(rows)
 
 
 def is_ppo(progress: dict[str, list[float]]) -> bool:
