@@ -705,6 +705,24 @@ def test_the_cells_beyond_the_paper_are_reported_apart(tmp_path):
     os.path.join(report_dir, 'curriculum', 'curriculum.png')
   )
   assert "**The curriculum runs' levels**" in text
+  # Where the climb stops: the pure Bezier gait, then each method trained
+  # on logs (here ours and the curriculum), its validation-best seed.
+  with open(os.path.join(report_dir, 'climb', 'climb.json')) as f:
+    climb = json.load(f)
+  assert [r['method'] for r in climb['rows']] == [
+    'pure_bezier',
+    'ours',
+    'ours_curriculum',
+  ]
+  assert climb['rows'][0]['run'] is None
+  assert climb['rows'][1]['run'].startswith('ours/logs/seed_')
+  # 30-step episodes: nobody gets near the first 3 cm log (x 0.679 m).
+  assert all(r['front_feet_past_logs'] == 0 for r in climb['rows'])
+  assert climb['tall_log_bumps_m'][0] == pytest.approx(
+    [0.6786, 0.8214], abs=1e-4
+  )
+  assert os.path.exists(os.path.join(report_dir, 'climb', 'climb.png'))
+  assert '**Where the climb stops**' in text
 
 
 def test_a_crossing_counts_only_on_course():
@@ -735,3 +753,49 @@ def test_the_logs_crossing_threshold_by_hand():
   assert claims.all_logs_cleared_m() == pytest.approx(
     1.2 + np.sqrt(0.1**2 - 0.07**2) + 0.060, abs=1e-9
   )
+
+
+def test_where_a_climb_stops_by_hand():
+  # Two steps; feet FL, FR, RL, RR. The front pair's reach is the lower of
+  # its farthest x (0.85 and 0.83: 0.83), the hind pair's 0.70 and 0.72
+  # (0.70). Bumps end at 0.82 and 0.97: the front pair is past one.
+  feet = np.zeros((3, 4, 3))
+  feet[:, :, 0] = [
+    [0.07, 0.07, -0.06, -0.06],
+    [0.85, 0.60, 0.70, 0.30],
+    [0.80, 0.83, 0.65, 0.72],
+  ]
+  trace = measure.EpisodeTrace(
+    seed=0,
+    dt=0.01,
+    torso=np.array([[0.0, 0.0, 0.05], [0.5, 0.0, 0.062], [0.76, 0.0, 0.055]]),
+    feet=feet,
+    ground=np.zeros((3, 4)),
+    touching=np.ones((3, 4), bool),
+    fell=False,
+  )
+  facts = campaign_report.stall_facts(trace, np.array([0.82, 0.97]))
+  assert facts == pytest.approx(
+    dict(
+      steps=2,
+      fell=False,
+      advance_distance=0.76,
+      torso_end_x=0.76,
+      torso_rise_cm=1.2,
+      front_feet_reach_x=0.83,
+      hind_feet_reach_x=0.70,
+      front_feet_past_logs=1,
+      hind_feet_past_logs=0,
+    )
+  )
+  text = report_text.climb_block(
+    [dict(method='ours', run='ours/logs/seed_2', **facts)],
+    [(0.679, 0.821)],
+    'climb.png',
+  )
+  assert 'the bumps span x = 0.679 to 0.821 m' in text
+  assert text.splitlines()[-3] == (
+    f'| {methods.get("ours").label} | ours/logs/seed_2 | 0.760 | False | '
+    '0.760 | 1.2 | 0.830 | 0.700 | 1 | 0 |'
+  )
+  assert text.endswith('Figure: `climb.png`.')

@@ -37,14 +37,18 @@ import math
 import os
 from typing import Any
 
+import numpy as np
+
 from rat_suite.arenas import random_prisms
 from rat_suite.arenas import scenes
 from rat_suite.common import run_files
+from rat_suite.common import seeding
 from rat_suite.common import stops
 from rat_suite.experiments import campaign as campaign_lib
 from rat_suite.experiments import claims as claims_lib
 from rat_suite.experiments import figures
 from rat_suite.experiments import methods as methods_lib
+from rat_suite.experiments import montage
 from rat_suite.experiments import paper
 from rat_suite.experiments import pipeline
 from rat_suite.experiments import protocol as protocol_lib
@@ -255,6 +259,107 @@ def curriculum_result(scores: scores_lib.Scores) -> dict[str, Any] | None:
   }
 
 
+# ------------------------------------------------ where the climb stops --
+CLIMB_SCENE = 'logs'
+CLIMB_METHODS = ('ours',) + tuple(m for m, _ in claims_lib.CURRICULUM_METHODS)
+"""Trained on logs, each traced there beside the pure Bezier gait."""
+
+
+def climb_sources(scores: scores_lib.Scores) -> list[scores_lib.Source]:
+  """The pure Bezier gait, then each of `CLIMB_METHODS` with a finished run
+  on logs: its validation-best run (`montage.chosen_run`: no test episode
+  looks)."""
+  return [montage.BASELINE_POLICY] + [
+    montage.chosen_run(scores, method, CLIMB_SCENE)
+    for method in CLIMB_METHODS
+    if scores.specs(method, CLIMB_SCENE)
+  ]
+
+
+def stall_facts(
+  trace: Any, bump_ends: np.ndarray
+) -> dict[str, float | int | bool]:
+  """Where one traced episode on logs got to: how far the torso went and
+  rose, how far both front feet and both hind feet reached (the lower of
+  the pair's farthest x, a foot's lowest point), and so how many of the
+  logs (their bumps ending at `bump_ends`, x in metres) each pair got past.
+
+  Args:
+    trace: A `measure.EpisodeTrace` (torso (T + 1, 3), feet (T + 1, 4, 3)
+      in the order FL, FR, RL, RR).
+    bump_ends: x where each log's bump meets the floor again.
+  """
+  reach = trace.feet[:, :, 0].max(axis=0)
+  front, hind = float(min(reach[:2])), float(min(reach[2:]))
+  return {
+    'steps': int(trace.steps),
+    'fell': bool(trace.fell),
+    'advance_distance': float(trace.advance_distance),
+    'torso_end_x': float(trace.torso[-1, 0]),
+    'torso_rise_cm': float(100 * (trace.torso[:, 2].max() - trace.torso[0, 2])),
+    'front_feet_reach_x': front,
+    'hind_feet_reach_x': hind,
+    'front_feet_past_logs': int(np.sum(bump_ends < front)),
+    'hind_feet_past_logs': int(np.sum(bump_ends < hind)),
+  }
+
+
+def climb_result(
+  scores: scores_lib.Scores, measurer: scores_lib.Measurer
+) -> dict[str, Any] | None:
+  """Test episode 0 on logs of the pure Bezier gait, ours and each
+  curriculum method (`climb_sources`), traced: where each stops and its
+  torso and left feet seen from the side; None when no run trained on logs
+  is finished."""
+  sources = climb_sources(scores)
+  if len(sources) == 1:
+    return None
+  needs = [
+    scores_lib.Need(s, CLIMB_SCENE, scores_lib.EPISODE_TRACE) for s in sources
+  ]
+  scores_lib.measure(scores, needs, measurer)
+  logs = scenes.Logs()
+  tall = logs.proud_heights == logs.proud_heights.max()
+  rows, panels = [], []
+  for source in sources:
+    trace = scores.get(source, CLIMB_SCENE, scores_lib.EPISODE_TRACE)
+    label = methods_lib.get(source.method).label
+    run = None if isinstance(source, scores_lib.Fixed) else source.name
+    rows.append(
+      {'method': source.method, 'run': run}
+      | stall_facts(trace, logs.bump_ends[tall])
+    )
+    feet = trace.feet
+    panels.append(
+      (
+        f'{label} ({run or "fixed"})',
+        [
+          ('torso centre', 'k', trace.torso[:, 0], trace.torso[:, 2]),
+          ('front-left foot', 'C0', feet[:, 0, 0], feet[:, 0, 2]),
+          ('rear-left foot', 'C3', feet[:, 2, 0], feet[:, 2, 2]),
+        ],
+      )
+    )
+  lines = [line for _, group in panels for line in group]
+  profile = montage.terrain_profile(CLIMB_SCENE, lines)
+  return {
+    'test_episode': 0,
+    'seed': seeding.test_seed(scores.protocol.evaluation_seed, 0),
+    # Each bump spans its axis plus and minus half the chord.
+    'tall_log_bumps_m': [
+      [float(2 * axis - end), float(end)]
+      for axis, end in zip(logs.log_positions[tall], logs.bump_ends[tall])
+    ],
+    'rows': rows,
+    'figure': lambda path: figures.side_paths(
+      panels,
+      profile,
+      path,
+      'logs, test episode 0: the torso and the left feet',
+    ),
+  }
+
+
 # ---------------------------------------------------------- the report --
 def twin_fingerprints(
   scores: scores_lib.Scores, specs: Sequence[runs_lib.RunSpec]
@@ -367,6 +472,16 @@ def _derive_tables(
       report_text.curriculum_block(
         summary_rows,
         os.path.join(report_dir, 'curriculum', 'curriculum.png'),
+      )
+    )
+  climb = climb_result(scores, ctx.measurer())
+  if climb is not None:
+    to_write.append(pipeline.derived('climb', scores, climb, json_rows=True))
+    blocks.append(
+      report_text.climb_block(
+        climb['rows'],
+        climb['tall_log_bumps_m'],
+        os.path.join(report_dir, 'climb', 'climb.png'),
       )
     )
   return _Parts(blocks, made, to_write, curves is not None)

@@ -323,19 +323,46 @@ def foot_paths(
     profile: (x, height) of the terrain along the foot's line.
     path: The PNG to write.
   """
+  side_paths(
+    [(None, [one]) for one in paths],
+    profile,
+    path,
+    'front-left foot, planks (test episode 0)',
+  )
+
+
+def side_paths(
+  panels: Sequence[
+    tuple[str | None, Sequence[tuple[str, str, np.ndarray, np.ndarray]]]
+  ],
+  profile: tuple[np.ndarray, np.ndarray],
+  path: str,
+  title: str,
+) -> None:
+  """Paths seen from the side (x, height) over the terrain, a panel each.
+
+  Args:
+    panels: (heading or None, [(label, colour, x, z)]) per panel.
+    profile: (x, height) of the terrain along the paths' line.
+    path: The PNG to write.
+    title: Above the first panel.
+  """
   plt = _pyplot()
   figure, axes = plt.subplots(
-    len(paths), 1, figsize=(10, 2.2 * len(paths)), sharex=True, squeeze=False
+    len(panels), 1, figsize=(10, 2.2 * len(panels)), sharex=True, squeeze=False
   )
   xs, heights = profile
-  for ax, (label, color, x, z) in zip(axes[:, 0], paths):
+  for ax, (heading, lines) in zip(axes[:, 0], panels):
     ax.fill_between(xs, 0.0, heights * 100, color='0.75', lw=0, label='terrain')
-    ax.plot(x, z * 100, color=color, lw=0.8, label=label)
+    for label, color, x, z in lines:
+      ax.plot(x, z * 100, color=color, lw=0.8, label=label)
+    if heading is not None:
+      ax.text(0.01, 0.92, heading, transform=ax.transAxes, fontsize=8, va='top')
     ax.set_ylabel('height (cm)')
     ax.legend(fontsize=8, loc='upper right')
     ax.grid(alpha=0.3)
   axes[-1, 0].set_xlabel('x along the path (m)')
-  axes[0, 0].set_title('front-left foot, planks (test episode 0)')
+  axes[0, 0].set_title(title)
   _save(figure, path)
 
 

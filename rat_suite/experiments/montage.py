@@ -139,14 +139,15 @@ def fig7(scores: Scores) -> dict[str, Any]:
     'rows': rows,
     'summary': summary,
     'figure': lambda path: figures.foot_paths(
-      paths, _terrain_profile(MONTAGE_SCENE, paths), path
+      paths, terrain_profile(MONTAGE_SCENE, paths), path
     ),
   }
 
 
-def _terrain_profile(task: str, paths) -> tuple[np.ndarray, np.ndarray]:
-  """The scene's height along the path at the front-left foot's mean y
-  (drawn with Fig. 7: read from the scene, not from a run)."""
+def terrain_profile(task: str, paths) -> tuple[np.ndarray, np.ndarray]:
+  """The scene's height along the x that `paths` ((label, colour, x, z)
+  each) span, at the front-left foot's y (drawn under Figs. 7 and the
+  climb's paths: read from the scene, not from a run)."""
   import rat_suite  # pylint: disable=g-import-not-at-top
 
   env = rat_suite.load(task)

@@ -271,6 +271,38 @@ def curriculum_block(
   )
 
 
+def climb_block(
+  rows: Sequence[dict[str, Any]],
+  bumps: Sequence[tuple[float, float]],
+  figure: str,
+) -> str:
+  """Where each traced policy stops on logs (`campaign_report.stall_facts`
+  per row), the 3 cm logs' bumps spanning `bumps` ((start, end) x each)."""
+  labels = methods_lib.labels()
+  spans = ', '.join(f'{a:.3f} to {b:.3f}' for a, b in bumps)
+  return (
+    '**Where the climb stops** (test episode 0 on logs of the pure Bezier '
+    'gait and of the validation-best run of each method trained on logs; '
+    'a foot is past a 3 cm log when its lowest point got beyond where the '
+    f"log's bump meets the floor again; the bumps span x = {spans} m; a "
+    'pair of feet reaches the lower of its two farthest x; the torso starts '
+    'at x = 0).\n\n'
+    '| method | run (best validation seed) | advance (m) | fell | torso at '
+    'the end, x (m) | torso rise (cm) | front feet reach, x (m) | hind feet '
+    'reach, x (m) | 3 cm logs past: front feet | hind feet |\n'
+    '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n'
+    + '\n'.join(
+      f'| {labels[r["method"]]} | {r["run"] or "(fixed)"} | '
+      f'{r["advance_distance"]:.3f} | {r["fell"]} | {r["torso_end_x"]:.3f} | '
+      f'{r["torso_rise_cm"]:.1f} | {r["front_feet_reach_x"]:.3f} | '
+      f'{r["hind_feet_reach_x"]:.3f} | {r["front_feet_past_logs"]} | '
+      f'{r["hind_feet_past_logs"]} |'
+      for r in rows
+    )
+    + f'\n\nFigure: `{figure}`.'
+  )
+
+
 def curves_block(curves: dict[str, Any], num_epochs: int, figure: str) -> str:
   return (
     "**Training curves of the campaign's ARS runs** (max advance per "
