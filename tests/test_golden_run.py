@@ -19,7 +19,11 @@ the revision (so that every cached measure is measured again) and
 regenerates the file the same way.
 
 CI runs this module under several BLAS kernels and SIMD levels (.ci/run):
-the bits may not depend on the machine (docs/twin.md).
+the bits may not depend on the machine (docs/twin.md). They do depend on
+the C maths library's variant, which MuJoCo itself calls: on a machine
+whose library is not the committed results' one
+(`maths_library.REFERENCE_FINGERPRINT`) the first test below fails and
+names it, and the others fail with it.
 """
 
 import json
@@ -34,6 +38,7 @@ from rat_suite import evaluation
 from rat_suite import training
 from rat_suite import twin
 from rat_suite.ars import checkpoint as checkpoint_lib
+from rat_suite.common import maths_library
 from rat_suite.common import seeding
 from rat_suite.experiments import measure
 from rat_suite.experiments import protocol as protocol_lib
@@ -46,6 +51,19 @@ GOLDEN_POLICY = ROOT / 'results/paper/runs/ours/random/seed_0/checkpoint.npz'
 REPORT_CACHE = (
   ROOT / 'results/paper_report/cache/runs/ours/random/seed_0/test/random.json'
 )
+
+
+def _why(advice: str) -> str:
+  """A bit-for-bit failure's message: the machine's maths library where it
+  is not the committed one (then no code change is to blame), else
+  `advice`."""
+  return maths_library.mismatch_note() or advice
+
+
+def test_this_machine_has_the_committed_results_maths_library():
+  assert maths_library.fingerprint() == maths_library.REFERENCE_FINGERPRINT, (
+    maths_library.mismatch_note()
+  )
 
 
 def golden_config(task: str):
@@ -89,7 +107,11 @@ def test_two_epochs_give_the_committed_theta_and_normaliser(task, tmp_path):
     'The twin changed (rat_suite.twin): see this module doc.'
   )
   for name, value in _arrays(state, task).items():
-    np.testing.assert_array_equal(value, golden[name], err_msg=name)
+    np.testing.assert_array_equal(
+      value,
+      golden[name],
+      err_msg=_why(f'{name} moved: a change to what training computes.'),
+    )
 
 
 def golden_measures() -> str:
@@ -112,7 +134,7 @@ def test_a_committed_policy_measures_as_committed():
     'MEASURE_REVISION changed: regenerate the golden file (module doc).'
   )
   measured = json.loads(golden_measures())
-  assert measured == json.loads(str(golden['measures_json'])), (
+  assert measured == json.loads(str(golden['measures_json'])), _why(
     'The measures moved: raise measure.MEASURE_REVISION (module doc).'
   )
   # The two environments run the same episode.
@@ -136,7 +158,9 @@ def test_the_reports_cached_episodes_are_a_fresh_evaluation():
     policy, 'random', protocol.test_episodes, protocol.evaluation_seed
   )
   fresh = json.loads(json.dumps([e.as_dict() for e in episodes]))
-  assert fresh == cached['value']
+  assert fresh == cached['value'], _why(
+    "The committed checkpoint's test episodes moved: see the module doc."
+  )
 
 
 def test_the_golden_file_is_this_twin_revision():

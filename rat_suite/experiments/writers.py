@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from rat_suite.common import maths_library
 from rat_suite.common import run_files
 from rat_suite.experiments import runs as runs_lib
 
@@ -102,13 +103,15 @@ def copy_policy(
 
 
 def versions() -> dict[str, str]:
-  """The installed version of each of `VERSIONED_PACKAGES`."""
+  """The installed version of each of `VERSIONED_PACKAGES`, and the C maths
+  library's fingerprint ('c_maths_library': `maths_library.fingerprint`)."""
   out = {}
   for package in VERSIONED_PACKAGES:
     try:
       out[package] = metadata.version(package)
     except metadata.PackageNotFoundError:
       out[package] = 'not installed'
+  out['c_maths_library'] = maths_library.fingerprint()
   return out
 
 

@@ -14,6 +14,7 @@ as the run's best; every policy meets the same ones for the same --seed.
 """
 
 import json
+import sys
 
 from absl import app
 from absl import flags
@@ -23,6 +24,7 @@ import rat_suite
 from rat_suite import evaluation
 from rat_suite import scripts
 from rat_suite import training
+from rat_suite.common import maths_library
 from rat_suite.common import run_files
 
 _CHECKPOINT = flags.DEFINE_string(
@@ -94,6 +96,9 @@ def main(argv):
     policy = policy.with_task_kwargs(
       dict(policy.task_kwargs, initial_joint_noise=_NOISE.value)
     )
+  note = maths_library.mismatch_note()
+  if note is not None:
+    print(f'Note: {note}', file=sys.stderr)
   report = {
     'policy': policy.label,
     'controller': policy.controller,
