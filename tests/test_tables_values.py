@@ -368,6 +368,12 @@ def test_fig5_end_points_by_hand():
     '| mystery | - | 1.000 ± 0.000 / fall down (20/30) |\n'
     '| Pure Bezier | - / 0.950 | - / 0.500 (3/10 fell) |'
   )
+  # The paper's end points for ours: Table IV's diagonal, where it has one.
+  data['paper_ours_final_advance'] = {'flat': 2.637}
+  assert tables.fig5(data).splitlines()[-1] == (
+    f'| {OURS} in the paper (Table IV; Fig. 5 prints no numbers) | '
+    '- / 2.637 | - |'
+  )
 
 
 def test_table4_by_hand():

@@ -215,6 +215,11 @@ def fig5(scores: Scores) -> dict[str, Any]:
     'rows': rows,
     'end_points': end_points,
     'baseline': {'method': BASELINE, 'by_task': baselines},
+    # Fig. 5 prints no numbers: its end points for ours are Table IV's
+    # diagonal (the same runs, the final advance), for no other method.
+    'paper_ours_final_advance': {
+      task: paper_numbers.TABLE4[task][task] for task in SCENES
+    },
     'figure': lambda path: figures.training_curves(
       curves,
       {t: b['mean'] for t, b in baselines.items()},

@@ -146,6 +146,12 @@ def fig5(data: dict[str, Any]) -> str:
     [labels.get(baseline['method'], baseline['method'])]
     + ['- / ' + cell(baseline['by_task'][s]) for s in scenes]
   )
+  paper = data.get('paper_ours_final_advance')
+  if paper:
+    rows.append(
+      [f'{labels["ours"]} in the paper (Table IV; Fig. 5 prints no numbers)']
+      + [f'- / {number(paper[s])}' if s in paper else '-' for s in scenes]
+    )
   ppo = (
     ' PPO: max advance of the update that ended its last episode / its '
     'last policy on the same test episodes.'
