@@ -47,6 +47,7 @@ from rat_suite.common import stops
 from rat_suite.experiments import campaign as campaign_lib
 from rat_suite.experiments import claims as claims_lib
 from rat_suite.experiments import figures
+from rat_suite.experiments import measure as measure_lib
 from rat_suite.experiments import methods as methods_lib
 from rat_suite.experiments import montage
 from rat_suite.experiments import paper
@@ -277,7 +278,7 @@ def climb_sources(scores: scores_lib.Scores) -> list[scores_lib.Source]:
 
 
 def stall_facts(
-  trace: Any, bump_ends: np.ndarray
+  trace: measure_lib.EpisodeTrace, bump_ends: np.ndarray
 ) -> dict[str, float | int | bool]:
   """Where one traced episode on logs got to: how far the torso went and
   rose, how far both front feet and both hind feet reached (the lower of
@@ -285,8 +286,8 @@ def stall_facts(
   logs (their bumps ending at `bump_ends`, x in metres) each pair got past.
 
   Args:
-    trace: A `measure.EpisodeTrace` (torso (T + 1, 3), feet (T + 1, 4, 3)
-      in the order FL, FR, RL, RR).
+    trace: The episode (its torso (T + 1, 3) and feet (T + 1, 4, 3), in
+      the order FL, FR, RL, RR).
     bump_ends: x where each log's bump meets the floor again.
   """
   reach = trace.feet[:, :, 0].max(axis=0)
