@@ -53,6 +53,11 @@ def test_a_figure_that_fails_mid_write_leaves_the_last_one(tmp_path):
   figures._save(figure, path)  # pylint: disable=protected-access
   before = open(path, 'rb').read()
   assert before[:8] == b'\x89PNG\r\n\x1a\n'
+  from PIL import Image  # pylint: disable=g-import-not-at-top
+
+  with Image.open(path) as image:  # A palette: a third of the bytes.
+    assert image.mode == 'P'
+    assert len(image.getcolors()) <= figures.PNG_COLOURS
 
   def failing_savefig(f, **kwargs):
     f.write(b'\x89PNG partial')

@@ -6,6 +6,7 @@ drawn again from the results without running anything.
 
 from collections.abc import Mapping
 from collections.abc import Sequence
+import io
 import os
 from typing import Any
 
@@ -27,16 +28,34 @@ def _pyplot():
   return pyplot
 
 
+PNG_COLOURS = 128
+"""A PNG figure's palette: a third of the bytes of full colour, the lines
+and shaded spreads alike to the eye (results/ stays under 25 MB)."""
+
+
+def _write_figure(figure, file, file_format: str) -> None:
+  if file_format != 'png':
+    figure.savefig(file, dpi=110, format=file_format)
+    return
+  from PIL import Image  # pylint: disable=g-import-not-at-top
+
+  buffer = io.BytesIO()
+  figure.savefig(buffer, dpi=110, format='png')
+  buffer.seek(0)
+  with Image.open(buffer) as image:
+    palette = image.convert('RGB').quantize(colors=PNG_COLOURS)
+  palette.save(file, format='png', optimize=True)
+
+
 def _save(figure, path: str) -> None:
-  """The figure as the file at `path` (its format by the extension),
-  atomically: a stop or a full disk leaves the last figure whole."""
+  """The figure as the file at `path` (its format by the extension; a PNG
+  with a palette of `PNG_COLOURS`), atomically: a stop or a full disk
+  leaves the last figure whole."""
   figure.tight_layout()
   file_format = os.path.splitext(path)[1].lstrip('.') or 'png'
   try:
     run_files.write_atomically(
-      path,
-      lambda f: figure.savefig(f, dpi=110, format=file_format),
-      binary=True,
+      path, lambda f: _write_figure(figure, f, file_format), binary=True
     )
   finally:
     _pyplot().close(figure)
