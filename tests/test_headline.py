@@ -3,13 +3,14 @@
 from rat_suite.experiments import headline
 
 
-def _outcome(mean, std, falls=0, episodes=30, label=None):
+def _outcome(mean, std, falls=0, episodes=30, label=None, seeds=3):
   return dict(
     mean=mean,
     std_over_seeds=std,
     falls=falls,
     episodes=episodes,
     label=mean if label is None else label,
+    seeds=seeds,
   )
 
 
@@ -26,6 +27,15 @@ def test_cells_by_hand():
   assert headline.cell(fell, 'fall down') == 'falls (30/30) [falls]'
   assert headline.cell(None) == ''
   assert headline.cell(_outcome(1.0, None)) == '1.00'
+  # Part way through a campaign: a cell of fewer seeds than the table's
+  # most says how many it pools.
+  one = _outcome(2.5509, None, episodes=10, seeds=1)
+  assert headline.cell(one, None, 3) == '2.55, 1 seed'
+  two = _outcome(2.5, 0.1, falls=2, episodes=20, seeds=2)
+  assert headline.cell(two, None, 3) == '2.50 ± 0.10, 2/20 fell, 2 seeds'
+  assert headline.cell(two, None, 2) == '2.50 ± 0.10, 2/20 fell'
+  fell = _outcome(0.1, None, falls=10, episodes=10, label='fall down', seeds=1)
+  assert headline.cell(fell, 'fall down', 3) == 'falls (10/10, 1 seed) [falls]'
 
 
 def test_no_report_is_said(tmp_path):

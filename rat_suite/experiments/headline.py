@@ -46,20 +46,34 @@ def _paper(value) -> str:
   return f' [{value:.2f}]'
 
 
-def cell(outcome: dict[str, Any] | None, paper=None) -> str:
+def cell(
+  outcome: dict[str, Any] | None, paper=None, most_seeds: int | None = None
+) -> str:
   """One cell: 'falls (28/30)' when most fell, else 'mean ± std' with the
-  falls; the paper's value in brackets."""
+  falls; the seeds it pools where they are fewer than `most_seeds` (a
+  campaign part way); the paper's value in brackets."""
   if outcome is None or outcome.get('mean') is None:
     return ''
   falls, episodes = outcome['falls'], outcome['episodes']
+  seeds = outcome.get('seeds')
+  few = (
+    f', {seeds} seed{"s" if seeds != 1 else ""}'
+    if seeds is not None and most_seeds is not None and seeds < most_seeds
+    else ''
+  )
   if outcome['label'] == statistics.FALL:
-    return f'falls ({falls}/{episodes}){_paper(paper)}'
+    return f'falls ({falls}/{episodes}{few}){_paper(paper)}'
   text = f'{outcome["mean"]:.2f}'
   if outcome.get('std_over_seeds') is not None:
     text += f' ± {_std(outcome["std_over_seeds"])}'
   if falls:
     text += f', {falls}/{episodes} fell'
-  return text + _paper(paper)
+  return text + few + _paper(paper)
+
+
+def _most_seeds(outcomes) -> int | None:
+  counts = [o['seeds'] for o in outcomes if o and o.get('seeds') is not None]
+  return max(counts, default=None)
 
 
 def _scene_table(folder: str) -> str | None:
@@ -76,12 +90,14 @@ def _scene_table(folder: str) -> str | None:
   shown = [m for m in _METHOD_ORDER if any((m, s) in found for s in scenes)]
   labels = [methods_lib.get(m).label for m in shown] + ['pure Bezier']
   baseline = fig5.get('baseline', {}).get('by_task', {})
+  most = _most_seeds(found.values())
   rows = []
   for scene in scenes:
     row = [scene] + [
       cell(
         found.get((m, scene)),
         paper_numbers.TABLE4[scene][scene] if m == 'ours' else None,
+        most,
       )
       for m in shown
     ]
@@ -98,13 +114,16 @@ def _table5(folder: str) -> str | None:
   rows = {(r['tested_on'], r['method']): r for r in table5['rows']}
   shown = [m for m in _METHOD_ORDER if any(k[1] == m for k in rows)]
   labels = [methods_lib.get(m).label for m in shown]
+  most = _most_seeds(r['max_advance'] for r in rows.values())
   lines = []
   for scene in (protocol_lib.RANDOM, *protocol_lib.SCENES):
     row = [scene]
     for m in shown:
       r = rows.get((scene, m))
       row.append(
-        '' if r is None else cell(r['max_advance'], r['paper_max_advance'])
+        ''
+        if r is None
+        else cell(r['max_advance'], r['paper_max_advance'], most)
       )
     lines.append(row)
   return tables.markdown_table(['tested on', *labels], lines)
