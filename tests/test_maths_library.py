@@ -21,9 +21,10 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 NO_FMA = {'GLIBC_TUNABLES': 'glibc.cpu.hwcaps=-AVX2,-FMA'}
 
 
-def _python(code: str, env: dict[str, str] | None = None, *args: str):
+def _python(args: list[str], env: dict[str, str] | None = None):
+  """`python <args>` in a fresh process, from the repository root."""
   return subprocess.run(
-    [sys.executable, *(['-c', code] if code else args)],
+    [sys.executable, *args],
     cwd=ROOT,
     env=dict(os.environ, MUJOCO_GL='egl', **(env or {})),
     capture_output=True,
@@ -35,7 +36,10 @@ def _python(code: str, env: dict[str, str] | None = None, *args: str):
 
 def _fingerprint_in_a_fresh_process(env: dict[str, str] | None = None) -> str:
   process = _python(
-    'from rat_suite.common import maths_library as m; print(m.fingerprint())',
+    [
+      '-c',
+      'from rat_suite.common import maths_library as m; print(m.fingerprint())',
+    ],
     env,
   )
   assert process.returncode == 0, process.stderr
@@ -92,14 +96,15 @@ def test_evaluate_says_so_exactly_when_the_library_is_another():
   for env in ({}, NO_FMA):
     found = _fingerprint_in_a_fresh_process(env)
     process = _python(
-      '',
+      [
+        '-m',
+        'rat_suite.scripts.evaluate',
+        '--policy=zero',
+        '--task=flat',
+        '--episodes=1',
+        '--episode_steps=10',
+      ],
       env,
-      '-m',
-      'rat_suite.scripts.evaluate',
-      '--policy=zero',
-      '--task=flat',
-      '--episodes=1',
-      '--episode_steps=10',
     )
     assert process.returncode == 0, process.stderr
     noted = "Note: This machine's C maths library" in process.stderr
