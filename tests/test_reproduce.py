@@ -771,6 +771,16 @@ def test_fig5_draws_ppo_by_episode_beside_ars_epochs(monkeypatch):
   )
   (end,) = result['end_points']
   assert end['final_max_advance_mean'] == pytest.approx(0.9)
+  # How each walks: the pure Bezier gait first on each scene, then each
+  # method with runs there; episodes without a gait give no mean.
+  assert [(g['method'], g['task'], g['seeds']) for g in result['gait']] == [
+    ('pure_bezier', 'flat', 1),
+    ('ppo_end', 'flat', 2),
+    ('pure_bezier', 'planks', 1),
+    ('pure_bezier', 'hills', 1),
+    ('pure_bezier', 'logs', 1),
+  ]
+  assert result['gait'][1]['airborne_fraction']['mean'] is None
   result['figure']('unused.png')
   assert drawn['x_label'] == 'epoch (ARS) / episode (PPO)'
 

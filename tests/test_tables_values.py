@@ -9,7 +9,11 @@ import warnings
 import numpy as np
 import pytest
 
+from rat_suite.experiments import paper as paper_lib
+from rat_suite.experiments import protocol as protocol_lib
 from rat_suite.experiments import results_page
+from rat_suite.experiments import runs
+from rat_suite.experiments import scores as scores_lib
 from rat_suite.experiments import statistics
 from rat_suite.experiments import tables
 from rat_suite.experiments import verdicts
@@ -376,6 +380,79 @@ def test_fig5_end_points_by_hand():
   )
 
 
+def test_fig5_gait_by_hand():
+  """How each Fig. 5 method walks: from the episodes' gait, seeds pooled."""
+
+  def seed(*gaits):  # One seed's test episodes, each with its gait.
+    return [{'advance_distance': 1.0, 'gait': g} for g in gaits]
+
+  def gait(frequency, airborne, slip):
+    return {
+      'dominant_frequency_hz': frequency,
+      'airborne_fraction': airborne,
+      'peak_speed_ratio': 1.2,
+      'foot_slip_m': slip,
+      'mean_power_w': 1.5,
+      'cost_of_transport': 2.0,
+    }
+
+  spec = runs.RunSpec
+  protocol = protocol_lib.PROTOCOLS['paper']
+  ours = [spec('ours', 'flat', 0), spec('ours', 'flat', 1)]
+  scores = scores_lib.Scores(protocol, {s: None for s in ours})
+  # Seed 0: frequency (1.25 + 1.25) / 2, airborne (0.1 + 0.3) / 2 = 0.2;
+  # seed 1: 2.5 and 0.4 (one episode without a gait is left out).
+  scores.measured[scores_lib.Need(ours[0], 'flat')] = seed(
+    gait(1.25, 0.1, 0.02), gait(1.25, 0.3, 0.04)
+  )
+  scores.measured[scores_lib.Need(ours[1], 'flat')] = seed(
+    gait(2.5, 0.4, 0.06), None
+  )
+  row = paper_lib.fig5_gait(scores, 'ours', ours, 'flat')
+  assert (row['method'], row['task'], row['seeds']) == ('ours', 'flat', 2)
+  assert set(row) - {'method', 'task', 'seeds'} == set(
+    paper_lib.FIG5_GAIT_MEASURES
+  )
+  assert row['dominant_frequency_hz']['mean'] == pytest.approx(1.875)
+  assert row['airborne_fraction']['mean'] == pytest.approx(0.3)
+  assert row['airborne_fraction']['std_over_seeds'] == pytest.approx(
+    np.std([0.2, 0.4], ddof=1)
+  )
+  assert row['foot_slip_m']['mean'] == pytest.approx(0.045)  # (0.03 + 0.06) / 2
+
+  # The table: one row a method and scene; a mean even where most fell.
+  fell = _outcome('fall down', seeds=1, falls=8, episodes=10) | {'mean': 2.0}
+  data = {
+    'end_points': [],
+    'baseline': {'method': 'pure_bezier', 'by_task': {}},
+    'gait': [
+      {'method': 'pure_bezier', 'task': 'flat', 'seeds': 1}
+      | {
+        m: _outcome(1.25, std=None, seeds=1)
+        for m in paper_lib.FIG5_GAIT_MEASURES
+      },
+      row,
+      {'method': 'mystery', 'task': 'logs', 'seeds': 1}
+      | {m: fell for m in paper_lib.FIG5_GAIT_MEASURES},
+    ],
+  }
+  text = tables.fig5_gait(data)
+  assert text.startswith('How each walks, on the same test episodes')
+  assert text.splitlines()[-5:] == [
+    '| scene | method | seeds | gait cycle (Hz) | no foot down (%) | '
+    'peak joint speed / limit | foot slip (cm) | mean power (W) | '
+    'cost of transport |',
+    '| --- | --- | --- | --- | --- | --- | --- | --- | --- |',
+    '| flat | Pure Bezier | 1 | 1.25 | 125 | 1.25 | 125.0 | 1.25 | 1.25 |',
+    f'| flat | {OURS} | 2 | 1.88 ± 0.88 | 30 ± 14 | 1.20 ± 0.00 | '
+    '4.5 ± 2.1 | 1.50 ± 0.00 | 2.00 ± 0.00 |',
+    '| logs | mystery | 1 | 2.00 | 200 | 2.00 | 200.0 | 2.00 | 2.00 |',
+  ]
+  # Below the end points; results from before it have no gait table.
+  assert tables.fig5(data).endswith(text)
+  assert tables.fig5_gait({'end_points': []}) == ''
+
+
 def test_table4_by_hand():
   def row(trained, tested, label, paper):
     return {
@@ -613,7 +690,7 @@ def test_ablation_by_hand():
   # (8.29 -> 8), slip in cm with 1 (6.13 -> 6.1), cost of transport 2.
   header = (
     '| run | reading | advance on random (m) | advance on flat (m) | '
-    'peak joint speed / limit | no foot down | foot slip (cm) | cost of '
+    'peak joint speed / limit | no foot down (%) | foot slip (cm) | cost of '
     'transport |\n'
     '| --- | --- | --- | --- | --- | --- | --- | --- |\n'
   )
@@ -656,7 +733,7 @@ def test_ablation_tests_only_the_scenes_it_has():
   assert tables.ablation(data).endswith(
     '**continuity** (`c`)\n\n'
     '| run | reading | advance on planks (m) | peak joint speed / limit | '
-    'no foot down | foot slip (cm) | cost of transport |\n'
+    'no foot down (%) | foot slip (cm) | cost of transport |\n'
     '| --- | --- | --- | --- | --- | --- | --- |\n'
     '| `ours` | C1 | 1.00 ± 0.10 | - | - | - | - |'
   )

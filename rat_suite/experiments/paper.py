@@ -70,6 +70,16 @@ TABLE5_SCENES = (RANDOM,) + SCENES
 CLEARANCE_SCENES = ('planks', 'hills', 'logs')
 TABLE6_TRAINED_ON = ('flat', RANDOM)
 MONTAGE_SCENE = montage.MONTAGE_SCENE
+FIG5_GAIT_MEASURES = (
+  'dominant_frequency_hz',
+  'airborne_fraction',
+  'peak_speed_ratio',
+  'foot_slip_m',
+  'mean_power_w',
+  'cost_of_transport',
+)
+"""How each Fig. 5 method walks (`metrics.GaitRealism`), on the same test
+episodes as its end point: the gait cycle, the hop, the servos' strain."""
 PPO_METHODS = ('ours', 'ppo_end', 'ppo_pos')
 """The PPO comparison: PPO on the paper's two PPO interfaces against ours."""
 PPO_TASKS = ('flat', RANDOM)
@@ -179,16 +189,38 @@ def fig5_needs(scores: Scores) -> list[Need]:
   )
 
 
+def fig5_gait(
+  scores: Scores,
+  method: str,
+  sources: Sequence[scores_lib.Source],
+  task: str,
+) -> dict[str, Any]:
+  """Each of `FIG5_GAIT_MEASURES` of `sources`' test episodes on `task`
+  (`statistics.outcome`: the mean over seeds of each seed's mean)."""
+  episodes = scores.episodes(sources, task)
+  return {
+    'method': method,
+    'task': task,
+    'seeds': len(sources),
+    **{
+      measure: statistics.outcome(episodes, 'gait.' + measure)
+      for measure in FIG5_GAIT_MEASURES
+    },
+  }
+
+
 def fig5(scores: Scores) -> dict[str, Any]:
   """Training curves per scene and method (max advance per epoch; PPO's
   per episode, `episode_curve`), each curve's end point and its runs' test
-  advance, and the pure Bezier gait's test advance on each scene."""
-  curves, rows, end_points = [], [], []
+  advance, the pure Bezier gait's test advance on each scene, and how each
+  walks on those test episodes (`fig5_gait`)."""
+  curves, rows, end_points, gaits = [], [], [], []
   baselines = {}
   for task in SCENES:
     baselines[task] = scores.outcome(
       [BASELINE_POLICY], task, 'advance_distance'
     )
+    gaits.append(fig5_gait(scores, BASELINE, [BASELINE_POLICY], task))
     task_curves, task_rows = training_curves(scores, FIG5_METHODS, (task,))
     for method in FIG5_PPO_METHODS:
       if scores.specs(method, task):
@@ -210,10 +242,12 @@ def fig5(scores: Scores) -> dict[str, Any]:
           'seeds': len(seeds),
         }
       )
+      gaits.append(fig5_gait(scores, curve['method'], seeds, task))
   return {
     'curves': curves,
     'rows': rows,
     'end_points': end_points,
+    'gait': gaits,
     'baseline': {'method': BASELINE, 'by_task': baselines},
     # Fig. 5 prints no numbers: its end points for ours are Table IV's
     # diagonal (the same runs, the final advance), for no other method.

@@ -116,6 +116,56 @@ def twin_line(data: dict[str, Any]) -> str:
   return 'Twins (mixed): ' + ', '.join(f'`{f}`' for f in found) + '.'
 
 
+_GAIT_COLUMNS = {  # measure: (header, digits, scale)
+  'dominant_frequency_hz': ('gait cycle (Hz)', 2, 1.0),
+  'airborne_fraction': ('no foot down (%)', 0, 100.0),
+  'peak_speed_ratio': ('peak joint speed / limit', 2, 1.0),
+  'foot_slip_m': ('foot slip (cm)', 1, 100.0),
+  'mean_power_w': ('mean power (W)', 2, 1.0),
+  'cost_of_transport': ('cost of transport', 2, 1.0),
+}
+
+
+def mean_and_spread(
+  outcome: dict[str, Any] | None, digits: int = 3, scale: float = 1.0
+) -> str:
+  """An outcome's mean (whatever its label), +- std over seeds where it
+  pools more than one."""
+  if outcome is None or outcome.get('mean') is None:
+    return '-'
+  text = number(outcome['mean'], digits, scale)
+  std = outcome.get('std_over_seeds')
+  if std is not None and outcome['seeds'] > 1:
+    text += f' ± {number(std, digits, scale)}'
+  return text
+
+
+def fig5_gait(data: dict[str, Any]) -> str:
+  """How each method of Fig. 5 walks on its end point's test episodes; ''
+  for results made before they recorded it."""
+  gaits = data.get('gait')
+  if not gaits:
+    return ''
+  labels = methods.labels()
+  measures = [m for m in _GAIT_COLUMNS if m in gaits[0]]
+  rows = [
+    [g['task'], labels.get(g['method'], g['method']), str(g['seeds'])]
+    + [mean_and_spread(g[m], *_GAIT_COLUMNS[m][1:]) for m in measures]
+    for g in gaits
+  ]
+  header = ['scene', 'method', 'seeds'] + [
+    _GAIT_COLUMNS[m][0] for m in measures
+  ]
+  return (
+    'How each walks, on the same test episodes (mean ± std over seeds; '
+    'docs/twin.md, "Gait realism", defines each): the gait cycle is the '
+    "joints' strongest frequency (the Bezier gait's 0.8 s cycle is 1.25 Hz), "
+    '"no foot down" the share of steps with every foot in the air, the peak '
+    "joint speed is over the servo's no-load speed.\n\n"
+    + markdown_table(header, rows)
+  )
+
+
 def fig5(data: dict[str, Any]) -> str:
   labels = methods.labels()
   scenes = list(dict.fromkeys(e['task'] for e in data['end_points']))
@@ -161,7 +211,9 @@ def fig5(data: dict[str, Any]) -> str:
   return (
     'Fig. 5 end points: max advance in the last epoch (m, over seeds) / '
     'final advance of the validation-best policy on test episodes of '
-    f'its own scene (m).{ppo}\n\n' + markdown_table(['method'] + scenes, rows)
+    f'its own scene (m).{ppo}\n\n'
+    + markdown_table(['method'] + scenes, rows)
+    + (f'\n\n{gait}' if (gait := fig5_gait(data)) else '')
   )
 
 
@@ -302,14 +354,6 @@ def _resumed_line(data: dict[str, Any]) -> str:
     + '; '.join(resumed)
     + '.'
   )
-
-
-_GAIT_COLUMNS = {  # measure: (header, digits, scale)
-  'peak_speed_ratio': ('peak joint speed / limit', 2, 1.0),
-  'airborne_fraction': ('no foot down', 0, 100.0),
-  'foot_slip_m': ('foot slip (cm)', 1, 100.0),
-  'cost_of_transport': ('cost of transport', 2, 1.0),
-}
 
 
 def ablation(data: dict[str, Any]) -> str:
