@@ -262,8 +262,12 @@ def curriculum_result(scores: scores_lib.Scores) -> dict[str, Any] | None:
 
 # ------------------------------------------------ where the climb stops --
 CLIMB_SCENE = 'logs'
-CLIMB_METHODS = ('ours',) + tuple(m for m, _ in claims_lib.CURRICULUM_METHODS)
-"""Trained on logs, each traced there beside the pure Bezier gait."""
+CLIMB_METHODS = paper.FIG5_METHODS + tuple(
+  m for m, _ in claims_lib.CURRICULUM_METHODS
+)
+"""Trained on logs, each traced there beside the pure Bezier gait: the ARS
+methods of Fig. 5 and the curriculum (PPO keeps no validation-best policy
+to choose a seed by)."""
 
 
 def climb_sources(scores: scores_lib.Scores) -> list[scores_lib.Source]:
@@ -308,8 +312,8 @@ def stall_facts(
 def climb_result(
   scores: scores_lib.Scores, measurer: scores_lib.Measurer
 ) -> dict[str, Any] | None:
-  """Test episode 0 on logs of the pure Bezier gait, ours and each
-  curriculum method (`climb_sources`), traced: where each stops and its
+  """Test episode 0 on logs of the pure Bezier gait and each of
+  `CLIMB_METHODS` with runs there (`climb_sources`), traced: where each stops and its
   torso and left feet seen from the side; None when no run trained on logs
   is finished."""
   sources = climb_sources(scores)
