@@ -718,6 +718,14 @@ def test_the_cells_beyond_the_paper_are_reported_apart(tmp_path):
   assert climb['rows'][1]['run'].startswith('ours/logs/seed_')
   # 30-step episodes: nobody gets near the first 3 cm log (x 0.679 m).
   assert all(r['front_feet_past_logs'] == 0 for r in climb['rows'])
+  # The crossings count every test episode of the method, all its seeds.
+  episodes = TINY.test_episodes
+  assert [r['test_episodes'] for r in climb['rows']] == [
+    episodes,
+    episodes * len(TINY.seeds),
+    episodes * len(TINY.seeds),
+  ]
+  assert not any(r['crossed_first_on_course'] for r in climb['rows'])
   assert climb['tall_log_bumps_m'][0] == pytest.approx(
     [0.6786, 0.8214], abs=1e-4
   )
@@ -788,14 +796,31 @@ def test_where_a_climb_stops_by_hand():
       hind_feet_past_logs=0,
     )
   )
+
+  # Crossings over every test episode of the method: on course (neither
+  # fell nor deviated) and at least 0.881 m (first) or 1.331 m (all four).
+  def episode(max_advance, fell=False, deviated=False):
+    return dict(max_advance=max_advance, fell=fell, deviated=deviated)
+
+  crossed = campaign_report.crossings(
+    [
+      [episode(0.9), episode(1.4), episode(1.5, fell=True)],
+      [episode(1.35, deviated=True), episode(0.5), episode(0.88)],
+    ]
+  )
+  assert crossed == dict(
+    test_episodes=6, crossed_first_on_course=2, crossed_all_on_course=1
+  )
   text = report_text.climb_block(
-    [dict(method='ours', run='ours/logs/seed_2', **facts)],
+    [dict(method='ours', run='ours/logs/seed_2', **facts, **crossed)],
     [(0.679, 0.821)],
     'climb.png',
   )
   assert 'the bumps span x = 0.679 to 0.821 m' in text
+  assert 'past 0.881 m (all four feet past the first 3 cm log)' in text
+  assert 'and 1.331 m (past all four)' in text
   assert text.splitlines()[-3] == (
     f'| {methods.get("ours").label} | ours/logs/seed_2 | 0.760 | False | '
-    '0.760 | 1.2 | 0.830 | 0.700 | 1 | 0 |'
+    '0.760 | 1.2 | 0.830 | 0.700 | 1 | 0 | 2/6 | 1/6 |'
   )
   assert text.endswith('Figure: `climb.png`.')

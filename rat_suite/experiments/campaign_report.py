@@ -309,19 +309,49 @@ def stall_facts(
   }
 
 
+def crossings(
+  per_seed: Sequence[scores_lib.Episodes],
+) -> dict[str, int]:
+  """Of every test episode of a method on logs (each seed's list), how
+  many crossed on course (`claims.on_course`) the first 3 cm log and all
+  four (their max advance at least `claims.logs_cleared_m()`,
+  `all_logs_cleared_m()`)."""
+  episodes = [e for seed in per_seed for e in seed]
+  first, last = claims_lib.logs_cleared_m(), claims_lib.all_logs_cleared_m()
+  on_course = [e for e in episodes if claims_lib.on_course(e)]
+  return {
+    'test_episodes': len(episodes),
+    'crossed_first_on_course': sum(
+      e['max_advance'] >= first for e in on_course
+    ),
+    'crossed_all_on_course': sum(e['max_advance'] >= last for e in on_course),
+  }
+
+
 def climb_result(
   scores: scores_lib.Scores, measurer: scores_lib.Measurer
 ) -> dict[str, Any] | None:
   """Test episode 0 on logs of the pure Bezier gait and each of
-  `CLIMB_METHODS` with runs there (`climb_sources`), traced: where each stops and its
+  `CLIMB_METHODS` with runs there (`climb_sources`), traced, and how many
+  of each method's test episodes crossed (`crossings`): where each stops and its
   torso and left feet seen from the side; None when no run trained on logs
   is finished."""
   sources = climb_sources(scores)
   if len(sources) == 1:
     return None
+  # Each traced policy's test episode 0, and every test episode of its
+  # method (all its seeds) for the crossings.
+  every_seed = {
+    s.method: [s]
+    if isinstance(s, scores_lib.Fixed)
+    else scores.specs(s.method, CLIMB_SCENE)
+    for s in sources
+  }
   needs = [
     scores_lib.Need(s, CLIMB_SCENE, scores_lib.EPISODE_TRACE) for s in sources
-  ]
+  ] + scores_lib.test_needs(
+    [s for seeds in every_seed.values() for s in seeds], [CLIMB_SCENE]
+  )
   scores_lib.measure(scores, needs, measurer)
   logs = scenes.Logs()
   tall = logs.proud_heights == logs.proud_heights.max()
@@ -333,6 +363,7 @@ def climb_result(
     rows.append(
       {'method': source.method, 'run': run}
       | stall_facts(trace, logs.bump_ends[tall])
+      | crossings(scores.episodes(every_seed[source.method], CLIMB_SCENE))
     )
     feet = trace.feet
     panels.append(

@@ -286,17 +286,24 @@ def climb_block(
     'a foot is past a 3 cm log when its lowest point got beyond where the '
     f"log's bump meets the floor again; the bumps span x = {spans} m; a "
     'pair of feet reaches the lower of its two farthest x; the torso starts '
-    'at x = 0).\n\n'
+    'at x = 0). The last two columns count every test episode of the '
+    "method (all its seeds) that crossed on course, its torso's max advance "
+    f'past {claims_lib.logs_cleared_m():.3f} m (all four feet past the '
+    f'first 3 cm log) and {claims_lib.all_logs_cleared_m():.3f} m (past '
+    'all four) without a fall or a deviation.\n\n'
     '| method | run (best validation seed) | advance (m) | fell | torso at '
     'the end, x (m) | torso rise (cm) | front feet reach, x (m) | hind feet '
-    'reach, x (m) | 3 cm logs past: front feet | hind feet |\n'
-    '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n'
+    'reach, x (m) | 3 cm logs past: front feet | hind feet | test episodes '
+    'across the first 3 cm log | across all four |\n'
+    '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n'
     + '\n'.join(
       f'| {labels[r["method"]]} | {r["run"] or "(fixed)"} | '
       f'{r["advance_distance"]:.3f} | {r["fell"]} | {r["torso_end_x"]:.3f} | '
       f'{r["torso_rise_cm"]:.1f} | {r["front_feet_reach_x"]:.3f} | '
       f'{r["hind_feet_reach_x"]:.3f} | {r["front_feet_past_logs"]} | '
-      f'{r["hind_feet_past_logs"]} |'
+      f'{r["hind_feet_past_logs"]} | '
+      f'{r["crossed_first_on_course"]}/{r["test_episodes"]} | '
+      f'{r["crossed_all_on_course"]}/{r["test_episodes"]} |'
       for r in rows
     )
     + f'\n\nFigure: `{figure}`.'
