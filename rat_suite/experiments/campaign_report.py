@@ -317,14 +317,14 @@ def crossings(
   four (their max advance at least `claims.logs_cleared_m()`,
   `all_logs_cleared_m()`)."""
   episodes = [e for seed in per_seed for e in seed]
-  first, last = claims_lib.logs_cleared_m(), claims_lib.all_logs_cleared_m()
-  on_course = [e for e in episodes if claims_lib.on_course(e)]
+
+  def count(measure: str) -> int:
+    return sum(claims_lib.crossed(e, measure) for e in episodes)
+
   return {
     'test_episodes': len(episodes),
-    'crossed_first_on_course': sum(
-      e['max_advance'] >= first for e in on_course
-    ),
-    'crossed_all_on_course': sum(e['max_advance'] >= last for e in on_course),
+    'crossed_first_on_course': count(claims_lib.PAST_FIRST_3CM_LOG),
+    'crossed_all_on_course': count(claims_lib.PAST_ALL_3CM_LOGS),
   }
 
 

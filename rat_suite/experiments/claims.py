@@ -370,16 +370,20 @@ def needs(
   ]
 
 
+def crossed(episode: dict[str, Any], measure: str) -> bool:
+  """Whether a test episode crossed as the crossing measure `measure`
+  (`CROSSING_DISTANCES`) asks: on course and its max advance that far."""
+  return on_course(episode) and (
+    episode['max_advance'] >= CROSSING_DISTANCES[measure]()
+  )
+
+
 def seed_value(episodes: scores_lib.Episodes, measure: str) -> float | None:
   """One seed's mean of `measure` over its test episodes; a crossing
   measure (`CROSSING_DISTANCES`) counts an episode as 1 when it is on
   course and gets that far."""
   if measure in CROSSING_DISTANCES:
-    distance = CROSSING_DISTANCES[measure]()
-    episodes = [
-      {measure: float(on_course(e) and e['max_advance'] >= distance)}
-      for e in episodes
-    ]
+    episodes = [{measure: float(crossed(e, measure))} for e in episodes]
   return statistics.seed_mean(episodes, measure)
 
 

@@ -48,9 +48,7 @@ def cell(
       outcome['falls'] if label == statistics.FALL else outcome['deviations']
     )
     return f'{label} ({count}/{outcome["episodes"]})'
-  text = number(label, digits, scale)
-  if outcome.get('std_over_seeds') is not None and outcome['seeds'] > 1:
-    text += f' ± {number(outcome["std_over_seeds"], digits, scale)}'
+  text = mean_and_spread(outcome | {'mean': label}, digits, scale)
   notes = []
   if outcome['falls']:
     notes.append(f'{outcome["falls"]}/{outcome["episodes"]} fell')
