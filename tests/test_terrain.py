@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 import rat_suite
+from rat_suite import twin
 from rat_suite.arenas import random_prisms
 from rat_suite.arenas import scenes
 from rat_suite.scripts import render_scenes
@@ -214,6 +215,37 @@ class SceneEnvironmentTest(parameterized.TestCase):
       time_step = env.step(action)
       self.assertTrue(np.isfinite(time_step.reward))
     self.assertTrue(time_step.last())
+
+  @parameterized.parameters(*_SCENES)
+  def test_the_suns_shadow_covers_the_whole_floor(self, name):
+    # The sun's shadow map is a square of half-side shadowclip * extent about
+    # its axis; outside it nothing casts a shadow (the rat's was lost at the
+    # default shadowclip of 1). Worked by hand: the axis from (0, -2, 5) along
+    # (0.3, 0.4, -1) meets the floor at (1.5, 0); the half-side is 14 * 0.8 =
+    # 11.2 m; the floor spans x in [-2, 10], y in [-0.5, 0.5] at most.
+    env = rat_suite.load(name, seed=0)
+    env.reset()
+    model = env.physics.model
+    self.assertEqual(
+      model.light('sun').type, mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
+    )
+    position, direction = model.light('sun').pos, model.light('sun').dir
+    axis_on_floor = position - position[2] / direction[2] * direction
+    half_side = model.vis.map.shadowclip * model.stat.extent
+    np.testing.assert_allclose(axis_on_floor[:2], (1.5, 0.0), atol=1e-6)
+    self.assertAlmostEqual(half_side, 11.2, places=5)
+    floor = env.physics.bind(env.task.arena.ground_geoms[0])
+    low = floor.xpos[:2] - floor.size[:2]
+    high = floor.xpos[:2] + floor.size[:2]
+    self.assertTrue(np.all(axis_on_floor[:2] - half_side <= low))
+    self.assertTrue(np.all(axis_on_floor[:2] + half_side >= high))
+
+  def test_the_shadow_setting_leaves_the_twin_unchanged(self):
+    # It is set on the compiled model, not in the MJCF the fingerprint hashes.
+    env = rat_suite.load('flat', seed=0)
+    env.reset()
+    description = twin.twin_description(env.task)
+    self.assertNotIn('shadowclip', description['walker_mjcf'])
 
   @parameterized.parameters(*_SCENES)
   def test_rat_starts_standing_on_the_ground(self, name):

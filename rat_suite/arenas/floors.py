@@ -21,6 +21,11 @@ _CHECKER_SQUARE = 0.1
 _DISTANCE_MARK_SPACING = 0.5
 
 
+_SHADOW_CLIP = 14.0
+"""The sun's shadow half-extent, in units of the model extent (see
+`RatArena.after_compile`)."""
+
+
 def update_static_poses(physics) -> None:
   """Recomputes every geom's world pose, the sleeping ones included.
 
@@ -140,7 +145,8 @@ class RatArena(composer.Arena):
       'light',
       name='sun',
       directional=True,
-      pos=(0, 0, 5),
+      # Its axis meets the floor at (1.5, 0, 0), the middle of the course.
+      pos=(0, -2, 5),
       dir=(0.3, 0.4, -1),
       castshadow=True,
       diffuse=(0.6, 0.6, 0.6),
@@ -175,6 +181,22 @@ class RatArena(composer.Arena):
       pos=(1.2, -2.0, 1.3),
       xyaxes=(0.85, 0.53, 0, -0.25, 0.4, 0.88),
     )
+
+  def after_compile(self, physics, random_state) -> None:
+    """Sets the sun's shadow extent on the compiled model, before any
+    renderer reads it.
+
+    A directional light's shadow map covers a square of half-side
+    `vis.map.shadowclip` * extent (0.8 m) about the light's axis. At the
+    default 1 it missed the rat (no shadow) and left acne where the map ended;
+    14 (11.2 m: the whole floor, -2 to 10 m) draws the rat's shadow and,
+    with its coarser texels, a depth offset large enough for no acne on the
+    floor. Set here rather than in the MJCF because the walker's MJCF, which
+    the twin fingerprint hashes, carries the model's <visual> element; this
+    changes only what a camera draws.
+    """
+    del random_state  # Unused.
+    physics.model.vis.map.shadowclip = _SHADOW_CLIP
 
   @property
   def ground_geoms(self) -> Sequence[mjcf.Element]:
