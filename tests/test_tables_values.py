@@ -337,19 +337,21 @@ def test_twin_line_of_the_runs():
 
 
 def test_fig5_end_points_by_hand():
-  def end(method, task, mean, std, advance):
+  def end(method, task, mean, std, advance, seeds=3):
     return {
       'method': method,
       'task': task,
       'final_max_advance_mean': mean,
       'final_max_advance_std': std,
       'test_advance': advance,
+      'seeds': seeds,
     }
 
   data = {
     'end_points': [
       end('ours', 'flat', 1.5, 0.05, _outcome(1.25, std=0.12)),
-      end('ours', 'planks', 0.8, 0.2, _outcome(0.6, std=0.0, seeds=1)),
+      # One seed: no spread on either side of the '/'.
+      end('ours', 'planks', 0.8, 0.0, _outcome(0.6, std=0.0, seeds=1), 1),
       end('mystery', 'planks', 1.0, 0.0, _outcome('fall down', falls=20)),
     ],
     'baseline': {
@@ -368,7 +370,7 @@ def test_fig5_end_points_by_hand():
     'own scene (m).\n\n'
     '| method | flat | planks |\n'
     '| --- | --- | --- |\n'
-    f'| {OURS} | 1.500 ± 0.050 / 1.250 ± 0.120 | 0.800 ± 0.200 / 0.600 |\n'
+    f'| {OURS} | 1.500 ± 0.050 / 1.250 ± 0.120 | 0.800 / 0.600 |\n'
     '| mystery | - | 1.000 ± 0.000 / fall down (20/30) |\n'
     '| Pure Bezier | - / 0.950 | - / 0.500 (3/10 fell) |'
   )

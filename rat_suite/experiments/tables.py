@@ -183,11 +183,12 @@ def fig5(data: dict[str, Any]) -> str:
       if e is None:  # No run of it (a report on part of the runs).
         row.append('-')
         continue
-      row.append(
-        f'{number(e["final_max_advance_mean"])} ± '
-        f'{number(e["final_max_advance_std"])} / '
-        f'{cell(e["test_advance"])}'
-      )
+      last_epoch = {
+        'mean': e['final_max_advance_mean'],
+        'std_over_seeds': e['final_max_advance_std'],
+        'seeds': e['seeds'],
+      }
+      row.append(f'{mean_and_spread(last_epoch)} / {cell(e["test_advance"])}')
     rows.append(row)
   baseline = data['baseline']
   rows.append(
