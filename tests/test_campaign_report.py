@@ -787,6 +787,8 @@ def test_where_a_climb_stops_by_hand():
     dict(
       steps=2,
       fell=False,
+      deviated=False,
+      torso_max_side_m=0.0,
       advance_distance=0.76,
       torso_end_x=0.76,
       torso_rise_cm=1.2,
@@ -821,6 +823,16 @@ def test_where_a_climb_stops_by_hand():
   assert 'and 1.331 m (past all four)' in text
   assert text.splitlines()[-3] == (
     f'| {methods.get("ours").label} | ours/logs/seed_2 | 0.760 | False | '
-    '0.760 | 1.2 | 0.830 | 0.700 | 1 | 0 | 2/6 | 1/6 |'
+    'False | 0.000 | 0.760 | 1.2 | 0.830 | 0.700 | 1 | 0 | 2/6 | 1/6 |'
   )
+  # A rat that walked round the logs (0.6 m to the side at x = 0.7 m, 41
+  # degrees off the goal line: past both 0.2 m and the 30 degree wedge)
+  # has deviated, however far its feet got in x.
+  aside = dataclasses.replace(
+    trace,
+    torso=np.array([[0.0, 0.0, 0.05], [0.7, -0.6, 0.05], [1.0, -0.5, 0.05]]),
+  )
+  facts = campaign_report.stall_facts(aside, np.array([0.82, 0.97]))
+  assert facts['deviated'] is True
+  assert facts['torso_max_side_m'] == pytest.approx(0.6)
   assert text.endswith('Figure: `climb.png`.')

@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from rat_suite import metrics
 from rat_suite.arenas import random_prisms
 from rat_suite.arenas import scenes
 from rat_suite.common import run_files
@@ -281,6 +282,10 @@ def climb_sources(scores: scores_lib.Scores) -> list[scores_lib.Source]:
   ]
 
 
+_GOAL_DIRECTION = np.array([1.0, 0.0])
+"""The scenes' goal direction, +x (`Locomotion`'s default)."""
+
+
 def stall_facts(
   trace: measure_lib.EpisodeTrace, bump_ends: np.ndarray
 ) -> dict[str, float | int | bool]:
@@ -296,9 +301,14 @@ def stall_facts(
   """
   reach = trace.feet[:, :, 0].max(axis=0)
   front, hind = float(min(reach[:2])), float(min(reach[2:]))
+  # The logs are 1 m long across the path: a rat that deviated may have
+  # walked round them, its feet past them in x without climbing.
+  along, across = metrics.progress_along(trace.torso[:, :2], _GOAL_DIRECTION)
   return {
     'steps': int(trace.steps),
     'fell': bool(trace.fell),
+    'deviated': metrics.deviated(along, across),
+    'torso_max_side_m': float(np.abs(across).max()),
     'advance_distance': float(trace.advance_distance),
     'torso_end_x': float(trace.torso[-1, 0]),
     'torso_rise_cm': float(100 * (trace.torso[:, 2].max() - trace.torso[0, 2])),
@@ -366,9 +376,10 @@ def climb_result(
       | crossings(scores.episodes(every_seed[source.method], CLIMB_SCENE))
     )
     feet = trace.feet
+    went_aside = ', deviated' if rows[-1]['deviated'] else ''
     panels.append(
       (
-        f'{label} ({run or "fixed"})',
+        f'{label} ({run or "fixed"}{went_aside})',
         [
           ('torso centre', 'k', trace.torso[:, 0], trace.torso[:, 2]),
           ('front-left foot', 'C0', feet[:, 0, 0], feet[:, 0, 2]),
