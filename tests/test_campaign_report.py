@@ -782,13 +782,18 @@ def test_where_a_climb_stops_by_hand():
     touching=np.ones((3, 4), bool),
     fell=False,
   )
-  facts = campaign_report.stall_facts(trace, np.array([0.82, 0.97]))
+  # The same episode's test metrics say whether it deviated (the task's
+  # goal direction) and how far it went to the side.
+  metrics = dict(
+    steps=2, advance_distance=0.76, deviated=False, max_lateral_offset=0.01
+  )
+  facts = campaign_report.stall_facts(trace, metrics, np.array([0.82, 0.97]))
   assert facts == pytest.approx(
     dict(
       steps=2,
       fell=False,
       deviated=False,
-      torso_max_side_m=0.0,
+      torso_max_side_m=0.01,
       advance_distance=0.76,
       torso_end_x=0.76,
       torso_rise_cm=1.2,
@@ -823,16 +828,21 @@ def test_where_a_climb_stops_by_hand():
   assert 'and 1.331 m (past all four)' in text
   assert text.splitlines()[-3] == (
     f'| {methods.get("ours").label} | ours/logs/seed_2 | 0.760 | False | '
-    'False | 0.000 | 0.760 | 1.2 | 0.830 | 0.700 | 1 | 0 | 2/6 | 1/6 |'
+    'False | 0.010 | 0.760 | 1.2 | 0.830 | 0.700 | 1 | 0 | 2/6 | 1/6 |'
   )
-  # A rat that walked round the logs (0.6 m to the side at x = 0.7 m, 41
-  # degrees off the goal line: past both 0.2 m and the 30 degree wedge)
-  # has deviated, however far its feet got in x.
-  aside = dataclasses.replace(
+  # A rat that walked round the logs: its test metrics say it deviated
+  # (0.6 m to the side), however far its feet got in x.
+  aside = campaign_report.stall_facts(
     trace,
-    torso=np.array([[0.0, 0.0, 0.05], [0.7, -0.6, 0.05], [1.0, -0.5, 0.05]]),
+    metrics | dict(deviated=True, max_lateral_offset=0.6),
+    np.array([0.82, 0.97]),
   )
-  facts = campaign_report.stall_facts(aside, np.array([0.82, 0.97]))
-  assert facts['deviated'] is True
-  assert facts['torso_max_side_m'] == pytest.approx(0.6)
+  assert aside['deviated'] is True
+  assert aside['torso_max_side_m'] == 0.6
+  # Metrics of another episode (other steps or advance) are refused.
+  for other in (dict(steps=3), dict(advance_distance=0.75)):
+    with pytest.raises(ValueError, match='is not the traced one'):
+      campaign_report.stall_facts(
+        trace, metrics | other, np.array([0.82, 0.97])
+      )
   assert text.endswith('Figure: `climb.png`.')

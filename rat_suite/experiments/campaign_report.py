@@ -39,7 +39,6 @@ from typing import Any
 
 import numpy as np
 
-from rat_suite import metrics
 from rat_suite.arenas import random_prisms
 from rat_suite.arenas import scenes
 from rat_suite.common import run_files
@@ -282,33 +281,46 @@ def climb_sources(scores: scores_lib.Scores) -> list[scores_lib.Source]:
   ]
 
 
-_GOAL_DIRECTION = np.array([1.0, 0.0])
-"""The scenes' goal direction, +x (`Locomotion`'s default)."""
-
-
 def stall_facts(
-  trace: measure_lib.EpisodeTrace, bump_ends: np.ndarray
+  trace: measure_lib.EpisodeTrace,
+  episode: dict[str, Any],
+  bump_ends: np.ndarray,
 ) -> dict[str, float | int | bool]:
   """Where one traced episode on logs got to: how far the torso went and
   rose, how far both front feet and both hind feet reached (the lower of
   the pair's farthest x, a foot's lowest point), and so how many of the
-  logs (their bumps ending at `bump_ends`, x in metres) each pair got past.
+  logs (their bumps ending at `bump_ends`, x in metres) each pair got past;
+  whether it deviated and how far its torso went to the side, from the
+  same episode's test metrics (the task's own goal direction).
 
   Args:
     trace: The episode (its torso (T + 1, 3) and feet (T + 1, 4, 3), in
       the order FL, FR, RL, RR).
+    episode: The same episode's test metrics (`metrics.EpisodeMetrics`
+      as a dict).
     bump_ends: x where each log's bump meets the floor again.
+
+  Raises:
+    ValueError: If `episode` is not the traced one (its advance or its
+      steps differ).
   """
+  if episode['steps'] != trace.steps or not math.isclose(
+    episode['advance_distance'], trace.advance_distance, abs_tol=1e-9
+  ):
+    raise ValueError(
+      f'the test episode ({episode["steps"]} steps, advance '
+      f'{episode["advance_distance"]:.6f} m) is not the traced one '
+      f'({trace.steps} steps, advance {trace.advance_distance:.6f} m)'
+    )
   reach = trace.feet[:, :, 0].max(axis=0)
   front, hind = float(min(reach[:2])), float(min(reach[2:]))
-  # The logs are 1 m long across the path: a rat that deviated may have
-  # walked round them, its feet past them in x without climbing.
-  along, across = metrics.progress_along(trace.torso[:, :2], _GOAL_DIRECTION)
   return {
     'steps': int(trace.steps),
     'fell': bool(trace.fell),
-    'deviated': metrics.deviated(along, across),
-    'torso_max_side_m': float(np.abs(across).max()),
+    # The logs are 1 m long across the path: a rat that deviated may have
+    # walked round them, its feet past them in x without climbing.
+    'deviated': bool(episode['deviated']),
+    'torso_max_side_m': float(episode['max_lateral_offset']),
     'advance_distance': float(trace.advance_distance),
     'torso_end_x': float(trace.torso[-1, 0]),
     'torso_rise_cm': float(100 * (trace.torso[:, 2].max() - trace.torso[0, 2])),
@@ -370,9 +382,12 @@ def climb_result(
     trace = scores.get(source, CLIMB_SCENE, scores_lib.EPISODE_TRACE)
     label = methods_lib.get(source.method).label
     run = None if isinstance(source, scores_lib.Fixed) else source.name
+    # The trace is test episode 0 (`EPISODE_TRACE`): its metrics say
+    # whether it deviated, as every test episode's do.
+    test_episode = scores.episodes([source], CLIMB_SCENE)[0][0]
     rows.append(
       {'method': source.method, 'run': run}
-      | stall_facts(trace, logs.bump_ends[tall])
+      | stall_facts(trace, test_episode, logs.bump_ends[tall])
       | crossings(scores.episodes(every_seed[source.method], CLIMB_SCENE))
     )
     feet = trace.feet
