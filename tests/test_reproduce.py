@@ -799,7 +799,7 @@ def test_ppo_figure_log_axis(monkeypatch, tmp_path, log_x):
   """The figure takes a log step axis when asked, and says so."""
   saved = []
   monkeypatch.setattr(
-    figures, '_save', lambda figure, path: saved.append(figure)
+    figures, '_save', lambda figure, path, **_: saved.append(figure)
   )
   curves = [
     {
@@ -819,6 +819,48 @@ def test_ppo_figure_log_axis(monkeypatch, tmp_path, log_x):
   assert ax.get_xlabel() == (
     'environment steps (log scale)' if log_x else 'environment steps'
   )
+
+
+def test_fig5_has_one_legend_of_every_method_below_its_panels(
+  monkeypatch, tmp_path
+):
+  """Panels with different methods (a scene without PPO's runs): one
+  figure legend, below every panel, names each method once, in the order
+  first drawn, then the pure Bezier line; no panel has a legend of its own
+  to hide its curves."""
+  pytest.importorskip('matplotlib')
+  saved = []
+  monkeypatch.setattr(
+    figures, '_save', lambda figure, path, **_: saved.append(figure)
+  )
+  curves = [
+    {
+      'method': m,
+      'task': t,
+      'epochs': [1, 2, 3],
+      'mean': [0.1, 0.2, 0.3],
+      'std': [0.0, 0.05, 0.1],
+    }
+    for t, methods in (('flat', ('ours', 'ppo_end')), ('logs', ('ours',)))
+    for m in methods
+  ]
+  figures.training_curves(
+    curves,
+    {'flat': 0.9, 'logs': 0.3},
+    str(tmp_path / 'f5.png'),
+    {'ours': 'Ours', 'ppo_end': 'PPO-end', 'pure_bezier': 'Pure Bezier'},
+    {},
+  )
+  (figure,) = saved
+  assert [ax.get_legend() for ax in figure.axes] == [None, None]
+  (legend,) = figure.legends
+  assert [t.get_text() for t in legend.get_texts()] == [
+    'Ours',
+    'PPO-end',
+    'Pure Bezier',
+  ]
+  legend_top = legend.get_window_extent().y1
+  assert all(ax.get_tightbbox().y0 >= legend_top - 1e-6 for ax in figure.axes)
 
 
 def test_on_step_grid_by_hand():

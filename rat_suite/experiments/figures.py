@@ -47,11 +47,13 @@ def _write_figure(figure, file, file_format: str) -> None:
   palette.save(file, format='png', optimize=True)
 
 
-def _save(figure, path: str) -> None:
+def _save(figure, path: str, tight: bool = True) -> None:
   """The figure as the file at `path` (its format by the extension; a PNG
   with a palette of `PNG_COLOURS`), atomically: a stop or a full disk
-  leaves the last figure whole."""
-  figure.tight_layout()
+  leaves the last figure whole. `tight`: lay it out first (False where
+  the caller has, leaving room for a legend)."""
+  if tight:
+    figure.tight_layout()
   file_format = os.path.splitext(path)[1].lstrip('.') or 'png'
   try:
     run_files.write_atomically(
@@ -134,12 +136,27 @@ def training_curves(
     ax.grid(alpha=0.3)
   for ax in list(axes.flat)[len(tasks) :]:
     ax.axis('off')
-  # A legend in the first panel, and in each whose methods differ from it.
-  first = set(axes.flat[0].get_legend_handles_labels()[1])
-  for k, ax in enumerate(list(axes.flat)[: len(tasks)]):
-    if k == 0 or set(ax.get_legend_handles_labels()[1]) != first:
-      ax.legend(fontsize=7 if k else 8)
-  _save(figure, path)
+  # One legend of every method drawn, below the panels: inside one it hid
+  # the curves it named (PPO's under flat's legend).
+  handles = {}
+  for ax in axes.flat[: len(tasks)]:
+    for handle, label in zip(*ax.get_legend_handles_labels()):
+      handles.setdefault(label, handle)
+  columns_of_legend = min(4, len(handles)) or 1
+  legend_rows = int(np.ceil(len(handles) / columns_of_legend))
+  figure.legend(
+    list(handles.values()),
+    list(handles),
+    loc='lower center',
+    ncol=columns_of_legend,
+    fontsize=8,
+    frameon=False,
+  )
+  # The panels leave the legend its height (0.22 inch a row) at the foot.
+  figure.tight_layout(
+    rect=(0, (0.1 + 0.22 * legend_rows) / figure.get_figheight(), 1, 1)
+  )
+  _save(figure, path, tight=False)
 
 
 def _label_text(label) -> str:
