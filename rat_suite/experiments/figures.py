@@ -138,7 +138,7 @@ def training_curves(
     ax.axis('off')
   # One legend of every method drawn, below the panels: inside one it hid
   # the curves it named (PPO's under flat's legend).
-  handles = {}
+  handles: dict[str, Any] = {}
   for ax in axes.flat[: len(tasks)]:
     for handle, label in zip(*ax.get_legend_handles_labels()):
       handles.setdefault(label, handle)
