@@ -381,19 +381,21 @@ def test_a_table_cell_as_text():
   assert tables.cell(None) == '-'
 
 
+def _curve(method: str, task: str) -> dict:
+  """A three-epoch training curve of one method on one scene, as the
+  figures take it."""
+  return {
+    'method': method,
+    'task': task,
+    'epochs': [1, 2, 3],
+    'mean': [0.1, 0.2, 0.3],
+    'std': [0.0, 0.05, 0.1],
+  }
+
+
 def test_figures_from_plain_data(tmp_path):
   pytest.importorskip('matplotlib')
-  curves = [
-    {
-      'method': m,
-      'task': t,
-      'epochs': [1, 2, 3],
-      'mean': [0.1, 0.2, 0.3],
-      'std': [0.0, 0.05, 0.1],
-    }
-    for m in ('ours', 'rahme')
-    for t in ('flat', 'planks')
-  ]
+  curves = [_curve(m, t) for m in ('ours', 'rahme') for t in ('flat', 'planks')]
   figures.training_curves(
     curves, {'flat': 0.9, 'planks': None}, str(tmp_path / 'f5.png'), {}, {}
   )
@@ -834,13 +836,7 @@ def test_fig5_has_one_legend_of_every_method_below_its_panels(
     figures, '_save', lambda figure, path, **_: saved.append(figure)
   )
   curves = [
-    {
-      'method': m,
-      'task': t,
-      'epochs': [1, 2, 3],
-      'mean': [0.1, 0.2, 0.3],
-      'std': [0.0, 0.05, 0.1],
-    }
+    _curve(m, t)
     for t, methods in (('flat', ('ours', 'ppo_end')), ('logs', ('ours',)))
     for m in methods
   ]
